@@ -1,0 +1,146 @@
+// common.wgsl — GPU data layout, shared constants and bindings; every struct has a Rust mirror in src/encode/types.rs.
+
+const MAX_DEPTH: u32 = 10u;
+const STACK_SIZE: u32 = 11u;
+const MATERIAL_PHONG: u32 = 0u;
+const MATERIAL_MIRROR: u32 = 1u;
+const MATERIAL_GLASS: u32 = 2u;
+const NO_TEXTURE: u32 = 0xffffffffu;
+const NO_PRIM: u32 = 0xffffffffu;
+const INF: f32 = 3.4028235e38;
+const PI: f32 = 3.14159265358979;
+
+// Scene specialisation: the host sets these per scene and render settings, so loops over
+// primitives and lights have constant trip counts and unused features fold away.
+override n_spheres: u32 = 0u;
+override n_polygons: u32 = 0u;
+override n_lights: u32 = 0u;
+override max_depth: u32 = 10u;
+override n_samples: u32 = 1u;
+override n_strata: u32 = 1u;
+
+struct Params {
+    p00: vec3<f32>,
+    width: u32,
+    du: vec3<f32>,
+    height: u32,
+    dv: vec3<f32>,
+    band_y0: u32,
+    background: vec3<f32>,
+    ambient: f32,
+    band_height: u32,
+    inv_samples: f32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+struct Status {
+    n_nan: atomic<u32>,
+    n_stack_overflow: atomic<u32>,
+    n_depth_cap: atomic<u32>,
+    n_rays: atomic<u32>,
+}
+
+struct Material {
+    color: vec3<f32>,
+    kind: u32,
+    ka: f32,
+    kd: f32,
+    ks: f32,
+    shininess: f32,
+    reflect: f32,
+    ior: f32,
+    texture_ix: u32,
+    _pad0: u32,
+}
+
+struct Light {
+    position: vec3<f32>,
+    _pad0: u32,
+    radiance: vec3<f32>,
+    _pad1: u32,
+}
+
+struct Sphere {
+    center: vec3<f32>,
+    radius: f32,
+    material_ix: u32,
+    inv_radius: f32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// A planar polygon: plane through `origin` (its first vertex) with a 2D frame (u_axis, v_axis),
+// covered by n_tris triangles of `poly_tris` starting at first_tri_ix.
+struct Polygon {
+    origin: vec3<f32>,
+    material_ix: u32,
+    normal: vec3<f32>,
+    first_tri_ix: u32,
+    u_axis: vec3<f32>,
+    n_tris: u32,
+    v_axis: vec3<f32>,
+    _pad0: u32,
+}
+
+// One triangle of a polygon's triangulation in the polygon's 2D frame. Line i (a, b, c, 1/L_i(v_i))
+// is the edge opposite vertex i, positive inside; an edge shared by two triangles is stored as
+// exactly negated coefficients, so every point on it is inside at least one of them (no cracks).
+struct PolyTri {
+    l0: vec4<f32>,
+    l1: vec4<f32>,
+    l2: vec4<f32>,
+    uv01: vec4<f32>,
+    uv2: vec2<f32>,
+    _pad0: vec2<f32>,
+}
+
+struct TextureInfo {
+    offset: u32,
+    width: u32,
+    height: u32,
+    _pad0: u32,
+}
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read_write> status: Status;
+@group(0) @binding(2) var<storage, read_write> framebuffer: array<vec4<f32>>;
+#ifdef HAS_OBJECTS
+@group(0) @binding(3) var<storage, read> materials: array<Material>;
+#endif
+#ifdef HAS_LIGHTS
+@group(0) @binding(4) var<storage, read> lights: array<Light>;
+#endif
+#ifdef HAS_SPHERES
+@group(0) @binding(5) var<storage, read> spheres: array<Sphere>;
+#endif
+#ifdef HAS_POLYGONS
+@group(0) @binding(6) var<storage, read> polygons: array<Polygon>;
+@group(0) @binding(7) var<storage, read> poly_tris: array<PolyTri>;
+#endif
+#ifdef HAS_TEXTURES
+@group(0) @binding(8) var<storage, read> texture_infos: array<TextureInfo>;
+// Linear RGB texels as packed half floats: (r | g << 16, b).
+@group(0) @binding(9) var<storage, read> texels: array<vec2<u32>>;
+#endif
+
+struct Ray {
+    origin: vec3<f32>,
+    dir: vec3<f32>,
+    // The primitive the ray leaves, and whether it leaves into that primitive's interior: a ray
+    // cannot re-hit the plane it leaves, nor the near side of the sphere it leaves.
+    origin_prim_ix: u32,
+    inward: bool,
+}
+
+struct Hit {
+    t: f32,
+    prim_ix: u32,
+    tri_ix: u32,
+    local: vec2<f32>,
+}
+
+// Per-invocation event counts, summed into `status` once per workgroup.
+var<private> n_rays: u32;
+var<private> n_depth_cap: u32;
+var<private> n_stack_overflow: u32;

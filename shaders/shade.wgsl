@@ -1,0 +1,134 @@
+// shade.wgsl — surface data at a hit, texture lookup, Phong, Fresnel and spawned-ray offsets.
+
+struct Surface {
+    p: vec3<f32>,
+    // Geometric normal: outward for spheres, the winding normal for polygons.
+    n: vec3<f32>,
+    uv: vec2<f32>,
+    material_ix: u32,
+}
+
+// Moves a spawned ray's origin off the surface by a few ulps along n, scale-aware
+// (Wächter & Binder, Ray Tracing Gems ch. 6).
+fn offset_ray(p: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
+    let of_i = vec3<i32>(256.0 * n);
+    let p_i = bitcast<vec3<f32>>(bitcast<vec3<i32>>(p) + select(of_i, -of_i, p < vec3<f32>(0.0)));
+    return select(p_i, p + (1.0 / 65536.0) * n, abs(p) < vec3<f32>(1.0 / 32.0));
+}
+
+fn surface_at(ray: Ray, hit: Hit) -> Surface {
+    var surf: Surface;
+#ifdef HAS_SPHERES
+    if hit.prim_ix < n_spheres {
+        let s = spheres[hit.prim_ix];
+        let n = normalize(ray.origin + hit.t * ray.dir - s.center);
+        surf.n = n;
+        // Re-projecting onto the sphere removes the error the ray parameter carries.
+        surf.p = s.center + s.radius * n;
+        surf.material_ix = s.material_ix;
+#ifdef HAS_TEXTURES
+        surf.uv = vec2<f32>(0.5 + atan2(n.z, n.x) / (2.0 * PI), 0.5 - asin(clamp(n.y, -1.0, 1.0)) / PI);
+#endif
+        return surf;
+    }
+#endif
+#ifdef HAS_POLYGONS
+    let poly = polygons[hit.prim_ix - n_spheres];
+    // On the plane by construction, whatever error the ray parameter carries.
+    surf.p = poly.origin + hit.local.x * poly.u_axis + hit.local.y * poly.v_axis;
+    surf.n = poly.normal;
+    surf.material_ix = poly.material_ix;
+#ifdef HAS_TEXTURES
+    let tri = poly_tris[hit.tri_ix];
+    let b0 = (tri.l0.x * hit.local.x + tri.l0.y * hit.local.y + tri.l0.z) * tri.l0.w;
+    let b1 = (tri.l1.x * hit.local.x + tri.l1.y * hit.local.y + tri.l1.z) * tri.l1.w;
+    let b2 = 1.0 - b0 - b1;
+    surf.uv = b0 * tri.uv01.xy + b1 * tri.uv01.zw + b2 * tri.uv2;
+#endif
+#endif
+    return surf;
+}
+
+#ifdef HAS_TEXTURES
+fn texel(info: TextureInfo, x: u32, y: u32) -> vec3<f32> {
+    let packed = texels[info.offset + y * info.width + x];
+    return vec3<f32>(unpack2x16float(packed.x), unpack2x16float(packed.y).x);
+}
+
+// Bilinear lookup with repeat wrapping; v = 0 is the image's top row.
+fn sample_texture(texture_ix: u32, uv: vec2<f32>) -> vec3<f32> {
+    let info = texture_infos[texture_ix];
+    let size = vec2<f32>(f32(info.width), f32(info.height));
+    let st = (uv - floor(uv)) * size - 0.5;
+    let st0 = floor(st);
+    let w = st - st0;
+    var ix0 = i32(st0.x);
+    var iy0 = i32(st0.y);
+    let w_i = i32(info.width);
+    let h_i = i32(info.height);
+    ix0 = select(ix0, ix0 + w_i, ix0 < 0);
+    iy0 = select(iy0, iy0 + h_i, iy0 < 0);
+    ix0 = min(ix0, w_i - 1);
+    iy0 = min(iy0, h_i - 1);
+    let ix1 = select(ix0 + 1, 0, ix0 + 1 >= w_i);
+    let iy1 = select(iy0 + 1, 0, iy0 + 1 >= h_i);
+    let c00 = texel(info, u32(ix0), u32(iy0));
+    let c10 = texel(info, u32(ix1), u32(iy0));
+    let c01 = texel(info, u32(ix0), u32(iy1));
+    let c11 = texel(info, u32(ix1), u32(iy1));
+    return mix(mix(c00, c10, w.x), mix(c01, c11, w.x), w.y);
+}
+#endif
+
+fn material_color(mat: Material, surf: Surface) -> vec3<f32> {
+#ifdef HAS_TEXTURES
+    if mat.texture_ix != NO_TEXTURE {
+        return mat.color * sample_texture(mat.texture_ix, surf.uv);
+    }
+#endif
+    return mat.color;
+}
+
+// Ambient plus, for every light on the lit side of n_f and not blocked, diffuse and specular.
+fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, view: vec3<f32>, prim_ix: u32) -> vec3<f32> {
+    let base = material_color(mat, surf);
+    var c = mat.ka * base * params.ambient;
+#ifdef HAS_LIGHTS
+    let shadow_origin = offset_ray(surf.p, n_f);
+    for (var li = 0u; li < n_lights; li++) {
+        let light = lights[li];
+        let to_light = light.position - surf.p;
+        let dist2 = dot(to_light, to_light);
+        if dist2 <= 0.0 {
+            continue;
+        }
+        let dist = sqrt(dist2);
+        let l = to_light / dist;
+        let ndl = dot(n_f, l);
+        if ndl <= 0.0 {
+            continue;
+        }
+        n_rays += 1u;
+        let shadow = Ray(shadow_origin, l, prim_ix, dot(l, surf.n) < 0.0);
+        if any_hit(shadow, dist) {
+            continue;
+        }
+        let r = 2.0 * ndl * n_f - l;
+        let rv = dot(r, view);
+        var spec = 0.0;
+        if rv > 0.0 {
+            spec = mat.ks * pow(rv, mat.shininess);
+        }
+        c += (mat.kd * ndl * base + spec) * light.radiance;
+    }
+#endif
+    return c;
+}
+
+// Exact unpolarised dielectric Fresnel reflectance for cos_i = cos(incidence), eta = n1 / n2,
+// cos_t = cos(transmission angle); the caller has excluded total internal reflection.
+fn fresnel(cos_i: f32, cos_t: f32, eta: f32) -> f32 {
+    let rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+    let rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+    return 0.5 * (rs * rs + rp * rp);
+}

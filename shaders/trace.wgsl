@@ -1,0 +1,184 @@
+// trace.wgsl — the Whitted kernel: one invocation traces every sample of one pixel of a band.
+
+#include "common.wgsl"
+#include "intersect.wgsl"
+#include "shade.wgsl"
+
+// A ray still to be traced, with the factor its radiance contributes to the pixel.
+struct PendingRay {
+    ray: Ray,
+    weight: vec3<f32>,
+    depth: u32,
+}
+
+// The ray tree is walked depth-first: a hit's first child continues the walk at once, a second
+// child (glass splitting into reflection and refraction) waits on the stack. Pushes happen only
+// at branch points of the current path, so depth <= MAX_DEPTH bounds the stack by STACK_SIZE.
+struct TraceState {
+    radiance: vec3<f32>,
+#ifdef HAS_BOUNCES
+    has_next: bool,
+    next: PendingRay,
+    n_stack: u32,
+    stack: array<PendingRay, STACK_SIZE>,
+#endif
+}
+
+#ifdef HAS_BOUNCES
+fn emit(st: ptr<function, TraceState>, child: PendingRay) {
+    if max(child.weight.x, max(child.weight.y, child.weight.z)) <= 0.0 {
+        return;
+    }
+    if child.depth > max_depth {
+        (*st).radiance += child.weight * params.background;
+        n_depth_cap += 1u;
+        return;
+    }
+    if !(*st).has_next {
+        (*st).next = child;
+        (*st).has_next = true;
+        return;
+    }
+    if (*st).n_stack >= STACK_SIZE {
+        n_stack_overflow += 1u;
+        return;
+    }
+    (*st).stack[(*st).n_stack] = child;
+    (*st).n_stack += 1u;
+}
+#endif
+
+#ifdef HAS_OBJECTS
+fn shade_hit(st: ptr<function, TraceState>, cur: PendingRay, hit: Hit) {
+    let surf = surface_at(cur.ray, hit);
+    let mat = materials[surf.material_ix];
+    let front = dot(cur.ray.dir, surf.n) < 0.0;
+    let n_f = select(-surf.n, surf.n, front);
+    var reflect_weight = vec3<f32>(0.0);
+    if mat.kind == MATERIAL_PHONG {
+        let local = shade_phong(mat, surf, n_f, -cur.ray.dir, hit.prim_ix);
+        (*st).radiance += cur.weight * ((1.0 - mat.reflect) * local);
+        reflect_weight = cur.weight * mat.reflect;
+    }
+#ifdef HAS_BOUNCES
+    if mat.kind == MATERIAL_MIRROR {
+        reflect_weight = cur.weight * mat.color;
+    }
+    let cos_i = -dot(cur.ray.dir, n_f);
+#ifdef HAS_GLASS
+    if mat.kind == MATERIAL_GLASS {
+        let eta = select(mat.ior, 1.0 / mat.ior, front);
+        let sin2_t = eta * eta * max(0.0, 1.0 - cos_i * cos_i);
+        var f = 1.0;
+        if sin2_t < 1.0 {
+            let cos_t = sqrt(1.0 - sin2_t);
+            f = fresnel(cos_i, cos_t, eta);
+            let t_dir = normalize(eta * cur.ray.dir + (eta * cos_i - cos_t) * n_f);
+            let tint = select(vec3<f32>(1.0), mat.color, front);
+            let refracted = Ray(offset_ray(surf.p, -n_f), t_dir, hit.prim_ix, front);
+            emit(st, PendingRay(refracted, cur.weight * ((1.0 - f) * tint), cur.depth + 1u));
+        }
+        reflect_weight = cur.weight * f;
+    }
+#endif
+    let r_dir = cur.ray.dir + (2.0 * cos_i) * n_f;
+    let reflected = Ray(offset_ray(surf.p, n_f), r_dir, hit.prim_ix, !front);
+    emit(st, PendingRay(reflected, reflect_weight, cur.depth + 1u));
+#endif
+}
+#endif
+
+fn trace_path(primary: Ray) -> vec3<f32> {
+    var st: TraceState;
+    st.radiance = vec3<f32>(0.0);
+#ifdef HAS_BOUNCES
+    st.has_next = false;
+    st.n_stack = 0u;
+#endif
+    var cur = PendingRay(primary, vec3<f32>(1.0), 0u);
+    loop {
+        n_rays += 1u;
+#ifdef HAS_OBJECTS
+        let hit = closest_hit(cur.ray);
+        if hit.prim_ix == NO_PRIM {
+            st.radiance += cur.weight * params.background;
+        } else {
+            shade_hit(&st, cur, hit);
+        }
+#else
+        st.radiance += cur.weight * params.background;
+#endif
+#ifdef HAS_BOUNCES
+        if st.has_next {
+            cur = st.next;
+            st.has_next = false;
+            continue;
+        }
+        if st.n_stack > 0u {
+            st.n_stack -= 1u;
+            cur = st.stack[st.n_stack];
+            continue;
+        }
+#endif
+        break;
+    }
+    return st.radiance;
+}
+
+fn hash_u32(x: u32) -> u32 {
+    var h = x * 747796405u + 2891336453u;
+    h = ((h >> ((h >> 28u) + 4u)) ^ h) * 277803737u;
+    return (h >> 22u) ^ h;
+}
+
+fn unit_float(h: u32) -> f32 {
+    return f32(h >> 8u) * (1.0 / 16777216.0);
+}
+
+// Sample `s` of a pixel: the centre for one sample, else a jittered cell of an n_strata² grid.
+fn sample_offset(x: u32, y: u32, s: u32) -> vec2<f32> {
+    if n_samples == 1u {
+        return vec2<f32>(0.5);
+    }
+    let h = hash_u32(hash_u32(x + 65536u * y) ^ s);
+    let jitter = vec2<f32>(unit_float(h), unit_float(hash_u32(h)));
+    let cell = vec2<f32>(f32(s % n_strata), f32(s / n_strata));
+    return (cell + jitter) / f32(n_strata);
+}
+
+fn is_finite3(c: vec3<f32>) -> bool {
+    let e = bitcast<vec3<u32>>(c) & vec3<u32>(0x7f800000u);
+    return all(e != vec3<u32>(0x7f800000u));
+}
+
+var<workgroup> wg_rays: atomic<u32>;
+
+@compute @workgroup_size(8, 8)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) local_ix: u32) {
+    let x = gid.x;
+    let y = params.band_y0 + gid.y;
+    if x < params.width && gid.y < params.band_height {
+        var sum = vec3<f32>(0.0);
+        for (var s = 0u; s < n_samples; s++) {
+            let off = sample_offset(x, y, s);
+            let dir = normalize(params.p00 + (f32(x) + off.x) * params.du + (f32(y) + off.y) * params.dv);
+            sum += trace_path(Ray(vec3<f32>(0.0), dir, NO_PRIM, false));
+        }
+        let color = sum * params.inv_samples;
+        if !is_finite3(color) {
+            atomicAdd(&status.n_nan, 1u);
+        }
+        if n_depth_cap != 0u {
+            atomicAdd(&status.n_depth_cap, n_depth_cap);
+        }
+        if n_stack_overflow != 0u {
+            atomicAdd(&status.n_stack_overflow, n_stack_overflow);
+        }
+        atomicAdd(&wg_rays, n_rays);
+        framebuffer[gid.y * params.width + x] = vec4<f32>(color, 1.0);
+    }
+    workgroupBarrier();
+    if local_ix == 0u {
+        atomicAdd(&status.n_rays, atomicLoad(&wg_rays));
+    }
+}

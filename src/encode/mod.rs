@@ -1,0 +1,280 @@
+//! Scene to GPU data: camera-relative f32 structs, the kernel variant's feature set and override constants.
+
+pub mod types;
+
+use crate::scene::{MaterialKind, Scene};
+use glam::DVec3;
+use std::collections::BTreeSet;
+pub use types::*;
+
+/// What the scene uses; each becomes a `#ifdef` of the kernel, so unused features cost nothing.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Features {
+    pub objects: bool,
+    pub spheres: bool,
+    pub polygons: bool,
+    pub lights: bool,
+    pub textures: bool,
+    pub bounces: bool,
+    pub glass: bool,
+}
+
+impl Features {
+    pub fn defines(&self) -> BTreeSet<String> {
+        [
+            (self.objects, "HAS_OBJECTS"),
+            (self.spheres, "HAS_SPHERES"),
+            (self.polygons, "HAS_POLYGONS"),
+            (self.lights, "HAS_LIGHTS"),
+            (self.textures, "HAS_TEXTURES"),
+            (self.bounces, "HAS_BOUNCES"),
+            (self.glass, "HAS_GLASS"),
+        ]
+        .into_iter()
+        .filter(|(on, _)| *on)
+        .map(|(_, name)| name.to_string())
+        .collect()
+    }
+}
+
+/// Everything the GPU needs for one render.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Encoded {
+    pub features: Features,
+    /// Band fields (`band_y0`, `band_height`) are set per dispatch.
+    pub params: Params,
+    pub materials: Vec<Material>,
+    pub lights: Vec<Light>,
+    pub spheres: Vec<Sphere>,
+    pub polygons: Vec<Polygon>,
+    pub poly_tris: Vec<PolyTri>,
+    pub texture_infos: Vec<TextureInfo>,
+    pub texels: Vec<[u32; 2]>,
+    pub width: u32,
+    pub height: u32,
+    pub samples: u32,
+    pub max_depth: u32,
+}
+
+impl Encoded {
+    /// Pipeline-overridable constants of shaders/common.wgsl.
+    pub fn overrides(&self) -> Vec<(&'static str, f64)> {
+        let strata = (self.samples as f64).sqrt().ceil();
+        vec![
+            ("n_spheres", self.spheres.len() as f64),
+            ("n_polygons", self.polygons.len() as f64),
+            ("n_lights", self.lights.len() as f64),
+            ("max_depth", self.max_depth as f64),
+            ("n_samples", self.samples as f64),
+            ("n_strata", strata),
+        ]
+    }
+}
+
+fn f3(v: DVec3) -> [f32; 3] {
+    v.as_vec3().to_array()
+}
+
+/// f32 to IEEE half bits, rounding to nearest even (what WGSL's unpack2x16float inverts).
+pub fn f16_bits(x: f32) -> u16 {
+    let b = x.to_bits();
+    let sign = ((b >> 16) & 0x8000) as u16;
+    let exp = ((b >> 23) & 0xff) as i32;
+    let man = b & 0x7f_ffff;
+    if exp == 0xff {
+        return sign | 0x7c00 | if man != 0 { 0x200 } else { 0 };
+    }
+    let e = exp - 127 + 15;
+    if e >= 31 {
+        return sign | 0x7c00;
+    }
+    let round = |value: u32, rem: u32, halfway: u32| value + u32::from(rem > halfway || (rem == halfway && value & 1 == 1));
+    if e <= 0 {
+        if e < -10 {
+            return sign;
+        }
+        let m = man | 0x80_0000;
+        let shift = (14 - e) as u32;
+        let v = round(m >> shift, m & ((1 << shift) - 1), 1 << (shift - 1));
+        return sign | v as u16;
+    }
+    let v = round(((e as u32) << 10) | (man >> 13), man & 0x1fff, 0x1000);
+    sign | v as u16
+}
+
+/// Flattens a validated scene into GPU structs, relative to the camera (computed in f64).
+pub fn encode(scene: &Scene) -> Encoded {
+    let r = &scene.render;
+    let eye = scene.camera.position;
+    let (right, up, forward) = scene.camera.basis();
+    let tan_half = (scene.camera.fov.to_radians() * 0.5).tan();
+    let aspect = r.width as f64 / r.height as f64;
+    let p00 = forward - right * (tan_half * aspect) + up * tan_half;
+    let du = right * (2.0 * tan_half * aspect / r.width as f64);
+    let dv = -up * (2.0 * tan_half / r.height as f64);
+
+    let mut used_materials = vec![false; scene.materials.len()];
+    for s in &scene.spheres {
+        used_materials[s.material_ix] = true;
+    }
+    for p in &scene.polygons {
+        used_materials[p.material_ix] = true;
+    }
+    // Only textures a used material samples are uploaded.
+    let mut texture_slot = vec![None; scene.textures.len()];
+    let mut texture_infos = Vec::new();
+    let mut texels = Vec::new();
+    for (m, _) in scene.materials.iter().zip(&used_materials).filter(|(m, used)| **used && m.kind == MaterialKind::Phong) {
+        if let Some(t) = m.texture_ix {
+            if texture_slot[t].is_none() {
+                let tex = &scene.textures[t];
+                texture_slot[t] = Some(texture_infos.len() as u32);
+                texture_infos.push(TextureInfo { offset: texels.len() as u32, width: tex.width, height: tex.height, _pad0: 0 });
+                texels.extend(tex.texels.iter().map(|c| {
+                    let [r, g, b] = c.map(f16_bits);
+                    [u32::from(r) | (u32::from(g) << 16), u32::from(b)]
+                }));
+            }
+        }
+    }
+    let materials: Vec<Material> = scene
+        .materials
+        .iter()
+        .map(|m| Material {
+            color: f3(m.color),
+            kind: match m.kind {
+                MaterialKind::Phong => MATERIAL_PHONG,
+                MaterialKind::Mirror => MATERIAL_MIRROR,
+                MaterialKind::Glass => MATERIAL_GLASS,
+            },
+            ka: m.ka as f32,
+            kd: m.kd as f32,
+            ks: m.ks as f32,
+            shininess: m.shininess as f32,
+            reflect: m.reflect as f32,
+            ior: m.ior as f32,
+            texture_ix: m.texture_ix.and_then(|t| texture_slot[t]).unwrap_or(NO_TEXTURE),
+            _pad0: 0,
+        })
+        .collect();
+
+    let spheres = scene
+        .spheres
+        .iter()
+        .map(|s| Sphere {
+            center: f3(s.center - eye),
+            radius: s.radius as f32,
+            material_ix: s.material_ix as u32,
+            inv_radius: (1.0 / s.radius) as f32,
+            _pad0: 0,
+            _pad1: 0,
+        })
+        .collect::<Vec<_>>();
+
+    let mut polygons = Vec::new();
+    let mut poly_tris = Vec::new();
+    for p in &scene.polygons {
+        polygons.push(Polygon {
+            origin: f3(p.vertices[0] - eye),
+            material_ix: p.material_ix as u32,
+            normal: f3(p.normal),
+            first_tri_ix: poly_tris.len() as u32,
+            u_axis: f3(p.u_axis),
+            n_tris: p.triangles.len() as u32,
+            v_axis: f3(p.v_axis),
+            _pad0: 0,
+        });
+        poly_tris.extend(p.triangles.iter().map(|t| encode_tri(p, *t)));
+    }
+
+    let used = |kind| scene.materials.iter().zip(&used_materials).any(|(m, u)| *u && m.kind == kind);
+    let any_reflect = scene.materials.iter().zip(&used_materials).any(|(m, u)| *u && m.kind == MaterialKind::Phong && m.reflect > 0.0);
+    let objects = !spheres.is_empty() || !polygons.is_empty();
+    let lights: Vec<Light> = scene
+        .lights
+        .iter()
+        .map(|l| Light { position: f3(l.position - eye), _pad0: 0, radiance: f3(l.color * l.intensity), _pad1: 0 })
+        .collect();
+    let features = Features {
+        objects,
+        spheres: !spheres.is_empty(),
+        polygons: !polygons.is_empty(),
+        lights: !lights.is_empty() && used(MaterialKind::Phong),
+        textures: !texture_infos.is_empty(),
+        bounces: any_reflect || used(MaterialKind::Mirror) || used(MaterialKind::Glass),
+        glass: used(MaterialKind::Glass),
+    };
+    Encoded {
+        features,
+        params: Params {
+            p00: f3(p00),
+            width: r.width,
+            du: f3(du),
+            height: r.height,
+            dv: f3(dv),
+            band_y0: 0,
+            background: f3(r.background),
+            ambient: r.ambient as f32,
+            band_height: r.height,
+            inv_samples: 1.0 / r.samples as f32,
+            _pad0: 0,
+            _pad1: 0,
+        },
+        materials: if objects { materials } else { Vec::new() },
+        lights: if features.lights { lights } else { Vec::new() },
+        spheres,
+        polygons,
+        poly_tris,
+        texture_infos,
+        texels,
+        width: r.width,
+        height: r.height,
+        samples: r.samples,
+        max_depth: r.max_depth,
+    }
+}
+
+/// Edge lines of one triangle in the polygon frame. The line of an edge is computed once, from its
+/// lower-indexed vertex, and negated exactly where the triangle runs the edge the other way.
+fn encode_tri(p: &crate::scene::Polygon, t: [usize; 3]) -> PolyTri {
+    let line = |a: usize, b: usize| -> [f64; 3] {
+        let (lo, hi, sign) = if a < b { (a, b, 1.0) } else { (b, a, -1.0) };
+        let (pa, pb) = (p.local(lo), p.local(hi));
+        let (la, lb) = (-(pb.y - pa.y), pb.x - pa.x);
+        let lc = -(la * pa.x + lb * pa.y);
+        [sign * la, sign * lb, sign * lc]
+    };
+    let pack = |l: [f64; 3], opposite: usize| -> [f32; 4] {
+        let q = p.local(opposite);
+        let at_vertex = l[0] * q.x + l[1] * q.y + l[2];
+        // Negation commutes with rounding, so shared edges stay exact negatives in f32.
+        [l[0] as f32, l[1] as f32, l[2] as f32, (1.0 / at_vertex) as f32]
+    };
+    let uv = |i: usize| p.uvs[t[i]].as_vec2();
+    PolyTri {
+        l0: pack(line(t[1], t[2]), t[0]),
+        l1: pack(line(t[2], t[0]), t[1]),
+        l2: pack(line(t[0], t[1]), t[2]),
+        uv01: [uv(0).x, uv(0).y, uv(1).x, uv(1).y],
+        uv2: uv(2).to_array(),
+        _pad0: [0.0; 2],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn half_floats_round_to_nearest_even() {
+        assert_eq!(f16_bits(0.0), 0);
+        assert_eq!(f16_bits(1.0), 0x3c00);
+        assert_eq!(f16_bits(0.5), 0x3800);
+        assert_eq!(f16_bits(65504.0), 0x7bff);
+        assert_eq!(f16_bits(1e6), 0x7c00);
+        assert_eq!(f16_bits(f32::from_bits(0x3f80_1000)), 0x3c00, "halfway rounds to even");
+        assert_eq!(f16_bits(f32::from_bits(0x3f80_3000)), 0x3c02, "halfway rounds to even (odd case)");
+        assert_eq!(f16_bits(5.960_464_5e-8), 0x0001, "smallest subnormal");
+        assert_eq!(f16_bits(6.103_515_6e-5), 0x0400, "smallest normal");
+    }
+}

@@ -1,0 +1,167 @@
+//! `#[repr(C)]` mirrors of the WGSL structs in shaders/common.wgsl; a test checks every size and offset.
+
+use bytemuck::{Pod, Zeroable};
+
+pub const MAX_DEPTH: u32 = crate::scene::MAX_DEPTH;
+pub const STACK_SIZE: u32 = MAX_DEPTH + 1;
+pub const MATERIAL_PHONG: u32 = 0;
+pub const MATERIAL_MIRROR: u32 = 1;
+pub const MATERIAL_GLASS: u32 = 2;
+pub const NO_TEXTURE: u32 = u32::MAX;
+pub const NO_PRIM: u32 = u32::MAX;
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Params {
+    pub p00: [f32; 3],
+    pub width: u32,
+    pub du: [f32; 3],
+    pub height: u32,
+    pub dv: [f32; 3],
+    pub band_y0: u32,
+    pub background: [f32; 3],
+    pub ambient: f32,
+    pub band_height: u32,
+    pub inv_samples: f32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct Status {
+    pub n_nan: u32,
+    pub n_stack_overflow: u32,
+    pub n_depth_cap: u32,
+    pub n_rays: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Material {
+    pub color: [f32; 3],
+    pub kind: u32,
+    pub ka: f32,
+    pub kd: f32,
+    pub ks: f32,
+    pub shininess: f32,
+    pub reflect: f32,
+    pub ior: f32,
+    pub texture_ix: u32,
+    pub _pad0: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Light {
+    pub position: [f32; 3],
+    pub _pad0: u32,
+    pub radiance: [f32; 3],
+    pub _pad1: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Sphere {
+    pub center: [f32; 3],
+    pub radius: f32,
+    pub material_ix: u32,
+    pub inv_radius: f32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Polygon {
+    pub origin: [f32; 3],
+    pub material_ix: u32,
+    pub normal: [f32; 3],
+    pub first_tri_ix: u32,
+    pub u_axis: [f32; 3],
+    pub n_tris: u32,
+    pub v_axis: [f32; 3],
+    pub _pad0: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct PolyTri {
+    pub l0: [f32; 4],
+    pub l1: [f32; 4],
+    pub l2: [f32; 4],
+    pub uv01: [f32; 4],
+    pub uv2: [f32; 2],
+    pub _pad0: [f32; 2],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct TextureInfo {
+    pub offset: u32,
+    pub width: u32,
+    pub height: u32,
+    pub _pad0: u32,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shader::{expand, validate, ShaderSource, FEATURES, KERNEL};
+    use std::mem::{offset_of, size_of};
+
+    fn module() -> naga::Module {
+        let all = FEATURES.iter().map(|s| s.to_string()).collect();
+        validate(&expand(&ShaderSource::Embedded, KERNEL, &all).unwrap()).unwrap()
+    }
+
+    fn check_struct(module: &naga::Module, layouter: &naga::proc::Layouter, name: &str, size: usize, fields: &[(&str, usize)]) {
+        let (handle, ty) = module.types.iter().find(|(_, t)| t.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("no WGSL struct {name}"));
+        let naga::TypeInner::Struct { members, .. } = &ty.inner else { panic!("{name} is not a struct") };
+        assert_eq!(layouter[handle].size as usize, size, "size of {name}");
+        let wgsl: Vec<(String, usize)> = members.iter().map(|m| (m.name.clone().unwrap_or_default(), m.offset as usize)).collect();
+        let rust: Vec<(String, usize)> = fields.iter().map(|(n, o)| (n.to_string(), *o)).collect();
+        assert_eq!(wgsl, rust, "fields and offsets of {name}");
+    }
+
+    macro_rules! check {
+        ($module:expr, $layouter:expr, $ty:ident { $($field:ident),* }) => {
+            check_struct($module, $layouter, stringify!($ty), size_of::<$ty>(), &[$((stringify!($field), offset_of!($ty, $field))),*]);
+        };
+    }
+
+    #[test]
+    fn structs_match_wgsl() {
+        let module = module();
+        let mut layouter = naga::proc::Layouter::default();
+        layouter.update(module.to_ctx()).unwrap();
+        let (m, l) = (&module, &layouter);
+        check!(m, l, Params { p00, width, du, height, dv, band_y0, background, ambient, band_height, inv_samples, _pad0, _pad1 });
+        check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_rays });
+        check!(m, l, Material { color, kind, ka, kd, ks, shininess, reflect, ior, texture_ix, _pad0 });
+        check!(m, l, Light { position, _pad0, radiance, _pad1 });
+        check!(m, l, Sphere { center, radius, material_ix, inv_radius, _pad0, _pad1 });
+        check!(m, l, Polygon { origin, material_ix, normal, first_tri_ix, u_axis, n_tris, v_axis, _pad0 });
+        check!(m, l, PolyTri { l0, l1, l2, uv01, uv2, _pad0 });
+        check!(m, l, TextureInfo { offset, width, height, _pad0 });
+    }
+
+    #[test]
+    fn constants_match_wgsl() {
+        let module = module();
+        let value = |name: &str| -> u32 {
+            let (_, c) = module.constants.iter().find(|(_, c)| c.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("no WGSL const {name}"));
+            match module.global_expressions[c.init] {
+                naga::Expression::Literal(naga::Literal::U32(v)) => v,
+                ref e => panic!("{name} is not a u32 literal: {e:?}"),
+            }
+        };
+        assert_eq!(value("MAX_DEPTH"), MAX_DEPTH);
+        assert_eq!(value("STACK_SIZE"), STACK_SIZE);
+        assert_eq!(value("MATERIAL_PHONG"), MATERIAL_PHONG);
+        assert_eq!(value("MATERIAL_MIRROR"), MATERIAL_MIRROR);
+        assert_eq!(value("MATERIAL_GLASS"), MATERIAL_GLASS);
+        assert_eq!(value("NO_TEXTURE"), NO_TEXTURE);
+        assert_eq!(value("NO_PRIM"), NO_PRIM);
+    }
+}

@@ -1,0 +1,135 @@
+//! Everything wgpu: adapter selection, the device, the tracing pipeline and tiled dispatch.
+
+mod render;
+
+pub use render::{check_size, Kernel, RenderOutput, RenderStats};
+
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    #[error(
+        "no GPU adapter found{0}. For a software Vulkan device install Mesa's lavapipe \
+         (Debian/Ubuntu: `apt-get install mesa-vulkan-drivers`) and run with WGPU_BACKEND=vulkan"
+    )]
+    NoAdapter(String),
+    #[error("no adapter matches WGPU_ADAPTER_NAME={wanted:?}; available: {available}")]
+    NoMatchingAdapter { wanted: String, available: String },
+    #[error("cannot open a device on {adapter}: {message}")]
+    RequestDevice { adapter: String, message: String },
+    #[error("{0}")]
+    Shader(#[from] crate::shader::ShaderError),
+    #[error("the GPU rejected the pipeline: {0}")]
+    Pipeline(String),
+    #[error("the GPU did not finish within {0:?} (hung shader or device lost); set GPURT_GPU_TIMEOUT_S to wait longer")]
+    Timeout(Duration),
+    #[error("GPU failure: {0}")]
+    Device(String),
+    #[error("{field} = {value} is beyond what the adapter can hold ({limit})")]
+    TooLarge { field: &'static str, value: u64, limit: String },
+}
+
+/// An opened adapter, device and queue.
+pub struct GpuContext {
+    pub adapter: wgpu::Adapter,
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub timestamps: bool,
+    /// Errors the device reported outside an error scope (e.g. device loss), newest last.
+    errors: Arc<Mutex<Vec<String>>>,
+}
+
+fn instance() -> wgpu::Instance {
+    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+}
+
+/// Every adapter wgpu can see under the current `WGPU_BACKEND`.
+pub fn list_adapters() -> Vec<wgpu::AdapterInfo> {
+    let instance = instance();
+    pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all())).iter().map(|a| a.get_info()).collect()
+}
+
+/// Picks an adapter the way wgpu's tools do: `WGPU_BACKEND` filters backends, `WGPU_ADAPTER_NAME`
+/// picks by case-insensitive substring, otherwise the default (high-performance first) adapter.
+fn select_adapter(instance: &wgpu::Instance) -> Result<wgpu::Adapter, GpuError> {
+    if let Ok(wanted) = std::env::var("WGPU_ADAPTER_NAME") {
+        let adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+        let needle = wanted.to_lowercase();
+        let names: Vec<String> = adapters.iter().map(|a| describe(&a.get_info())).collect();
+        return adapters
+            .into_iter()
+            .find(|a| a.get_info().name.to_lowercase().contains(&needle))
+            .ok_or_else(|| GpuError::NoMatchingAdapter {
+                wanted,
+                available: if names.is_empty() { "none".into() } else { names.join(", ") },
+            });
+    }
+    let options = wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::from_env().unwrap_or(wgpu::PowerPreference::HighPerformance),
+        ..Default::default()
+    };
+    pollster::block_on(instance.request_adapter(&options)).map_err(|e| {
+        let backend = std::env::var("WGPU_BACKEND").map(|b| format!(" (WGPU_BACKEND={b})")).unwrap_or_default();
+        GpuError::NoAdapter(format!("{backend}: {e}"))
+    })
+}
+
+/// "name (backend, device type)".
+pub fn describe(info: &wgpu::AdapterInfo) -> String {
+    format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type)
+}
+
+impl GpuContext {
+    pub fn new() -> Result<Self, GpuError> {
+        let instance = instance();
+        let adapter = select_adapter(&instance)?;
+        let info = adapter.get_info();
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        // WebGPU defaults (so every adapter behaves alike), but all the buffer room the adapter has.
+        let adapter_limits = adapter.limits();
+        let limits = wgpu::Limits {
+            max_storage_buffer_binding_size: adapter_limits.max_storage_buffer_binding_size,
+            max_buffer_size: adapter_limits.max_buffer_size,
+            max_storage_buffers_per_shader_stage: adapter_limits.max_storage_buffers_per_shader_stage,
+            ..wgpu::Limits::default()
+        };
+        let desc = wgpu::DeviceDescriptor {
+            label: Some("gpurt"),
+            required_features: if timestamps { wgpu::Features::TIMESTAMP_QUERY } else { wgpu::Features::empty() },
+            required_limits: limits,
+            ..Default::default()
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&desc))
+            .map_err(|e| GpuError::RequestDevice { adapter: describe(&info), message: e.to_string() })?;
+        let errors = Arc::new(Mutex::new(Vec::new()));
+        let sink = errors.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            if let Ok(mut list) = sink.lock() {
+                list.push(e.to_string());
+            }
+        }));
+        Ok(GpuContext { adapter, device, queue, info, timestamps, errors })
+    }
+
+    /// Fails with the first error the device reported since the last call.
+    pub(crate) fn take_error(&self) -> Result<(), GpuError> {
+        let mut list = self.errors.lock().map_err(|_| GpuError::Device("error log poisoned".into()))?;
+        let first = list.drain(..).next();
+        match first {
+            Some(e) => Err(GpuError::Device(e)),
+            None => Ok(()),
+        }
+    }
+
+    pub fn limits(&self) -> wgpu::Limits {
+        self.device.limits()
+    }
+}
+
+/// How long one GPU submission may take before the render fails (default 120 s).
+pub fn gpu_timeout() -> Duration {
+    let secs = std::env::var("GPURT_GPU_TIMEOUT_S").ok().and_then(|s| s.parse::<f64>().ok()).filter(|s| *s > 0.0);
+    Duration::from_secs_f64(secs.unwrap_or(120.0))
+}

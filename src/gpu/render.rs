@@ -1,0 +1,262 @@
+//! The tracing pipeline for one scene variant, and a render dispatched in bands of rows.
+
+use super::{gpu_timeout, GpuContext, GpuError};
+use crate::encode::{Encoded, Params, Status};
+use crate::image_io::Image;
+use crate::shader::{expand, validate, ShaderSource, KERNEL};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use wgpu::util::DeviceExt;
+
+const WORKGROUP: u32 = 8;
+/// Pixel-samples per submission: keeps each submission short (GPU watchdogs) and memory bounded.
+const BAND_BUDGET: u64 = 1 << 18;
+const PIXEL_BYTES: u64 = 16;
+
+/// A compiled kernel variant for one scene's features and override constants.
+pub struct Kernel {
+    pipeline: wgpu::ComputePipeline,
+    pub compile_time: Duration,
+}
+
+/// What the status buffer counted, summed over all bands.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RenderStats {
+    pub n_nan: u64,
+    pub n_stack_overflow: u64,
+    pub n_depth_cap: u64,
+    pub n_rays: u64,
+}
+
+pub struct RenderOutput {
+    pub image: Image,
+    pub stats: RenderStats,
+    /// GPU time inside the tracing passes (timestamp queries), or wall time around dispatch and wait.
+    pub trace_time: Duration,
+    pub trace_timer: &'static str,
+    /// Whole render: uploads, every band, readback.
+    pub total_time: Duration,
+    pub n_bands: u32,
+}
+
+/// Rows per band for this image on this device.
+fn band_rows(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Result<u32, GpuError> {
+    let limits = ctx.limits();
+    let row_bytes = width as u64 * PIXEL_BYTES;
+    let max_rows_binding = (limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) / row_bytes) as u32 / WORKGROUP * WORKGROUP;
+    if max_rows_binding == 0 {
+        let max_width = limits.max_storage_buffer_binding_size / (PIXEL_BYTES * WORKGROUP as u64);
+        return Err(GpuError::TooLarge { field: "width", value: width as u64, limit: format!("at most {max_width} for this adapter's storage buffers") });
+    }
+    let budget_rows = (BAND_BUDGET / (width as u64 * samples as u64)).max(1) as u32;
+    let rows = budget_rows.clamp(WORKGROUP, max_rows_binding.max(WORKGROUP));
+    let n_bands = height.div_ceil(rows);
+    Ok(height.div_ceil(n_bands).div_ceil(WORKGROUP) * WORKGROUP)
+}
+
+/// Checks that the adapter can render an image of this size (exit code 2 territory).
+pub fn check_size(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Result<(), GpuError> {
+    let max_groups = ctx.limits().max_compute_workgroups_per_dimension;
+    if width.div_ceil(WORKGROUP) > max_groups {
+        return Err(GpuError::TooLarge { field: "width", value: width as u64, limit: format!("at most {}", max_groups * WORKGROUP) });
+    }
+    if height.div_ceil(WORKGROUP) > max_groups {
+        return Err(GpuError::TooLarge { field: "height", value: height as u64, limit: format!("at most {}", max_groups * WORKGROUP) });
+    }
+    let pixels = width as u64 * height as u64;
+    if pixels > 1 << 30 {
+        return Err(GpuError::TooLarge { field: "width × height", value: pixels, limit: "at most 2^30 pixels".into() });
+    }
+    band_rows(ctx, width, height, samples).map(|_| ())
+}
+
+/// Runs `f` inside a validation error scope and returns its error, if any.
+fn scoped<T>(ctx: &GpuContext, f: impl FnOnce() -> T) -> Result<T, String> {
+    let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let value = f();
+    match pollster::block_on(scope.pop()) {
+        Some(e) => Err(e.to_string()),
+        None => Ok(value),
+    }
+}
+
+impl Kernel {
+    /// Preprocesses, validates (naga, with real file/line errors) and compiles the scene's variant.
+    pub fn new(ctx: &GpuContext, shaders: &ShaderSource, encoded: &Encoded) -> Result<Self, GpuError> {
+        let start = Instant::now();
+        let expanded = expand(shaders, KERNEL, &encoded.features.defines())?;
+        validate(&expanded)?;
+        let overrides = encoded.overrides();
+        let pipeline = scoped(ctx, || {
+            let module = ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(KERNEL),
+                source: wgpu::ShaderSource::Wgsl(expanded.code.as_str().into()),
+            });
+            ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some("trace"),
+                layout: None,
+                module: &module,
+                entry_point: Some("main"),
+                compilation_options: wgpu::PipelineCompilationOptions { constants: &overrides, zero_initialize_workgroup_memory: true },
+                cache: None,
+            })
+        })
+        .map_err(GpuError::Pipeline)?;
+        Ok(Kernel { pipeline, compile_time: start.elapsed() })
+    }
+
+    /// Traces the image band by band; `progress(done, total)` is called after each band.
+    pub fn render(&self, ctx: &GpuContext, enc: &Encoded, progress: &mut dyn FnMut(u32, u32)) -> Result<RenderOutput, GpuError> {
+        let start = Instant::now();
+        check_size(ctx, enc.width, enc.height, enc.samples)?;
+        let rows = band_rows(ctx, enc.width, enc.height, enc.samples)?;
+        let n_bands = enc.height.div_ceil(rows);
+        let device = &ctx.device;
+        let storage = |label: &str, bytes: &[u8]| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents: bytes, usage: wgpu::BufferUsages::STORAGE })
+        };
+        let plain = |label: &str, size: u64, usage: wgpu::BufferUsages| {
+            device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+        };
+        use wgpu::BufferUsages as U;
+        let band_bytes = rows as u64 * enc.width as u64 * PIXEL_BYTES;
+        let params_buf = plain("params", size_of::<Params>() as u64, U::UNIFORM | U::COPY_DST);
+        let status_buf = plain("status", size_of::<Status>() as u64, U::STORAGE | U::COPY_SRC | U::COPY_DST);
+        let frame_buf = plain("framebuffer", band_bytes, U::STORAGE | U::COPY_SRC);
+        let frame_read = plain("framebuffer readback", band_bytes, U::MAP_READ | U::COPY_DST);
+        let status_read = plain("status readback", size_of::<Status>() as u64, U::MAP_READ | U::COPY_DST);
+
+        let f = enc.features;
+        let mut scene_bufs: Vec<(u32, wgpu::Buffer)> = Vec::new();
+        if f.objects {
+            scene_bufs.push((3, storage("materials", bytemuck::cast_slice(&enc.materials))));
+        }
+        if f.lights {
+            scene_bufs.push((4, storage("lights", bytemuck::cast_slice(&enc.lights))));
+        }
+        if f.spheres {
+            scene_bufs.push((5, storage("spheres", bytemuck::cast_slice(&enc.spheres))));
+        }
+        if f.polygons {
+            scene_bufs.push((6, storage("polygons", bytemuck::cast_slice(&enc.polygons))));
+            scene_bufs.push((7, storage("poly_tris", bytemuck::cast_slice(&enc.poly_tris))));
+        }
+        if f.textures {
+            scene_bufs.push((8, storage("texture_infos", bytemuck::cast_slice(&enc.texture_infos))));
+            scene_bufs.push((9, storage("texels", bytemuck::cast_slice(&enc.texels))));
+        }
+        let mut entries = vec![
+            wgpu::BindGroupEntry { binding: 0, resource: params_buf.as_entire_binding() },
+            wgpu::BindGroupEntry { binding: 1, resource: status_buf.as_entire_binding() },
+            wgpu::BindGroupEntry { binding: 2, resource: frame_buf.as_entire_binding() },
+        ];
+        entries.extend(scene_bufs.iter().map(|(binding, buf)| wgpu::BindGroupEntry { binding: *binding, resource: buf.as_entire_binding() }));
+        let bind_group = scoped(ctx, || {
+            device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("scene"), layout: &self.pipeline.get_bind_group_layout(0), entries: &entries })
+        })
+        .map_err(GpuError::Pipeline)?;
+
+        let timer = ctx.timestamps.then(|| {
+            let set = device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("trace time"), ty: wgpu::QueryType::Timestamp, count: 2 });
+            let resolve = plain("timestamps", 16, U::QUERY_RESOLVE | U::COPY_SRC);
+            let read = plain("timestamps readback", 16, U::MAP_READ | U::COPY_DST);
+            (set, resolve, read)
+        });
+        let period_ns = ctx.queue.get_timestamp_period() as f64;
+
+        let mut image = Image::new(enc.width, enc.height);
+        let mut stats = RenderStats::default();
+        let mut trace_time = Duration::ZERO;
+        for band in 0..n_bands {
+            let y0 = band * rows;
+            let band_height = rows.min(enc.height - y0);
+            let params = Params { band_y0: y0, band_height, ..enc.params };
+            ctx.queue.write_buffer(&params_buf, 0, bytemuck::bytes_of(&params));
+            let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("band") });
+            encoder.clear_buffer(&status_buf, 0, None);
+            {
+                let timestamp_writes = timer.as_ref().map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
+                    query_set: set,
+                    beginning_of_pass_write_index: Some(0),
+                    end_of_pass_write_index: Some(1),
+                });
+                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("trace"), timestamp_writes });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &bind_group, &[]);
+                pass.dispatch_workgroups(enc.width.div_ceil(WORKGROUP), band_height.div_ceil(WORKGROUP), 1);
+            }
+            let used_bytes = band_height as u64 * enc.width as u64 * PIXEL_BYTES;
+            encoder.copy_buffer_to_buffer(&frame_buf, 0, &frame_read, 0, used_bytes);
+            encoder.copy_buffer_to_buffer(&status_buf, 0, &status_read, 0, size_of::<Status>() as u64);
+            if let Some((set, resolve, read)) = &timer {
+                encoder.resolve_query_set(set, 0..2, resolve, 0);
+                encoder.copy_buffer_to_buffer(resolve, 0, read, 0, 16);
+            }
+            let dispatched = Instant::now();
+            let index = ctx.queue.submit([encoder.finish()]);
+            let mut reads: Vec<(&wgpu::Buffer, u64)> = vec![(&frame_read, used_bytes), (&status_read, size_of::<Status>() as u64)];
+            if let Some((_, _, read)) = &timer {
+                reads.push((read, 16));
+            }
+            let mapped: Vec<Arc<AtomicBool>> = reads
+                .iter()
+                .map(|(buf, len)| {
+                    let ok = Arc::new(AtomicBool::new(false));
+                    let flag = ok.clone();
+                    buf.slice(..*len).map_async(wgpu::MapMode::Read, move |r| flag.store(r.is_ok(), Ordering::SeqCst));
+                    ok
+                })
+                .collect();
+            let timeout = gpu_timeout();
+            match device.poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: Some(timeout) }) {
+                Ok(_) => {}
+                Err(wgpu::PollError::Timeout) => return Err(GpuError::Timeout(timeout)),
+                Err(e) => return Err(GpuError::Device(e.to_string())),
+            }
+            let wall = dispatched.elapsed();
+            ctx.take_error()?;
+            if mapped.iter().any(|m| !m.load(Ordering::SeqCst)) {
+                return Err(GpuError::Device("reading back the framebuffer failed".into()));
+            }
+            {
+                let view = frame_read.slice(..used_bytes).get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))?;
+                let texels: &[[f32; 4]] = bytemuck::cast_slice(&view);
+                let dst = &mut image.pixels[(y0 * enc.width) as usize..((y0 + band_height) * enc.width) as usize];
+                for (d, s) in dst.iter_mut().zip(texels) {
+                    *d = [s[0], s[1], s[2]];
+                }
+            }
+            frame_read.unmap();
+            {
+                let view = status_read.slice(..).get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))?;
+                let s: Status = bytemuck::pod_read_unaligned(&view);
+                stats.n_nan += s.n_nan as u64;
+                stats.n_stack_overflow += s.n_stack_overflow as u64;
+                stats.n_depth_cap += s.n_depth_cap as u64;
+                stats.n_rays += s.n_rays as u64;
+            }
+            status_read.unmap();
+            match &timer {
+                Some((_, _, read)) => {
+                    {
+                        let view = read.slice(..).get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))?;
+                        let t: [u64; 2] = bytemuck::pod_read_unaligned(&view);
+                        trace_time += Duration::from_nanos((t[1].saturating_sub(t[0]) as f64 * period_ns) as u64);
+                    }
+                    read.unmap();
+                }
+                None => trace_time += wall,
+            }
+            progress(band + 1, n_bands);
+        }
+        Ok(RenderOutput {
+            image,
+            stats,
+            trace_time,
+            trace_timer: if timer.is_some() { "GPU timestamps" } else { "wall clock" },
+            total_time: start.elapsed(),
+            n_bands,
+        })
+    }
+}

@@ -1,0 +1,67 @@
+//! gpurt: a Whitted-style ray tracer whose tracing runs in a WGSL compute shader through wgpu.
+
+pub mod encode;
+pub mod gpu;
+pub mod image_io;
+pub mod scene;
+pub mod shader;
+
+use std::path::Path;
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("{0}")]
+    Scene(#[from] scene::SceneError),
+    #[error("{0}")]
+    Shader(#[from] shader::ShaderError),
+    #[error("{0}")]
+    Gpu(#[from] gpu::GpuError),
+    #[error("{0}")]
+    Output(#[from] image_io::OutputError),
+}
+
+impl Error {
+    /// Bad input (scene, shader source, sizes, output path) rather than a runtime failure.
+    pub fn is_input_error(&self) -> bool {
+        match self {
+            Error::Scene(_) | Error::Shader(_) => true,
+            Error::Gpu(g) => matches!(g, gpu::GpuError::TooLarge { .. } | gpu::GpuError::Shader(_)),
+            Error::Output(o) => matches!(o, image_io::OutputError::Extension { .. } | image_io::OutputError::MissingDir { .. }),
+        }
+    }
+}
+
+/// Render settings given on the command line; each replaces the scene's `[render]` value.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Overrides {
+    pub width: Option<u32>,
+    pub height: Option<u32>,
+    pub samples: Option<u32>,
+    pub max_depth: Option<u32>,
+}
+
+impl Overrides {
+    pub fn apply(&self, scene: &mut scene::Scene) {
+        let r = &mut scene.render;
+        r.width = self.width.unwrap_or(r.width);
+        r.height = self.height.unwrap_or(r.height);
+        r.samples = self.samples.unwrap_or(r.samples);
+        r.max_depth = self.max_depth.unwrap_or(r.max_depth);
+    }
+}
+
+/// Loads a scene file, or the embedded showcase when `path` is None.
+pub fn load_scene(path: Option<&Path>) -> Result<scene::Scene, Error> {
+    Ok(match path {
+        Some(p) => scene::load_file(p)?,
+        None => scene::showcase()?,
+    })
+}
+
+/// Compiles the scene's kernel variant and renders it.
+pub fn render(ctx: &gpu::GpuContext, scene: &scene::Scene, shaders: &shader::ShaderSource) -> Result<gpu::RenderOutput, Error> {
+    let encoded = encode::encode(scene);
+    gpu::check_size(ctx, encoded.width, encoded.height, encoded.samples)?;
+    let kernel = gpu::Kernel::new(ctx, shaders, &encoded)?;
+    Ok(kernel.render(ctx, &encoded, &mut |_, _| {})?)
+}

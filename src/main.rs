@@ -1,0 +1,167 @@
+//! The gpurt command line: render, info, bench.
+
+mod bench;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use gpurt::gpu::{describe, GpuContext, Kernel};
+use gpurt::shader::ShaderSource;
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "gpurt", version, about = "A Whitted ray tracer running in a WGSL compute shader (wgpu)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene file (or the built-in showcase) to PNG (8-bit sRGB) or EXR (linear float).
+    Render(RenderArgs),
+    /// List the adapters wgpu sees, the one gpurt picks and its limits.
+    Info,
+    /// Time the showcase render (whole command and trace), optionally against POV-Ray.
+    Bench(bench::BenchArgs),
+}
+
+#[derive(clap::Args, Clone)]
+pub struct RenderArgs {
+    /// Scene file (TOML); without it the embedded showcase scene is rendered.
+    scene: Option<PathBuf>,
+    /// Output image; the extension (.png or .exr) picks the format. Default: <scene name>.png.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    width: Option<u32>,
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    height: Option<u32>,
+    /// Samples per pixel (stratified jitter; 1 = pixel centre).
+    #[arg(long, alias = "samples", value_parser = clap::value_parser!(u32).range(1..))]
+    spp: Option<u32>,
+    /// Reflection/refraction depth cap, 0..=10.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=10))]
+    max_depth: Option<u32>,
+    /// Read shaders from this directory instead of the embedded copies.
+    #[arg(long)]
+    shaders: Option<PathBuf>,
+    /// Print nothing but errors.
+    #[arg(short, long)]
+    quiet: bool,
+    /// Print one JSON line of timings and counters to stdout (for benchmarks).
+    #[arg(long)]
+    stats_json: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Render(args) => render(args),
+        Command::Info => info(),
+        Command::Bench(args) => bench::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            let input = e.downcast_ref::<gpurt::Error>().is_some_and(gpurt::Error::is_input_error);
+            ExitCode::from(if input { 2 } else { 1 })
+        }
+    }
+}
+
+fn render(args: RenderArgs) -> anyhow::Result<()> {
+    let start = Instant::now();
+    let mut scene = gpurt::load_scene(args.scene.as_deref())?;
+    gpurt::Overrides { width: args.width, height: args.height, samples: args.spp, max_depth: args.max_depth }.apply(&mut scene);
+    let output = args.output.clone().unwrap_or_else(|| {
+        let stem = args.scene.as_ref().and_then(|p| p.file_stem()).map_or("showcase".into(), |s| s.to_string_lossy().into_owned());
+        PathBuf::from(format!("{stem}.png"))
+    });
+    gpurt::image_io::check_output_path(&output).map_err(gpurt::Error::from)?;
+    let shaders = match &args.shaders {
+        Some(dir) => ShaderSource::Dir(dir.clone()),
+        None => ShaderSource::Embedded,
+    };
+
+    let ctx = GpuContext::new().map_err(gpurt::Error::from)?;
+    let device_ready = start.elapsed();
+    let encoded = gpurt::encode::encode(&scene);
+    gpurt::gpu::check_size(&ctx, encoded.width, encoded.height, encoded.samples).map_err(gpurt::Error::from)?;
+    let kernel = Kernel::new(&ctx, &shaders, &encoded).map_err(gpurt::Error::from)?;
+    let show_progress = !args.quiet && std::io::stderr().is_terminal();
+    let mut progress = |done: u32, total: u32| {
+        if show_progress && total > 1 {
+            eprint!("\rrendering: band {done}/{total}");
+            if done == total {
+                eprint!("\r\x1b[K");
+            }
+            let _ = std::io::stderr().flush();
+        }
+    };
+    let out = kernel.render(&ctx, &encoded, &mut progress).map_err(gpurt::Error::from)?;
+    let s = out.stats;
+    if s.n_nan > 0 || s.n_stack_overflow > 0 {
+        eprintln!("warning: {} non-finite pixels, {} stack overflows (please report: these indicate a bug)", s.n_nan, s.n_stack_overflow);
+    }
+    gpurt::image_io::save(&out.image, &output).map_err(gpurt::Error::from)?;
+    let total = start.elapsed();
+    let mrays = s.n_rays as f64 / out.trace_time.as_secs_f64().max(1e-9) / 1e6;
+    if !args.quiet {
+        eprintln!(
+            "wrote {} ({}x{}, {} spp, depth {}) in {:.0} ms: trace {:.1} ms ({}), {} rays ({mrays:.1} Mrays/s), {} rays cut at the depth cap, on {}",
+            output.display(),
+            encoded.width,
+            encoded.height,
+            encoded.samples,
+            encoded.max_depth,
+            total.as_secs_f64() * 1e3,
+            out.trace_time.as_secs_f64() * 1e3,
+            out.trace_timer,
+            s.n_rays,
+            s.n_depth_cap,
+            describe(&ctx.info)
+        );
+    }
+    if args.stats_json {
+        println!(
+            "{{\"total_s\":{:.6},\"device_s\":{:.6},\"compile_s\":{:.6},\"render_s\":{:.6},\"trace_s\":{:.6},\"trace_timer\":\"{}\",\"rays\":{},\"nan\":{},\"stack_overflow\":{},\"depth_cap\":{},\"adapter\":\"{}\"}}",
+            total.as_secs_f64(),
+            device_ready.as_secs_f64(),
+            kernel.compile_time.as_secs_f64(),
+            out.total_time.as_secs_f64(),
+            out.trace_time.as_secs_f64(),
+            out.trace_timer,
+            s.n_rays,
+            s.n_nan,
+            s.n_stack_overflow,
+            s.n_depth_cap,
+            describe(&ctx.info).replace('"', "'")
+        );
+    }
+    Ok(())
+}
+
+fn info() -> anyhow::Result<()> {
+    let adapters = gpurt::gpu::list_adapters();
+    println!("adapters wgpu sees (WGPU_BACKEND={}):", std::env::var("WGPU_BACKEND").unwrap_or_else(|_| "unset".into()));
+    for a in &adapters {
+        println!("  {} — driver {} {}", describe(a), a.driver, a.driver_info);
+    }
+    if adapters.is_empty() {
+        println!("  none");
+    }
+    let ctx = GpuContext::new().map_err(gpurt::Error::from).context("choosing an adapter")?;
+    let l = ctx.limits();
+    println!("chosen: {}", describe(&ctx.info));
+    println!("  timestamp queries: {}", if ctx.timestamps { "yes" } else { "no" });
+    println!("  max storage buffer binding: {} MiB", l.max_storage_buffer_binding_size >> 20);
+    println!("  max buffer size: {} MiB", l.max_buffer_size >> 20);
+    println!("  max storage buffers per stage: {}", l.max_storage_buffers_per_shader_stage);
+    println!("  max workgroups per dimension: {}", l.max_compute_workgroups_per_dimension);
+    println!("  max invocations per workgroup: {}", l.max_compute_invocations_per_workgroup);
+    Ok(())
+}

@@ -1,0 +1,148 @@
+//! The validated scene, in f64 world coordinates: what the parser produces and every renderer reads.
+
+mod parse;
+mod polygon;
+
+pub use parse::{load_file, parse, showcase, Assets};
+
+use glam::{DVec2, DVec3};
+use std::fmt;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    pub camera: Camera,
+    pub render: RenderSettings,
+    pub lights: Vec<Light>,
+    pub textures: Vec<Texture>,
+    pub materials: Vec<Material>,
+    pub spheres: Vec<Sphere>,
+    pub polygons: Vec<Polygon>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Camera {
+    pub position: DVec3,
+    pub look_at: DVec3,
+    pub up: DVec3,
+    /// Vertical field of view in degrees.
+    pub fov: f64,
+}
+
+impl Camera {
+    /// Orthonormal (right, up, forward) with right = forward × up: +x is on the image's left
+    /// for a camera looking along +z.
+    pub fn basis(&self) -> (DVec3, DVec3, DVec3) {
+        let forward = (self.look_at - self.position).normalize();
+        let right = forward.cross(self.up).normalize();
+        let up = right.cross(forward);
+        (right, up, forward)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    pub samples: u32,
+    pub max_depth: u32,
+    pub background: DVec3,
+    pub ambient: f64,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            width: 640,
+            height: 480,
+            samples: 1,
+            max_depth: MAX_DEPTH,
+            background: DVec3::new(0.05, 0.05, 0.1),
+            ambient: 0.1,
+        }
+    }
+}
+
+/// The deepest reflection/refraction a scene may ask for; the WGSL stack is sized from it.
+pub const MAX_DEPTH: u32 = 10;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Light {
+    pub position: DVec3,
+    pub color: DVec3,
+    pub intensity: f64,
+}
+
+/// A decoded texture: linear RGB, rows from the top of the image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Texture {
+    pub name: String,
+    pub width: u32,
+    pub height: u32,
+    pub texels: Vec<[f32; 3]>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MaterialKind {
+    Phong,
+    Mirror,
+    Glass,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Material {
+    pub name: String,
+    pub kind: MaterialKind,
+    pub color: DVec3,
+    pub texture_ix: Option<usize>,
+    pub ka: f64,
+    pub kd: f64,
+    pub ks: f64,
+    pub shininess: f64,
+    pub reflect: f64,
+    pub ior: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sphere {
+    pub center: DVec3,
+    pub radius: f64,
+    pub material_ix: usize,
+}
+
+/// A planar simple polygon with its triangulation (indices into `vertices`, counter-clockwise
+/// about `normal`) and a 2D frame: first vertex, `u_axis` along the first edge, `v_axis` = normal × u_axis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Polygon {
+    pub vertices: Vec<DVec3>,
+    pub uvs: Vec<DVec2>,
+    pub material_ix: usize,
+    pub normal: DVec3,
+    pub u_axis: DVec3,
+    pub v_axis: DVec3,
+    pub triangles: Vec<[usize; 3]>,
+}
+
+impl Polygon {
+    /// Vertex `i` in the polygon's 2D frame.
+    pub fn local(&self, i: usize) -> DVec2 {
+        let d = self.vertices[i] - self.vertices[0];
+        DVec2::new(d.dot(self.u_axis), d.dot(self.v_axis))
+    }
+}
+
+/// A scene problem, located in the scene file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SceneError {
+    pub file: String,
+    pub line: u32,
+    pub column: u32,
+    pub message: String,
+}
+
+impl fmt::Display for SceneError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}:{}:{}: {}", self.file, self.line, self.column, self.message)
+    }
+}
+
+impl std::error::Error for SceneError {}

@@ -1,0 +1,499 @@
+//! Scene files (TOML) to a validated [`Scene`]: every problem is an error at a line and column.
+
+use super::polygon::build_polygon;
+use super::*;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+type S<T> = Spanned<T>;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScene {
+    camera: S<RawCamera>,
+    render: Option<S<RawRender>>,
+    #[serde(default)]
+    lights: Vec<S<RawLight>>,
+    #[serde(default)]
+    textures: BTreeMap<String, S<String>>,
+    #[serde(default)]
+    materials: BTreeMap<String, S<RawMaterial>>,
+    #[serde(default)]
+    spheres: Vec<S<RawSphere>>,
+    #[serde(default)]
+    polygons: Vec<S<RawPolygon>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCamera {
+    position: S<[f64; 3]>,
+    look_at: S<[f64; 3]>,
+    up: Option<S<[f64; 3]>>,
+    fov: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRender {
+    width: Option<S<u32>>,
+    height: Option<S<u32>>,
+    samples: Option<S<u32>>,
+    max_depth: Option<S<u32>>,
+    background: Option<S<[f64; 3]>>,
+    ambient: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLight {
+    position: S<[f64; 3]>,
+    color: Option<S<[f64; 3]>>,
+    intensity: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMaterial {
+    #[serde(rename = "type")]
+    kind: S<String>,
+    color: Option<S<[f64; 3]>>,
+    texture: Option<S<String>>,
+    ka: Option<S<f64>>,
+    kd: Option<S<f64>>,
+    ks: Option<S<f64>>,
+    shininess: Option<S<f64>>,
+    reflect: Option<S<f64>>,
+    ior: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSphere {
+    center: S<[f64; 3]>,
+    radius: S<f64>,
+    material: S<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPolygon {
+    vertices: S<Vec<[f64; 3]>>,
+    material: S<String>,
+    uv_scale: Option<S<f64>>,
+    uvs: Option<S<Vec<[f64; 2]>>>,
+}
+
+/// Where a scene's relative paths (textures) are read from.
+#[derive(Debug, Clone)]
+pub enum Assets {
+    /// Relative to this directory (the scene file's).
+    Dir(PathBuf),
+    /// Files compiled into the binary, by relative path.
+    Embedded(&'static [(&'static str, &'static [u8])]),
+}
+
+impl Assets {
+    fn read(&self, rel: &str) -> Result<Vec<u8>, String> {
+        match self {
+            Assets::Dir(dir) => {
+                let path = dir.join(rel);
+                std::fs::read(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))
+            }
+            Assets::Embedded(files) => files
+                .iter()
+                .find(|(name, _)| *name == rel)
+                .map(|(_, bytes)| bytes.to_vec())
+                .ok_or_else(|| format!("no embedded file `{rel}`")),
+        }
+    }
+}
+
+const SHOWCASE_TOML: &str = include_str!("../../scenes/showcase.toml");
+const SHOWCASE_ASSETS: &[(&str, &[u8])] = &[
+    ("textures/checker.png", include_bytes!("../../scenes/textures/checker.png")),
+    ("textures/globe.png", include_bytes!("../../scenes/textures/globe.png")),
+];
+
+/// The showcase scene, compiled into the binary (what `gpurt render` draws without a file).
+pub fn showcase() -> Result<Scene, SceneError> {
+    parse(SHOWCASE_TOML, "scenes/showcase.toml", &Assets::Embedded(SHOWCASE_ASSETS))
+}
+
+/// Reads and validates a scene file; textures are read relative to its directory.
+pub fn load_file(path: &Path) -> Result<Scene, SceneError> {
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+        file: shown.clone(),
+        line: 0,
+        column: 0,
+        message: format!("cannot read scene file: {e}"),
+    })?;
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    parse(&text, &shown, &Assets::Dir(dir))
+}
+
+struct Ctx<'a> {
+    file: &'a str,
+    text: &'a str,
+}
+
+impl Ctx<'_> {
+    fn err(&self, span: Range<usize>, message: impl Into<String>) -> SceneError {
+        let (line, column) = line_col(self.text, span.start);
+        SceneError { file: self.file.to_string(), line, column, message: message.into() }
+    }
+
+    fn vec3(&self, v: &S<[f64; 3]>, field: &str) -> Result<DVec3, SceneError> {
+        if v.get_ref().iter().any(|c| !c.is_finite()) {
+            return Err(self.err(v.span(), format!("`{field}` must be finite, got {:?}", v.get_ref())));
+        }
+        Ok(DVec3::from_array(*v.get_ref()))
+    }
+
+    fn color(&self, v: &Option<S<[f64; 3]>>, field: &str, default: DVec3) -> Result<DVec3, SceneError> {
+        let Some(v) = v else { return Ok(default) };
+        let c = self.vec3(v, field)?;
+        if c.min_element() < 0.0 {
+            return Err(self.err(v.span(), format!("`{field}` must not be negative, got {:?}", v.get_ref())));
+        }
+        Ok(c)
+    }
+
+    fn number(&self, v: &Option<S<f64>>, field: &str, default: f64) -> Result<f64, SceneError> {
+        let Some(v) = v else { return Ok(default) };
+        let x = *v.get_ref();
+        if !x.is_finite() {
+            return Err(self.err(v.span(), format!("`{field}` must be finite, got {x}")));
+        }
+        Ok(x)
+    }
+
+    fn non_negative(&self, v: &Option<S<f64>>, field: &str, default: f64) -> Result<f64, SceneError> {
+        let x = self.number(v, field, default)?;
+        match v {
+            Some(s) if x < 0.0 => Err(self.err(s.span(), format!("`{field}` must not be negative, got {x}"))),
+            _ => Ok(x),
+        }
+    }
+}
+
+fn line_col(text: &str, offset: usize) -> (u32, u32) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() as u32 + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) as u32 + 1;
+    (line, column)
+}
+
+/// Levenshtein distance, for "did you mean" hints.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != cb)).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
+}
+
+/// The candidate closest to `word`, if it is close enough to be a likely typo.
+pub(crate) fn closest<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    candidates
+        .into_iter()
+        .map(|c| (edit_distance(word, c), c))
+        .filter(|(d, c)| *d <= (c.len().max(word.len()) / 2).max(1))
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
+}
+
+fn hint(word: &str, candidates: &[&str]) -> String {
+    match closest(word, candidates.iter().copied()) {
+        Some(c) => format!("; did you mean `{c}`?"),
+        None => String::new(),
+    }
+}
+
+/// Adds a "did you mean" to serde's unknown-field message.
+fn explain_toml_error(message: &str) -> String {
+    let message = message.trim_end();
+    let Some(rest) = message.strip_prefix("unknown field `") else {
+        return message.to_string();
+    };
+    let Some((field, expected)) = rest.split_once('`') else {
+        return message.to_string();
+    };
+    let candidates: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
+    format!("{message}{}", hint(field, &candidates))
+}
+
+/// Parses and validates scene text; `file` names it in errors, `assets` resolves its paths.
+pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneError> {
+    let ctx = Ctx { file, text };
+    let raw: RawScene = toml::from_str(text).map_err(|e| {
+        let span = e.span().unwrap_or(0..0);
+        ctx.err(span, explain_toml_error(e.message()))
+    })?;
+
+    let cam = raw.camera.get_ref();
+    let position = ctx.vec3(&cam.position, "camera.position")?;
+    let look_at = ctx.vec3(&cam.look_at, "camera.look_at")?;
+    let up = match &cam.up {
+        Some(u) => ctx.vec3(u, "camera.up")?,
+        None => DVec3::Y,
+    };
+    let fov = ctx.number(&cam.fov, "camera.fov", 50.0)?;
+    if let Some(f) = &cam.fov {
+        if !(fov > 0.0 && fov < 180.0) {
+            return Err(ctx.err(f.span(), format!("`camera.fov` must be in (0, 180) degrees, got {fov}")));
+        }
+    }
+    let forward = look_at - position;
+    if forward.length() <= 1e-12 * position.length().max(1.0) {
+        return Err(ctx.err(cam.look_at.span(), "`camera.look_at` must differ from `camera.position`"));
+    }
+    let up_span = cam.up.as_ref().map_or(raw.camera.span(), |u| u.span());
+    if up.length() == 0.0 {
+        return Err(ctx.err(up_span, "`camera.up` must not be zero"));
+    }
+    if forward.normalize().cross(up.normalize()).length() < 1e-9 {
+        return Err(ctx.err(up_span, "`camera.up` must not be parallel to the view direction"));
+    }
+    let camera = Camera { position, look_at, up, fov };
+
+    let mut render = RenderSettings::default();
+    if let Some(r) = &raw.render {
+        let r = r.get_ref();
+        if let Some(w) = &r.width {
+            render.width = positive_int(&ctx, w, "render.width")?;
+        }
+        if let Some(h) = &r.height {
+            render.height = positive_int(&ctx, h, "render.height")?;
+        }
+        if let Some(s) = &r.samples {
+            render.samples = positive_int(&ctx, s, "render.samples")?;
+        }
+        if let Some(d) = &r.max_depth {
+            if *d.get_ref() > MAX_DEPTH {
+                return Err(ctx.err(d.span(), format!("`render.max_depth` must be 0..={MAX_DEPTH}, got {}", d.get_ref())));
+            }
+            render.max_depth = *d.get_ref();
+        }
+        render.background = ctx.color(&r.background, "render.background", render.background)?;
+        render.ambient = ctx.non_negative(&r.ambient, "render.ambient", render.ambient)?;
+    }
+
+    let mut lights = Vec::new();
+    for (i, l) in raw.lights.iter().enumerate() {
+        let l = l.get_ref();
+        lights.push(Light {
+            position: ctx.vec3(&l.position, &format!("lights[{i}].position"))?,
+            color: ctx.color(&l.color, &format!("lights[{i}].color"), DVec3::ONE)?,
+            intensity: ctx.non_negative(&l.intensity, &format!("lights[{i}].intensity"), 1.0)?,
+        });
+    }
+
+    let mut textures = Vec::new();
+    for (name, path) in &raw.textures {
+        textures.push(load_texture(name, path.get_ref(), assets).map_err(|m| ctx.err(path.span(), m))?);
+    }
+    let texture_names: Vec<&str> = raw.textures.keys().map(String::as_str).collect();
+
+    let mut materials = Vec::new();
+    for (name, m) in &raw.materials {
+        materials.push(build_material(&ctx, name, m, &texture_names)?);
+    }
+    let material_names: Vec<&str> = raw.materials.keys().map(String::as_str).collect();
+    let material_ix = |m: &S<String>| -> Result<usize, SceneError> {
+        material_names.iter().position(|n| n == m.get_ref()).ok_or_else(|| {
+            let known = if material_names.is_empty() {
+                " (the scene defines no [materials])".to_string()
+            } else {
+                hint(m.get_ref(), &material_names)
+            };
+            ctx.err(m.span(), format!("unknown material `{}`{known}", m.get_ref()))
+        })
+    };
+
+    let mut spheres = Vec::new();
+    for (i, s) in raw.spheres.iter().enumerate() {
+        let s = s.get_ref();
+        let center = ctx.vec3(&s.center, &format!("spheres[{i}].center"))?;
+        let radius = *s.radius.get_ref();
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(ctx.err(s.radius.span(), format!("`spheres[{i}].radius` must be positive and finite, got {radius}")));
+        }
+        spheres.push(Sphere { center, radius, material_ix: material_ix(&s.material)? });
+    }
+
+    let mut polygons = Vec::new();
+    for (i, p) in raw.polygons.iter().enumerate() {
+        let p = p.get_ref();
+        let field = format!("polygons[{i}]");
+        let mut vertices = Vec::new();
+        for v in p.vertices.get_ref() {
+            if v.iter().any(|c| !c.is_finite()) {
+                return Err(ctx.err(p.vertices.span(), format!("`{field}.vertices` must be finite, got {v:?}")));
+            }
+            vertices.push(DVec3::from_array(*v));
+        }
+        let uvs = match &p.uvs {
+            Some(uvs) => {
+                if p.uv_scale.is_some() {
+                    return Err(ctx.err(uvs.span(), format!("`{field}`: give either `uvs` or `uv_scale`, not both")));
+                }
+                if uvs.get_ref().len() != vertices.len() {
+                    return Err(ctx.err(
+                        uvs.span(),
+                        format!("`{field}.uvs` has {} entries but there are {} vertices", uvs.get_ref().len(), vertices.len()),
+                    ));
+                }
+                if uvs.get_ref().iter().flatten().any(|c| !c.is_finite()) {
+                    return Err(ctx.err(uvs.span(), format!("`{field}.uvs` must be finite")));
+                }
+                Some(uvs.get_ref().iter().map(|uv| DVec2::from_array(*uv)).collect())
+            }
+            None => None,
+        };
+        let uv_scale = ctx.number(&p.uv_scale, &format!("{field}.uv_scale"), 1.0)?;
+        if let Some(s) = &p.uv_scale {
+            if uv_scale <= 0.0 {
+                return Err(ctx.err(s.span(), format!("`{field}.uv_scale` must be positive, got {uv_scale}")));
+            }
+        }
+        let material_ix = material_ix(&p.material)?;
+        let poly = build_polygon(vertices, uvs, uv_scale, material_ix)
+            .map_err(|m| ctx.err(p.vertices.span(), format!("`{field}.vertices`: {m}")))?;
+        polygons.push(poly);
+    }
+
+    Ok(Scene { camera, render, lights, textures, materials, spheres, polygons })
+}
+
+fn positive_int(ctx: &Ctx, v: &S<u32>, field: &str) -> Result<u32, SceneError> {
+    match *v.get_ref() {
+        0 => Err(ctx.err(v.span(), format!("`{field}` must be at least 1"))),
+        n => Ok(n),
+    }
+}
+
+const MATERIAL_TYPES: &[&str] = &["phong", "mirror", "glass"];
+
+fn build_material(ctx: &Ctx, name: &str, m: &S<RawMaterial>, textures: &[&str]) -> Result<Material, SceneError> {
+    let r = m.get_ref();
+    let field = format!("materials.{name}");
+    let kind = match r.kind.get_ref().as_str() {
+        "phong" => MaterialKind::Phong,
+        "mirror" => MaterialKind::Mirror,
+        "glass" => MaterialKind::Glass,
+        other => {
+            return Err(ctx.err(
+                r.kind.span(),
+                format!("`{field}.type` must be \"phong\", \"mirror\" or \"glass\", got \"{other}\"{}", hint(other, MATERIAL_TYPES)),
+            ))
+        }
+    };
+    let allowed: &[&str] = match kind {
+        MaterialKind::Phong => &["color", "texture", "ka", "kd", "ks", "shininess", "reflect"],
+        MaterialKind::Mirror => &["color"],
+        MaterialKind::Glass => &["color", "ior"],
+    };
+    let given: [(&str, Option<Range<usize>>); 8] = [
+        ("color", r.color.as_ref().map(|s| s.span())),
+        ("texture", r.texture.as_ref().map(|s| s.span())),
+        ("ka", r.ka.as_ref().map(|s| s.span())),
+        ("kd", r.kd.as_ref().map(|s| s.span())),
+        ("ks", r.ks.as_ref().map(|s| s.span())),
+        ("shininess", r.shininess.as_ref().map(|s| s.span())),
+        ("reflect", r.reflect.as_ref().map(|s| s.span())),
+        ("ior", r.ior.as_ref().map(|s| s.span())),
+    ];
+    for (key, span) in given {
+        if let Some(span) = span {
+            if !allowed.contains(&key) {
+                return Err(ctx.err(
+                    span,
+                    format!("`{field}.{key}` does not apply to a {} material (it takes {})", r.kind.get_ref(), allowed.join(", ")),
+                ));
+            }
+        }
+    }
+    let texture_ix = match &r.texture {
+        Some(t) => Some(textures.iter().position(|n| n == t.get_ref()).ok_or_else(|| {
+            ctx.err(t.span(), format!("unknown texture `{}` in `{field}.texture`{}", t.get_ref(), hint(t.get_ref(), textures)))
+        })?),
+        None => None,
+    };
+    let reflect = ctx.non_negative(&r.reflect, &format!("{field}.reflect"), 0.0)?;
+    if let (Some(s), true) = (&r.reflect, reflect > 1.0) {
+        return Err(ctx.err(s.span(), format!("`{field}.reflect` must be in [0, 1], got {reflect}")));
+    }
+    let ior = ctx.number(&r.ior, &format!("{field}.ior"), 1.5)?;
+    if let (Some(s), true) = (&r.ior, ior <= 0.0) {
+        return Err(ctx.err(s.span(), format!("`{field}.ior` must be positive, got {ior}")));
+    }
+    let default_color = match kind {
+        MaterialKind::Mirror => DVec3::new(0.9, 0.9, 0.9),
+        _ => DVec3::ONE,
+    };
+    Ok(Material {
+        name: name.to_string(),
+        kind,
+        color: ctx.color(&r.color, &format!("{field}.color"), default_color)?,
+        texture_ix,
+        ka: ctx.non_negative(&r.ka, &format!("{field}.ka"), 1.0)?,
+        kd: ctx.non_negative(&r.kd, &format!("{field}.kd"), 0.8)?,
+        ks: ctx.non_negative(&r.ks, &format!("{field}.ks"), 0.5)?,
+        shininess: ctx.non_negative(&r.shininess, &format!("{field}.shininess"), 32.0)?,
+        reflect,
+        ior,
+    })
+}
+
+fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+fn load_texture(name: &str, rel: &str, assets: &Assets) -> Result<Texture, String> {
+    let bytes = assets.read(rel).map_err(|e| format!("texture `{name}`: {e}"))?;
+    let format = image::guess_format(&bytes).map_err(|_| format!("texture `{name}`: {rel} is not a PNG or JPEG image"))?;
+    if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Jpeg) {
+        return Err(format!("texture `{name}`: {rel} is {format:?}; textures must be PNG or JPEG"));
+    }
+    let img = image::load_from_memory_with_format(&bytes, format)
+        .map_err(|e| format!("texture `{name}`: cannot decode {rel}: {e}"))?
+        .to_rgb8();
+    let lut: Vec<f32> = (0..256).map(|i| srgb_to_linear(i as f32 / 255.0)).collect();
+    let texels = img.pixels().map(|p| [lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize]]).collect();
+    Ok(Texture { name: name.to_string(), width: img.width(), height: img.height(), texels })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closest_key_hints() {
+        assert_eq!(closest("colr", ["color", "ka", "kd"]), Some("color"));
+        assert_eq!(closest("zzzzzz", ["color", "ka"]), None);
+        let m = explain_toml_error("unknown field `radus`, expected one of `center`, `radius`, `material`");
+        assert!(m.ends_with("did you mean `radius`?"), "{m}");
+    }
+
+    #[test]
+    fn line_and_column() {
+        assert_eq!(line_col("ab\ncd", 4), (2, 2));
+        assert_eq!(line_col("x", 0), (1, 1));
+    }
+}

@@ -1,0 +1,322 @@
+//! WGSL sources: the embedded shaders or a directory, a small `#include`/`#ifdef` preprocessor
+//! that keeps a line map, and naga validation whose errors point at the real file and line.
+
+use std::collections::BTreeSet;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// The kernel every render uses.
+pub const KERNEL: &str = "trace.wgsl";
+
+/// The shaders compiled into the binary; hot reload reads the same names from a directory.
+pub const EMBEDDED: &[(&str, &str)] = &[
+    ("common.wgsl", include_str!("../shaders/common.wgsl")),
+    ("intersect.wgsl", include_str!("../shaders/intersect.wgsl")),
+    ("shade.wgsl", include_str!("../shaders/shade.wgsl")),
+    ("trace.wgsl", include_str!("../shaders/trace.wgsl")),
+];
+
+/// Every feature switch a kernel variant may define; see [`crate::encode::Features`].
+pub const FEATURES: &[&str] = &[
+    "HAS_OBJECTS",
+    "HAS_SPHERES",
+    "HAS_POLYGONS",
+    "HAS_LIGHTS",
+    "HAS_TEXTURES",
+    "HAS_BOUNCES",
+    "HAS_GLASS",
+];
+
+/// Where shader files come from.
+#[derive(Debug, Clone)]
+pub enum ShaderSource {
+    Embedded,
+    Dir(PathBuf),
+}
+
+impl ShaderSource {
+    fn read(&self, name: &str) -> Result<String, String> {
+        match self {
+            ShaderSource::Embedded => EMBEDDED
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, s)| s.to_string())
+                .ok_or_else(|| format!("no embedded shader named `{name}`")),
+            ShaderSource::Dir(dir) => {
+                let path = dir.join(name);
+                std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))
+            }
+        }
+    }
+
+    /// The path a diagnostic shows for `name`.
+    fn display_path(&self, name: &str) -> String {
+        match self {
+            ShaderSource::Embedded => format!("shaders/{name}"),
+            ShaderSource::Dir(dir) => dir.join(name).display().to_string(),
+        }
+    }
+}
+
+/// Where one line of expanded source came from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LineOrigin {
+    pub file: String,
+    pub line: u32,
+}
+
+/// Preprocessed WGSL with the origin of every output line.
+#[derive(Debug, Clone)]
+pub struct Expanded {
+    pub code: String,
+    pub lines: Vec<LineOrigin>,
+    /// Every file that was read, for watchers.
+    pub files: Vec<String>,
+}
+
+/// A shader problem, located in the file a user edits.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ShaderError {
+    pub file: String,
+    pub line: u32,
+    pub column: u32,
+    pub message: String,
+    /// The offending source line with a caret under the column, when known.
+    pub snippet: String,
+}
+
+impl fmt::Display for ShaderError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}:{}:{}: {}", self.file, self.line, self.column, self.message)?;
+        if !self.snippet.is_empty() {
+            write!(f, "\n{}", self.snippet)?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for ShaderError {}
+
+/// Expands `#include "file"` (once per file), `#ifdef`, `#ifndef`, `#else` and `#endif`.
+pub fn expand(source: &ShaderSource, entry: &str, defines: &BTreeSet<String>) -> Result<Expanded, ShaderError> {
+    let mut out = Expanded { code: String::new(), lines: Vec::new(), files: Vec::new() };
+    let mut stack = Vec::new();
+    expand_file(source, entry, defines, &mut out, &mut stack, None)?;
+    Ok(out)
+}
+
+fn expand_file(
+    source: &ShaderSource,
+    name: &str,
+    defines: &BTreeSet<String>,
+    out: &mut Expanded,
+    stack: &mut Vec<String>,
+    included_at: Option<&LineOrigin>,
+) -> Result<(), ShaderError> {
+    let shown = source.display_path(name);
+    let at_include = |message: String| match included_at {
+        Some(o) => ShaderError { file: o.file.clone(), line: o.line, column: 1, message, snippet: String::new() },
+        None => ShaderError { file: shown.clone(), line: 1, column: 1, message, snippet: String::new() },
+    };
+    if stack.iter().any(|s| s == name) {
+        return Err(at_include(format!("`{name}` includes itself (through {})", stack.join(" -> "))));
+    }
+    if out.files.contains(&shown) {
+        return Ok(());
+    }
+    let text = source.read(name).map_err(at_include)?;
+    out.files.push(shown.clone());
+    stack.push(name.to_string());
+    // Each entry: (this branch is active, some branch of this #if was taken, where it opened).
+    let mut conds: Vec<(bool, bool, u32)> = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line_no = i as u32 + 1;
+        let origin = LineOrigin { file: shown.clone(), line: line_no };
+        let err = |column: usize, message: String| ShaderError {
+            file: shown.clone(),
+            line: line_no,
+            column: column as u32 + 1,
+            message,
+            snippet: caret(raw, column),
+        };
+        let active = conds.iter().all(|c| c.0);
+        let trimmed = raw.trim_start();
+        let indent = raw.len() - trimmed.len();
+        if let Some(directive) = trimmed.strip_prefix('#') {
+            let mut words = directive.split_whitespace();
+            let word = words.next().unwrap_or("");
+            let arg = words.next();
+            match (word, arg) {
+                ("ifdef" | "ifndef", Some(flag)) => {
+                    let on = defines.contains(flag) == (word == "ifdef");
+                    conds.push((on, on, line_no));
+                }
+                ("else", None) => match conds.last_mut() {
+                    Some(c) => {
+                        c.0 = !c.1;
+                        c.1 = true;
+                    }
+                    None => return Err(err(indent, "`#else` without `#ifdef`".into())),
+                },
+                ("endif", None) => {
+                    if conds.pop().is_none() {
+                        return Err(err(indent, "`#endif` without `#ifdef`".into()));
+                    }
+                }
+                ("include", Some(arg)) if active => {
+                    let inc = arg.trim_matches('"');
+                    if inc.len() + 2 != arg.len() || !arg.starts_with('"') {
+                        return Err(err(indent, "expected `#include \"file.wgsl\"`".into()));
+                    }
+                    expand_file(source, inc, defines, out, stack, Some(&origin))?;
+                }
+                ("include", Some(_)) => {}
+                _ => return Err(err(indent, format!("unknown or malformed directive `#{}`", directive.trim()))),
+            }
+            continue;
+        }
+        if active {
+            out.code.push_str(raw);
+            out.code.push('\n');
+            out.lines.push(origin);
+        }
+    }
+    if let Some(&(_, _, opened)) = conds.last() {
+        return Err(ShaderError {
+            file: shown,
+            line: opened,
+            column: 1,
+            message: "`#ifdef` is never closed with `#endif`".into(),
+            snippet: String::new(),
+        });
+    }
+    stack.pop();
+    Ok(())
+}
+
+fn caret(line: &str, column: usize) -> String {
+    format!("  | {line}\n  | {}^", " ".repeat(column.min(line.len())))
+}
+
+/// Parses and validates expanded WGSL with naga; errors name the real file and line.
+pub fn validate(expanded: &Expanded) -> Result<naga::Module, ShaderError> {
+    let module = naga::front::wgsl::parse_str(&expanded.code).map_err(|e| {
+        let span = e.labels().next().map(|(s, _)| s);
+        let label = e.labels().next().map(|(_, l)| l.to_string()).unwrap_or_default();
+        let mut message = e.message().to_string();
+        if !label.is_empty() && label != message {
+            message = format!("{message} ({label})");
+        }
+        locate(expanded, span, message)
+    })?;
+    let mut validator = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all());
+    validator.validate(&module).map_err(|e| {
+        let span = e.spans().next().map(|(s, _)| *s);
+        let mut message = e.as_inner().to_string();
+        let mut source: &dyn std::error::Error = e.as_inner();
+        while let Some(next) = source.source() {
+            message = format!("{message}: {next}");
+            source = next;
+        }
+        locate(expanded, span, message)
+    })?;
+    Ok(module)
+}
+
+fn locate(expanded: &Expanded, span: Option<naga::Span>, message: String) -> ShaderError {
+    let fallback = || ShaderError {
+        file: expanded.files.first().cloned().unwrap_or_default(),
+        line: 0,
+        column: 0,
+        message: message.clone(),
+        snippet: String::new(),
+    };
+    let Some(span) = span.filter(|s| s.is_defined()) else {
+        return fallback();
+    };
+    let loc = span.location(&expanded.code);
+    let Some(origin) = expanded.lines.get(loc.line_number.saturating_sub(1) as usize) else {
+        return fallback();
+    };
+    let text = expanded.code.lines().nth(loc.line_number.saturating_sub(1) as usize).unwrap_or("");
+    ShaderError {
+        file: origin.file.clone(),
+        line: origin.line,
+        column: loc.line_position,
+        message,
+        snippet: caret(text, loc.line_position.saturating_sub(1) as usize),
+    }
+}
+
+/// The shader directory of a source checkout, if the binary runs inside one.
+pub fn repo_shader_dir() -> Option<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    dir.join(KERNEL).is_file().then_some(dir)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn defines(list: &[&str]) -> BTreeSet<String> {
+        list.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn every_feature_combination_validates() {
+        for mask in 0u32..(1 << FEATURES.len()) {
+            let set: BTreeSet<String> = FEATURES
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| mask & (1 << i) != 0)
+                .map(|(_, f)| f.to_string())
+                .collect();
+            let expanded = expand(&ShaderSource::Embedded, KERNEL, &set).expect("expand");
+            if let Err(e) = validate(&expanded) {
+                panic!("variant {set:?} fails validation:\n{e}");
+            }
+        }
+    }
+
+    #[test]
+    fn disk_shaders_match_embedded() {
+        let dir = repo_shader_dir().expect("run inside the repository");
+        for (name, text) in EMBEDDED {
+            assert_eq!(std::fs::read_to_string(dir.join(name)).unwrap(), *text, "{name}");
+        }
+    }
+
+    #[test]
+    fn errors_point_at_the_included_file() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("main.wgsl"), "#include \"lib.wgsl\"\nfn main() {}\n").unwrap();
+        std::fs::write(dir.path().join("lib.wgsl"), "// lib\nfn f() -> f32 {\n    return 1.0 +;\n}\n").unwrap();
+        let src = ShaderSource::Dir(dir.path().to_path_buf());
+        let expanded = expand(&src, "main.wgsl", &defines(&[])).unwrap();
+        let err = validate(&expanded).unwrap_err();
+        assert!(err.file.ends_with("lib.wgsl"), "{err}");
+        assert_eq!(err.line, 3, "{err}");
+        assert!(err.snippet.contains("return 1.0 +;"), "{err}");
+    }
+
+    #[test]
+    fn conditionals_and_bad_directives() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("a.wgsl"), "#ifdef X\nx\n#else\ny\n#endif\n#ifndef X\nz\n#endif\n").unwrap();
+        let src = ShaderSource::Dir(dir.path().to_path_buf());
+        let on = expand(&src, "a.wgsl", &defines(&["X"])).unwrap();
+        assert_eq!(on.code, "x\n");
+        assert_eq!(on.lines[0].line, 2);
+        let off = expand(&src, "a.wgsl", &defines(&[])).unwrap();
+        assert_eq!(off.code, "y\nz\n");
+        std::fs::write(dir.path().join("b.wgsl"), "#ifdef X\n").unwrap();
+        assert!(expand(&src, "b.wgsl", &defines(&[])).unwrap_err().message.contains("never closed"));
+        std::fs::write(dir.path().join("c.wgsl"), "ok\n#pragma once\n").unwrap();
+        assert_eq!(expand(&src, "c.wgsl", &defines(&[])).unwrap_err().line, 2);
+        std::fs::write(dir.path().join("d.wgsl"), "#include \"d.wgsl\"\n").unwrap();
+        assert!(expand(&src, "d.wgsl", &defines(&[])).unwrap_err().message.contains("includes itself"));
+        std::fs::write(dir.path().join("e.wgsl"), "#include \"missing.wgsl\"\n").unwrap();
+        let missing = expand(&src, "e.wgsl", &defines(&[])).unwrap_err();
+        assert!(missing.file.ends_with("e.wgsl") && missing.line == 1, "{missing}");
+    }
+}
