@@ -7,6 +7,8 @@ const MATERIAL_MIRROR: u32 = 1u;
 const MATERIAL_GLASS: u32 = 2u;
 const NO_TEXTURE: u32 = 0xffffffffu;
 const NO_PRIM: u32 = 0xffffffffu;
+// Polygon flag: the polygon is exactly its 2D bounding box, so the box test is the inside test.
+const POLYGON_RECT: u32 = 1u;
 const INF: f32 = 3.4028235e38;
 const PI: f32 = 3.14159265358979;
 
@@ -71,7 +73,8 @@ struct Sphere {
 }
 
 // A planar polygon: plane through `origin` (its first vertex) with a 2D frame (u_axis, v_axis),
-// covered by n_tris triangles of `poly_tris` starting at first_tri_ix.
+// covered by n_tris triangles of `poly_tris` starting at first_tri_ix; `bbox` (min.xy, max.xy)
+// bounds it in that frame and rejects most rays that hit the plane before any triangle is read.
 struct Polygon {
     origin: vec3<f32>,
     material_ix: u32,
@@ -80,7 +83,8 @@ struct Polygon {
     u_axis: vec3<f32>,
     n_tris: u32,
     v_axis: vec3<f32>,
-    _pad0: u32,
+    flags: u32,
+    bbox: vec4<f32>,
 }
 
 // One triangle of a polygon's triangulation in the polygon's 2D frame. Line i (a, b, c, 1/L_i(v_i))
@@ -136,7 +140,7 @@ struct Ray {
 struct Hit {
     t: f32,
     prim_ix: u32,
-    tri_ix: u32,
+    // Hit position in a polygon's 2D frame.
     local: vec2<f32>,
 }
 

@@ -54,6 +54,14 @@ fn inside_tri(tri: PolyTri, local: vec2<f32>) -> bool {
     return e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0;
 }
 
+// Whether `local` lies in the polygon: its bounding box first, then its triangles.
+fn inside_polygon(poly: Polygon, local: vec2<f32>) -> bool {
+    if any(local < poly.bbox.xy) || any(local > poly.bbox.zw) {
+        return false;
+    }
+    return (poly.flags & POLYGON_RECT) != 0u || find_tri(poly, local) != NO_PRIM;
+}
+
 // The triangle of `poly` containing `local`, or NO_PRIM.
 fn find_tri(poly: Polygon, local: vec2<f32>) -> u32 {
     for (var k = 0u; k < poly.n_tris; k++) {
@@ -67,12 +75,12 @@ fn find_tri(poly: Polygon, local: vec2<f32>) -> u32 {
 #endif
 
 fn closest_hit(ray: Ray) -> Hit {
-    var best = Hit(INF, NO_PRIM, NO_PRIM, vec2<f32>(0.0));
+    var best = Hit(INF, NO_PRIM, vec2<f32>(0.0));
 #ifdef HAS_SPHERES
     for (var i = 0u; i < n_spheres; i++) {
         let t = intersect_sphere(spheres[i], i, ray);
         if t < best.t {
-            best = Hit(t, i, NO_PRIM, vec2<f32>(0.0));
+            best = Hit(t, i, vec2<f32>(0.0));
         }
     }
 #endif
@@ -82,11 +90,8 @@ fn closest_hit(ray: Ray) -> Hit {
         let poly = polygons[i];
         let plane = intersect_plane(poly, ray);
         // NaN (ray parallel to the plane) fails both comparisons.
-        if prim_ix != ray.origin_prim_ix && plane.x > 0.0 && plane.x < best.t {
-            let tri_ix = find_tri(poly, plane.yz);
-            if tri_ix != NO_PRIM {
-                best = Hit(plane.x, prim_ix, tri_ix, plane.yz);
-            }
+        if prim_ix != ray.origin_prim_ix && plane.x > 0.0 && plane.x < best.t && inside_polygon(poly, plane.yz) {
+            best = Hit(plane.x, prim_ix, plane.yz);
         }
     }
 #endif
@@ -106,10 +111,8 @@ fn any_hit(ray: Ray, t_max: f32) -> bool {
     for (var i = 0u; i < n_polygons; i++) {
         let poly = polygons[i];
         let plane = intersect_plane(poly, ray);
-        if n_spheres + i != ray.origin_prim_ix && plane.x > 0.0 && plane.x < t_max {
-            if find_tri(poly, plane.yz) != NO_PRIM {
-                return true;
-            }
+        if n_spheres + i != ray.origin_prim_ix && plane.x > 0.0 && plane.x < t_max && inside_polygon(poly, plane.yz) {
+            return true;
         }
     }
 #endif

@@ -39,7 +39,13 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
     surf.n = poly.normal;
     surf.material_ix = poly.material_ix;
 #ifdef HAS_TEXTURES
-    let tri = poly_tris[hit.tri_ix];
+    // Texture coordinates interpolate over the triangle holding the hit (the first if rounding
+    // puts a hit on the polygon's border outside all of them).
+    var tri_ix = find_tri(poly, hit.local);
+    if tri_ix == NO_PRIM {
+        tri_ix = poly.first_tri_ix;
+    }
+    let tri = poly_tris[tri_ix];
     let b0 = (tri.l0.x * hit.local.x + tri.l0.y * hit.local.y + tri.l0.z) * tri.l0.w;
     let b1 = (tri.l1.x * hit.local.x + tri.l1.y * hit.local.y + tri.l1.z) * tri.l1.w;
     let b2 = 1.0 - b0 - b1;

@@ -14,42 +14,40 @@ struct PendingRay {
 // The ray tree is walked depth-first: a hit's first child continues the walk at once, a second
 // child (glass splitting into reflection and refraction) waits on the stack. Pushes happen only
 // at branch points of the current path, so depth <= MAX_DEPTH bounds the stack by STACK_SIZE.
-struct TraceState {
-    radiance: vec3<f32>,
+// The walk's state lives in separate private variables, not one struct: only the stack is
+// indexed dynamically, so the compiler can keep everything else in registers.
+var<private> radiance: vec3<f32>;
 #ifdef HAS_BOUNCES
-    has_next: bool,
-    next: PendingRay,
-    n_stack: u32,
-    stack: array<PendingRay, STACK_SIZE>,
-#endif
-}
+var<private> has_next: bool;
+var<private> next: PendingRay;
+var<private> n_stack: u32;
+var<private> stack: array<PendingRay, STACK_SIZE>;
 
-#ifdef HAS_BOUNCES
-fn emit(st: ptr<function, TraceState>, child: PendingRay) {
+fn emit(child: PendingRay) {
     if max(child.weight.x, max(child.weight.y, child.weight.z)) <= 0.0 {
         return;
     }
     if child.depth > max_depth {
-        (*st).radiance += child.weight * params.background;
+        radiance += child.weight * params.background;
         n_depth_cap += 1u;
         return;
     }
-    if !(*st).has_next {
-        (*st).next = child;
-        (*st).has_next = true;
+    if !has_next {
+        next = child;
+        has_next = true;
         return;
     }
-    if (*st).n_stack >= STACK_SIZE {
+    if n_stack >= STACK_SIZE {
         n_stack_overflow += 1u;
         return;
     }
-    (*st).stack[(*st).n_stack] = child;
-    (*st).n_stack += 1u;
+    stack[n_stack] = child;
+    n_stack += 1u;
 }
 #endif
 
 #ifdef HAS_OBJECTS
-fn shade_hit(st: ptr<function, TraceState>, cur: PendingRay, hit: Hit) {
+fn shade_hit(cur: PendingRay, hit: Hit) {
     let surf = surface_at(cur.ray, hit);
     let mat = materials[surf.material_ix];
     let front = dot(cur.ray.dir, surf.n) < 0.0;
@@ -57,7 +55,7 @@ fn shade_hit(st: ptr<function, TraceState>, cur: PendingRay, hit: Hit) {
     var reflect_weight = vec3<f32>(0.0);
     if mat.kind == MATERIAL_PHONG {
         let local = shade_phong(mat, surf, n_f, -cur.ray.dir, hit.prim_ix);
-        (*st).radiance += cur.weight * ((1.0 - mat.reflect) * local);
+        radiance += cur.weight * ((1.0 - mat.reflect) * local);
         reflect_weight = cur.weight * mat.reflect;
     }
 #ifdef HAS_BOUNCES
@@ -68,32 +66,34 @@ fn shade_hit(st: ptr<function, TraceState>, cur: PendingRay, hit: Hit) {
 #ifdef HAS_GLASS
     if mat.kind == MATERIAL_GLASS {
         let eta = select(mat.ior, 1.0 / mat.ior, front);
-        let sin2_t = eta * eta * max(0.0, 1.0 - cos_i * cos_i);
+        // cos²(t) = 1 - eta²·sin²(i), arranged so it is exact for eta = 1 and keeps its precision
+        // at grazing incidence (no 1 - sin² cancellation).
+        let eta2 = eta * eta;
+        let cos2_t = (1.0 - eta2) + eta2 * (cos_i * cos_i);
         var f = 1.0;
-        if sin2_t < 1.0 {
-            let cos_t = sqrt(1.0 - sin2_t);
+        if cos2_t > 0.0 {
+            let cos_t = sqrt(cos2_t);
             f = fresnel(cos_i, cos_t, eta);
             let t_dir = normalize(eta * cur.ray.dir + (eta * cos_i - cos_t) * n_f);
             let tint = select(vec3<f32>(1.0), mat.color, front);
             let refracted = Ray(offset_ray(surf.p, -n_f), t_dir, hit.prim_ix, front);
-            emit(st, PendingRay(refracted, cur.weight * ((1.0 - f) * tint), cur.depth + 1u));
+            emit(PendingRay(refracted, cur.weight * ((1.0 - f) * tint), cur.depth + 1u));
         }
         reflect_weight = cur.weight * f;
     }
 #endif
     let r_dir = cur.ray.dir + (2.0 * cos_i) * n_f;
     let reflected = Ray(offset_ray(surf.p, n_f), r_dir, hit.prim_ix, !front);
-    emit(st, PendingRay(reflected, reflect_weight, cur.depth + 1u));
+    emit(PendingRay(reflected, reflect_weight, cur.depth + 1u));
 #endif
 }
 #endif
 
 fn trace_path(primary: Ray) -> vec3<f32> {
-    var st: TraceState;
-    st.radiance = vec3<f32>(0.0);
+    radiance = vec3<f32>(0.0);
 #ifdef HAS_BOUNCES
-    st.has_next = false;
-    st.n_stack = 0u;
+    has_next = false;
+    n_stack = 0u;
 #endif
     var cur = PendingRay(primary, vec3<f32>(1.0), 0u);
     loop {
@@ -101,28 +101,28 @@ fn trace_path(primary: Ray) -> vec3<f32> {
 #ifdef HAS_OBJECTS
         let hit = closest_hit(cur.ray);
         if hit.prim_ix == NO_PRIM {
-            st.radiance += cur.weight * params.background;
+            radiance += cur.weight * params.background;
         } else {
-            shade_hit(&st, cur, hit);
+            shade_hit(cur, hit);
         }
 #else
-        st.radiance += cur.weight * params.background;
+        radiance += cur.weight * params.background;
 #endif
 #ifdef HAS_BOUNCES
-        if st.has_next {
-            cur = st.next;
-            st.has_next = false;
+        if has_next {
+            cur = next;
+            has_next = false;
             continue;
         }
-        if st.n_stack > 0u {
-            st.n_stack -= 1u;
-            cur = st.stack[st.n_stack];
+        if n_stack > 0u {
+            n_stack -= 1u;
+            cur = stack[n_stack];
             continue;
         }
 #endif
         break;
     }
-    return st.radiance;
+    return radiance;
 }
 
 fn hash_u32(x: u32) -> u32 {

@@ -69,7 +69,11 @@ fn run_gpurt(args: &BenchArgs, out: &Path) -> anyhow::Result<(Sample, String, u6
     let stdout = String::from_utf8_lossy(&output.stdout).to_string();
     let trace_s = json_field(&stdout, "trace_s").and_then(|s| s.parse().ok()).context("no trace_s in render output")?;
     let rays = json_field(&stdout, "rays").and_then(|s| s.parse().ok()).unwrap_or(0);
-    let adapter = format!("{} (trace timed by {})", json_field(&stdout, "adapter").unwrap_or("?"), json_field(&stdout, "trace_timer").unwrap_or("?"));
+    let adapter = format!(
+        "{} (trace timed by {})",
+        json_field(&stdout, "adapter").unwrap_or("?"),
+        json_field(&stdout, "trace_timer").unwrap_or("?")
+    );
     Ok((Sample { wall_s, trace_s }, adapter, rays))
 }
 
@@ -123,7 +127,13 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     }
     let med = |v: &[Sample], f: fn(&Sample) -> f64| median(v.iter().map(f).collect());
     let (g_wall, g_trace) = (med(&ours, |s| s.wall_s), med(&ours, |s| s.trace_s));
-    println!("scene: {}  {}x{}, 1 spp, depth 10, {} runs each (medians)", args.scene.as_ref().map_or("showcase (embedded)".into(), |p| p.display().to_string()), args.width, args.height, args.runs);
+    println!(
+        "scene: {}  {}x{}, 1 spp, depth 10, {} runs each (medians)",
+        args.scene.as_ref().map_or("showcase (embedded)".into(), |p| p.display().to_string()),
+        args.width,
+        args.height,
+        args.runs
+    );
     println!("device: {adapter}");
     println!();
     println!("| renderer | whole command (s) | trace (s) | rays | Mrays/s (trace) |");

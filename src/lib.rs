@@ -10,13 +10,13 @@ use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("{0}")]
+    #[error(transparent)]
     Scene(#[from] scene::SceneError),
-    #[error("{0}")]
+    #[error(transparent)]
     Shader(#[from] shader::ShaderError),
-    #[error("{0}")]
+    #[error(transparent)]
     Gpu(#[from] gpu::GpuError),
-    #[error("{0}")]
+    #[error(transparent)]
     Output(#[from] image_io::OutputError),
 }
 

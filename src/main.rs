@@ -78,7 +78,8 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     let mut scene = gpurt::load_scene(args.scene.as_deref())?;
     gpurt::Overrides { width: args.width, height: args.height, samples: args.spp, max_depth: args.max_depth }.apply(&mut scene);
     let output = args.output.clone().unwrap_or_else(|| {
-        let stem = args.scene.as_ref().and_then(|p| p.file_stem()).map_or("showcase".into(), |s| s.to_string_lossy().into_owned());
+        let stem =
+            args.scene.as_ref().and_then(|p| p.file_stem()).map_or("showcase".into(), |s| s.to_string_lossy().into_owned());
         PathBuf::from(format!("{stem}.png"))
     });
     gpurt::image_io::check_output_path(&output).map_err(gpurt::Error::from)?;
@@ -87,9 +88,14 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         None => ShaderSource::Embedded,
     };
 
+    let encoded = gpurt::encode::encode(&scene);
+    // Shader problems are input errors: report them before any device is opened.
+    gpurt::shader::validate(
+        &gpurt::shader::expand(&shaders, gpurt::shader::KERNEL, &encoded.features.defines()).map_err(gpurt::Error::from)?,
+    )
+    .map_err(gpurt::Error::from)?;
     let ctx = GpuContext::new().map_err(gpurt::Error::from)?;
     let device_ready = start.elapsed();
-    let encoded = gpurt::encode::encode(&scene);
     gpurt::gpu::check_size(&ctx, encoded.width, encoded.height, encoded.samples).map_err(gpurt::Error::from)?;
     let kernel = Kernel::new(&ctx, &shaders, &encoded).map_err(gpurt::Error::from)?;
     let show_progress = !args.quiet && std::io::stderr().is_terminal();
@@ -105,7 +111,10 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     let out = kernel.render(&ctx, &encoded, &mut progress).map_err(gpurt::Error::from)?;
     let s = out.stats;
     if s.n_nan > 0 || s.n_stack_overflow > 0 {
-        eprintln!("warning: {} non-finite pixels, {} stack overflows (please report: these indicate a bug)", s.n_nan, s.n_stack_overflow);
+        eprintln!(
+            "warning: {} non-finite pixels, {} stack overflows (please report: these indicate a bug)",
+            s.n_nan, s.n_stack_overflow
+        );
     }
     gpurt::image_io::save(&out.image, &output).map_err(gpurt::Error::from)?;
     let total = start.elapsed();

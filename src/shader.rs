@@ -17,15 +17,8 @@ pub const EMBEDDED: &[(&str, &str)] = &[
 ];
 
 /// Every feature switch a kernel variant may define; see [`crate::encode::Features`].
-pub const FEATURES: &[&str] = &[
-    "HAS_OBJECTS",
-    "HAS_SPHERES",
-    "HAS_POLYGONS",
-    "HAS_LIGHTS",
-    "HAS_TEXTURES",
-    "HAS_BOUNCES",
-    "HAS_GLASS",
-];
+pub const FEATURES: &[&str] =
+    &["HAS_OBJECTS", "HAS_SPHERES", "HAS_POLYGONS", "HAS_LIGHTS", "HAS_TEXTURES", "HAS_BOUNCES", "HAS_GLASS"];
 
 /// Where shader files come from.
 #[derive(Debug, Clone)]
@@ -265,12 +258,8 @@ mod tests {
     #[test]
     fn every_feature_combination_validates() {
         for mask in 0u32..(1 << FEATURES.len()) {
-            let set: BTreeSet<String> = FEATURES
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| mask & (1 << i) != 0)
-                .map(|(_, f)| f.to_string())
-                .collect();
+            let set: BTreeSet<String> =
+                FEATURES.iter().enumerate().filter(|(i, _)| mask & (1 << i) != 0).map(|(_, f)| f.to_string()).collect();
             let expanded = expand(&ShaderSource::Embedded, KERNEL, &set).expect("expand");
             if let Err(e) = validate(&expanded) {
                 panic!("variant {set:?} fails validation:\n{e}");

@@ -174,6 +174,15 @@ pub fn encode(scene: &Scene) -> Encoded {
     let mut polygons = Vec::new();
     let mut poly_tris = Vec::new();
     for p in &scene.polygons {
+        let local: Vec<glam::DVec2> = (0..p.vertices.len()).map(|i| p.local(i)).collect();
+        let lo = local.iter().fold(glam::DVec2::splat(f64::INFINITY), |m, v| m.min(*v));
+        let hi = local.iter().fold(glam::DVec2::splat(f64::NEG_INFINITY), |m, v| m.max(*v));
+        let eps = 1e-9 * (hi - lo).max_element();
+        let on_corner = |v: &glam::DVec2| {
+            ((v.x - lo.x).abs() <= eps || (v.x - hi.x).abs() <= eps) && ((v.y - lo.y).abs() <= eps || (v.y - hi.y).abs() <= eps)
+        };
+        // Four vertices on the box's corners of a simple polygon are the four distinct corners.
+        let rect = local.len() == 4 && local.iter().all(on_corner);
         polygons.push(Polygon {
             origin: f3(p.vertices[0] - eye),
             material_ix: p.material_ix as u32,
@@ -182,13 +191,15 @@ pub fn encode(scene: &Scene) -> Encoded {
             u_axis: f3(p.u_axis),
             n_tris: p.triangles.len() as u32,
             v_axis: f3(p.v_axis),
-            _pad0: 0,
+            flags: if rect { POLYGON_RECT } else { 0 },
+            bbox: [lo.x as f32, lo.y as f32, hi.x as f32, hi.y as f32],
         });
         poly_tris.extend(p.triangles.iter().map(|t| encode_tri(p, *t)));
     }
 
     let used = |kind| scene.materials.iter().zip(&used_materials).any(|(m, u)| *u && m.kind == kind);
-    let any_reflect = scene.materials.iter().zip(&used_materials).any(|(m, u)| *u && m.kind == MaterialKind::Phong && m.reflect > 0.0);
+    let any_reflect =
+        scene.materials.iter().zip(&used_materials).any(|(m, u)| *u && m.kind == MaterialKind::Phong && m.reflect > 0.0);
     let objects = !spheres.is_empty() || !polygons.is_empty();
     let lights: Vec<Light> = scene
         .lights

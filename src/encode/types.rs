@@ -9,6 +9,7 @@ pub const MATERIAL_MIRROR: u32 = 1;
 pub const MATERIAL_GLASS: u32 = 2;
 pub const NO_TEXTURE: u32 = u32::MAX;
 pub const NO_PRIM: u32 = u32::MAX;
+pub const POLYGON_RECT: u32 = 1;
 
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
@@ -81,7 +82,8 @@ pub struct Polygon {
     pub u_axis: [f32; 3],
     pub n_tris: u32,
     pub v_axis: [f32; 3],
-    pub _pad0: u32,
+    pub flags: u32,
+    pub bbox: [f32; 4],
 }
 
 #[repr(C)]
@@ -116,10 +118,12 @@ mod tests {
     }
 
     fn check_struct(module: &naga::Module, layouter: &naga::proc::Layouter, name: &str, size: usize, fields: &[(&str, usize)]) {
-        let (handle, ty) = module.types.iter().find(|(_, t)| t.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("no WGSL struct {name}"));
+        let (handle, ty) =
+            module.types.iter().find(|(_, t)| t.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("no WGSL struct {name}"));
         let naga::TypeInner::Struct { members, .. } = &ty.inner else { panic!("{name} is not a struct") };
         assert_eq!(layouter[handle].size as usize, size, "size of {name}");
-        let wgsl: Vec<(String, usize)> = members.iter().map(|m| (m.name.clone().unwrap_or_default(), m.offset as usize)).collect();
+        let wgsl: Vec<(String, usize)> =
+            members.iter().map(|m| (m.name.clone().unwrap_or_default(), m.offset as usize)).collect();
         let rust: Vec<(String, usize)> = fields.iter().map(|(n, o)| (n.to_string(), *o)).collect();
         assert_eq!(wgsl, rust, "fields and offsets of {name}");
     }
@@ -141,7 +145,7 @@ mod tests {
         check!(m, l, Material { color, kind, ka, kd, ks, shininess, reflect, ior, texture_ix, _pad0 });
         check!(m, l, Light { position, _pad0, radiance, _pad1 });
         check!(m, l, Sphere { center, radius, material_ix, inv_radius, _pad0, _pad1 });
-        check!(m, l, Polygon { origin, material_ix, normal, first_tri_ix, u_axis, n_tris, v_axis, _pad0 });
+        check!(m, l, Polygon { origin, material_ix, normal, first_tri_ix, u_axis, n_tris, v_axis, flags, bbox });
         check!(m, l, PolyTri { l0, l1, l2, uv01, uv2, _pad0 });
         check!(m, l, TextureInfo { offset, width, height, _pad0 });
     }
@@ -150,7 +154,11 @@ mod tests {
     fn constants_match_wgsl() {
         let module = module();
         let value = |name: &str| -> u32 {
-            let (_, c) = module.constants.iter().find(|(_, c)| c.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("no WGSL const {name}"));
+            let (_, c) = module
+                .constants
+                .iter()
+                .find(|(_, c)| c.name.as_deref() == Some(name))
+                .unwrap_or_else(|| panic!("no WGSL const {name}"));
             match module.global_expressions[c.init] {
                 naga::Expression::Literal(naga::Literal::U32(v)) => v,
                 ref e => panic!("{name} is not a u32 literal: {e:?}"),
@@ -163,5 +171,6 @@ mod tests {
         assert_eq!(value("MATERIAL_GLASS"), MATERIAL_GLASS);
         assert_eq!(value("NO_TEXTURE"), NO_TEXTURE);
         assert_eq!(value("NO_PRIM"), NO_PRIM);
+        assert_eq!(value("POLYGON_RECT"), POLYGON_RECT);
     }
 }

@@ -18,7 +18,7 @@ pub enum GpuError {
     NoMatchingAdapter { wanted: String, available: String },
     #[error("cannot open a device on {adapter}: {message}")]
     RequestDevice { adapter: String, message: String },
-    #[error("{0}")]
+    #[error(transparent)]
     Shader(#[from] crate::shader::ShaderError),
     #[error("the GPU rejected the pipeline: {0}")]
     Pipeline(String),
@@ -58,13 +58,9 @@ fn select_adapter(instance: &wgpu::Instance) -> Result<wgpu::Adapter, GpuError> 
         let adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
         let needle = wanted.to_lowercase();
         let names: Vec<String> = adapters.iter().map(|a| describe(&a.get_info())).collect();
-        return adapters
-            .into_iter()
-            .find(|a| a.get_info().name.to_lowercase().contains(&needle))
-            .ok_or_else(|| GpuError::NoMatchingAdapter {
-                wanted,
-                available: if names.is_empty() { "none".into() } else { names.join(", ") },
-            });
+        return adapters.into_iter().find(|a| a.get_info().name.to_lowercase().contains(&needle)).ok_or_else(|| {
+            GpuError::NoMatchingAdapter { wanted, available: if names.is_empty() { "none".into() } else { names.join(", ") } }
+        });
     }
     let options = wgpu::RequestAdapterOptions {
         power_preference: wgpu::PowerPreference::from_env().unwrap_or(wgpu::PowerPreference::HighPerformance),

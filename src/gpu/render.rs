@@ -44,10 +44,15 @@ pub struct RenderOutput {
 fn band_rows(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Result<u32, GpuError> {
     let limits = ctx.limits();
     let row_bytes = width as u64 * PIXEL_BYTES;
-    let max_rows_binding = (limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) / row_bytes) as u32 / WORKGROUP * WORKGROUP;
+    let max_rows_binding =
+        (limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) / row_bytes) as u32 / WORKGROUP * WORKGROUP;
     if max_rows_binding == 0 {
         let max_width = limits.max_storage_buffer_binding_size / (PIXEL_BYTES * WORKGROUP as u64);
-        return Err(GpuError::TooLarge { field: "width", value: width as u64, limit: format!("at most {max_width} for this adapter's storage buffers") });
+        return Err(GpuError::TooLarge {
+            field: "width",
+            value: width as u64,
+            limit: format!("at most {max_width} for this adapter's storage buffers"),
+        });
     }
     let budget_rows = (BAND_BUDGET / (width as u64 * samples as u64)).max(1) as u32;
     let rows = budget_rows.clamp(WORKGROUP, max_rows_binding.max(WORKGROUP));
@@ -59,10 +64,18 @@ fn band_rows(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Result<
 pub fn check_size(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Result<(), GpuError> {
     let max_groups = ctx.limits().max_compute_workgroups_per_dimension;
     if width.div_ceil(WORKGROUP) > max_groups {
-        return Err(GpuError::TooLarge { field: "width", value: width as u64, limit: format!("at most {}", max_groups * WORKGROUP) });
+        return Err(GpuError::TooLarge {
+            field: "width",
+            value: width as u64,
+            limit: format!("at most {}", max_groups * WORKGROUP),
+        });
     }
     if height.div_ceil(WORKGROUP) > max_groups {
-        return Err(GpuError::TooLarge { field: "height", value: height as u64, limit: format!("at most {}", max_groups * WORKGROUP) });
+        return Err(GpuError::TooLarge {
+            field: "height",
+            value: height as u64,
+            limit: format!("at most {}", max_groups * WORKGROUP),
+        });
     }
     let pixels = width as u64 * height as u64;
     if pixels > 1 << 30 {
@@ -81,6 +94,19 @@ fn scoped<T>(ctx: &GpuContext, f: impl FnOnce() -> T) -> Result<T, String> {
     }
 }
 
+/// Runtime checks wgpu adds to the kernel. GPURT_SHADER_CHECKS=bounds keeps buffer bounds checks,
+/// =all also loop bounding; the default drops both. Dropping them is sound because every index the
+/// kernel uses is bounded by host-validated data (counts are override constants equal to the buffer
+/// lengths, material, triangle and texel indices are checked or clamped on the host or in the
+/// kernel) and every loop is bounded (primitive counts, the ray tree by max_depth and STACK_SIZE).
+fn runtime_checks() -> wgpu::ShaderRuntimeChecks {
+    match std::env::var("GPURT_SHADER_CHECKS").as_deref() {
+        Ok("all") => wgpu::ShaderRuntimeChecks::checked(),
+        Ok("bounds") => wgpu::ShaderRuntimeChecks { bounds_checks: true, ..wgpu::ShaderRuntimeChecks::unchecked() },
+        _ => wgpu::ShaderRuntimeChecks::unchecked(),
+    }
+}
+
 impl Kernel {
     /// Preprocesses, validates (naga, with real file/line errors) and compiles the scene's variant.
     pub fn new(ctx: &GpuContext, shaders: &ShaderSource, encoded: &Encoded) -> Result<Self, GpuError> {
@@ -89,16 +115,22 @@ impl Kernel {
         validate(&expanded)?;
         let overrides = encoded.overrides();
         let pipeline = scoped(ctx, || {
-            let module = ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            let desc = wgpu::ShaderModuleDescriptor {
                 label: Some(KERNEL),
                 source: wgpu::ShaderSource::Wgsl(expanded.code.as_str().into()),
-            });
+            };
+            let checks = runtime_checks();
+            // SAFETY: see `runtime_checks`.
+            let module = unsafe { ctx.device.create_shader_module_trusted(desc, checks) };
             ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some("trace"),
                 layout: None,
                 module: &module,
                 entry_point: Some("main"),
-                compilation_options: wgpu::PipelineCompilationOptions { constants: &overrides, zero_initialize_workgroup_memory: true },
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &overrides,
+                    zero_initialize_workgroup_memory: true,
+                },
                 cache: None,
             })
         })
@@ -114,7 +146,11 @@ impl Kernel {
         let n_bands = enc.height.div_ceil(rows);
         let device = &ctx.device;
         let storage = |label: &str, bytes: &[u8]| {
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents: bytes, usage: wgpu::BufferUsages::STORAGE })
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytes,
+                usage: wgpu::BufferUsages::STORAGE,
+            })
         };
         let plain = |label: &str, size: u64, usage: wgpu::BufferUsages| {
             device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
@@ -151,14 +187,24 @@ impl Kernel {
             wgpu::BindGroupEntry { binding: 1, resource: status_buf.as_entire_binding() },
             wgpu::BindGroupEntry { binding: 2, resource: frame_buf.as_entire_binding() },
         ];
-        entries.extend(scene_bufs.iter().map(|(binding, buf)| wgpu::BindGroupEntry { binding: *binding, resource: buf.as_entire_binding() }));
+        entries.extend(
+            scene_bufs.iter().map(|(binding, buf)| wgpu::BindGroupEntry { binding: *binding, resource: buf.as_entire_binding() }),
+        );
         let bind_group = scoped(ctx, || {
-            device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("scene"), layout: &self.pipeline.get_bind_group_layout(0), entries: &entries })
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("scene"),
+                layout: &self.pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            })
         })
         .map_err(GpuError::Pipeline)?;
 
         let timer = ctx.timestamps.then(|| {
-            let set = device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("trace time"), ty: wgpu::QueryType::Timestamp, count: 2 });
+            let set = device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("trace time"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2,
+            });
             let resolve = plain("timestamps", 16, U::QUERY_RESOLVE | U::COPY_SRC);
             let read = plain("timestamps readback", 16, U::MAP_READ | U::COPY_DST);
             (set, resolve, read)
@@ -181,7 +227,8 @@ impl Kernel {
                     beginning_of_pass_write_index: Some(0),
                     end_of_pass_write_index: Some(1),
                 });
-                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("trace"), timestamp_writes });
+                let mut pass =
+                    encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("trace"), timestamp_writes });
                 pass.set_pipeline(&self.pipeline);
                 pass.set_bind_group(0, &bind_group, &[]);
                 pass.dispatch_workgroups(enc.width.div_ceil(WORKGROUP), band_height.div_ceil(WORKGROUP), 1);
@@ -195,7 +242,8 @@ impl Kernel {
             }
             let dispatched = Instant::now();
             let index = ctx.queue.submit([encoder.finish()]);
-            let mut reads: Vec<(&wgpu::Buffer, u64)> = vec![(&frame_read, used_bytes), (&status_read, size_of::<Status>() as u64)];
+            let mut reads: Vec<(&wgpu::Buffer, u64)> =
+                vec![(&frame_read, used_bytes), (&status_read, size_of::<Status>() as u64)];
             if let Some((_, _, read)) = &timer {
                 reads.push((read, 16));
             }

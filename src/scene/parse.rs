@@ -396,7 +396,10 @@ fn build_material(ctx: &Ctx, name: &str, m: &S<RawMaterial>, textures: &[&str]) 
         other => {
             return Err(ctx.err(
                 r.kind.span(),
-                format!("`{field}.type` must be \"phong\", \"mirror\" or \"glass\", got \"{other}\"{}", hint(other, MATERIAL_TYPES)),
+                format!(
+                    "`{field}.type` must be \"phong\", \"mirror\" or \"glass\", got \"{other}\"{}",
+                    hint(other, MATERIAL_TYPES)
+                ),
             ))
         }
     };
@@ -420,7 +423,11 @@ fn build_material(ctx: &Ctx, name: &str, m: &S<RawMaterial>, textures: &[&str]) 
             if !allowed.contains(&key) {
                 return Err(ctx.err(
                     span,
-                    format!("`{field}.{key}` does not apply to a {} material (it takes {})", r.kind.get_ref(), allowed.join(", ")),
+                    format!(
+                        "`{field}.{key}` does not apply to a {} material (it takes {})",
+                        r.kind.get_ref(),
+                        allowed.join(", ")
+                    ),
                 ));
             }
         }

@@ -17,14 +17,23 @@ fn segments_touch(a: DVec2, b: DVec2, c: DVec2, d: DVec2, eps: f64) -> bool {
         return true;
     }
     let on = |p: DVec2, q: DVec2, r: DVec2, d: f64| {
-        d.abs() <= eps && r.x >= p.x.min(q.x) - eps && r.x <= p.x.max(q.x) + eps && r.y >= p.y.min(q.y) - eps && r.y <= p.y.max(q.y) + eps
+        d.abs() <= eps
+            && r.x >= p.x.min(q.x) - eps
+            && r.x <= p.x.max(q.x) + eps
+            && r.y >= p.y.min(q.y) - eps
+            && r.y <= p.y.max(q.y) + eps
     };
     on(a, b, c, d1) || on(a, b, d, d2) || on(c, d, a, d3) || on(c, d, b, d4)
 }
 
 /// Validates a polygon and triangulates it. `uvs` are per-vertex texture coordinates; without
 /// them the planar mapping uv = uv_scale × (position in the polygon frame) is used.
-pub(super) fn build_polygon(vertices: Vec<DVec3>, uvs: Option<Vec<DVec2>>, uv_scale: f64, material_ix: usize) -> Result<Polygon, String> {
+pub(super) fn build_polygon(
+    vertices: Vec<DVec3>,
+    uvs: Option<Vec<DVec2>>,
+    uv_scale: f64,
+    material_ix: usize,
+) -> Result<Polygon, String> {
     let n = vertices.len();
     if n < 3 {
         return Err(format!("a polygon needs at least 3 vertices, got {n}"));
@@ -37,13 +46,13 @@ pub(super) fn build_polygon(vertices: Vec<DVec3>, uvs: Option<Vec<DVec2>>, uv_sc
         newell += a.cross(b);
     }
     let twice_area = newell.length();
-    if !(twice_area > 1e-12 * extent * extent) || extent == 0.0 {
+    if twice_area.is_nan() || twice_area <= 1e-12 * extent * extent || extent == 0.0 {
         return Err("the polygon has zero area".into());
     }
     let normal = newell / twice_area;
     for (i, v) in vertices.iter().enumerate() {
         let off = (*v - vertices[0]).dot(normal);
-        if off.abs() > 1e-6 * extent {
+        if off.abs() > 1e-5 * extent {
             return Err(format!("the vertices are not coplanar (vertex {i} is {off:.3e} off the plane)"));
         }
     }
@@ -58,10 +67,12 @@ pub(super) fn build_polygon(vertices: Vec<DVec3>, uvs: Option<Vec<DVec2>>, uv_sc
 
     let eps = 1e-12 * extent * extent;
     for i in 0..n {
-        let (a, b) = (local[i], local[(i + 1) % n]);
-        if (b - a).length() <= 1e-12 * extent {
+        if (local[(i + 1) % n] - local[i]).length() <= 1e-12 * extent {
             return Err(format!("vertices {i} and {} coincide", (i + 1) % n));
         }
+    }
+    for i in 0..n {
+        let (a, b) = (local[i], local[(i + 1) % n]);
         for j in i + 1..n {
             let adjacent = j == i + 1 || (i == 0 && j == n - 1);
             let (c, d) = (local[j], local[(j + 1) % n]);
@@ -106,7 +117,9 @@ fn ear_clip(p: &[DVec2], eps: f64) -> Result<Vec<[usize; 3]>, String> {
             let blocked = ring.iter().any(|&j| {
                 j != ia && j != ib && j != ic && {
                     let q = p[j];
-                    cross2(p[ib] - p[ia], q - p[ia]) >= -eps && cross2(p[ic] - p[ib], q - p[ib]) >= -eps && cross2(p[ia] - p[ic], q - p[ic]) >= -eps
+                    cross2(p[ib] - p[ia], q - p[ia]) >= -eps
+                        && cross2(p[ic] - p[ib], q - p[ib]) >= -eps
+                        && cross2(p[ia] - p[ic], q - p[ic]) >= -eps
                 }
             });
             if !blocked {
@@ -138,10 +151,7 @@ mod tests {
     }
 
     fn area(p: &Polygon) -> f64 {
-        p.triangles
-            .iter()
-            .map(|t| 0.5 * cross2(p.local(t[1]) - p.local(t[0]), p.local(t[2]) - p.local(t[0])))
-            .sum()
+        p.triangles.iter().map(|t| 0.5 * cross2(p.local(t[1]) - p.local(t[0]), p.local(t[2]) - p.local(t[0]))).sum()
     }
 
     #[test]
@@ -166,8 +176,9 @@ mod tests {
         assert!(poly(&[[0., 0., 0.], [1., 0., 0.]]).unwrap_err().contains("at least 3"));
         assert!(poly(&[[0., 0., 0.], [1., 0., 0.], [2., 0., 0.]]).unwrap_err().contains("zero area"));
         assert!(poly(&[[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 1.]]).unwrap_err().contains("coplanar"));
-        let bowtie = poly(&[[0., 0., 0.], [1., 1., 0.], [1., 0., 0.], [0., 1., 0.]]).unwrap_err();
+        let bowtie = poly(&[[0., 0., 0.], [2., 2., 0.], [2., 0., 0.], [0., 1., 0.]]).unwrap_err();
         assert!(bowtie.contains("self-intersecting"), "{bowtie}");
-        assert!(poly(&[[0., 0., 0.], [0., 0., 0.], [1., 1., 0.]]).unwrap_err().contains("coincide"));
+        assert!(poly(&[[0., 0., 0.], [0., 0., 0.], [1., 0., 0.], [1., 1., 0.]]).unwrap_err().contains("coincide"));
+        assert!(poly(&[[0., 0., 0.], [1., 0., 0.], [1., 0., 0.], [1., 1., 0.]]).unwrap_err().contains("coincide"));
     }
 }

@@ -1,0 +1,146 @@
+//! The command line as users and scripts meet it: exit codes, messages, output files.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn gpurt(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gpurt")).args(args).current_dir(dir).output().expect("run gpurt")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn gpu_expected() -> bool {
+    !std::env::var("GPURT_NO_GPU").is_ok_and(|v| v == "1")
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+const SCENE: &str = "[camera]\nposition = [0, 0, -4]\nlook_at = [0, 0, 0]\n[render]\nwidth = 32\nheight = 24\n[materials.m]\ntype = \"phong\"\n[[spheres]]\ncenter = [0, 0, 0]\nradius = 1\nmaterial = \"m\"\n";
+
+#[test]
+fn bad_scene_exits_2_with_location_and_leaves_output_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("bad.toml"), SCENE.replace("radius = 1", "radius = -1")).unwrap();
+    std::fs::write(dir.path().join("out.png"), b"previous").unwrap();
+    let o = gpurt(&["render", "bad.toml", "-o", "out.png"], dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("bad.toml:11:10: `spheres[0].radius` must be positive"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(dir.path().join("out.png")).unwrap(), b"previous");
+    let o = gpurt(&["render", "missing.toml"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("missing.toml"), "{}", stderr(&o));
+}
+
+#[test]
+fn bad_flags_and_output_paths_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
+    for (args, needle) in [
+        (&["render", "s.toml", "--width", "0"][..], "--width"),
+        (&["render", "s.toml", "--max-depth", "11"][..], "--max-depth"),
+        (&["render", "s.toml", "--spp", "0"][..], "--spp"),
+        (&["render", "s.toml", "-o", "no/such/dir/out.png"][..], "does not exist"),
+        (&["render", "s.toml", "-o", "out.bmp"][..], "unsupported output extension"),
+    ] {
+        let o = gpurt(args, dir.path());
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
+    assert!(!dir.path().join("out.bmp").exists());
+}
+
+#[test]
+fn shader_errors_name_the_file_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let shaders = dir.path().join("shaders");
+    std::fs::create_dir(&shaders).unwrap();
+    for (name, text) in gpurt::shader::EMBEDDED {
+        std::fs::write(shaders.join(name), text).unwrap();
+    }
+    let shade = std::fs::read_to_string(shaders.join("shade.wgsl")).unwrap();
+    let broken = shade.replacen("let base = material_color(mat, surf);", "let base = material_color(mat, surf)", 1);
+    let line = broken.lines().position(|l| l.contains("let base = material_color(mat, surf)")).unwrap() + 1;
+    std::fs::write(shaders.join("shade.wgsl"), broken).unwrap();
+    std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
+    let o = gpurt(&["render", "s.toml", "--shaders", "shaders", "-o", "out.png"], dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    // naga reports the error at the token after the missing semicolon: this line or the next.
+    assert!(err.contains(&format!("shade.wgsl:{line}:")) || err.contains(&format!("shade.wgsl:{}:", line + 1)), "{err}");
+    assert!(!dir.path().join("out.png").exists());
+}
+
+#[test]
+fn unknown_adapter_exits_1_and_lists_adapters() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_gpurt"))
+        .args(["render", "s.toml"])
+        .current_dir(dir.path())
+        .env("WGPU_ADAPTER_NAME", "no-such-adapter-anywhere")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no adapter matches WGPU_ADAPTER_NAME"), "{}", stderr(&o));
+}
+
+#[test]
+fn renders_png_and_exr() {
+    if !gpu_expected() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
+    for out in ["a.png", "a.exr"] {
+        let o = gpurt(&["render", "s.toml", "-o", out], dir.path());
+        assert!(o.status.success(), "{}", stderr(&o));
+        let img = gpurt::image_io::load(&dir.path().join(out)).unwrap();
+        assert_eq!((img.width, img.height), (32, 24));
+        assert!(img.get(16, 12)[0] > 0.05, "the sphere is in the middle");
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty());
+}
+
+#[test]
+fn default_render_writes_the_showcase() {
+    if !gpu_expected() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let o = gpurt(&["render", "--width", "64", "--height", "48"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("showcase.png"), "{}", stderr(&o));
+    assert!(dir.path().join("showcase.png").is_file());
+}
+
+#[test]
+fn sizes_beyond_the_adapter_exit_2() {
+    if !gpu_expected() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
+    let o = gpurt(&["render", "s.toml", "--width", "4000000", "--height", "8", "-o", "big.png"], dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("beyond what the adapter can hold"), "{}", stderr(&o));
+    assert!(!dir.path().join("big.png").exists());
+}
+
+#[test]
+fn info_names_the_chosen_adapter() {
+    if !gpu_expected() {
+        return;
+    }
+    let o = gpurt(&["info"], &repo());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("chosen:"));
+}

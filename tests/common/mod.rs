@@ -1,0 +1,97 @@
+//! Shared helpers for the GPU tests: one device per test binary, renders, golden-image checks.
+#![allow(dead_code, clippy::unwrap_used)]
+
+use gpurt::gpu::{GpuContext, RenderOutput};
+use gpurt::image_io::Image;
+use gpurt::scene::Scene;
+use gpurt::shader::ShaderSource;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// The test device, or None when GPURT_NO_GPU=1 says no GPU is expected (CI never sets it).
+pub fn gpu() -> Option<&'static GpuContext> {
+    static CTX: OnceLock<Option<GpuContext>> = OnceLock::new();
+    CTX.get_or_init(|| {
+        if std::env::var("GPURT_NO_GPU").is_ok_and(|v| v == "1") {
+            eprintln!("GPURT_NO_GPU=1: skipping GPU test");
+            return None;
+        }
+        match GpuContext::new() {
+            Ok(ctx) => Some(ctx),
+            Err(e) => panic!("no GPU for the GPU tests ({e}); set GPURT_NO_GPU=1 only where no GPU is expected"),
+        }
+    })
+    .as_ref()
+}
+
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn scene_file(name: &str) -> Scene {
+    gpurt::scene::load_file(&repo().join("scenes").join(name)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Parses scene text whose textures resolve against scenes/.
+pub fn scene_text(text: &str) -> Scene {
+    gpurt::scene::parse(text, "test.toml", &gpurt::scene::Assets::Dir(repo().join("scenes"))).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Renders and checks the status buffer: no NaN pixel and no stack overflow, ever.
+pub fn render(ctx: &GpuContext, scene: &Scene) -> RenderOutput {
+    let out = gpurt::render(ctx, scene, &ShaderSource::Embedded).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(out.stats.n_nan, 0, "non-finite pixels");
+    assert_eq!(out.stats.n_stack_overflow, 0, "stack overflows");
+    out
+}
+
+/// How far a render may stray from its golden image, in 8-bit sRGB code values.
+#[derive(Debug, Clone, Copy)]
+pub struct Tolerance {
+    /// A pixel is "off" when any channel differs by more than this.
+    pub threshold: u8,
+    /// At most this fraction of pixels may be off.
+    pub max_off_fraction: f64,
+}
+
+/// Compares with tests/golden/NAME.png; GPURT_BLESS=1 rewrites it. A missing golden image fails.
+/// On failure the actual and a difference image (×8) are written under the target folder.
+pub fn check_golden(name: &str, image: &Image, tol: Tolerance) {
+    let golden_path = repo().join("tests/golden").join(format!("{name}.png"));
+    if std::env::var("GPURT_BLESS").is_ok_and(|v| v == "1") {
+        gpurt::image_io::save(image, &golden_path).unwrap();
+        eprintln!("blessed {}", golden_path.display());
+        return;
+    }
+    assert!(golden_path.is_file(), "missing golden image {} (create it with GPURT_BLESS=1)", golden_path.display());
+    let golden = image::open(&golden_path).unwrap().to_rgb8();
+    assert_eq!((golden.width(), golden.height()), (image.width, image.height), "{name}: size differs from golden");
+    let actual = image.to_srgb8();
+    let mut off = 0usize;
+    let mut max_diff = 0u8;
+    let mut diff = Vec::with_capacity(actual.len());
+    for (a, g) in actual.chunks(3).zip(golden.as_raw().chunks(3)) {
+        let d = a.iter().zip(g).map(|(x, y)| x.abs_diff(*y)).max().unwrap_or(0);
+        max_diff = max_diff.max(d);
+        if d > tol.threshold {
+            off += 1;
+        }
+        diff.extend([d.saturating_mul(8); 3]);
+    }
+    let n = (image.width * image.height) as usize;
+    if off as f64 > tol.max_off_fraction * n as f64 {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("golden-failures");
+        std::fs::create_dir_all(&dir).unwrap();
+        let actual_path = dir.join(format!("{name}.actual.png"));
+        let diff_path = dir.join(format!("{name}.diff.png"));
+        image::RgbImage::from_raw(image.width, image.height, actual).unwrap().save(&actual_path).unwrap();
+        image::RgbImage::from_raw(image.width, image.height, diff).unwrap().save(&diff_path).unwrap();
+        panic!(
+            "{name}: {off} of {n} pixels differ by more than {} (allowed {:.3}%), max difference {max_diff}; wrote {} and {}",
+            tol.threshold,
+            tol.max_off_fraction * 100.0,
+            actual_path.display(),
+            diff_path.display()
+        );
+    }
+}

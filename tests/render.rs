@@ -1,0 +1,201 @@
+//! GPU tests on any adapter (lavapipe in CI): golden images of every committed scene and exact
+//! checks that need no golden image.
+
+mod common;
+
+use common::{check_golden, gpu, render, repo, scene_file, scene_text, Tolerance};
+use glam::DVec3;
+
+/// The per-scene tolerance, with its reason.
+fn tolerance(scene: &str) -> Tolerance {
+    match scene {
+        // Recursive reflections repeat every silhouette several times, so f32 rounding differences
+        // between adapters (FMA contraction, sqrt/division precision) flip more edge pixels.
+        "mirrors" | "showcase" | "glass" => Tolerance { threshold: 2, max_off_fraction: 0.01 },
+        // Single-bounce scenes: only primary silhouettes and shadow edges can flip between adapters;
+        // on the pinned Mesa lavapipe of CI the images match exactly.
+        _ => Tolerance { threshold: 2, max_off_fraction: 0.003 },
+    }
+}
+
+#[test]
+fn golden_image_of_every_committed_scene() {
+    let Some(ctx) = gpu() else { return };
+    let mut names: Vec<String> = std::fs::read_dir(repo().join("scenes"))
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert!(names.len() >= 6, "expected the feature scenes in scenes/, found {names:?}");
+    for name in names {
+        let mut scene = scene_file(&format!("{name}.toml"));
+        // Golden images are small so the suite stays fast on a software rasteriser; the showcase's
+        // doubles as the README picture.
+        (scene.render.width, scene.render.height) = if name == "showcase" { (320, 240) } else { (160, 120) };
+        let out = render(ctx, &scene);
+        check_golden(&name, &out.image, tolerance(&name));
+    }
+}
+
+#[test]
+fn empty_scene_is_background_everywhere() {
+    let Some(ctx) = gpu() else { return };
+    let scene = scene_file("empty.toml");
+    let bg = scene.render.background.as_vec3().to_array();
+    let out = render(ctx, &scene);
+    assert!(out.image.pixels.iter().all(|p| *p == bg), "a pixel differs from the background {bg:?}");
+}
+
+#[test]
+fn lone_sphere_silhouette_matches_the_analytic_pixel_set() {
+    let Some(ctx) = gpu() else { return };
+    let scene = scene_file("sphere.toml");
+    let out = render(ctx, &scene);
+    let bg = scene.render.background.as_vec3().to_array();
+    let (w, h) = (scene.render.width, scene.render.height);
+    let (right, up, forward) = scene.camera.basis();
+    let tan_half = (scene.camera.fov.to_radians() / 2.0).tan();
+    let aspect = w as f64 / h as f64;
+    let s = &scene.spheres[0];
+    let to_center = s.center - scene.camera.position;
+    let (mut expected, mut got, mut unexplained) = (0, 0, 0);
+    for y in 0..h {
+        for x in 0..w {
+            let sx = (2.0 * (x as f64 + 0.5) / w as f64 - 1.0) * tan_half * aspect;
+            let sy = (1.0 - 2.0 * (y as f64 + 0.5) / h as f64) * tan_half;
+            let d = (forward + sx * right + sy * up).normalize();
+            // Signed distance of the pixel's ray from the silhouette, in units of the radius.
+            let margin = (d.cross(to_center).length() - s.radius) / s.radius;
+            let hit_f64 = margin < 0.0 && d.dot(to_center) > 0.0;
+            let hit_gpu = out.image.get(x, y) != bg;
+            expected += usize::from(hit_f64);
+            got += usize::from(hit_gpu);
+            if hit_f64 != hit_gpu && margin.abs() > 1e-5 {
+                unexplained += 1;
+            }
+        }
+    }
+    assert!(expected > 2000, "the sphere should fill a good part of the frame ({expected} px)");
+    assert_eq!(unexplained, 0, "pixels disagree with the f64 silhouette away from its edge");
+    assert!(got.abs_diff(expected) <= 2, "GPU covers {got} pixels, analytic {expected}");
+    // And the analytic set itself matches the projected disc's area (a circle for a centred sphere).
+    let dist = to_center.length();
+    let angular_radius = (s.radius / dist).asin();
+    let radius_px = angular_radius.tan() / tan_half * h as f64 / 2.0;
+    let area = std::f64::consts::PI * radius_px * radius_px;
+    assert!((expected as f64 - area).abs() < 0.02 * area, "{expected} px vs disc area {area:.0}");
+}
+
+const IOR_SCENE: &str = r#"
+[camera]
+position = [0.0, 2.0, -5.0]
+look_at = [0.0, 0.8, 0.0]
+[render]
+width = 160
+height = 120
+ambient = 1.0
+[textures]
+checker = "textures/checker.png"
+[materials.floor]
+type = "phong"
+texture = "checker"
+[materials.glass]
+type = "glass"
+ior = 1.0
+[[polygons]]
+vertices = [[-6.0, 0.0, -6.0], [6.0, 0.0, -6.0], [6.0, 0.0, 6.0], [-6.0, 0.0, 6.0]]
+material = "floor"
+uv_scale = 0.5
+"#;
+
+#[test]
+fn glass_sphere_with_ior_one_is_invisible() {
+    let Some(ctx) = gpu() else { return };
+    let without = render(ctx, &scene_text(IOR_SCENE));
+    let with_sphere = format!("{IOR_SCENE}\n[[spheres]]\ncenter = [0.0, 1.0, 0.0]\nradius = 1.0\nmaterial = \"glass\"\n");
+    let with = render(ctx, &scene_text(&with_sphere));
+    assert!(with.stats.n_rays > without.stats.n_rays + 1000, "the sphere must be traced");
+    let (a, b) = (with.image.to_srgb8(), without.image.to_srgb8());
+    let max = a.iter().zip(&b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
+    let over_one = a.chunks(3).zip(b.chunks(3)).filter(|(p, q)| p.iter().zip(*q).any(|(x, y)| x.abs_diff(*y) > 1)).count();
+    // Spawned rays start a few hundred ulps off the surface (the scale-aware offset), which moves
+    // the floor point seen through the sphere by ~1e-5 of the distance: visible only where the
+    // bilinear checker ramps between two texels, as at most 3/255.
+    assert!(max <= 3, "an ior-1 glass sphere changes a pixel by {max}/255");
+    assert!(over_one * 200 <= a.len() / 3, "{over_one} pixels change by more than 1/255");
+}
+
+const MIRROR_SCENE: &str = r#"
+[camera]
+position = [0.0, 1.0, -2.0]
+look_at = [0.0, 1.0, 3.0]
+[render]
+width = 96
+height = 72
+background = [0.1, 0.2, 0.3]
+[[lights]]
+position = [0.0, 3.0, -4.0]
+[materials.mirror]
+type = "mirror"
+color = [0.8, 0.9, 1.0]
+[materials.red]
+type = "phong"
+color = [0.9, 0.1, 0.1]
+[[polygons]]
+vertices = [[-3.0, -1.0, 3.0], [3.0, -1.0, 3.0], [3.0, 3.0, 3.0], [-3.0, 3.0, 3.0]]
+material = "mirror"
+"#;
+
+#[test]
+fn max_depth_zero_shows_no_reflections() {
+    let Some(ctx) = gpu() else { return };
+    // The red sphere is behind the camera: only its reflection can be seen.
+    let with_sphere = format!("{MIRROR_SCENE}\n[[spheres]]\ncenter = [0.0, 1.0, -4.0]\nradius = 1.0\nmaterial = \"red\"\n");
+    let mut deep = scene_text(&with_sphere);
+    deep.render.max_depth = 1;
+    let mut flat = deep.clone();
+    flat.render.max_depth = 0;
+    let mut bare = scene_text(MIRROR_SCENE);
+    bare.render.max_depth = 0;
+    let (deep, flat, bare) = (render(ctx, &deep), render(ctx, &flat), render(ctx, &bare));
+    assert_ne!(deep.image, flat.image, "at depth 1 the sphere's reflection must show");
+    assert_eq!(flat.image, bare.image, "at depth 0 the mirror shows nothing of the scene");
+    assert!(flat.stats.n_depth_cap > 0, "the depth cap must be counted");
+    let mirror_px = (DVec3::new(0.1, 0.2, 0.3) * DVec3::new(0.8, 0.9, 1.0)).as_vec3().to_array();
+    let centre = flat.image.get(48, 36);
+    for (c, m) in centre.iter().zip(mirror_px) {
+        assert!((c - m).abs() < 1e-6, "a capped mirror ray returns background × colour: {centre:?} vs {mirror_px:?}");
+    }
+}
+
+#[test]
+fn renders_are_deterministic_and_counted() {
+    let Some(ctx) = gpu() else { return };
+    let mut scene = gpurt::scene::showcase().unwrap();
+    scene.render.width = 128;
+    scene.render.height = 96;
+    scene.render.samples = 2;
+    let a = render(ctx, &scene);
+    let b = render(ctx, &scene);
+    assert!(
+        a.image.pixels.iter().zip(&b.image.pixels).all(|(p, q)| p.map(f32::to_bits) == q.map(f32::to_bits)),
+        "renders differ"
+    );
+    assert_eq!(a.stats, b.stats);
+    assert!(a.stats.n_depth_cap > 0, "the mirror tunnel reaches the depth cap");
+    assert!(a.stats.n_rays > 2 * 128 * 96, "primary, shadow and secondary rays are counted");
+}
+
+#[test]
+fn large_images_render_in_several_bands() {
+    let Some(ctx) = gpu() else { return };
+    let mut scene = scene_file("sphere.toml");
+    scene.render.width = 700;
+    scene.render.height = 500;
+    let out = render(ctx, &scene);
+    assert!(out.n_bands > 1, "{} band(s)", out.n_bands);
+    // Bands tile the image exactly: no pixel is left at the host's initial zero (the background is not black).
+    assert!(out.image.pixels.iter().all(|p| p.iter().any(|c| *c > 0.0)), "a pixel was never written");
+}

@@ -1,0 +1,202 @@
+//! CPU-only scene tests: every committed scene parses, and every kind of bad input gets a clear,
+//! located error.
+
+use gpurt::scene::{load_file, parse, Assets, SceneError};
+use std::path::{Path, PathBuf};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn every_committed_scene_parses() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(repo().join("scenes")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            load_file(&path).unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        }
+    }
+    assert!(n >= 7, "{n} scenes");
+}
+
+#[test]
+fn embedded_showcase_is_the_committed_file() {
+    let embedded = gpurt::scene::showcase().unwrap();
+    let file = load_file(&repo().join("scenes/showcase.toml")).unwrap();
+    assert_eq!(embedded, file);
+    assert_eq!((embedded.spheres.len(), embedded.polygons.len(), embedded.textures.len()), (6, 5, 2));
+}
+
+/// Opt-in: checks the showcase against ../shared/bench/showcase.json when that folder exists.
+#[test]
+fn showcase_matches_the_shared_spec_when_present() {
+    let spec_path = repo().join("../shared/bench/showcase.json");
+    let Ok(spec) = std::fs::read_to_string(&spec_path) else {
+        eprintln!("{} not found: skipping the spec comparison", spec_path.display());
+        return;
+    };
+    let scene = gpurt::scene::showcase().unwrap();
+    let numbers = |s: &str| -> Vec<f64> {
+        s.split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-')).filter_map(|t| t.parse().ok()).collect()
+    };
+    let spec_numbers = numbers(&spec);
+    let mut ours = [scene.camera.position.to_array(), scene.camera.look_at.to_array()].concat();
+    for s in &scene.spheres {
+        ours.extend(s.center.to_array());
+        ours.push(s.radius);
+    }
+    for p in &scene.polygons {
+        ours.extend(p.vertices.iter().flat_map(|v| v.to_array()));
+    }
+    let missing: Vec<f64> = ours.iter().copied().filter(|x| !spec_numbers.iter().any(|y| (x - y).abs() < 1e-12)).collect();
+    assert!(missing.is_empty(), "showcase numbers not in the spec: {missing:?}");
+}
+
+const BASE: &str = r#"
+[camera]
+position = [0.0, 1.0, -5.0]
+look_at = [0.0, 0.0, 0.0]
+
+[materials.m]
+type = "phong"
+"#;
+
+fn err(text: &str) -> SceneError {
+    match parse(text, "bad.toml", &Assets::Dir(repo().join("scenes"))) {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => e,
+    }
+}
+
+/// Asserts the error's message contains `needle` and its location is `line` (1-based).
+fn check(text: &str, needle: &str, line: u32) {
+    let e = err(text);
+    assert!(e.message.contains(needle), "expected {needle:?} in: {e}");
+    assert_eq!(e.line, line, "wrong line for: {e}");
+    assert!(e.column >= 1, "no column: {e}");
+    assert_eq!(e.file, "bad.toml");
+    assert!(e.to_string().starts_with(&format!("bad.toml:{line}:")), "{e}");
+}
+
+fn line_of(text: &str, needle: &str) -> u32 {
+    text.lines().position(|l| l.contains(needle)).expect("needle in text") as u32 + 1
+}
+
+/// BASE plus `extra`, checking the error lands on the line holding `marker`.
+fn check_extra(extra: &str, marker: &str, needle: &str) {
+    let text = format!("{BASE}{extra}");
+    check(&text, needle, line_of(&text, marker));
+}
+
+#[test]
+fn toml_syntax_error() {
+    check("[camera\nposition = [0, 0, 0]\n", "", 1);
+    check_extra("[[spheres]]\ncenter = [0, 0, 0\n", "center", "");
+}
+
+#[test]
+fn unknown_keys_suggest_the_closest() {
+    check_extra("[[spheres]]\ncenter = [0, 0, 0]\nradus = 1.0\nmaterial = \"m\"\n", "radus", "did you mean `radius`?");
+    check_extra("[render]\nwidht = 10\n", "widht", "did you mean `width`?");
+    check_extra("[ligts]\n", "[ligts]", "did you mean `lights`?");
+}
+
+#[test]
+fn missing_and_mistyped_values() {
+    check_extra("[[spheres]]\ncenter = [0, 0, 0]\nmaterial = \"m\"\n", "[[spheres]]", "missing field `radius`");
+    check("[render]\nwidth = 4\n", "missing field `camera`", 1);
+    check_extra("[[spheres]]\ncenter = [0, 0]\nradius = 1.0\nmaterial = \"m\"\n", "center", "invalid length 2");
+    check_extra("[[spheres]]\ncenter = [0, 0, 0]\nradius = \"big\"\nmaterial = \"m\"\n", "radius", "invalid type");
+    check_extra("[render]\nwidth = -3\n", "width", "invalid value");
+    check_extra("[render]\nsamples = 2.5\n", "samples", "invalid type");
+}
+
+#[test]
+fn non_finite_numbers() {
+    check_extra("[[spheres]]\ncenter = [0, nan, 0]\nradius = 1.0\nmaterial = \"m\"\n", "center", "must be finite");
+    check_extra("[[lights]]\nposition = [inf, 0, 0]\n", "position = [inf", "must be finite");
+    check_extra("[render]\nambient = nan\n", "ambient", "must be finite");
+}
+
+#[test]
+fn bad_numbers() {
+    check_extra("[[spheres]]\ncenter = [0, 0, 0]\nradius = 0.0\nmaterial = \"m\"\n", "radius", "must be positive");
+    check_extra("[[spheres]]\ncenter = [0, 0, 0]\nradius = -2.0\nmaterial = \"m\"\n", "radius", "must be positive");
+    check_extra("[render]\nwidth = 0\n", "width", "at least 1");
+    check_extra("[render]\nheight = 0\n", "height", "at least 1");
+    check_extra("[render]\nsamples = 0\n", "samples", "at least 1");
+    check_extra("[render]\nmax_depth = 11\n", "max_depth", "0..=10");
+    check_extra("[materials.g]\ntype = \"glass\"\nior = 0.0\n", "ior", "must be positive");
+    check_extra("[materials.g]\ntype = \"glass\"\nior = -1.5\n", "ior", "must be positive");
+    check_extra("[materials.p]\ntype = \"phong\"\nkd = -0.1\n", "kd", "must not be negative");
+    check_extra("[materials.p]\ntype = \"phong\"\ncolor = [1, -1, 0]\n", "color", "must not be negative");
+    check_extra("[materials.p]\ntype = \"phong\"\nreflect = 1.5\n", "reflect", "[0, 1]");
+    check_extra("[[lights]]\nposition = [0, 0, 0]\nintensity = -1\n", "intensity", "must not be negative");
+}
+
+#[test]
+fn bad_camera() {
+    let cam = |body: &str| format!("[camera]\n{body}\n");
+    check(&cam("position = [0, 0, 0]\nlook_at = [0, 0, 1]\nfov = 0.0"), "(0, 180)", 4);
+    check(&cam("position = [0, 0, 0]\nlook_at = [0, 0, 1]\nfov = 180.0"), "(0, 180)", 4);
+    check(&cam("position = [0, 0, 0]\nlook_at = [0, 0, 1]\nup = [0, 0, 0]"), "must not be zero", 4);
+    check(&cam("position = [0, 0, 0]\nlook_at = [0, 0, 1]\nup = [0, 0, -3]"), "parallel", 4);
+    check(&cam("position = [1, 2, 3]\nlook_at = [1, 2, 3]"), "must differ", 3);
+}
+
+#[test]
+fn unknown_names() {
+    check_extra("[[spheres]]\ncenter = [0, 0, 0]\nradius = 1.0\nmaterial = \"n\"\n", "material = \"n\"", "unknown material `n`");
+    check_extra("[[spheres]]\ncenter = [0, 0, 0]\nradius = 1.0\nmaterial = \"mm\"\n", "material = \"mm\"", "did you mean `m`?");
+    check_extra("[materials.t]\ntype = \"phong\"\ntexture = \"chekcer\"\n", "texture = ", "unknown texture `chekcer`");
+    check_extra("[materials.t]\ntype = \"mirorr\"\n", "mirorr", "did you mean `mirror`?");
+    check_extra("[materials.t]\ntype = \"mirror\"\nior = 1.3\n", "ior", "does not apply to a mirror");
+}
+
+#[test]
+fn bad_textures() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("corrupt.png"), b"\x89PNG\r\n\x1a\nthis is not a png").unwrap();
+    std::fs::write(dir.path().join("text.png"), b"hello").unwrap();
+    std::fs::write(dir.path().join("unreadable.png"), b"").unwrap();
+    std::fs::create_dir(dir.path().join("folder.png")).unwrap();
+    for (file, needle) in [
+        ("missing.png", "cannot read"),
+        ("corrupt.png", "cannot decode"),
+        ("text.png", "not a PNG or JPEG"),
+        ("folder.png", "cannot read"),
+    ] {
+        let text = format!("{BASE}[textures]\nt = \"{file}\"\n");
+        let e = parse(&text, "bad.toml", &Assets::Dir(dir.path().to_path_buf())).unwrap_err();
+        assert!(e.message.contains(needle) && e.message.contains(file), "{file}: {e}");
+        assert_eq!(e.line, line_of(&text, file), "{e}");
+    }
+}
+
+#[test]
+fn bad_polygons() {
+    let poly = |v: &str| format!("[[polygons]]\nvertices = {v}\nmaterial = \"m\"\n");
+    check_extra(&poly("[[0, 0, 0], [1, 0, 0]]"), "vertices", "at least 3 vertices");
+    check_extra(&poly("[[0, 0, 0], [1, 0, 0], [2, 0, 0]]"), "vertices", "zero area");
+    check_extra(&poly("[[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 1]]"), "vertices", "not coplanar");
+    check_extra(&poly("[[0, 0, 0], [2, 2, 0], [2, 0, 0], [0, 1, 0]]"), "vertices", "self-intersecting");
+    check_extra(&poly("[[0, 0, 0], [0, 0, 0], [1, 0, 0], [1, 1, 0]]"), "vertices", "coincide");
+    check_extra(
+        "[[polygons]]\nvertices = [[0, 0, 0], [1, 0, 0], [1, 1, 0]]\nuvs = [[0, 0], [1, 0]]\nmaterial = \"m\"\n",
+        "uvs",
+        "3 vertices",
+    );
+    check_extra(
+        "[[polygons]]\nvertices = [[0, 0, 0], [1, 0, 0], [1, 1, 0]]\nuv_scale = 0\nmaterial = \"m\"\n",
+        "uv_scale",
+        "must be positive",
+    );
+}
+
+#[test]
+fn unreadable_scene_file() {
+    let e = load_file(Path::new("/no/such/scene.toml")).unwrap_err();
+    assert!(e.message.contains("cannot read scene file") && e.file.contains("scene.toml"), "{e}");
+}
