@@ -9,6 +9,8 @@ const NO_TEXTURE: u32 = 0xffffffffu;
 const NO_PRIM: u32 = 0xffffffffu;
 // Polygon flag: the polygon is exactly its 2D bounding box, so the box test is the inside test.
 const POLYGON_RECT: u32 = 1u;
+// Polygon flag: texture coordinates are one affine function of the 2D position (planar mapping).
+const POLYGON_AFFINE_UV: u32 = 2u;
 const INF: f32 = 3.4028235e38;
 const PI: f32 = 3.14159265358979;
 

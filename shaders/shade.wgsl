@@ -4,8 +4,10 @@ struct Surface {
     p: vec3<f32>,
     // Geometric normal: outward for spheres, the winding normal for polygons.
     n: vec3<f32>,
-    uv: vec2<f32>,
+    prim_ix: u32,
     material_ix: u32,
+    // Position in a polygon's 2D frame.
+    local: vec2<f32>,
 }
 
 // Moves a spawned ray's origin off the surface by a few ulps along n, scale-aware
@@ -18,6 +20,8 @@ fn offset_ray(p: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
 
 fn surface_at(ray: Ray, hit: Hit) -> Surface {
     var surf: Surface;
+    surf.prim_ix = hit.prim_ix;
+    surf.local = hit.local;
 #ifdef HAS_SPHERES
     if hit.prim_ix < n_spheres {
         let s = spheres[hit.prim_ix];
@@ -26,9 +30,6 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
         // Re-projecting onto the sphere removes the error the ray parameter carries.
         surf.p = s.center + s.radius * n;
         surf.material_ix = s.material_ix;
-#ifdef HAS_TEXTURES
-        surf.uv = vec2<f32>(0.5 + atan2(n.z, n.x) / (2.0 * PI), 0.5 - asin(clamp(n.y, -1.0, 1.0)) / PI);
-#endif
         return surf;
     }
 #endif
@@ -38,22 +39,39 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
     surf.p = poly.origin + hit.local.x * poly.u_axis + hit.local.y * poly.v_axis;
     surf.n = poly.normal;
     surf.material_ix = poly.material_ix;
-#ifdef HAS_TEXTURES
-    // Texture coordinates interpolate over the triangle holding the hit (the first if rounding
-    // puts a hit on the polygon's border outside all of them).
-    var tri_ix = find_tri(poly, hit.local);
-    if tri_ix == NO_PRIM {
-        tri_ix = poly.first_tri_ix;
-    }
-    let tri = poly_tris[tri_ix];
-    let b0 = (tri.l0.x * hit.local.x + tri.l0.y * hit.local.y + tri.l0.z) * tri.l0.w;
-    let b1 = (tri.l1.x * hit.local.x + tri.l1.y * hit.local.y + tri.l1.z) * tri.l1.w;
-    let b2 = 1.0 - b0 - b1;
-    surf.uv = b0 * tri.uv01.xy + b1 * tri.uv01.zw + b2 * tri.uv2;
-#endif
 #endif
     return surf;
 }
+
+#ifdef HAS_TEXTURES
+// Texture coordinates, computed only for textured materials.
+fn surface_uv(surf: Surface) -> vec2<f32> {
+#ifdef HAS_SPHERES
+    if surf.prim_ix < n_spheres {
+        let d = surf.n;
+        return vec2<f32>(0.5 + atan2(d.z, d.x) / (2.0 * PI), 0.5 - asin(clamp(d.y, -1.0, 1.0)) / PI);
+    }
+#endif
+#ifdef HAS_POLYGONS
+    let poly = polygons[surf.prim_ix - n_spheres];
+    // Where uv is affine over the whole polygon (planar mapping), the first triangle's
+    // interpolation holds everywhere; otherwise interpolate over the triangle holding the hit
+    // (the first if rounding puts a border hit outside all of them).
+    var tri_ix = poly.first_tri_ix;
+    if (poly.flags & POLYGON_AFFINE_UV) == 0u {
+        let found = find_tri(poly, surf.local);
+        tri_ix = select(found, tri_ix, found == NO_PRIM);
+    }
+    let tri = poly_tris[tri_ix];
+    let b0 = (tri.l0.x * surf.local.x + tri.l0.y * surf.local.y + tri.l0.z) * tri.l0.w;
+    let b1 = (tri.l1.x * surf.local.x + tri.l1.y * surf.local.y + tri.l1.z) * tri.l1.w;
+    let b2 = 1.0 - b0 - b1;
+    return b0 * tri.uv01.xy + b1 * tri.uv01.zw + b2 * tri.uv2;
+#else
+    return vec2<f32>(0.0);
+#endif
+}
+#endif
 
 #ifdef HAS_TEXTURES
 fn texel(info: TextureInfo, x: u32, y: u32) -> vec3<f32> {
@@ -89,7 +107,7 @@ fn sample_texture(texture_ix: u32, uv: vec2<f32>) -> vec3<f32> {
 fn material_color(mat: Material, surf: Surface) -> vec3<f32> {
 #ifdef HAS_TEXTURES
     if mat.texture_ix != NO_TEXTURE {
-        return mat.color * sample_texture(mat.texture_ix, surf.uv);
+        return mat.color * sample_texture(mat.texture_ix, surface_uv(surf));
     }
 #endif
     return mat.color;

@@ -192,8 +192,8 @@ fn renders_are_deterministic_and_counted() {
 fn large_images_render_in_several_bands() {
     let Some(ctx) = gpu() else { return };
     let mut scene = scene_file("sphere.toml");
-    scene.render.width = 700;
-    scene.render.height = 500;
+    scene.render.width = 1200;
+    scene.render.height = 900;
     let out = render(ctx, &scene);
     assert!(out.n_bands > 1, "{} band(s)", out.n_bands);
     // Bands tile the image exactly: no pixel is left at the host's initial zero (the background is not black).

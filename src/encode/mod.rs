@@ -183,6 +183,7 @@ pub fn encode(scene: &Scene) -> Encoded {
         };
         // Four vertices on the box's corners of a simple polygon are the four distinct corners.
         let rect = local.len() == 4 && local.iter().all(on_corner);
+        let affine = uv_is_affine(p, &local);
         polygons.push(Polygon {
             origin: f3(p.vertices[0] - eye),
             material_ix: p.material_ix as u32,
@@ -191,7 +192,7 @@ pub fn encode(scene: &Scene) -> Encoded {
             u_axis: f3(p.u_axis),
             n_tris: p.triangles.len() as u32,
             v_axis: f3(p.v_axis),
-            flags: if rect { POLYGON_RECT } else { 0 },
+            flags: if rect { POLYGON_RECT } else { 0 } | if affine { POLYGON_AFFINE_UV } else { 0 },
             bbox: [lo.x as f32, lo.y as f32, hi.x as f32, hi.y as f32],
         });
         poly_tris.extend(p.triangles.iter().map(|t| encode_tri(p, *t)));
@@ -243,6 +244,20 @@ pub fn encode(scene: &Scene) -> Encoded {
         samples: r.samples,
         max_depth: r.max_depth,
     }
+}
+
+/// Whether the first triangle's linear uv interpolation reproduces every vertex's uv.
+fn uv_is_affine(p: &crate::scene::Polygon, local: &[glam::DVec2]) -> bool {
+    let [i0, i1, i2] = p.triangles[0];
+    let (a, b, c) = (local[i0], local[i1], local[i2]);
+    let det = (b - a).perp_dot(c - a);
+    let scale = p.uvs.iter().fold(1.0f64, |m, uv| m.max(uv.abs().max_element()));
+    local.iter().zip(&p.uvs).all(|(q, uv)| {
+        let w1 = (q - a).perp_dot(c - a) / det;
+        let w2 = (b - a).perp_dot(q - a) / det;
+        let fit = p.uvs[i0] + (p.uvs[i1] - p.uvs[i0]) * w1 + (p.uvs[i2] - p.uvs[i0]) * w2;
+        (fit - *uv).abs().max_element() <= 1e-9 * scale
+    })
 }
 
 /// Edge lines of one triangle in the polygon frame. The line of an edge is computed once, from its

@@ -10,6 +10,7 @@ pub const MATERIAL_GLASS: u32 = 2;
 pub const NO_TEXTURE: u32 = u32::MAX;
 pub const NO_PRIM: u32 = u32::MAX;
 pub const POLYGON_RECT: u32 = 1;
+pub const POLYGON_AFFINE_UV: u32 = 2;
 
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
@@ -172,5 +173,6 @@ mod tests {
         assert_eq!(value("NO_TEXTURE"), NO_TEXTURE);
         assert_eq!(value("NO_PRIM"), NO_PRIM);
         assert_eq!(value("POLYGON_RECT"), POLYGON_RECT);
+        assert_eq!(value("POLYGON_AFFINE_UV"), POLYGON_AFFINE_UV);
     }
 }

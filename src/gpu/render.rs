@@ -11,7 +11,7 @@ use wgpu::util::DeviceExt;
 
 const WORKGROUP: u32 = 8;
 /// Pixel-samples per submission: keeps each submission short (GPU watchdogs) and memory bounded.
-const BAND_BUDGET: u64 = 1 << 18;
+const BAND_BUDGET: u64 = 1 << 20;
 const PIXEL_BYTES: u64 = 16;
 
 /// A compiled kernel variant for one scene's features and override constants.
