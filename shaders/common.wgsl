@@ -20,6 +20,7 @@ override n_spheres: u32 = 0u;
 override n_polygons: u32 = 0u;
 override n_lights: u32 = 0u;
 override max_depth: u32 = 10u;
+override cutoff: f32 = 0.0;
 override n_samples: u32 = 1u;
 override n_strata: u32 = 1u;
 
@@ -43,6 +44,7 @@ struct Status {
     n_stack_overflow: atomic<u32>,
     n_depth_cap: atomic<u32>,
     n_rays: atomic<u32>,
+    n_cutoff: atomic<u32>,
 }
 
 struct Material {
@@ -150,3 +152,4 @@ struct Hit {
 var<private> n_rays: u32;
 var<private> n_depth_cap: u32;
 var<private> n_stack_overflow: u32;
+var<private> n_cutoff: u32;

@@ -24,7 +24,13 @@ var<private> n_stack: u32;
 var<private> stack: array<PendingRay, STACK_SIZE>;
 
 fn emit(child: PendingRay) {
-    if max(child.weight.x, max(child.weight.y, child.weight.z)) <= 0.0 {
+    let weight = max(child.weight.x, max(child.weight.y, child.weight.z));
+    if weight <= 0.0 {
+        return;
+    }
+    if weight < cutoff {
+        radiance += child.weight * params.background;
+        n_cutoff += 1u;
         return;
     }
     if child.depth > max_depth {
@@ -173,6 +179,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
         }
         if n_stack_overflow != 0u {
             atomicAdd(&status.n_stack_overflow, n_stack_overflow);
+        }
+        if n_cutoff != 0u {
+            atomicAdd(&status.n_cutoff, n_cutoff);
         }
         atomicAdd(&wg_rays, n_rays);
         framebuffer[gid.y * params.width + x] = vec4<f32>(color, 1.0);

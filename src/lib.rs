@@ -38,6 +38,7 @@ pub struct Overrides {
     pub height: Option<u32>,
     pub samples: Option<u32>,
     pub max_depth: Option<u32>,
+    pub cutoff: Option<f64>,
 }
 
 impl Overrides {
@@ -47,6 +48,7 @@ impl Overrides {
         r.height = self.height.unwrap_or(r.height);
         r.samples = self.samples.unwrap_or(r.samples);
         r.max_depth = self.max_depth.unwrap_or(r.max_depth);
+        r.cutoff = self.cutoff.unwrap_or(r.cutoff);
     }
 }
 

@@ -45,6 +45,10 @@ pub struct RenderArgs {
     /// Reflection/refraction depth cap, 0..=10.
     #[arg(long, value_parser = clap::value_parser!(u32).range(0..=10))]
     max_depth: Option<u32>,
+    /// Throughput cut-off in [0, 1): secondary rays weighing less are not traced (return the
+    /// background); each cut ray changes its pixel by at most weight × the largest radiance.
+    #[arg(long, value_parser = parse_cutoff)]
+    cutoff: Option<f64>,
     /// Read shaders from this directory instead of the embedded copies.
     #[arg(long)]
     shaders: Option<PathBuf>,
@@ -73,10 +77,31 @@ fn main() -> ExitCode {
     }
 }
 
+fn parse_cutoff(s: &str) -> Result<f64, String> {
+    let v: f64 = match s.split_once('/') {
+        Some((a, b)) => {
+            a.trim().parse::<f64>().map_err(|e| e.to_string())? / b.trim().parse::<f64>().map_err(|e| e.to_string())?
+        }
+        None => s.parse().map_err(|e: std::num::ParseFloatError| e.to_string())?,
+    };
+    if (0.0..1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("must be in [0, 1), got {v}"))
+    }
+}
+
 fn render(args: RenderArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let mut scene = gpurt::load_scene(args.scene.as_deref())?;
-    gpurt::Overrides { width: args.width, height: args.height, samples: args.spp, max_depth: args.max_depth }.apply(&mut scene);
+    gpurt::Overrides {
+        width: args.width,
+        height: args.height,
+        samples: args.spp,
+        max_depth: args.max_depth,
+        cutoff: args.cutoff,
+    }
+    .apply(&mut scene);
     let output = args.output.clone().unwrap_or_else(|| {
         let stem =
             args.scene.as_ref().and_then(|p| p.file_stem()).map_or("showcase".into(), |s| s.to_string_lossy().into_owned());
@@ -120,8 +145,10 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     let total = start.elapsed();
     let mrays = s.n_rays as f64 / out.trace_time.as_secs_f64().max(1e-9) / 1e6;
     if !args.quiet {
+        let cut = if encoded.cutoff > 0.0 { format!(", {} below the cut-off", s.n_cutoff) } else { String::new() };
         eprintln!(
-            "wrote {} ({}x{}, {} spp, depth {}) in {:.0} ms: trace {:.1} ms ({}), {} rays ({mrays:.1} Mrays/s), {} rays cut at the depth cap, on {}",
+            "wrote {} ({}x{}, {} spp, depth {}) in {:.0} ms: trace {:.1} ms ({}), {} rays ({mrays:.1} Mrays/s), \
+             {} cut at the depth cap{cut}, on {}",
             output.display(),
             encoded.width,
             encoded.height,
@@ -136,20 +163,21 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         );
     }
     if args.stats_json {
-        println!(
-            "{{\"total_s\":{:.6},\"device_s\":{:.6},\"compile_s\":{:.6},\"render_s\":{:.6},\"trace_s\":{:.6},\"trace_timer\":\"{}\",\"rays\":{},\"nan\":{},\"stack_overflow\":{},\"depth_cap\":{},\"adapter\":\"{}\"}}",
-            total.as_secs_f64(),
-            device_ready.as_secs_f64(),
-            kernel.compile_time.as_secs_f64(),
-            out.total_time.as_secs_f64(),
-            out.trace_time.as_secs_f64(),
-            out.trace_timer,
-            s.n_rays,
-            s.n_nan,
-            s.n_stack_overflow,
-            s.n_depth_cap,
-            describe(&ctx.info).replace('"', "'")
-        );
+        let fields = [
+            format!("\"total_s\":{:.6}", total.as_secs_f64()),
+            format!("\"device_s\":{:.6}", device_ready.as_secs_f64()),
+            format!("\"compile_s\":{:.6}", kernel.compile_time.as_secs_f64()),
+            format!("\"render_s\":{:.6}", out.total_time.as_secs_f64()),
+            format!("\"trace_s\":{:.6}", out.trace_time.as_secs_f64()),
+            format!("\"trace_timer\":\"{}\"", out.trace_timer),
+            format!("\"rays\":{}", s.n_rays),
+            format!("\"nan\":{}", s.n_nan),
+            format!("\"stack_overflow\":{}", s.n_stack_overflow),
+            format!("\"depth_cap\":{}", s.n_depth_cap),
+            format!("\"cutoff\":{}", s.n_cutoff),
+            format!("\"adapter\":\"{}\"", describe(&ctx.info).replace('"', "'")),
+        ];
+        println!("{{{}}}", fields.join(","));
     }
     Ok(())
 }

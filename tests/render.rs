@@ -199,3 +199,26 @@ fn large_images_render_in_several_bands() {
     // Bands tile the image exactly: no pixel is left at the host's initial zero (the background is not black).
     assert!(out.image.pixels.iter().all(|p| p.iter().any(|c| *c > 0.0)), "a pixel was never written");
 }
+
+#[test]
+fn throughput_cutoff_trades_rays_for_bounded_error() {
+    let Some(ctx) = gpu() else { return };
+    let mut scene = gpurt::scene::showcase().unwrap();
+    scene.render.width = 160;
+    scene.render.height = 120;
+    let exact = render(ctx, &scene);
+    assert_eq!(exact.stats.n_cutoff, 0, "cut-off 0 traces every ray");
+    scene.render.cutoff = 0.01;
+    let cut = render(ctx, &scene);
+    assert!(cut.stats.n_cutoff > 0 && cut.stats.n_rays < exact.stats.n_rays, "{:?} vs {:?}", cut.stats, exact.stats);
+    // Each cut ray weighs < 0.01 and the scene's radiance stays below ~2, so a pixel moves by at
+    // most a few cut rays' worth.
+    let max = exact
+        .image
+        .pixels
+        .iter()
+        .zip(&cut.image.pixels)
+        .flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs()))
+        .fold(0.0f32, f32::max);
+    assert!(max < 0.1, "cut-off 0.01 moved a pixel by {max}");
+}

@@ -128,6 +128,8 @@ fn bad_numbers() {
     check_extra("[render]\nheight = 0\n", "height", "at least 1");
     check_extra("[render]\nsamples = 0\n", "samples", "at least 1");
     check_extra("[render]\nmax_depth = 11\n", "max_depth", "0..=10");
+    check_extra("[render]\ncutoff = 1.0\n", "cutoff", "[0, 1)");
+    check_extra("[render]\ncutoff = -0.1\n", "cutoff", "must not be negative");
     check_extra("[materials.g]\ntype = \"glass\"\nior = 0.0\n", "ior", "must be positive");
     check_extra("[materials.g]\ntype = \"glass\"\nior = -1.5\n", "ior", "must be positive");
     check_extra("[materials.p]\ntype = \"phong\"\nkd = -0.1\n", "kd", "must not be negative");

@@ -54,6 +54,7 @@ pub struct Encoded {
     pub height: u32,
     pub samples: u32,
     pub max_depth: u32,
+    pub cutoff: f32,
 }
 
 impl Encoded {
@@ -65,6 +66,7 @@ impl Encoded {
             ("n_polygons", self.polygons.len() as f64),
             ("n_lights", self.lights.len() as f64),
             ("max_depth", self.max_depth as f64),
+            ("cutoff", self.cutoff as f64),
             ("n_samples", self.samples as f64),
             ("n_strata", strata),
         ]
@@ -243,6 +245,7 @@ pub fn encode(scene: &Scene) -> Encoded {
         height: r.height,
         samples: r.samples,
         max_depth: r.max_depth,
+        cutoff: r.cutoff as f32,
     }
 }
 

@@ -36,6 +36,7 @@ pub struct Status {
     pub n_stack_overflow: u32,
     pub n_depth_cap: u32,
     pub n_rays: u32,
+    pub n_cutoff: u32,
 }
 
 #[repr(C)]
@@ -142,7 +143,7 @@ mod tests {
         layouter.update(module.to_ctx()).unwrap();
         let (m, l) = (&module, &layouter);
         check!(m, l, Params { p00, width, du, height, dv, band_y0, background, ambient, band_height, inv_samples, _pad0, _pad1 });
-        check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_rays });
+        check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_rays, n_cutoff });
         check!(m, l, Material { color, kind, ka, kd, ks, shininess, reflect, ior, texture_ix, _pad0 });
         check!(m, l, Light { position, _pad0, radiance, _pad1 });
         check!(m, l, Sphere { center, radius, material_ix, inv_radius, _pad0, _pad1 });

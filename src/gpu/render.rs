@@ -9,7 +9,10 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 use wgpu::util::DeviceExt;
 
-const WORKGROUP: u32 = 8;
+/// `@workgroup_size` of shaders/trace.wgsl (checked by a test).
+pub const WORKGROUP_SIZE: [u32; 2] = [8, 8];
+const WORKGROUP_X: u32 = WORKGROUP_SIZE[0];
+const WORKGROUP_Y: u32 = WORKGROUP_SIZE[1];
 /// Pixel-samples per submission: keeps each submission short (GPU watchdogs) and memory bounded.
 const BAND_BUDGET: u64 = 1 << 20;
 const PIXEL_BYTES: u64 = 16;
@@ -27,6 +30,7 @@ pub struct RenderStats {
     pub n_stack_overflow: u64,
     pub n_depth_cap: u64,
     pub n_rays: u64,
+    pub n_cutoff: u64,
 }
 
 pub struct RenderOutput {
@@ -45,9 +49,9 @@ fn band_rows(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Result<
     let limits = ctx.limits();
     let row_bytes = width as u64 * PIXEL_BYTES;
     let max_rows_binding =
-        (limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) / row_bytes) as u32 / WORKGROUP * WORKGROUP;
+        (limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) / row_bytes) as u32 / WORKGROUP_Y * WORKGROUP_Y;
     if max_rows_binding == 0 {
-        let max_width = limits.max_storage_buffer_binding_size / (PIXEL_BYTES * WORKGROUP as u64);
+        let max_width = limits.max_storage_buffer_binding_size / (PIXEL_BYTES * WORKGROUP_Y as u64);
         return Err(GpuError::TooLarge {
             field: "width",
             value: width as u64,
@@ -55,26 +59,26 @@ fn band_rows(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Result<
         });
     }
     let budget_rows = (BAND_BUDGET / (width as u64 * samples as u64)).max(1) as u32;
-    let rows = budget_rows.clamp(WORKGROUP, max_rows_binding.max(WORKGROUP));
+    let rows = budget_rows.clamp(WORKGROUP_Y, max_rows_binding.max(WORKGROUP_Y));
     let n_bands = height.div_ceil(rows);
-    Ok(height.div_ceil(n_bands).div_ceil(WORKGROUP) * WORKGROUP)
+    Ok(height.div_ceil(n_bands).div_ceil(WORKGROUP_Y) * WORKGROUP_Y)
 }
 
 /// Checks that the adapter can render an image of this size (exit code 2 territory).
 pub fn check_size(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Result<(), GpuError> {
     let max_groups = ctx.limits().max_compute_workgroups_per_dimension;
-    if width.div_ceil(WORKGROUP) > max_groups {
+    if width.div_ceil(WORKGROUP_X) > max_groups {
         return Err(GpuError::TooLarge {
             field: "width",
             value: width as u64,
-            limit: format!("at most {}", max_groups * WORKGROUP),
+            limit: format!("at most {}", max_groups * WORKGROUP_X),
         });
     }
-    if height.div_ceil(WORKGROUP) > max_groups {
+    if height.div_ceil(WORKGROUP_Y) > max_groups {
         return Err(GpuError::TooLarge {
             field: "height",
             value: height as u64,
-            limit: format!("at most {}", max_groups * WORKGROUP),
+            limit: format!("at most {}", max_groups * WORKGROUP_Y),
         });
     }
     let pixels = width as u64 * height as u64;
@@ -104,6 +108,19 @@ fn runtime_checks() -> wgpu::ShaderRuntimeChecks {
         Ok("all") => wgpu::ShaderRuntimeChecks::checked(),
         Ok("bounds") => wgpu::ShaderRuntimeChecks { bounds_checks: true, ..wgpu::ShaderRuntimeChecks::unchecked() },
         _ => wgpu::ShaderRuntimeChecks::unchecked(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn workgroup_size_matches_wgsl() {
+        let all = crate::shader::FEATURES.iter().map(|s| s.to_string()).collect();
+        let module = validate(&expand(&ShaderSource::Embedded, KERNEL, &all).unwrap()).unwrap();
+        let entry = module.entry_points.iter().find(|e| e.name == "main").unwrap();
+        assert_eq!(entry.workgroup_size, [WORKGROUP_SIZE[0], WORKGROUP_SIZE[1], 1]);
     }
 }
 
@@ -231,7 +248,7 @@ impl Kernel {
                     encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("trace"), timestamp_writes });
                 pass.set_pipeline(&self.pipeline);
                 pass.set_bind_group(0, &bind_group, &[]);
-                pass.dispatch_workgroups(enc.width.div_ceil(WORKGROUP), band_height.div_ceil(WORKGROUP), 1);
+                pass.dispatch_workgroups(enc.width.div_ceil(WORKGROUP_X), band_height.div_ceil(WORKGROUP_Y), 1);
             }
             let used_bytes = band_height as u64 * enc.width as u64 * PIXEL_BYTES;
             encoder.copy_buffer_to_buffer(&frame_buf, 0, &frame_read, 0, used_bytes);
@@ -283,6 +300,7 @@ impl Kernel {
                 stats.n_stack_overflow += s.n_stack_overflow as u64;
                 stats.n_depth_cap += s.n_depth_cap as u64;
                 stats.n_rays += s.n_rays as u64;
+                stats.n_cutoff += s.n_cutoff as u64;
             }
             status_read.unmap();
             match &timer {

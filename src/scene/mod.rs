@@ -47,6 +47,10 @@ pub struct RenderSettings {
     pub max_depth: u32,
     pub background: DVec3,
     pub ambient: f64,
+    /// Throughput cut-off: a secondary ray whose weight (largest channel of the product of
+    /// reflectances along its path) is below this is not traced and returns `background`.
+    /// 0 traces every ray the depth cap allows.
+    pub cutoff: f64,
 }
 
 impl Default for RenderSettings {
@@ -58,6 +62,7 @@ impl Default for RenderSettings {
             max_depth: MAX_DEPTH,
             background: DVec3::new(0.05, 0.05, 0.1),
             ambient: 0.1,
+            cutoff: 0.0,
         }
     }
 }

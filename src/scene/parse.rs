@@ -45,6 +45,7 @@ struct RawRender {
     max_depth: Option<S<u32>>,
     background: Option<S<[f64; 3]>>,
     ambient: Option<S<f64>>,
+    cutoff: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -288,6 +289,10 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         }
         render.background = ctx.color(&r.background, "render.background", render.background)?;
         render.ambient = ctx.non_negative(&r.ambient, "render.ambient", render.ambient)?;
+        render.cutoff = ctx.non_negative(&r.cutoff, "render.cutoff", render.cutoff)?;
+        if let (Some(c), true) = (&r.cutoff, render.cutoff >= 1.0) {
+            return Err(ctx.err(c.span(), format!("`render.cutoff` must be in [0, 1), got {}", render.cutoff)));
+        }
     }
 
     let mut lights = Vec::new();
