@@ -111,19 +111,6 @@ fn runtime_checks() -> wgpu::ShaderRuntimeChecks {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn workgroup_size_matches_wgsl() {
-        let all = crate::shader::FEATURES.iter().map(|s| s.to_string()).collect();
-        let module = validate(&expand(&ShaderSource::Embedded, KERNEL, &all).unwrap()).unwrap();
-        let entry = module.entry_points.iter().find(|e| e.name == "main").unwrap();
-        assert_eq!(entry.workgroup_size, [WORKGROUP_SIZE[0], WORKGROUP_SIZE[1], 1]);
-    }
-}
-
 impl Kernel {
     /// Preprocesses, validates (naga, with real file/line errors) and compiles the scene's variant.
     pub fn new(ctx: &GpuContext, shaders: &ShaderSource, encoded: &Encoded) -> Result<Self, GpuError> {
@@ -324,5 +311,18 @@ impl Kernel {
             total_time: start.elapsed(),
             n_bands,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn workgroup_size_matches_wgsl() {
+        let all = crate::shader::FEATURES.iter().map(|s| s.to_string()).collect();
+        let module = validate(&expand(&ShaderSource::Embedded, KERNEL, &all).unwrap()).unwrap();
+        let entry = module.entry_points.iter().find(|e| e.name == "main").unwrap();
+        assert_eq!(entry.workgroup_size, [WORKGROUP_SIZE[0], WORKGROUP_SIZE[1], 1]);
     }
 }
