@@ -39,22 +39,23 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
+/// The value of `key` in the one-line JSON `gpurt render --stats-json` prints.
 fn json_field<'a>(json: &'a str, key: &str) -> Option<&'a str> {
-    let at = json.find(&format!("\"{key}\":"))? + key.len() + 3;
-    let rest = &json[at..];
-    let rest = rest.strip_prefix('"').unwrap_or(rest);
-    let end = rest.find(['"', ',', '}']).unwrap_or(rest.len());
-    Some(&rest[..end])
+    let rest = &json[json.find(&format!("\"{key}\":"))? + key.len() + 3..];
+    match rest.strip_prefix('"') {
+        Some(s) => s.split('"').next(),
+        None => rest.split([',', '}']).next(),
+    }
 }
 
-fn run_gpurt(args: &BenchArgs, out: &Path) -> anyhow::Result<(Sample, String, u64)> {
+fn run_gpurt(args: &BenchArgs, cutoff: &str, out: &Path) -> anyhow::Result<(Sample, String, u64)> {
     let exe = std::env::current_exe().context("locating the gpurt binary")?;
     let mut cmd = Command::new(exe);
     cmd.arg("render");
     if let Some(scene) = &args.scene {
         cmd.arg(scene);
     }
-    cmd.args(["--quiet", "--stats-json", "--spp", "1", "--max-depth", "10", "--width"])
+    cmd.args(["--quiet", "--stats-json", "--spp", "1", "--max-depth", "10", "--cutoff", cutoff, "--width"])
         .arg(args.width.to_string())
         .arg("--height")
         .arg(args.height.to_string())
@@ -77,14 +78,19 @@ fn run_gpurt(args: &BenchArgs, out: &Path) -> anyhow::Result<(Sample, String, u6
     Ok((Sample { wall_s, trace_s }, adapter, rays))
 }
 
-fn run_povray(args: &BenchArgs, out: &Path) -> anyhow::Result<Sample> {
+fn run_povray(args: &BenchArgs, adc0: bool, out: &Path) -> anyhow::Result<Sample> {
     let mut cmd = Command::new("povray");
     cmd.current_dir(&args.pov_dir)
         .arg("+Ishowcase.pov")
         .arg(format!("+O{}", out.display()))
         .arg(format!("+W{}", args.width))
         .arg(format!("+H{}", args.height))
-        .args(["-A", "+WT2", "-D", "-GA", "File_Gamma=1.0"]);
+        // The shared command line, with only the statistics stream left on (it carries the trace time).
+        .args(["-A", "+WT2", "-D", "-GD", "-GW", "-GR", "+GS", "-V", "File_Gamma=1.0"]);
+    if adc0 {
+        // showcase.pov's switch for adc_bailout 0 (trace every ray to the depth cap).
+        cmd.arg("Declare=ADC0=1");
+    }
     let start = Instant::now();
     let output = cmd.output().context("running povray")?;
     let wall_s = start.elapsed().as_secs_f64();
@@ -102,49 +108,61 @@ fn run_povray(args: &BenchArgs, out: &Path) -> anyhow::Result<Sample> {
     Ok(Sample { wall_s, trace_s })
 }
 
+/// The two like-for-like pairings: every ray to depth 10, and POV-Ray's default adc_bailout.
+const MODES: [(&str, &str, bool); 2] =
+    [("exact (cut-off 0 / adc_bailout 0)", "0", true), ("cut-off 1/255 (POV-Ray's default adc_bailout)", "1/255", false)];
+
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     let tmp = tempfile::tempdir().context("creating a scratch folder")?;
     let pov = !args.no_povray && args.scene.is_none() && args.pov_dir.join("showcase.pov").is_file() && which("povray");
     if !args.no_povray && !pov {
         eprintln!("note: POV-Ray side skipped (needs `povray` on PATH and {}/showcase.pov)", args.pov_dir.display());
     }
-    let (mut ours, mut theirs) = (Vec::new(), Vec::new());
+    let mut ours: Vec<Vec<Sample>> = vec![Vec::new(), Vec::new()];
+    let mut theirs: Vec<Vec<Sample>> = vec![Vec::new(), Vec::new()];
+    let mut rays = [0u64; 2];
     let mut adapter = String::new();
-    let mut rays = 0;
-    // Warm-up of both (file cache, shader caches), then interleaved runs so load noise hits both alike.
-    run_gpurt(&args, &tmp.path().join("warm.png"))?;
-    if pov {
-        run_povray(&args, &tmp.path().join("warm_pov.png"))?;
-    }
-    for i in 0..args.runs {
-        let (s, a, r) = run_gpurt(&args, &tmp.path().join(format!("gpurt{i}.png")))?;
-        ours.push(s);
-        adapter = a;
-        rays = r;
-        if pov {
-            theirs.push(run_povray(&args, &tmp.path().join(format!("pov{i}.png")))?);
+    // Warm-up of everything (file cache, the driver's shader cache), then interleaved rounds so
+    // load noise hits all commands alike.
+    for round in 0..=args.runs {
+        for (m, (_, cutoff, adc0)) in MODES.iter().enumerate() {
+            let (s, a, r) = run_gpurt(&args, cutoff, &tmp.path().join(format!("gpurt{m}.png")))?;
+            let p = if pov { Some(run_povray(&args, *adc0, &tmp.path().join(format!("pov{m}.png")))?) } else { None };
+            if round > 0 {
+                ours[m].push(s);
+                theirs[m].extend(p);
+                rays[m] = r;
+                adapter = a;
+            }
         }
     }
     let med = |v: &[Sample], f: fn(&Sample) -> f64| median(v.iter().map(f).collect());
-    let (g_wall, g_trace) = (med(&ours, |s| s.wall_s), med(&ours, |s| s.trace_s));
+    let scene = args.scene.as_ref().map_or("showcase (embedded)".into(), |p| p.display().to_string());
     println!(
-        "scene: {}  {}x{}, 1 spp, depth 10, {} runs each (medians)",
-        args.scene.as_ref().map_or("showcase (embedded)".into(), |p| p.display().to_string()),
-        args.width,
-        args.height,
-        args.runs
+        "scene: {scene}, {}x{}, 1 spp, depth 10; {} interleaved runs of each command, medians",
+        args.width, args.height, args.runs
     );
     println!("device: {adapter}");
     println!();
-    println!("| renderer | whole command (s) | trace (s) | rays | Mrays/s (trace) |");
-    println!("|---|---:|---:|---:|---:|");
-    println!("| gpurt | {g_wall:.3} | {g_trace:.3} | {rays} | {:.1} |", rays as f64 / g_trace / 1e6);
+    println!("| mode | renderer | whole command (s) | trace (s) | rays | Mrays/s |");
+    println!("|---|---|---:|---:|---:|---:|");
+    for (m, (mode, _, _)) in MODES.iter().enumerate() {
+        let (g_wall, g_trace) = (med(&ours[m], |s| s.wall_s), med(&ours[m], |s| s.trace_s));
+        println!("| {mode} | gpurt | {g_wall:.3} | {g_trace:.3} | {} | {:.1} |", rays[m], rays[m] as f64 / g_trace / 1e6);
+        if pov {
+            let (p_wall, p_trace) = (med(&theirs[m], |s| s.wall_s), med(&theirs[m], |s| s.trace_s));
+            println!("| {mode} | POV-Ray 3.7 (+WT2) | {p_wall:.3} | {p_trace:.3} | | |");
+        }
+    }
     if pov {
-        let (p_wall, p_trace) = (med(&theirs, |s| s.wall_s), med(&theirs, |s| s.trace_s));
-        println!("| POV-Ray 3.7 (+WT2) | {p_wall:.3} | {p_trace:.3} | | |");
         println!();
-        println!("whole command: gpurt / POV-Ray = {:.2} (target <= 0.5)", g_wall / p_wall);
-        println!("trace:         gpurt / POV-Ray = {:.2} (target <= 1.0)", g_trace / p_trace);
+        println!("| mode | whole command gpurt/POV-Ray (target <= 0.5) | trace gpurt/POV-Ray (target <= 1) |");
+        println!("|---|---:|---:|");
+        for (m, (mode, _, _)) in MODES.iter().enumerate() {
+            let wall = med(&ours[m], |s| s.wall_s) / med(&theirs[m], |s| s.wall_s);
+            let trace = med(&ours[m], |s| s.trace_s) / med(&theirs[m], |s| s.trace_s);
+            println!("| {mode} | {wall:.2} | {trace:.2} |");
+        }
     }
     Ok(())
 }

@@ -58,6 +58,10 @@ pub struct RenderArgs {
     /// Print one JSON line of timings and counters to stdout (for benchmarks).
     #[arg(long)]
     stats_json: bool,
+    /// Trace the image this many times in one process (same device and pipeline) and report the
+    /// median trace time: the steady state, without per-process start-up (benchmarks).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    repeat: u32,
 }
 
 fn main() -> ExitCode {
@@ -133,7 +137,15 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
             let _ = std::io::stderr().flush();
         }
     };
-    let out = kernel.render(&ctx, &encoded, &mut progress).map_err(gpurt::Error::from)?;
+    let mut out = kernel.render(&ctx, &encoded, &mut progress).map_err(gpurt::Error::from)?;
+    if args.repeat > 1 {
+        let mut times = vec![out.trace_time];
+        for _ in 1..args.repeat {
+            times.push(kernel.render(&ctx, &encoded, &mut |_, _| {}).map_err(gpurt::Error::from)?.trace_time);
+        }
+        times.sort();
+        out.trace_time = times[times.len() / 2];
+    }
     let s = out.stats;
     if s.n_nan > 0 || s.n_stack_overflow > 0 {
         eprintln!(
