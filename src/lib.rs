@@ -5,6 +5,7 @@ pub mod gpu;
 pub mod image_io;
 pub mod scene;
 pub mod shader;
+pub mod watch;
 
 use std::path::Path;
 

@@ -26,15 +26,13 @@ enum Command {
     Info,
     /// Time the showcase render (whole command and trace), optionally against POV-Ray.
     Bench(bench::BenchArgs),
+    /// Render, then re-render whenever the shaders, the scene or a texture it uses changes.
+    Watch(WatchArgs),
 }
 
+/// Render settings that override the scene's `[render]` table.
 #[derive(clap::Args, Clone)]
-pub struct RenderArgs {
-    /// Scene file (TOML); without it the embedded showcase scene is rendered.
-    scene: Option<PathBuf>,
-    /// Output image; the extension (.png or .exr) picks the format. Default: <scene name>.png.
-    #[arg(short, long)]
-    output: Option<PathBuf>,
+pub struct Settings {
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     width: Option<u32>,
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
@@ -49,6 +47,55 @@ pub struct RenderArgs {
     /// background); each cut ray changes its pixel by at most weight × the largest radiance.
     #[arg(long, value_parser = parse_cutoff)]
     cutoff: Option<f64>,
+}
+
+impl Settings {
+    fn overrides(&self) -> gpurt::Overrides {
+        gpurt::Overrides {
+            width: self.width,
+            height: self.height,
+            samples: self.spp,
+            max_depth: self.max_depth,
+            cutoff: self.cutoff,
+        }
+    }
+}
+
+#[derive(clap::Args)]
+struct WatchArgs {
+    /// Scene file (TOML).
+    scene: PathBuf,
+    /// Output image, rewritten atomically after every good render. Default: <scene name>.png.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Shader folder to read and watch (default: the repository's shaders/ when run from a
+    /// source checkout, else the embedded shaders, unwatched).
+    #[arg(long)]
+    shaders: Option<PathBuf>,
+    /// Scale the scene's image size by this factor for a faster preview.
+    #[arg(long, default_value_t = 1.0, value_parser = parse_scale)]
+    scale: f64,
+    #[command(flatten)]
+    settings: Settings,
+}
+
+fn parse_scale(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 16.0 => Ok(v),
+        Ok(v) => Err(format!("must be in (0, 16], got {v}")),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+#[derive(clap::Args, Clone)]
+pub struct RenderArgs {
+    /// Scene file (TOML); without it the embedded showcase scene is rendered.
+    scene: Option<PathBuf>,
+    /// Output image; the extension (.png or .exr) picks the format. Default: <scene name>.png.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    #[command(flatten)]
+    settings: Settings,
     /// Read shaders from this directory instead of the embedded copies.
     #[arg(long)]
     shaders: Option<PathBuf>,
@@ -70,6 +117,7 @@ fn main() -> ExitCode {
         Command::Render(args) => render(args),
         Command::Info => info(),
         Command::Bench(args) => bench::run(args),
+        Command::Watch(args) => watch(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -98,19 +146,8 @@ fn parse_cutoff(s: &str) -> Result<f64, String> {
 fn render(args: RenderArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let mut scene = gpurt::load_scene(args.scene.as_deref())?;
-    gpurt::Overrides {
-        width: args.width,
-        height: args.height,
-        samples: args.spp,
-        max_depth: args.max_depth,
-        cutoff: args.cutoff,
-    }
-    .apply(&mut scene);
-    let output = args.output.clone().unwrap_or_else(|| {
-        let stem =
-            args.scene.as_ref().and_then(|p| p.file_stem()).map_or("showcase".into(), |s| s.to_string_lossy().into_owned());
-        PathBuf::from(format!("{stem}.png"))
-    });
+    args.settings.overrides().apply(&mut scene);
+    let output = args.output.clone().unwrap_or_else(|| default_output(args.scene.as_deref()));
     gpurt::image_io::check_output_path(&output).map_err(gpurt::Error::from)?;
     let shaders = match &args.shaders {
         Some(dir) => ShaderSource::Dir(dir.clone()),
@@ -191,6 +228,50 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         ];
         println!("{{{}}}", fields.join(","));
     }
+    Ok(())
+}
+
+fn default_output(scene: Option<&std::path::Path>) -> PathBuf {
+    let stem = scene.and_then(|p| p.file_stem()).map_or("showcase".into(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from(format!("{stem}.png"))
+}
+
+fn watch(args: WatchArgs) -> anyhow::Result<()> {
+    let output = args.output.clone().unwrap_or_else(|| default_output(Some(&args.scene)));
+    gpurt::image_io::check_output_path(&output).map_err(gpurt::Error::from)?;
+    let shaders = match (&args.shaders, gpurt::shader::repo_shader_dir()) {
+        (Some(dir), _) => ShaderSource::Dir(dir.clone()),
+        (None, Some(dir)) => ShaderSource::Dir(dir),
+        (None, None) => {
+            eprintln!("note: using the embedded shaders (not watched); pass --shaders DIR to edit shaders");
+            ShaderSource::Embedded
+        }
+    };
+    if let ShaderSource::Dir(dir) = &shaders {
+        anyhow::ensure!(
+            dir.join(gpurt::shader::KERNEL).is_file(),
+            "{}: no {} in this folder",
+            dir.display(),
+            gpurt::shader::KERNEL
+        );
+    }
+    let ctx = GpuContext::new().map_err(gpurt::Error::from)?;
+    let (tx, rx) = std::sync::mpsc::channel();
+    let quit = tx.clone();
+    ctrlc::set_handler(move || {
+        let _ = quit.send(gpurt::watch::Message::Quit);
+    })
+    .context("installing the Ctrl-C handler")?;
+    eprintln!("watching {} (Ctrl-C to stop) on {}", args.scene.display(), describe(&ctx.info));
+    let opts = gpurt::watch::WatchOptions {
+        scene: args.scene.clone(),
+        output: output.clone(),
+        shaders,
+        overrides: args.settings.overrides(),
+        scale: args.scale,
+    };
+    gpurt::watch::run(&ctx, opts, tx, rx)?;
+    eprintln!("stopped; {} holds the last good image", output.display());
     Ok(())
 }
 

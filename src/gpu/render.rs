@@ -139,15 +139,32 @@ impl Kernel {
             })
         })
         .map_err(GpuError::Pipeline)?;
-        Ok(Kernel { pipeline, compile_time: start.elapsed() })
+        let mut kernel = Kernel { pipeline, compile_time: Duration::ZERO };
+        // Drivers may compile at first dispatch (lavapipe runs LLVM then): trace one pixel now so
+        // that cost is counted as pipeline creation, not as the first render.
+        kernel.render_size(ctx, encoded, 1, 1, &mut |_, _| {})?;
+        kernel.compile_time = start.elapsed();
+        Ok(kernel)
     }
 
     /// Traces the image band by band; `progress(done, total)` is called after each band.
     pub fn render(&self, ctx: &GpuContext, enc: &Encoded, progress: &mut dyn FnMut(u32, u32)) -> Result<RenderOutput, GpuError> {
+        self.render_size(ctx, enc, enc.width, enc.height, progress)
+    }
+
+    /// Renders the top-left `width` × `height` pixels of the image `enc` describes.
+    fn render_size(
+        &self,
+        ctx: &GpuContext,
+        enc: &Encoded,
+        width: u32,
+        height: u32,
+        progress: &mut dyn FnMut(u32, u32),
+    ) -> Result<RenderOutput, GpuError> {
         let start = Instant::now();
-        check_size(ctx, enc.width, enc.height, enc.samples)?;
-        let rows = band_rows(ctx, enc.width, enc.height, enc.samples)?;
-        let n_bands = enc.height.div_ceil(rows);
+        check_size(ctx, width, height, enc.samples)?;
+        let rows = band_rows(ctx, width, height, enc.samples)?;
+        let n_bands = height.div_ceil(rows);
         let device = &ctx.device;
         let storage = |label: &str, bytes: &[u8]| {
             device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -160,7 +177,7 @@ impl Kernel {
             device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
         };
         use wgpu::BufferUsages as U;
-        let band_bytes = rows as u64 * enc.width as u64 * PIXEL_BYTES;
+        let band_bytes = rows as u64 * width as u64 * PIXEL_BYTES;
         let params_buf = plain("params", size_of::<Params>() as u64, U::UNIFORM | U::COPY_DST);
         let status_buf = plain("status", size_of::<Status>() as u64, U::STORAGE | U::COPY_SRC | U::COPY_DST);
         let frame_buf = plain("framebuffer", band_bytes, U::STORAGE | U::COPY_SRC);
@@ -215,13 +232,13 @@ impl Kernel {
         });
         let period_ns = ctx.queue.get_timestamp_period() as f64;
 
-        let mut image = Image::new(enc.width, enc.height);
+        let mut image = Image::new(width, height);
         let mut stats = RenderStats::default();
         let mut trace_time = Duration::ZERO;
         for band in 0..n_bands {
             let y0 = band * rows;
-            let band_height = rows.min(enc.height - y0);
-            let params = Params { band_y0: y0, band_height, ..enc.params };
+            let band_height = rows.min(height - y0);
+            let params = Params { band_y0: y0, band_height, width, ..enc.params };
             ctx.queue.write_buffer(&params_buf, 0, bytemuck::bytes_of(&params));
             let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("band") });
             encoder.clear_buffer(&status_buf, 0, None);
@@ -235,9 +252,9 @@ impl Kernel {
                     encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("trace"), timestamp_writes });
                 pass.set_pipeline(&self.pipeline);
                 pass.set_bind_group(0, &bind_group, &[]);
-                pass.dispatch_workgroups(enc.width.div_ceil(WORKGROUP_X), band_height.div_ceil(WORKGROUP_Y), 1);
+                pass.dispatch_workgroups(width.div_ceil(WORKGROUP_X), band_height.div_ceil(WORKGROUP_Y), 1);
             }
-            let used_bytes = band_height as u64 * enc.width as u64 * PIXEL_BYTES;
+            let used_bytes = band_height as u64 * width as u64 * PIXEL_BYTES;
             encoder.copy_buffer_to_buffer(&frame_buf, 0, &frame_read, 0, used_bytes);
             encoder.copy_buffer_to_buffer(&status_buf, 0, &status_read, 0, size_of::<Status>() as u64);
             if let Some((set, resolve, read)) = &timer {
@@ -274,7 +291,7 @@ impl Kernel {
             {
                 let view = frame_read.slice(..used_bytes).get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))?;
                 let texels: &[[f32; 4]] = bytemuck::cast_slice(&view);
-                let dst = &mut image.pixels[(y0 * enc.width) as usize..((y0 + band_height) * enc.width) as usize];
+                let dst = &mut image.pixels[(y0 * width) as usize..((y0 + band_height) * width) as usize];
                 for (d, s) in dst.iter_mut().zip(texels) {
                     *d = [s[0], s[1], s[2]];
                 }

@@ -81,6 +81,8 @@ pub struct Light {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Texture {
     pub name: String,
+    /// The path as the scene file gives it (relative to the scene file).
+    pub file: String,
     pub width: u32,
     pub height: u32,
     pub texels: Vec<[f32; 3]>,

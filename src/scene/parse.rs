@@ -488,7 +488,7 @@ fn load_texture(name: &str, rel: &str, assets: &Assets) -> Result<Texture, Strin
         .to_rgb8();
     let lut: Vec<f32> = (0..256).map(|i| srgb_to_linear(i as f32 / 255.0)).collect();
     let texels = img.pixels().map(|p| [lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize]]).collect();
-    Ok(Texture { name: name.to_string(), width: img.width(), height: img.height(), texels })
+    Ok(Texture { name: name.to_string(), file: rel.to_string(), width: img.width(), height: img.height(), texels })
 }
 
 #[cfg(test)]

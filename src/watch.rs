@@ -1,0 +1,221 @@
+//! `gpurt watch`: render, then re-render whenever the shaders, the scene file or a file it uses
+//! changes, keeping the last good scene, pipeline and image whenever an edit is broken.
+
+use crate::encode::{encode, Encoded};
+use crate::gpu::{check_size, GpuContext, Kernel};
+use crate::scene::Scene;
+use crate::shader::ShaderSource;
+use crate::{image_io, Error, Overrides};
+use notify::RecursiveMode;
+use notify_debouncer_full::{new_debouncer, DebounceEventResult};
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, Sender};
+use std::time::{Duration, Instant};
+
+/// What `gpurt watch` was asked to do.
+#[derive(Debug, Clone)]
+pub struct WatchOptions {
+    pub scene: PathBuf,
+    pub output: PathBuf,
+    pub shaders: ShaderSource,
+    pub overrides: Overrides,
+    /// Factor on the scene's width and height, for quick previews.
+    pub scale: f64,
+}
+
+/// What wakes the watch loop.
+#[derive(Debug)]
+pub enum Message {
+    Changed(Vec<PathBuf>),
+    WatchFailed(String),
+    Quit,
+}
+
+/// How long a burst of file events may last and still cause a single re-render.
+const DEBOUNCE: Duration = Duration::from_millis(60);
+
+fn ms(d: Duration) -> String {
+    format!("{:.0} ms", d.as_secs_f64() * 1e3)
+}
+
+/// The kernel variant a scene needs: its feature set and override constants.
+type KernelKey = (BTreeSet<String>, Vec<(&'static str, f64)>);
+
+fn kernel_key(enc: &Encoded) -> KernelKey {
+    (enc.features.defines(), enc.overrides())
+}
+
+fn absolute(path: &Path) -> PathBuf {
+    let joined = if path.is_absolute() { path.to_path_buf() } else { std::env::current_dir().unwrap_or_default().join(path) };
+    // The file may be mid-rename; its folder exists.
+    match (joined.parent().and_then(|p| p.canonicalize().ok()), joined.file_name()) {
+        (Some(dir), Some(name)) => dir.join(name),
+        _ => joined,
+    }
+}
+
+struct Session<'a> {
+    ctx: &'a GpuContext,
+    opts: WatchOptions,
+    scene_path: PathBuf,
+    shader_dir: Option<PathBuf>,
+    /// The last scene that loaded, and the files it read.
+    scene: Option<Scene>,
+    scene_files: BTreeSet<PathBuf>,
+    kernel: Option<(Kernel, KernelKey)>,
+}
+
+impl Session<'_> {
+    fn load_scene(&mut self) -> Result<(), Error> {
+        let mut scene = crate::scene::load_file(&self.opts.scene)?;
+        self.opts.overrides.apply(&mut scene);
+        let scale = |v: u32| ((v as f64 * self.opts.scale).round() as u32).max(1);
+        scene.render.width = scale(scene.render.width);
+        scene.render.height = scale(scene.render.height);
+        let dir = self.scene_path.parent().map(Path::to_path_buf).unwrap_or_default();
+        self.scene_files = scene.textures.iter().map(|t| absolute(&dir.join(&t.file))).collect();
+        self.scene_files.insert(self.scene_path.clone());
+        self.scene = Some(scene);
+        Ok(())
+    }
+
+    /// Re-renders after `changed` (None: the first render). Errors leave the last good image.
+    fn update(&mut self, changed: Option<&BTreeSet<PathBuf>>) -> Result<String, Error> {
+        let start = Instant::now();
+        let scene_changed = changed.is_none_or(|c| c.iter().any(|p| self.scene_files.contains(p)));
+        let shader_changed = changed.is_none_or(|c| c.iter().any(|p| self.shader_dir.as_ref().is_some_and(|d| p.starts_with(d))));
+        if scene_changed || self.scene.is_none() {
+            self.load_scene()?;
+        }
+        let reload = start.elapsed();
+        let Some(scene) = &self.scene else { return Ok(String::new()) };
+        let enc = encode(scene);
+        check_size(self.ctx, enc.width, enc.height, enc.samples)?;
+        let key = kernel_key(&enc);
+        let mut pipeline = Duration::ZERO;
+        if shader_changed || self.kernel.as_ref().is_none_or(|(_, k)| *k != key) {
+            let kernel = Kernel::new(self.ctx, &self.opts.shaders, &enc)?;
+            pipeline = kernel.compile_time;
+            self.kernel = Some((kernel, key));
+        }
+        let Some((kernel, _)) = &self.kernel else { return Ok(String::new()) };
+        let out = kernel.render(self.ctx, &enc, &mut |_, _| {})?;
+        image_io::save(&out.image, &self.opts.output)?;
+        let what = match changed {
+            None => "initial".to_string(),
+            Some(c) => {
+                c.iter()
+                    .map(|p| p.file_name().map_or(p.display().to_string(), |n| n.to_string_lossy().into_owned()))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+                    + " changed"
+            }
+        };
+        let mut warn = String::new();
+        if out.stats.n_nan > 0 || out.stats.n_stack_overflow > 0 {
+            warn = format!(" ({} non-finite pixels, {} stack overflows)", out.stats.n_nan, out.stats.n_stack_overflow);
+        }
+        Ok(format!(
+            "rendered {} ({what}): reload {}, pipeline {}, render {}, total {}{warn}",
+            self.opts.output.display(),
+            ms(reload),
+            ms(pipeline),
+            ms(out.total_time),
+            ms(start.elapsed())
+        ))
+    }
+
+    /// The folders to watch: the shader folder (recursively) and the folder of every scene file.
+    fn watch_dirs(&self) -> Vec<(PathBuf, RecursiveMode)> {
+        let mut dirs: Vec<(PathBuf, RecursiveMode)> = Vec::new();
+        if let Some(d) = &self.shader_dir {
+            dirs.push((d.clone(), RecursiveMode::Recursive));
+        }
+        let parents: BTreeSet<PathBuf> = self.scene_files.iter().filter_map(|f| f.parent().map(Path::to_path_buf)).collect();
+        dirs.extend(parents.into_iter().map(|p| (p, RecursiveMode::NonRecursive)));
+        dirs
+    }
+}
+
+/// Runs the watch loop until `Message::Quit` arrives on `rx` (file events are sent on `tx`);
+/// every outcome is one line on stdout (renders) or
+/// stderr (errors). Only a failure to watch at all, or of the device, ends it with an error.
+pub fn run(ctx: &GpuContext, opts: WatchOptions, tx: Sender<Message>, rx: Receiver<Message>) -> Result<(), Error> {
+    let shader_dir = match &opts.shaders {
+        ShaderSource::Dir(d) => {
+            Some(d.canonicalize().map_err(|e| crate::gpu::GpuError::Device(format!("{}: {e}", d.display())))?)
+        }
+        ShaderSource::Embedded => None,
+    };
+    let scene_path = absolute(&opts.scene);
+    let mut session = Session {
+        ctx,
+        scene_files: BTreeSet::from([scene_path.clone()]),
+        scene_path,
+        shader_dir,
+        opts,
+        scene: None,
+        kernel: None,
+    };
+    let events = tx.clone();
+    let mut debouncer = new_debouncer(DEBOUNCE, None, move |result: DebounceEventResult| {
+        let msg = match result {
+            Ok(events) => Message::Changed(events.into_iter().flat_map(|e| e.event.paths).collect()),
+            Err(errors) => Message::WatchFailed(errors.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; ")),
+        };
+        let _ = events.send(msg);
+    })
+    .map_err(|e| crate::gpu::GpuError::Device(format!("cannot watch files: {e}")))?;
+
+    let mut watched: Vec<PathBuf> = Vec::new();
+    let mut watch_all = |session: &Session, watched: &mut Vec<PathBuf>| {
+        for (dir, mode) in session.watch_dirs() {
+            if !watched.contains(&dir) {
+                match debouncer.watch(&dir, mode) {
+                    Ok(()) => watched.push(dir),
+                    Err(e) => eprintln!("warning: cannot watch {}: {e}", dir.display()),
+                }
+            }
+        }
+    };
+    let mut changed: Option<BTreeSet<PathBuf>> = None;
+    loop {
+        // Watch before rendering, and again for files the new scene uses, before reporting: an
+        // edit made right after a report is always seen.
+        watch_all(&session, &mut watched);
+        let result = session.update(changed.as_ref());
+        watch_all(&session, &mut watched);
+        match result {
+            Ok(line) if !line.is_empty() => println!("{line}"),
+            Ok(_) => {}
+            Err(Error::Gpu(e))
+                if !matches!(
+                    e,
+                    crate::gpu::GpuError::Shader(_) | crate::gpu::GpuError::Pipeline(_) | crate::gpu::GpuError::TooLarge { .. }
+                ) =>
+            {
+                return Err(Error::Gpu(e));
+            }
+            Err(e) => eprintln!("error: {e}\n(watching; the last good image stays in {})", session.opts.output.display()),
+        }
+        // Wait for a relevant change; a burst (or changes during the render) is one update.
+        let mut batch = BTreeSet::new();
+        let relevant = |p: &PathBuf, s: &Session| {
+            s.scene_files.contains(p)
+                || s.shader_dir.as_ref().is_some_and(|d| p.starts_with(d) && p.extension().is_some_and(|e| e == "wgsl"))
+        };
+        while batch.is_empty() {
+            let mut msgs = vec![rx.recv().map_err(|_| crate::gpu::GpuError::Device("watch channel closed".into()))?];
+            msgs.extend(rx.try_iter());
+            for msg in msgs {
+                match msg {
+                    Message::Quit => return Ok(()),
+                    Message::WatchFailed(e) => eprintln!("warning: file watching: {e}"),
+                    Message::Changed(paths) => batch.extend(paths.iter().map(|p| absolute(p)).filter(|p| relevant(p, &session))),
+                }
+            }
+        }
+        changed = Some(batch);
+    }
+}

@@ -1,0 +1,152 @@
+//! `gpurt watch` end to end: shader and scene edits re-render, broken edits keep the last good
+//! image and the process alive, fixes resume, save bursts render once, Ctrl-C exits cleanly.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{channel, Receiver};
+use std::time::{Duration, Instant};
+
+const SCENE: &str = "[camera]\nposition = [0, 0, -4]\nlook_at = [0, 0, 0]\n[render]\nwidth = 32\nheight = 24\n[[lights]]\nposition = [-3, 3, -3]\n[materials.m]\ntype = \"phong\"\ncolor = [0.8, 0.4, 0.2]\n[[spheres]]\ncenter = [0, 0, 0]\nradius = 1\nmaterial = \"m\"\n";
+const AMBIENT: &str = "var c = mat.ka * base * params.ambient;";
+/// Long enough for a cold LLVM compile on a loaded 2-core CI machine; events end waits early.
+const WAIT: Duration = Duration::from_secs(60);
+
+struct Watch {
+    child: Child,
+    lines: Receiver<(bool, String)>,
+    seen: Vec<String>,
+}
+
+impl Watch {
+    fn start(dir: &Path) -> Watch {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_gpurt"))
+            .args(["watch", "scene.toml", "-o", "out.png", "--shaders", "shaders"])
+            .current_dir(dir)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start gpurt watch");
+        let (tx, lines) = channel();
+        let out = child.stdout.take().unwrap();
+        let err = child.stderr.take().unwrap();
+        let tx_err = tx.clone();
+        std::thread::spawn(move || BufReader::new(out).lines().map_while(Result::ok).for_each(|l| drop(tx.send((true, l)))));
+        std::thread::spawn(move || BufReader::new(err).lines().map_while(Result::ok).for_each(|l| drop(tx_err.send((false, l)))));
+        Watch { child, lines, seen: Vec::new() }
+    }
+
+    /// The next line (stdout if `stdout`) containing `needle`, waiting at most WAIT.
+    fn expect(&mut self, stdout: bool, needle: &str) -> String {
+        let deadline = Instant::now() + WAIT;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok((is_out, line)) => {
+                    self.seen.push(line.clone());
+                    if is_out == stdout && line.contains(needle) {
+                        return line;
+                    }
+                }
+                Err(_) => panic!("no line with {needle:?} within {WAIT:?}; output so far:\n{}", self.seen.join("\n")),
+            }
+        }
+    }
+}
+
+impl Drop for Watch {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn replace_in(path: &Path, from: &str, to: &str) {
+    let text = std::fs::read_to_string(path).unwrap();
+    assert!(text.contains(from), "{from:?} not in {}", path.display());
+    std::fs::write(path, text.replacen(from, to, 1)).unwrap();
+}
+
+/// Saves like many editors do: write a temporary file, then rename it over the original.
+fn save_by_rename(path: &Path, text: &str) {
+    let tmp = path.with_extension("swp");
+    std::fs::write(&tmp, text).unwrap();
+    std::fs::rename(&tmp, path).unwrap();
+}
+
+#[test]
+fn watch_rerenders_survives_errors_and_exits_cleanly() {
+    if std::env::var("GPURT_NO_GPU").is_ok_and(|v| v == "1") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let shaders = dir.path().join("shaders");
+    std::fs::create_dir(&shaders).unwrap();
+    for (name, text) in gpurt::shader::EMBEDDED {
+        std::fs::write(shaders.join(name), text).unwrap();
+    }
+    std::fs::write(dir.path().join("scene.toml"), SCENE).unwrap();
+    let out = dir.path().join("out.png");
+    let shade = shaders.join("shade.wgsl");
+    let scene = dir.path().join("scene.toml");
+
+    let mut w = Watch::start(dir.path());
+    w.expect(true, "rendered out.png (initial)");
+    let first = std::fs::read(&out).unwrap();
+
+    // A shader constant changes the image.
+    replace_in(&shade, AMBIENT, "var c = 3.0 * mat.ka * base * params.ambient;");
+    let line = w.expect(true, "shade.wgsl changed");
+    assert!(line.contains("pipeline") && line.contains("render"), "{line}");
+    let brighter = std::fs::read(&out).unwrap();
+    assert_ne!(first, brighter, "the shader edit must change the image");
+
+    // A syntax error names the file and line; the image stays; the process stays alive.
+    replace_in(&shade, "var c = 3.0 * mat.ka", "var c = 3.0 * * mat.ka");
+    let bad_line = std::fs::read_to_string(&shade).unwrap().lines().position(|l| l.contains("3.0 * * mat.ka")).unwrap() + 1;
+    let err = w.expect(false, "error:");
+    assert!(err.contains(&format!("shade.wgsl:{bad_line}:")), "{err}");
+    assert_eq!(std::fs::read(&out).unwrap(), brighter, "a broken shader must not touch the image");
+
+    // Fixing it resumes rendering (back to the unmodified shader: the first image again).
+    replace_in(&shade, "var c = 3.0 * * mat.ka * base * params.ambient;", AMBIENT);
+    w.expect(true, "shade.wgsl changed");
+    assert_eq!(std::fs::read(&out).unwrap(), first);
+
+    // A broken scene keeps the last good scene and image; a fix renders the new scene.
+    replace_in(&scene, "radius = 1", "radius = -1");
+    let err = w.expect(false, "error:");
+    assert!(err.contains("scene.toml:") && err.contains("radius"), "{err}");
+    assert_eq!(std::fs::read(&out).unwrap(), first);
+    replace_in(&scene, "radius = -1", "radius = 0.5");
+    w.expect(true, "scene.toml changed");
+    let smaller = std::fs::read(&out).unwrap();
+    assert_ne!(smaller, first);
+
+    // A burst of editor saves is one render: the next render line after the burst is the
+    // sentinel edit's, not a second one of the burst.
+    let text = std::fs::read_to_string(&scene).unwrap();
+    for k in 0..5 {
+        save_by_rename(&scene, &text.replace("radius = 0.5", &format!("radius = 0.6{k}")));
+    }
+    w.expect(true, "scene.toml changed");
+    replace_in(&shade, AMBIENT, "var c = 2.0 * mat.ka * base * params.ambient;");
+    let next = w.expect(true, "changed");
+    assert!(next.contains("shade.wgsl changed"), "the burst rendered more than once: {next}");
+
+    // Ctrl-C exits with success and leaves a complete image.
+    let status = Command::new("kill").args(["-INT", &w.child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    w.expect(false, "stopped");
+    let deadline = Instant::now() + WAIT;
+    let code = loop {
+        if let Some(code) = w.child.try_wait().unwrap() {
+            break code;
+        }
+        assert!(Instant::now() < deadline, "gpurt watch did not exit after Ctrl-C");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(code.success(), "{code:?}");
+    let img = gpurt::image_io::load(&out).unwrap();
+    assert_eq!((img.width, img.height), (32, 24));
+}
