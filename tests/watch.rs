@@ -1,5 +1,6 @@
 //! `gpurt watch` end to end: shader and scene edits re-render, broken edits keep the last good
 //! image and the process alive, fixes resume, save bursts render once, Ctrl-C exits cleanly.
+#![allow(clippy::unwrap_used)] // helpers of a test: a failed unwrap is a failed test
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
