@@ -3,7 +3,7 @@
 mod parse;
 mod polygon;
 
-pub use parse::{load_file, parse, showcase, Assets};
+pub use parse::{load_file, parse, showcase, Assets, SHOWCASE_ASSETS, SHOWCASE_TOML};
 
 use glam::{DVec2, DVec3};
 use std::fmt;

@@ -113,8 +113,8 @@ impl Assets {
     }
 }
 
-const SHOWCASE_TOML: &str = include_str!("../../scenes/showcase.toml");
-const SHOWCASE_ASSETS: &[(&str, &[u8])] = &[
+pub const SHOWCASE_TOML: &str = include_str!("../../scenes/showcase.toml");
+pub const SHOWCASE_ASSETS: &[(&str, &[u8])] = &[
     ("textures/checker.png", include_bytes!("../../scenes/textures/checker.png")),
     ("textures/globe.png", include_bytes!("../../scenes/textures/globe.png")),
 ];
