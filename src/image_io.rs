@@ -91,6 +91,8 @@ pub enum OutputError {
     Io { path: PathBuf, source: std::io::Error },
     #[error("{path}: cannot encode image: {source}")]
     Encode { path: PathBuf, source: image::ImageError },
+    #[error("{path}: cannot read image: {source}")]
+    Read { path: PathBuf, source: image::ImageError },
 }
 
 /// Checks an output path before any work is done: a known extension and an existing folder.
@@ -140,9 +142,15 @@ pub fn save(image: &Image, path: &Path) -> Result<(), OutputError> {
     Ok(())
 }
 
+/// Writes a per-pixel difference image: the largest channel difference in 8-bit units, ×8, grey.
+pub fn save_diff(diff: &[u8], width: u32, height: u32, path: &Path) -> Result<(), OutputError> {
+    let grey: Vec<[f32; 3]> = diff.iter().map(|d| [srgb8_to_linear(d.saturating_mul(8)); 3]).collect();
+    save(&Image { width, height, pixels: grey }, path)
+}
+
 /// Reads a PNG (sRGB, decoded to linear) or EXR (linear) image.
 pub fn load(path: &Path) -> Result<Image, OutputError> {
-    let img = image::open(path).map_err(|source| OutputError::Encode { path: path.to_path_buf(), source })?;
+    let img = image::open(path).map_err(|source| OutputError::Read { path: path.to_path_buf(), source })?;
     let is_exr = matches!(check_output_path(path), Ok(Format::Exr));
     let (width, height) = (img.width(), img.height());
     let pixels = if is_exr {

@@ -1,5 +1,7 @@
 //! gpurt: a Whitted-style ray tracer whose tracing runs in a WGSL compute shader through wgpu.
 
+pub mod compare;
+pub mod cpu;
 pub mod encode;
 pub mod gpu;
 pub mod image_io;
@@ -19,6 +21,8 @@ pub enum Error {
     Gpu(#[from] gpu::GpuError),
     #[error(transparent)]
     Output(#[from] image_io::OutputError),
+    #[error(transparent)]
+    Compare(#[from] compare::SizeMismatch),
 }
 
 impl Error {
@@ -27,7 +31,13 @@ impl Error {
         match self {
             Error::Scene(_) | Error::Shader(_) => true,
             Error::Gpu(g) => matches!(g, gpu::GpuError::TooLarge { .. } | gpu::GpuError::Shader(_)),
-            Error::Output(o) => matches!(o, image_io::OutputError::Extension { .. } | image_io::OutputError::MissingDir { .. }),
+            Error::Output(o) => matches!(
+                o,
+                image_io::OutputError::Extension { .. }
+                    | image_io::OutputError::MissingDir { .. }
+                    | image_io::OutputError::Read { .. }
+            ),
+            Error::Compare(_) => true,
         }
     }
 }

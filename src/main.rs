@@ -28,6 +28,23 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Render, then re-render whenever the shaders, the scene or a texture it uses changes.
     Watch(WatchArgs),
+    /// Compare two images (PNG or EXR): RMSE, PSNR, 99.9th percentile and max error, share of
+    /// pixels over 2/255, FLIP mean and 99th percentile.
+    Compare(CompareArgs),
+}
+
+#[derive(clap::Args)]
+struct CompareArgs {
+    /// Reference image.
+    a: PathBuf,
+    /// Test image.
+    b: PathBuf,
+    /// Write the per-pixel difference (largest channel, 8-bit units ×8) as an image.
+    #[arg(long)]
+    diff: Option<PathBuf>,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Render settings that override the scene's `[render]` table.
@@ -99,6 +116,9 @@ pub struct RenderArgs {
     /// Read shaders from this directory instead of the embedded copies.
     #[arg(long)]
     shaders: Option<PathBuf>,
+    /// Render with the f64 CPU reference instead of the GPU (no GPU or driver needed).
+    #[arg(long)]
+    cpu: bool,
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
@@ -116,6 +136,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(args) => render(args),
         Command::Info => info(),
+        Command::Compare(args) => compare(args),
         Command::Bench(args) => bench::run(args),
         Command::Watch(args) => watch(args),
     };
@@ -149,6 +170,36 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     args.settings.overrides().apply(&mut scene);
     let output = args.output.clone().unwrap_or_else(|| default_output(args.scene.as_deref()));
     gpurt::image_io::check_output_path(&output).map_err(gpurt::Error::from)?;
+    if args.cpu {
+        let out = gpurt::cpu::render(&scene);
+        gpurt::image_io::save(&out.image, &output).map_err(gpurt::Error::from)?;
+        let s = out.stats;
+        if !args.quiet {
+            eprintln!(
+                "wrote {} ({}x{}, {} spp, depth {}) in {:.0} ms with the f64 CPU reference: {} rays, {} cut at the depth cap",
+                output.display(),
+                scene.render.width,
+                scene.render.height,
+                scene.render.samples,
+                scene.render.max_depth,
+                start.elapsed().as_secs_f64() * 1e3,
+                s.n_rays,
+                s.n_depth_cap
+            );
+        }
+        if args.stats_json {
+            println!(
+                "{{\"total_s\":{:.6},\"trace_s\":{:.6},\"rays\":{},\"nan\":{},\"depth_cap\":{},\"cutoff\":{},\"adapter\":\"cpu f64\"}}",
+                start.elapsed().as_secs_f64(),
+                out.time.as_secs_f64(),
+                s.n_rays,
+                s.n_nan,
+                s.n_depth_cap,
+                s.n_cutoff
+            );
+        }
+        return Ok(());
+    }
     let shaders = match &args.shaders {
         Some(dir) => ShaderSource::Dir(dir.clone()),
         None => ShaderSource::Embedded,
@@ -272,6 +323,24 @@ fn watch(args: WatchArgs) -> anyhow::Result<()> {
     };
     gpurt::watch::run(&ctx, opts, tx, rx)?;
     eprintln!("stopped; {} holds the last good image", output.display());
+    Ok(())
+}
+
+fn compare(args: CompareArgs) -> anyhow::Result<()> {
+    if let Some(d) = &args.diff {
+        gpurt::image_io::check_output_path(d).map_err(gpurt::Error::from)?;
+    }
+    let a = gpurt::image_io::load(&args.a).map_err(gpurt::Error::from)?;
+    let b = gpurt::image_io::load(&args.b).map_err(gpurt::Error::from)?;
+    let c = gpurt::compare::compare(&a, &b).map_err(gpurt::Error::from)?;
+    if let Some(d) = &args.diff {
+        gpurt::image_io::save_diff(&gpurt::compare::diff8(&a, &b), a.width, a.height, d).map_err(gpurt::Error::from)?;
+    }
+    if args.json {
+        println!("{}", c.to_json());
+    } else {
+        println!("{c}");
+    }
     Ok(())
 }
 

@@ -144,3 +144,40 @@ fn info_names_the_chosen_adapter() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(String::from_utf8_lossy(&o.stdout).contains("chosen:"));
 }
+
+#[test]
+fn cpu_reference_needs_no_gpu() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_gpurt"))
+        .args(["render", "s.toml", "--cpu", "-o", "cpu.exr"])
+        .current_dir(dir.path())
+        .env("WGPU_ADAPTER_NAME", "no-such-adapter-anywhere")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = gpurt::image_io::load(&dir.path().join("cpu.exr")).unwrap();
+    assert!(img.get(16, 12)[0] > 0.05);
+}
+
+#[test]
+fn compare_reports_and_rejects_size_mismatch() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = gpurt::image_io::Image { width: 4, height: 3, pixels: vec![[0.5; 3]; 12] };
+    let mut b = a.clone();
+    b.pixels[5] = [0.0; 3];
+    gpurt::image_io::save(&a, &dir.path().join("a.png")).unwrap();
+    gpurt::image_io::save(&b, &dir.path().join("b.exr")).unwrap();
+    gpurt::image_io::save(&gpurt::image_io::Image::new(5, 3), &dir.path().join("c.png")).unwrap();
+    let o = gpurt(&["compare", "a.png", "b.exr", "--json", "--diff", "d.png"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json = String::from_utf8_lossy(&o.stdout);
+    assert!(json.contains("\"max\":188") && json.contains("\"over_2\":0.083333"), "{json}");
+    assert!(dir.path().join("d.png").is_file());
+    let o = gpurt(&["compare", "a.png", "c.png"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("images differ in size: 4x3 vs 5x3"), "{}", stderr(&o));
+    let o = gpurt(&["compare", "a.png", "missing.png"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("missing.png"), "{}", stderr(&o));
+}

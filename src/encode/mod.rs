@@ -105,15 +105,53 @@ pub fn f16_bits(x: f32) -> u16 {
 }
 
 /// Flattens a validated scene into GPU structs, relative to the camera (computed in f64).
-pub fn encode(scene: &Scene) -> Encoded {
+/// The primary ray through image position (x, y) (pixel units, y down) has the direction
+/// `p00 + x·du + y·dv`, camera-relative. Shared by the kernel's parameters and the CPU reference.
+pub fn pixel_basis(scene: &Scene) -> [DVec3; 3] {
     let r = &scene.render;
-    let eye = scene.camera.position;
     let (right, up, forward) = scene.camera.basis();
     let tan_half = (scene.camera.fov.to_radians() * 0.5).tan();
     let aspect = r.width as f64 / r.height as f64;
     let p00 = forward - right * (tan_half * aspect) + up * tan_half;
     let du = right * (2.0 * tan_half * aspect / r.width as f64);
     let dv = -up * (2.0 * tan_half / r.height as f64);
+    [p00, du, dv]
+}
+
+/// What the kernel knows of a polygon beyond the scene's description, in f64.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolygonFrame {
+    /// 2D bounding box (min.xy, max.xy) in the polygon frame.
+    pub bbox: [f64; 4],
+    /// The polygon is its bounding box.
+    pub rect: bool,
+    /// Texture coordinates are one affine function of the position (the first triangle's).
+    pub affine_uv: bool,
+    /// Per triangle: the three edge lines (a, b, c, 1/L_i(v_i)), see `tri_lines`.
+    pub tri_lines: Vec<[[f64; 4]; 3]>,
+}
+
+pub fn polygon_frame(p: &crate::scene::Polygon) -> PolygonFrame {
+    let local: Vec<glam::DVec2> = (0..p.vertices.len()).map(|i| p.local(i)).collect();
+    let lo = local.iter().fold(glam::DVec2::splat(f64::INFINITY), |m, v| m.min(*v));
+    let hi = local.iter().fold(glam::DVec2::splat(f64::NEG_INFINITY), |m, v| m.max(*v));
+    let eps = 1e-9 * (hi - lo).max_element();
+    let on_corner = |v: &glam::DVec2| {
+        ((v.x - lo.x).abs() <= eps || (v.x - hi.x).abs() <= eps) && ((v.y - lo.y).abs() <= eps || (v.y - hi.y).abs() <= eps)
+    };
+    PolygonFrame {
+        bbox: [lo.x, lo.y, hi.x, hi.y],
+        // Four vertices on the box's corners of a simple polygon are the four distinct corners.
+        rect: local.len() == 4 && local.iter().all(on_corner),
+        affine_uv: uv_is_affine(p, &local),
+        tri_lines: p.triangles.iter().map(|t| tri_lines(p, *t)).collect(),
+    }
+}
+
+pub fn encode(scene: &Scene) -> Encoded {
+    let r = &scene.render;
+    let eye = scene.camera.position;
+    let [p00, du, dv] = pixel_basis(scene);
 
     let mut used_materials = vec![false; scene.materials.len()];
     for s in &scene.spheres {
@@ -176,16 +214,7 @@ pub fn encode(scene: &Scene) -> Encoded {
     let mut polygons = Vec::new();
     let mut poly_tris = Vec::new();
     for p in &scene.polygons {
-        let local: Vec<glam::DVec2> = (0..p.vertices.len()).map(|i| p.local(i)).collect();
-        let lo = local.iter().fold(glam::DVec2::splat(f64::INFINITY), |m, v| m.min(*v));
-        let hi = local.iter().fold(glam::DVec2::splat(f64::NEG_INFINITY), |m, v| m.max(*v));
-        let eps = 1e-9 * (hi - lo).max_element();
-        let on_corner = |v: &glam::DVec2| {
-            ((v.x - lo.x).abs() <= eps || (v.x - hi.x).abs() <= eps) && ((v.y - lo.y).abs() <= eps || (v.y - hi.y).abs() <= eps)
-        };
-        // Four vertices on the box's corners of a simple polygon are the four distinct corners.
-        let rect = local.len() == 4 && local.iter().all(on_corner);
-        let affine = uv_is_affine(p, &local);
+        let frame = polygon_frame(p);
         polygons.push(Polygon {
             origin: f3(p.vertices[0] - eye),
             material_ix: p.material_ix as u32,
@@ -194,10 +223,10 @@ pub fn encode(scene: &Scene) -> Encoded {
             u_axis: f3(p.u_axis),
             n_tris: p.triangles.len() as u32,
             v_axis: f3(p.v_axis),
-            flags: if rect { POLYGON_RECT } else { 0 } | if affine { POLYGON_AFFINE_UV } else { 0 },
-            bbox: [lo.x as f32, lo.y as f32, hi.x as f32, hi.y as f32],
+            flags: if frame.rect { POLYGON_RECT } else { 0 } | if frame.affine_uv { POLYGON_AFFINE_UV } else { 0 },
+            bbox: frame.bbox.map(|c| c as f32),
         });
-        poly_tris.extend(p.triangles.iter().map(|t| encode_tri(p, *t)));
+        poly_tris.extend(p.triangles.iter().zip(&frame.tri_lines).map(|(t, lines)| encode_tri(p, *t, lines)));
     }
 
     let used = |kind| scene.materials.iter().zip(&used_materials).any(|(m, u)| *u && m.kind == kind);
@@ -263,27 +292,31 @@ fn uv_is_affine(p: &crate::scene::Polygon, local: &[glam::DVec2]) -> bool {
     })
 }
 
-/// Edge lines of one triangle in the polygon frame. The line of an edge is computed once, from its
-/// lower-indexed vertex, and negated exactly where the triangle runs the edge the other way.
-fn encode_tri(p: &crate::scene::Polygon, t: [usize; 3]) -> PolyTri {
-    let line = |a: usize, b: usize| -> [f64; 3] {
+/// Edge lines of triangle `t` in the polygon frame: line i is the edge opposite vertex i,
+/// (a, b, c) with a·x + b·y + c > 0 inside, and 1 / L_i(v_i) for barycentrics. The line of an edge
+/// is computed once, from its lower-indexed vertex, and negated exactly where the triangle runs the
+/// edge the other way, so neighbouring triangles share it bit for bit.
+pub fn tri_lines(p: &crate::scene::Polygon, t: [usize; 3]) -> [[f64; 4]; 3] {
+    let line = |a: usize, b: usize, opposite: usize| -> [f64; 4] {
         let (lo, hi, sign) = if a < b { (a, b, 1.0) } else { (b, a, -1.0) };
         let (pa, pb) = (p.local(lo), p.local(hi));
         let (la, lb) = (-(pb.y - pa.y), pb.x - pa.x);
         let lc = -(la * pa.x + lb * pa.y);
-        [sign * la, sign * lb, sign * lc]
-    };
-    let pack = |l: [f64; 3], opposite: usize| -> [f32; 4] {
+        let (la, lb, lc) = (sign * la, sign * lb, sign * lc);
         let q = p.local(opposite);
-        let at_vertex = l[0] * q.x + l[1] * q.y + l[2];
-        // Negation commutes with rounding, so shared edges stay exact negatives in f32.
-        [l[0] as f32, l[1] as f32, l[2] as f32, (1.0 / at_vertex) as f32]
+        [la, lb, lc, 1.0 / (la * q.x + lb * q.y + lc)]
     };
+    [line(t[1], t[2], t[0]), line(t[2], t[0], t[1]), line(t[0], t[1], t[2])]
+}
+
+fn encode_tri(p: &crate::scene::Polygon, t: [usize; 3], lines: &[[f64; 4]; 3]) -> PolyTri {
+    // Negation commutes with rounding, so shared edges stay exact negatives in f32.
+    let pack = |l: &[f64; 4]| l.map(|c| c as f32);
     let uv = |i: usize| p.uvs[t[i]].as_vec2();
     PolyTri {
-        l0: pack(line(t[1], t[2]), t[0]),
-        l1: pack(line(t[2], t[0]), t[1]),
-        l2: pack(line(t[0], t[1]), t[2]),
+        l0: pack(&lines[0]),
+        l1: pack(&lines[1]),
+        l2: pack(&lines[2]),
         uv01: [uv(0).x, uv(0).y, uv(1).x, uv(1).y],
         uv2: uv(2).to_array(),
         _pad0: [0.0; 2],

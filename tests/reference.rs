@@ -1,0 +1,54 @@
+//! The GPU against the f64 CPU reference on every committed scene, and the reference's own
+//! exact properties.
+
+mod common;
+
+use common::{gpu, render, repo, scene_file};
+
+#[test]
+fn gpu_matches_the_f64_reference_on_every_committed_scene() {
+    let Some(ctx) = gpu() else { return };
+    let mut names: Vec<String> = std::fs::read_dir(repo().join("scenes"))
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    let mut report = Vec::new();
+    for name in &names {
+        let mut scene = scene_file(&format!("{name}.toml"));
+        scene.render.width = 160;
+        scene.render.height = 120;
+        let gpu_out = render(ctx, &scene);
+        let cpu_out = gpurt::cpu::render(&scene);
+        assert_eq!(cpu_out.stats.n_nan, 0, "{name}: the reference has non-finite pixels");
+        let c = gpurt::compare::compare(&cpu_out.image, &gpu_out.image).unwrap();
+        report.push(format!("{name}: {}", c.to_json()));
+        // Tolerance: f32 against f64 flips hit/miss on silhouette and shadow-edge pixels, and
+        // recursive reflection and refraction repeat each flip; textures are stored as halves on
+        // the GPU. Measured at most 0.094% of pixels over 2/255 (showcase) and FLIP mean 0.0013.
+        assert!(c.over_2 <= 0.002, "{name}: {:.3}% of pixels differ by more than 2/255\n{}", c.over_2 * 100.0, report.join("\n"));
+        assert!(c.flip_mean <= 0.005, "{name}: FLIP mean {}\n{}", c.flip_mean, report.join("\n"));
+        // The two count the same ray tree, up to the rays of flipped pixels.
+        let (g, r) = (gpu_out.stats.n_rays as f64, cpu_out.stats.n_rays as f64);
+        assert!((g - r).abs() <= 0.01 * r, "{name}: GPU traced {g} rays, the reference {r}");
+    }
+    eprintln!("{}", report.join("\n"));
+}
+
+#[test]
+fn reference_is_exact_on_the_empty_scene_and_deterministic() {
+    let scene = scene_file("empty.toml");
+    let bg = scene.render.background.as_vec3().to_array();
+    let out = gpurt::cpu::render(&scene);
+    assert!(out.image.pixels.iter().all(|p| *p == bg));
+    let mut show = gpurt::scene::showcase().unwrap();
+    show.render.width = 64;
+    show.render.height = 48;
+    show.render.samples = 3;
+    let (a, b) = (gpurt::cpu::render(&show), gpurt::cpu::render(&show));
+    assert_eq!(a.image, b.image, "the reference is deterministic whatever the thread count");
+    assert_eq!(a.stats, b.stats);
+    assert_eq!(a.stats.n_stack_overflow, 0);
+}
