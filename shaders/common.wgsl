@@ -12,6 +12,7 @@ const POLYGON_RECT: u32 = 1u;
 // Polygon flag: texture coordinates are one affine function of the 2D position (planar mapping).
 const POLYGON_AFFINE_UV: u32 = 2u;
 const INF: f32 = 3.4028235e38;
+const BVH_STACK_SIZE: u32 = 64u;
 const PI: f32 = 3.14159265358979;
 
 // Scene specialisation: the host sets these per scene and render settings, so loops over
@@ -19,6 +20,7 @@ const PI: f32 = 3.14159265358979;
 override n_spheres: u32 = 0u;
 override n_polygons: u32 = 0u;
 override n_lights: u32 = 0u;
+override n_triangles: u32 = 0u;
 override max_depth: u32 = 10u;
 override cutoff: f32 = 0.0;
 override n_samples: u32 = 1u;
@@ -45,6 +47,7 @@ struct Status {
     n_depth_cap: atomic<u32>,
     n_rays: atomic<u32>,
     n_cutoff: atomic<u32>,
+    n_bvh_overflow: atomic<u32>,
 }
 
 struct Material {
@@ -103,6 +106,38 @@ struct PolyTri {
     _pad0: vec2<f32>,
 }
 
+// A mesh triangle, camera-relative (the hot part: what intersection reads).
+struct Triangle {
+    v0: vec3<f32>,
+    material_ix: u32,
+    v1: vec3<f32>,
+    _pad0: u32,
+    v2: vec3<f32>,
+    _pad1: u32,
+}
+
+// Shading normals and texture coordinates of a triangle's corners (read only at hits).
+struct TriShade {
+    n0: vec3<f32>,
+    _pad0: f32,
+    n1: vec3<f32>,
+    _pad1: f32,
+    n2: vec3<f32>,
+    _pad2: f32,
+    uv01: vec4<f32>,
+    uv2: vec2<f32>,
+    _pad3: vec2<f32>,
+}
+
+// A BVH node: a leaf when count > 0 (prims bvh_prims[first..first + count]), else the children
+// are nodes first and first + 1. Bounds are rounded outwards to f32.
+struct BvhNode {
+    lo: vec3<f32>,
+    first: u32,
+    hi: vec3<f32>,
+    count: u32,
+}
+
 struct TextureInfo {
     offset: u32,
     width: u32,
@@ -126,6 +161,14 @@ struct TextureInfo {
 @group(0) @binding(6) var<storage, read> polygons: array<Polygon>;
 @group(0) @binding(7) var<storage, read> poly_tris: array<PolyTri>;
 #endif
+#ifdef HAS_TRIANGLES
+@group(0) @binding(11) var<storage, read> triangles: array<Triangle>;
+@group(0) @binding(12) var<storage, read> tri_shades: array<TriShade>;
+#endif
+#ifdef HAS_BVH
+@group(0) @binding(13) var<storage, read> bvh_nodes: array<BvhNode>;
+@group(0) @binding(14) var<storage, read> bvh_prims: array<u32>;
+#endif
 #ifdef HAS_TEXTURES
 @group(0) @binding(8) var<storage, read> texture_infos: array<TextureInfo>;
 // Linear RGB texels as packed half floats: (r | g << 16, b).
@@ -144,7 +187,7 @@ struct Ray {
 struct Hit {
     t: f32,
     prim_ix: u32,
-    // Hit position in a polygon's 2D frame.
+    // Hit position in a polygon's 2D frame, or a triangle's barycentrics of v1 and v2.
     local: vec2<f32>,
 }
 
@@ -153,3 +196,4 @@ var<private> n_rays: u32;
 var<private> n_depth_cap: u32;
 var<private> n_stack_overflow: u32;
 var<private> n_cutoff: u32;
+var<private> n_bvh_overflow: u32;

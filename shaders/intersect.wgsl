@@ -74,7 +74,174 @@ fn find_tri(poly: Polygon, local: vec2<f32>) -> u32 {
 }
 #endif
 
+// Per-ray set-up of the watertight ray/triangle test (Woop, Benthin and Wald 2013): shear so the
+// ray runs along +z of a permuted frame.
+struct RayShear {
+    k: vec3<u32>,
+    s: vec3<f32>,
+}
+
+fn ray_shear(dir: vec3<f32>) -> RayShear {
+    let a = abs(dir);
+    var kz = 2u;
+    if a.x > a.y && a.x > a.z {
+        kz = 0u;
+    } else if a.y > a.z {
+        kz = 1u;
+    }
+    var kx = (kz + 1u) % 3u;
+    var ky = (kx + 1u) % 3u;
+    if dir[kz] < 0.0 {
+        let t = kx;
+        kx = ky;
+        ky = t;
+    }
+    return RayShear(vec3<u32>(kx, ky, kz), vec3<f32>(dir[kx] / dir[kz], dir[ky] / dir[kz], 1.0 / dir[kz]));
+}
+
+#ifdef HAS_TRIANGLES
+// The 2D cross product p × q, always evaluated with the same operand order for the same pair of
+// points, so an edge shared by two triangles gets exactly opposite values (no cracks, whatever
+// the compiler contracts into FMAs).
+fn edge_cross(p: vec2<f32>, q: vec2<f32>) -> f32 {
+    if p.x < q.x || (p.x == q.x && p.y < q.y) {
+        return p.x * q.y - p.y * q.x;
+    }
+    return -(q.x * p.y - q.y * p.x);
+}
+
+// (t, barycentric of v1, barycentric of v2), t = INF on a miss.
+fn intersect_triangle(tri: Triangle, tri_prim_ix: u32, ray: Ray, sh: RayShear, t_max: f32) -> vec3<f32> {
+    if tri_prim_ix == ray.origin_prim_ix {
+        return vec3<f32>(INF, 0.0, 0.0);
+    }
+    let a3 = tri.v0 - ray.origin;
+    let b3 = tri.v1 - ray.origin;
+    let c3 = tri.v2 - ray.origin;
+    let a = vec2<f32>(a3[sh.k.x] - sh.s.x * a3[sh.k.z], a3[sh.k.y] - sh.s.y * a3[sh.k.z]);
+    let b = vec2<f32>(b3[sh.k.x] - sh.s.x * b3[sh.k.z], b3[sh.k.y] - sh.s.y * b3[sh.k.z]);
+    let c = vec2<f32>(c3[sh.k.x] - sh.s.x * c3[sh.k.z], c3[sh.k.y] - sh.s.y * c3[sh.k.z]);
+    let u = edge_cross(c, b);
+    let v = edge_cross(a, c);
+    let w = edge_cross(b, a);
+    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+        return vec3<f32>(INF, 0.0, 0.0);
+    }
+    let det = u + v + w;
+    if det == 0.0 {
+        return vec3<f32>(INF, 0.0, 0.0);
+    }
+    let t_scaled = u * (sh.s.z * a3[sh.k.z]) + v * (sh.s.z * b3[sh.k.z]) + w * (sh.s.z * c3[sh.k.z]);
+    let t = t_scaled / det;
+    if !(t > 0.0 && t < t_max) {
+        return vec3<f32>(INF, 0.0, 0.0);
+    }
+    return vec3<f32>(t, v / det, w / det);
+}
+#endif
+
+#ifdef HAS_BVH
+// Tests primitive `prim_ix` (spheres, then polygons, then triangles) and keeps the nearer hit.
+fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
+#ifdef HAS_SPHERES
+    if prim_ix < n_spheres {
+        let t = intersect_sphere(spheres[prim_ix], prim_ix, ray);
+        if t < (*best).t {
+            *best = Hit(t, prim_ix, vec2<f32>(0.0));
+        }
+        return;
+    }
+#endif
+#ifdef HAS_POLYGONS
+    if prim_ix < n_spheres + n_polygons {
+        let poly = polygons[prim_ix - n_spheres];
+        let plane = intersect_plane(poly, ray);
+        // NaN (ray parallel to the plane) fails both comparisons.
+        if prim_ix != ray.origin_prim_ix && plane.x > 0.0 && plane.x < (*best).t && inside_polygon(poly, plane.yz) {
+            *best = Hit(plane.x, prim_ix, plane.yz);
+        }
+        return;
+    }
+#endif
+#ifdef HAS_TRIANGLES
+    let hit = intersect_triangle(triangles[prim_ix - n_spheres - n_polygons], prim_ix, ray, sh, (*best).t);
+    if hit.x < (*best).t {
+        *best = Hit(hit.x, prim_ix, hit.yz);
+    }
+#endif
+}
+
+// 1 / d with zero components replaced by a tiny value of the same sign: the slab test then
+// never computes 0 × inf (NaN), also for origins exactly on a slab plane.
+fn safe_inv(d: vec3<f32>) -> vec3<f32> {
+    let tiny = vec3<f32>(1e-30);
+    return 1.0 / select(d, select(-tiny, tiny, d >= vec3<f32>(0.0)), abs(d) < tiny);
+}
+
+// Entry distance of the ray into a node's box, or INF; the exit is widened by 2 ulps
+// (Ize 2013) so rounding cannot drop a box the ray grazes.
+fn slab(node: BvhNode, origin: vec3<f32>, inv: vec3<f32>, t_max: f32) -> f32 {
+    let t0 = (node.lo - origin) * inv;
+    let t1 = (node.hi - origin) * inv;
+    let near = min(t0, t1);
+    let far = max(t0, t1);
+    let t_in = max(max(near.x, near.y), max(near.z, 0.0));
+    let t_out = min(min(far.x, far.y), far.z) * 1.00000024;
+    return select(INF, t_in, t_in <= t_out && t_in < t_max);
+}
+
+// Walks the BVH near child first; `any` stops at the first hit closer than t_max.
+fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
+    var best = Hit(t_max, NO_PRIM, vec2<f32>(0.0));
+    let inv = safe_inv(ray.dir);
+    let sh = ray_shear(ray.dir);
+    var stack: array<u32, BVH_STACK_SIZE>;
+    var n_stack = 0u;
+    var node_ix = 0u;
+    if slab(bvh_nodes[0], ray.origin, inv, best.t) == INF {
+        return best;
+    }
+    loop {
+        let node = bvh_nodes[node_ix];
+        if node.count > 0u {
+            for (var k = 0u; k < node.count; k++) {
+                test_prim(bvh_prims[node.first + k], ray, sh, &best);
+            }
+            if any && best.prim_ix != NO_PRIM {
+                return best;
+            }
+        } else {
+            let t_l = slab(bvh_nodes[node.first], ray.origin, inv, best.t);
+            let t_r = slab(bvh_nodes[node.first + 1u], ray.origin, inv, best.t);
+            if t_l < INF || t_r < INF {
+                let left_first = t_l <= t_r;
+                node_ix = select(node.first + 1u, node.first, left_first);
+                if t_l < INF && t_r < INF {
+                    if n_stack < BVH_STACK_SIZE {
+                        stack[n_stack] = select(node.first, node.first + 1u, left_first);
+                        n_stack += 1u;
+                    } else {
+                        n_bvh_overflow += 1u;
+                    }
+                }
+                continue;
+            }
+        }
+        if n_stack == 0u {
+            break;
+        }
+        n_stack -= 1u;
+        node_ix = stack[n_stack];
+    }
+    return best;
+}
+#endif
+
 fn closest_hit(ray: Ray) -> Hit {
+#ifdef HAS_BVH
+    let found = bvh_trace(ray, INF, false);
+    return Hit(select(INF, found.t, found.prim_ix != NO_PRIM), found.prim_ix, found.local);
+#else
     var best = Hit(INF, NO_PRIM, vec2<f32>(0.0));
 #ifdef HAS_SPHERES
     for (var i = 0u; i < n_spheres; i++) {
@@ -95,11 +262,25 @@ fn closest_hit(ray: Ray) -> Hit {
         }
     }
 #endif
+#ifdef HAS_TRIANGLES
+    let sh = ray_shear(ray.dir);
+    for (var i = 0u; i < n_triangles; i++) {
+        let prim_ix = n_spheres + n_polygons + i;
+        let hit = intersect_triangle(triangles[i], prim_ix, ray, sh, best.t);
+        if hit.x < best.t {
+            best = Hit(hit.x, prim_ix, hit.yz);
+        }
+    }
+#endif
     return best;
+#endif
 }
 
 // Whether anything blocks `ray` before distance t_max (shadow rays stop at the first hit).
 fn any_hit(ray: Ray, t_max: f32) -> bool {
+#ifdef HAS_BVH
+    return bvh_trace(ray, t_max, true).prim_ix != NO_PRIM;
+#else
 #ifdef HAS_SPHERES
     for (var i = 0u; i < n_spheres; i++) {
         if intersect_sphere(spheres[i], i, ray) < t_max {
@@ -116,5 +297,14 @@ fn any_hit(ray: Ray, t_max: f32) -> bool {
         }
     }
 #endif
+#ifdef HAS_TRIANGLES
+    let sh = ray_shear(ray.dir);
+    for (var i = 0u; i < n_triangles; i++) {
+        if intersect_triangle(triangles[i], n_spheres + n_polygons + i, ray, sh, t_max).x < t_max {
+            return true;
+        }
+    }
+#endif
     return false;
+#endif
 }

@@ -2,8 +2,10 @@
 
 struct Surface {
     p: vec3<f32>,
-    // Geometric normal: outward for spheres, the winding normal for polygons.
+    // Geometric normal: outward for spheres, the winding normal for polygons and triangles.
     n: vec3<f32>,
+    // Shading normal: interpolated over smooth triangles, else the geometric normal.
+    ns: vec3<f32>,
     prim_ix: u32,
     material_ix: u32,
     // Position in a polygon's 2D frame.
@@ -27,6 +29,7 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
         let s = spheres[hit.prim_ix];
         let n = normalize(ray.origin + hit.t * ray.dir - s.center);
         surf.n = n;
+        surf.ns = n;
         // Re-projecting onto the sphere removes the error the ray parameter carries.
         surf.p = s.center + s.radius * n;
         surf.material_ix = s.material_ix;
@@ -34,11 +37,27 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
     }
 #endif
 #ifdef HAS_POLYGONS
-    let poly = polygons[hit.prim_ix - n_spheres];
-    // On the plane by construction, whatever error the ray parameter carries.
-    surf.p = poly.origin + hit.local.x * poly.u_axis + hit.local.y * poly.v_axis;
-    surf.n = poly.normal;
-    surf.material_ix = poly.material_ix;
+    if hit.prim_ix < n_spheres + n_polygons {
+        let poly = polygons[hit.prim_ix - n_spheres];
+        // On the plane by construction, whatever error the ray parameter carries.
+        surf.p = poly.origin + hit.local.x * poly.u_axis + hit.local.y * poly.v_axis;
+        surf.n = poly.normal;
+        surf.ns = poly.normal;
+        surf.material_ix = poly.material_ix;
+        return surf;
+    }
+#endif
+#ifdef HAS_TRIANGLES
+    let tri_ix = hit.prim_ix - n_spheres - n_polygons;
+    let tri = triangles[tri_ix];
+    let shade = tri_shades[tri_ix];
+    let b0 = 1.0 - hit.local.x - hit.local.y;
+    // From the barycentrics: on the triangle's plane, whatever error the ray parameter carries.
+    surf.p = b0 * tri.v0 + hit.local.x * tri.v1 + hit.local.y * tri.v2;
+    surf.n = normalize(cross(tri.v1 - tri.v0, tri.v2 - tri.v0));
+    let ns = b0 * shade.n0 + hit.local.x * shade.n1 + hit.local.y * shade.n2;
+    surf.ns = select(surf.n, normalize(ns), dot(ns, ns) > 0.0);
+    surf.material_ix = tri.material_ix;
 #endif
     return surf;
 }
@@ -50,6 +69,12 @@ fn surface_uv(surf: Surface) -> vec2<f32> {
     if surf.prim_ix < n_spheres {
         let d = surf.n;
         return vec2<f32>(0.5 + atan2(d.z, d.x) / (2.0 * PI), 0.5 - asin(clamp(d.y, -1.0, 1.0)) / PI);
+    }
+#endif
+#ifdef HAS_TRIANGLES
+    if surf.prim_ix >= n_spheres + n_polygons {
+        let shade = tri_shades[surf.prim_ix - n_spheres - n_polygons];
+        return (1.0 - surf.local.x - surf.local.y) * shade.uv01.xy + surf.local.x * shade.uv01.zw + surf.local.y * shade.uv2;
     }
 #endif
 #ifdef HAS_POLYGONS
@@ -113,12 +138,13 @@ fn material_color(mat: Material, surf: Surface) -> vec3<f32> {
     return mat.color;
 }
 
-// Ambient plus, for every light on the lit side of n_f and not blocked, diffuse and specular.
-fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, view: vec3<f32>, prim_ix: u32) -> vec3<f32> {
+// Ambient plus, for every light on the lit side of n_f (the shading normal facing the viewer;
+// ng_f is the geometric one) and not blocked, diffuse and specular.
+fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, view: vec3<f32>, prim_ix: u32) -> vec3<f32> {
     let base = material_color(mat, surf);
     var c = mat.ka * base * params.ambient;
 #ifdef HAS_LIGHTS
-    let shadow_origin = offset_ray(surf.p, n_f);
+    let shadow_origin = offset_ray(surf.p, ng_f);
     for (var li = 0u; li < n_lights; li++) {
         let light = lights[li];
         let to_light = light.position - surf.p;

@@ -56,11 +56,13 @@ fn emit(child: PendingRay) {
 fn shade_hit(cur: PendingRay, hit: Hit) {
     let surf = surface_at(cur.ray, hit);
     let mat = materials[surf.material_ix];
+    // Inside or outside by the geometric normal; shading by the shading normal, both facing the ray.
     let front = dot(cur.ray.dir, surf.n) < 0.0;
-    let n_f = select(-surf.n, surf.n, front);
+    let ng_f = select(-surf.n, surf.n, front);
+    let n_f = select(-surf.ns, surf.ns, front);
     var reflect_weight = vec3<f32>(0.0);
     if mat.kind == MATERIAL_PHONG {
-        let local = shade_phong(mat, surf, n_f, -cur.ray.dir, hit.prim_ix);
+        let local = shade_phong(mat, surf, n_f, ng_f, -cur.ray.dir, hit.prim_ix);
         radiance += cur.weight * ((1.0 - mat.reflect) * local);
         reflect_weight = cur.weight * mat.reflect;
     }
@@ -82,14 +84,14 @@ fn shade_hit(cur: PendingRay, hit: Hit) {
             f = fresnel(cos_i, cos_t, eta);
             let t_dir = normalize(eta * cur.ray.dir + (eta * cos_i - cos_t) * n_f);
             let tint = select(vec3<f32>(1.0), mat.color, front);
-            let refracted = Ray(offset_ray(surf.p, -n_f), t_dir, hit.prim_ix, front);
+            let refracted = Ray(offset_ray(surf.p, -ng_f), t_dir, hit.prim_ix, front);
             emit(PendingRay(refracted, cur.weight * ((1.0 - f) * tint), cur.depth + 1u));
         }
         reflect_weight = cur.weight * f;
     }
 #endif
     let r_dir = cur.ray.dir + (2.0 * cos_i) * n_f;
-    let reflected = Ray(offset_ray(surf.p, n_f), r_dir, hit.prim_ix, !front);
+    let reflected = Ray(offset_ray(surf.p, ng_f), r_dir, hit.prim_ix, !front);
     emit(PendingRay(reflected, reflect_weight, cur.depth + 1u));
 #endif
 }
@@ -183,6 +185,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         if n_cutoff != 0u {
             atomicAdd(&status.n_cutoff, n_cutoff);
+        }
+        if n_bvh_overflow != 0u {
+            atomicAdd(&status.n_bvh_overflow, n_bvh_overflow);
         }
         atomicAdd(&status.n_rays, n_rays);
         framebuffer[gid.y * params.width + x] = vec4<f32>(color, 1.0);

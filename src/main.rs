@@ -96,6 +96,13 @@ struct WatchArgs {
     settings: Settings,
 }
 
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum BvhArg {
+    Auto,
+    Always,
+    Never,
+}
+
 fn parse_scale(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v > 0.0 && v <= 16.0 => Ok(v),
@@ -119,6 +126,10 @@ pub struct RenderArgs {
     /// Render with the f64 CPU reference instead of the GPU (no GPU or driver needed).
     #[arg(long)]
     cpu: bool,
+    /// Acceleration structure: `auto` (a BVH for meshes or more than 32 primitives), `always`,
+    /// or `never` (test every primitive: a debug option).
+    #[arg(long, value_enum, default_value_t = BvhArg::Auto)]
+    bvh: BvhArg,
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
@@ -168,6 +179,9 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let mut scene = gpurt::load_scene(args.scene.as_deref())?;
     args.settings.overrides().apply(&mut scene);
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
     let output = args.output.clone().unwrap_or_else(|| default_output(args.scene.as_deref()));
     gpurt::image_io::check_output_path(&output).map_err(gpurt::Error::from)?;
     if args.cpu {
@@ -205,7 +219,20 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         None => ShaderSource::Embedded,
     };
 
-    let encoded = gpurt::encode::encode(&scene);
+    let choice = match args.bvh {
+        BvhArg::Auto => gpurt::encode::BvhChoice::Auto,
+        BvhArg::Always => gpurt::encode::BvhChoice::Always,
+        BvhArg::Never => gpurt::encode::BvhChoice::Never,
+    };
+    let encoded = gpurt::encode::encode_with(&scene, choice);
+    if encoded.features.bvh && !args.quiet {
+        eprintln!(
+            "BVH: {} nodes over {} primitives, built in {:.0} ms",
+            encoded.bvh_nodes.len(),
+            encoded.bvh_prims.len(),
+            encoded.bvh_build_time.as_secs_f64() * 1e3
+        );
+    }
     // Shader problems are input errors: report them before any device is opened.
     gpurt::shader::validate(
         &gpurt::shader::expand(&shaders, gpurt::shader::KERNEL, &encoded.features.defines()).map_err(gpurt::Error::from)?,

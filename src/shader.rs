@@ -17,8 +17,17 @@ pub const EMBEDDED: &[(&str, &str)] = &[
 ];
 
 /// Every feature switch a kernel variant may define; see [`crate::encode::Features`].
-pub const FEATURES: &[&str] =
-    &["HAS_OBJECTS", "HAS_SPHERES", "HAS_POLYGONS", "HAS_LIGHTS", "HAS_TEXTURES", "HAS_BOUNCES", "HAS_GLASS"];
+pub const FEATURES: &[&str] = &[
+    "HAS_OBJECTS",
+    "HAS_SPHERES",
+    "HAS_POLYGONS",
+    "HAS_LIGHTS",
+    "HAS_TEXTURES",
+    "HAS_BOUNCES",
+    "HAS_GLASS",
+    "HAS_TRIANGLES",
+    "HAS_BVH",
+];
 
 /// Where shader files come from.
 #[derive(Debug, Clone)]

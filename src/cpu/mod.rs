@@ -2,7 +2,8 @@
 //! (each names its WGSL twin), with the same sample positions, ray-tree order, depth cap, cut-off
 //! and shading. It is the oracle of the tests, and `gpurt render --cpu` needs no GPU at all.
 
-use crate::encode::{pixel_basis, polygon_frame, PolygonFrame, STACK_SIZE};
+use crate::encode::bvh::{self, Bvh};
+use crate::encode::{pixel_basis, polygon_frame, prim_bounds, PolygonFrame, BVH_THRESHOLD, STACK_SIZE};
 use crate::gpu::RenderStats;
 use crate::image_io::Image;
 use crate::scene::{MaterialKind, Scene};
@@ -48,6 +49,7 @@ struct Tree {
 struct Surface {
     p: DVec3,
     n: DVec3,
+    ns: DVec3,
     prim_ix: u32,
     material_ix: usize,
     local: DVec2,
@@ -75,6 +77,10 @@ pub struct Reference<'a> {
     scene: &'a Scene,
     spheres: Vec<Sphere>,
     polygons: Vec<Polygon>,
+    /// Camera-relative corners of the mesh triangles.
+    triangles: Vec<[DVec3; 3]>,
+    /// Built as `encode` builds it (same policy, same builder), so both walk the same tree.
+    bvh: Option<Bvh>,
     lights: Vec<(DVec3, DVec3)>,
     basis: [DVec3; 3],
     n_strata: u32,
@@ -140,10 +146,14 @@ impl<'a> Reference<'a> {
             })
             .collect();
         let lights = scene.lights.iter().map(|l| (l.position - eye, l.color * l.intensity)).collect();
+        let n_prims = scene.spheres.len() + scene.polygons.len() + scene.triangles.len();
+        let bvh = (!scene.triangles.is_empty() || n_prims > BVH_THRESHOLD).then(|| bvh::build(&prim_bounds(scene)));
         Reference {
             scene,
             spheres,
             polygons,
+            triangles: scene.triangles.iter().map(|t| t.v.map(|v| v - eye)).collect(),
+            bvh,
             lights,
             basis: pixel_basis(scene),
             n_strata: (scene.render.samples as f64).sqrt().ceil() as u32,
@@ -216,33 +226,139 @@ impl<'a> Reference<'a> {
         poly.frame.rect || Self::find_tri(poly, local).is_some()
     }
 
-    /// Twin of `closest_hit` (intersect.wgsl).
-    fn closest_hit(&self, ray: &Ray) -> Hit {
-        let mut best = Hit { t: INF, prim_ix: NO_PRIM, local: DVec2::ZERO };
-        for i in 0..self.n_spheres() {
-            let t = self.intersect_sphere(i, ray);
-            if t < best.t {
-                best = Hit { t, prim_ix: i, local: DVec2::ZERO };
-            }
+    fn n_flat(&self) -> u32 {
+        (self.spheres.len() + self.polygons.len()) as u32
+    }
+
+    /// Twin of `intersect_triangle` (intersect.wgsl, with `ray_shear` and `edge_cross`): the
+    /// watertight test in f64, (t, barycentric of v1, of v2).
+    fn intersect_triangle(&self, tri_ix: usize, prim_ix: u32, ray: &Ray, t_max: f64) -> Option<(f64, DVec2)> {
+        if prim_ix == ray.origin_prim_ix {
+            return None;
         }
-        for (i, poly) in self.polygons.iter().enumerate() {
-            let prim_ix = self.n_spheres() + i as u32;
+        let d = ray.dir;
+        let a = d.abs();
+        let kz = if a.x > a.y && a.x > a.z {
+            0
+        } else if a.y > a.z {
+            1
+        } else {
+            2
+        };
+        let (mut kx, mut ky) = ((kz + 1) % 3, (kz + 2) % 3);
+        if d[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        let (sx, sy, sz) = (d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]);
+        let [a3, b3, c3] = self.triangles[tri_ix].map(|v| v - ray.origin);
+        let proj = |p: DVec3| DVec2::new(p[kx] - sx * p[kz], p[ky] - sy * p[kz]);
+        let (pa, pb, pc) = (proj(a3), proj(b3), proj(c3));
+        let edge = |p: DVec2, q: DVec2| {
+            if p.x < q.x || (p.x == q.x && p.y < q.y) {
+                p.x * q.y - p.y * q.x
+            } else {
+                -(q.x * p.y - q.y * p.x)
+            }
+        };
+        let (u, v, w) = (edge(pc, pb), edge(pa, pc), edge(pb, pa));
+        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+            return None;
+        }
+        let det = u + v + w;
+        if det == 0.0 {
+            return None;
+        }
+        let t = (u * (sz * a3[kz]) + v * (sz * b3[kz]) + w * (sz * c3[kz])) / det;
+        (t > 0.0 && t < t_max).then(|| (t, DVec2::new(v / det, w / det)))
+    }
+
+    /// Twin of `test_prim` (intersect.wgsl).
+    fn test_prim(&self, prim_ix: u32, ray: &Ray, best: &mut Hit) {
+        if prim_ix < self.n_spheres() {
+            let t = self.intersect_sphere(prim_ix, ray);
+            if t < best.t {
+                *best = Hit { t, prim_ix, local: DVec2::ZERO };
+            }
+        } else if prim_ix < self.n_flat() {
+            let poly = &self.polygons[(prim_ix - self.n_spheres()) as usize];
             let (t, local) = Self::intersect_plane(poly, ray);
             if prim_ix != ray.origin_prim_ix && t > 0.0 && t < best.t && Self::inside_polygon(poly, local) {
-                best = Hit { t, prim_ix, local };
+                *best = Hit { t, prim_ix, local };
             }
+        } else if let Some((t, local)) = self.intersect_triangle((prim_ix - self.n_flat()) as usize, prim_ix, ray, best.t) {
+            *best = Hit { t, prim_ix, local };
+        }
+    }
+
+    /// Twin of `bvh_trace` (intersect.wgsl), in f64 on the unrounded bounds.
+    fn bvh_trace(&self, bvh: &Bvh, ray: &Ray, t_max: f64, any: bool) -> Hit {
+        let mut best = Hit { t: t_max, prim_ix: NO_PRIM, local: DVec2::ZERO };
+        let inv = ray.dir.map(|c| 1.0 / if c.abs() < 1e-300 { 1e-300f64.copysign(c) } else { c });
+        let slab = |b: &bvh::Bounds, t_max: f64| -> f64 {
+            let (t0, t1) = ((b.lo - ray.origin) * inv, (b.hi - ray.origin) * inv);
+            let t_in = t0.min(t1).max_element().max(0.0);
+            let t_out = t0.max(t1).min_element() * (1.0 + 4.0 * f64::EPSILON);
+            if t_in <= t_out && t_in < t_max {
+                t_in
+            } else {
+                INF
+            }
+        };
+        if slab(&bvh.nodes[0].bounds, best.t) == INF {
+            return best;
+        }
+        let mut stack: Vec<u32> = Vec::new();
+        let mut node_ix = 0u32;
+        loop {
+            let node = bvh.nodes[node_ix as usize];
+            if node.count > 0 {
+                for &p in &bvh.prims[node.first as usize..(node.first + node.count) as usize] {
+                    self.test_prim(p, ray, &mut best);
+                }
+                if any && best.prim_ix != NO_PRIM {
+                    return best;
+                }
+            } else {
+                let t_l = slab(&bvh.nodes[node.first as usize].bounds, best.t);
+                let t_r = slab(&bvh.nodes[node.first as usize + 1].bounds, best.t);
+                if t_l < INF || t_r < INF {
+                    let left_first = t_l <= t_r;
+                    node_ix = if left_first { node.first } else { node.first + 1 };
+                    if t_l < INF && t_r < INF {
+                        stack.push(if left_first { node.first + 1 } else { node.first });
+                    }
+                    continue;
+                }
+            }
+            match stack.pop() {
+                Some(n) => node_ix = n,
+                None => break,
+            }
+        }
+        best
+    }
+
+    /// Twin of `closest_hit` (intersect.wgsl).
+    fn closest_hit(&self, ray: &Ray) -> Hit {
+        if let Some(bvh) = &self.bvh {
+            return self.bvh_trace(bvh, ray, INF, false);
+        }
+        let mut best = Hit { t: INF, prim_ix: NO_PRIM, local: DVec2::ZERO };
+        for prim_ix in 0..self.n_flat() + self.triangles.len() as u32 {
+            self.test_prim(prim_ix, ray, &mut best);
         }
         best
     }
 
     /// Twin of `any_hit` (intersect.wgsl).
     fn any_hit(&self, ray: &Ray, t_max: f64) -> bool {
-        if (0..self.n_spheres()).any(|i| self.intersect_sphere(i, ray) < t_max) {
-            return true;
+        if let Some(bvh) = &self.bvh {
+            return self.bvh_trace(bvh, ray, t_max, true).prim_ix != NO_PRIM;
         }
-        self.polygons.iter().enumerate().any(|(i, poly)| {
-            let (t, local) = Self::intersect_plane(poly, ray);
-            self.n_spheres() + i as u32 != ray.origin_prim_ix && t > 0.0 && t < t_max && Self::inside_polygon(poly, local)
+        let mut best = Hit { t: t_max, prim_ix: NO_PRIM, local: DVec2::ZERO };
+        (0..self.n_flat() + self.triangles.len() as u32).any(|prim_ix| {
+            self.test_prim(prim_ix, ray, &mut best);
+            best.prim_ix != NO_PRIM
         })
     }
 
@@ -251,14 +367,38 @@ impl<'a> Reference<'a> {
         if hit.prim_ix < self.n_spheres() {
             let s = &self.spheres[hit.prim_ix as usize];
             let n = (ray.origin + hit.t * ray.dir - s.center).normalize();
-            return Surface { p: s.center + s.radius * n, n, prim_ix: hit.prim_ix, material_ix: s.material_ix, local: hit.local };
+            return Surface {
+                p: s.center + s.radius * n,
+                n,
+                ns: n,
+                prim_ix: hit.prim_ix,
+                material_ix: s.material_ix,
+                local: hit.local,
+            };
         }
-        let poly = &self.polygons[(hit.prim_ix - self.n_spheres()) as usize];
+        if hit.prim_ix < self.n_flat() {
+            let poly = &self.polygons[(hit.prim_ix - self.n_spheres()) as usize];
+            return Surface {
+                p: poly.origin + hit.local.x * poly.u_axis + hit.local.y * poly.v_axis,
+                n: poly.normal,
+                ns: poly.normal,
+                prim_ix: hit.prim_ix,
+                material_ix: poly.material_ix,
+                local: hit.local,
+            };
+        }
+        let tri_ix = (hit.prim_ix - self.n_flat()) as usize;
+        let [v0, v1, v2] = self.triangles[tri_ix];
+        let t = &self.scene.triangles[tri_ix];
+        let b0 = 1.0 - hit.local.x - hit.local.y;
+        let n = (v1 - v0).cross(v2 - v0).normalize();
+        let ns = b0 * t.n[0] + hit.local.x * t.n[1] + hit.local.y * t.n[2];
         Surface {
-            p: poly.origin + hit.local.x * poly.u_axis + hit.local.y * poly.v_axis,
-            n: poly.normal,
+            p: b0 * v0 + hit.local.x * v1 + hit.local.y * v2,
+            n,
+            ns: if ns.dot(ns) > 0.0 { ns.normalize() } else { n },
             prim_ix: hit.prim_ix,
-            material_ix: poly.material_ix,
+            material_ix: t.material_ix,
             local: hit.local,
         }
     }
@@ -271,6 +411,10 @@ impl<'a> Reference<'a> {
                 0.5 + d.z.atan2(d.x) / (2.0 * std::f64::consts::PI),
                 0.5 - d.y.clamp(-1.0, 1.0).asin() / std::f64::consts::PI,
             );
+        }
+        if surf.prim_ix >= self.n_flat() {
+            let t = &self.scene.triangles[(surf.prim_ix - self.n_flat()) as usize];
+            return (1.0 - surf.local.x - surf.local.y) * t.uv[0] + surf.local.x * t.uv[1] + surf.local.y * t.uv[2];
         }
         let poly = &self.polygons[(surf.prim_ix - self.n_spheres()) as usize];
         let tri = if poly.frame.affine_uv { 0 } else { Self::find_tri(poly, surf.local).unwrap_or(0) };
@@ -318,11 +462,11 @@ impl<'a> Reference<'a> {
     }
 
     /// Twin of `shade_phong` (shade.wgsl).
-    fn shade_phong(&self, surf: &Surface, n_f: DVec3, view: DVec3, counters: &mut Counters) -> DVec3 {
+    fn shade_phong(&self, surf: &Surface, n_f: DVec3, ng_f: DVec3, view: DVec3, counters: &mut Counters) -> DVec3 {
         let mat = &self.scene.materials[surf.material_ix];
         let base = self.material_color(surf);
         let mut c = mat.ka * base * self.scene.render.ambient;
-        let shadow_origin = offset_ray(surf.p, n_f);
+        let shadow_origin = offset_ray(surf.p, ng_f);
         for (position, radiance) in &self.lights {
             let to_light = *position - surf.p;
             let dist2 = to_light.dot(to_light);
@@ -388,10 +532,11 @@ impl<'a> Reference<'a> {
         let surf = self.surface_at(&cur.ray, hit);
         let mat = &self.scene.materials[surf.material_ix];
         let front = cur.ray.dir.dot(surf.n) < 0.0;
-        let n_f = if front { surf.n } else { -surf.n };
+        let ng_f = if front { surf.n } else { -surf.n };
+        let n_f = if front { surf.ns } else { -surf.ns };
         let mut reflect_weight = DVec3::ZERO;
         if mat.kind == MaterialKind::Phong {
-            let local = self.shade_phong(&surf, n_f, -cur.ray.dir, counters);
+            let local = self.shade_phong(&surf, n_f, ng_f, -cur.ray.dir, counters);
             tree.radiance += cur.weight * ((1.0 - mat.reflect) * local);
             reflect_weight = cur.weight * mat.reflect;
         }
@@ -409,7 +554,7 @@ impl<'a> Reference<'a> {
                 f = Self::fresnel(cos_i, cos_t, eta);
                 let t_dir = (eta * cur.ray.dir + (eta * cos_i - cos_t) * n_f).normalize();
                 let tint = if front { mat.color } else { DVec3::ONE };
-                let refracted = Ray { origin: offset_ray(surf.p, -n_f), dir: t_dir, origin_prim_ix: hit.prim_ix, inward: front };
+                let refracted = Ray { origin: offset_ray(surf.p, -ng_f), dir: t_dir, origin_prim_ix: hit.prim_ix, inward: front };
                 self.emit(
                     tree,
                     PendingRay { ray: refracted, weight: cur.weight * ((1.0 - f) * tint), depth: cur.depth + 1 },
@@ -419,7 +564,7 @@ impl<'a> Reference<'a> {
             reflect_weight = cur.weight * f;
         }
         let r_dir = cur.ray.dir + (2.0 * cos_i) * n_f;
-        let reflected = Ray { origin: offset_ray(surf.p, n_f), dir: r_dir, origin_prim_ix: hit.prim_ix, inward: !front };
+        let reflected = Ray { origin: offset_ray(surf.p, ng_f), dir: r_dir, origin_prim_ix: hit.prim_ix, inward: !front };
         self.emit(tree, PendingRay { ray: reflected, weight: reflect_weight, depth: cur.depth + 1 }, counters);
     }
 

@@ -1,5 +1,6 @@
 //! Scene to GPU data: camera-relative f32 structs, the kernel variant's feature set and override constants.
 
+pub mod bvh;
 pub mod types;
 
 use crate::scene::{MaterialKind, Scene};
@@ -17,6 +18,8 @@ pub struct Features {
     pub textures: bool,
     pub bounces: bool,
     pub glass: bool,
+    pub triangles: bool,
+    pub bvh: bool,
 }
 
 impl Features {
@@ -29,6 +32,8 @@ impl Features {
             (self.textures, "HAS_TEXTURES"),
             (self.bounces, "HAS_BOUNCES"),
             (self.glass, "HAS_GLASS"),
+            (self.triangles, "HAS_TRIANGLES"),
+            (self.bvh, "HAS_BVH"),
         ]
         .into_iter()
         .filter(|(on, _)| *on)
@@ -50,6 +55,12 @@ pub struct Encoded {
     pub poly_tris: Vec<PolyTri>,
     pub texture_infos: Vec<TextureInfo>,
     pub texels: Vec<[u32; 2]>,
+    pub triangles: Vec<Triangle>,
+    pub tri_shades: Vec<TriShade>,
+    pub bvh_nodes: Vec<BvhNode>,
+    pub bvh_prims: Vec<u32>,
+    /// Host time spent building the BVH (zero without one).
+    pub bvh_build_time: std::time::Duration,
     pub width: u32,
     pub height: u32,
     pub samples: u32,
@@ -65,6 +76,7 @@ impl Encoded {
             ("n_spheres", self.spheres.len() as f64),
             ("n_polygons", self.polygons.len() as f64),
             ("n_lights", self.lights.len() as f64),
+            ("n_triangles", self.triangles.len() as f64),
             ("max_depth", self.max_depth as f64),
             ("cutoff", self.cutoff as f64),
             ("n_samples", self.samples as f64),
@@ -148,7 +160,34 @@ pub fn polygon_frame(p: &crate::scene::Polygon) -> PolygonFrame {
     }
 }
 
+/// Whether to trace through a BVH; `Auto` uses one for meshes or more than 32 primitives, where
+/// it wins over testing every primitive (the brute-force loop is kept as a debug option).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BvhChoice {
+    #[default]
+    Auto,
+    Always,
+    Never,
+}
+
 pub fn encode(scene: &Scene) -> Encoded {
+    encode_with(scene, BvhChoice::Auto)
+}
+
+/// Bounds of every primitive in prim_ix order (spheres, polygons, triangles), camera-relative.
+pub fn prim_bounds(scene: &Scene) -> Vec<bvh::Bounds> {
+    let eye = scene.camera.position;
+    let of_points = |pts: &mut dyn Iterator<Item = DVec3>| pts.fold(bvh::Bounds::EMPTY, |b, p| b.grow(p - eye));
+    let spheres = scene.spheres.iter().map(|s| bvh::Bounds { lo: s.center - eye - s.radius, hi: s.center - eye + s.radius });
+    let polygons = scene.polygons.iter().map(|p| of_points(&mut p.vertices.iter().copied()));
+    let triangles = scene.triangles.iter().map(|t| of_points(&mut t.v.iter().copied()));
+    spheres.chain(polygons).chain(triangles).collect()
+}
+
+/// The number of primitives above which `BvhChoice::Auto` builds a BVH.
+pub const BVH_THRESHOLD: usize = 32;
+
+pub fn encode_with(scene: &Scene, bvh_choice: BvhChoice) -> Encoded {
     let r = &scene.render;
     let eye = scene.camera.position;
     let [p00, du, dv] = pixel_basis(scene);
@@ -159,6 +198,9 @@ pub fn encode(scene: &Scene) -> Encoded {
     }
     for p in &scene.polygons {
         used_materials[p.material_ix] = true;
+    }
+    for t in &scene.triangles {
+        used_materials[t.material_ix] = true;
     }
     // Only textures a used material samples are uploaded.
     let mut texture_slot = vec![None; scene.textures.len()];
@@ -229,10 +271,78 @@ pub fn encode(scene: &Scene) -> Encoded {
         poly_tris.extend(p.triangles.iter().zip(&frame.tri_lines).map(|(t, lines)| encode_tri(p, *t, lines)));
     }
 
+    let triangles: Vec<Triangle> = scene
+        .triangles
+        .iter()
+        .map(|t| Triangle {
+            v0: f3(t.v[0] - eye),
+            material_ix: t.material_ix as u32,
+            v1: f3(t.v[1] - eye),
+            _pad0: 0,
+            v2: f3(t.v[2] - eye),
+            _pad1: 0,
+        })
+        .collect();
+    let tri_shades: Vec<TriShade> = scene
+        .triangles
+        .iter()
+        .map(|t| TriShade {
+            n0: f3(t.n[0]),
+            _pad0: 0.0,
+            n1: f3(t.n[1]),
+            _pad1: 0.0,
+            n2: f3(t.n[2]),
+            _pad2: 0.0,
+            uv01: [t.uv[0].x as f32, t.uv[0].y as f32, t.uv[1].x as f32, t.uv[1].y as f32],
+            uv2: [t.uv[2].x as f32, t.uv[2].y as f32],
+            _pad3: [0.0; 2],
+        })
+        .collect();
+    let n_prims = spheres.len() + polygons.len() + triangles.len();
+    let use_bvh = n_prims > 0
+        && match bvh_choice {
+            BvhChoice::Auto => !triangles.is_empty() || n_prims > BVH_THRESHOLD,
+            BvhChoice::Always => true,
+            BvhChoice::Never => false,
+        };
+    let build_start = std::time::Instant::now();
+    let (bvh_nodes, bvh_prims) = if use_bvh {
+        let tree = bvh::build(&prim_bounds(scene));
+        let down = |v: f64| {
+            let f = v as f32;
+            if f as f64 > v {
+                f.next_down()
+            } else {
+                f
+            }
+        };
+        let up = |v: f64| {
+            let f = v as f32;
+            if (f as f64) < v {
+                f.next_up()
+            } else {
+                f
+            }
+        };
+        let nodes = tree
+            .nodes
+            .iter()
+            .map(|n| BvhNode {
+                lo: n.bounds.lo.to_array().map(down),
+                first: n.first,
+                hi: n.bounds.hi.to_array().map(up),
+                count: n.count,
+            })
+            .collect();
+        (nodes, tree.prims)
+    } else {
+        (Vec::new(), Vec::new())
+    };
+    let bvh_build_time = if use_bvh { build_start.elapsed() } else { std::time::Duration::ZERO };
     let used = |kind| scene.materials.iter().zip(&used_materials).any(|(m, u)| *u && m.kind == kind);
     let any_reflect =
         scene.materials.iter().zip(&used_materials).any(|(m, u)| *u && m.kind == MaterialKind::Phong && m.reflect > 0.0);
-    let objects = !spheres.is_empty() || !polygons.is_empty();
+    let objects = n_prims > 0;
     let lights: Vec<Light> = scene
         .lights
         .iter()
@@ -246,6 +356,8 @@ pub fn encode(scene: &Scene) -> Encoded {
         textures: !texture_infos.is_empty(),
         bounces: any_reflect || used(MaterialKind::Mirror) || used(MaterialKind::Glass),
         glass: used(MaterialKind::Glass),
+        triangles: !triangles.is_empty(),
+        bvh: use_bvh,
     };
     Encoded {
         features,
@@ -270,6 +382,11 @@ pub fn encode(scene: &Scene) -> Encoded {
         poly_tris,
         texture_infos,
         texels,
+        triangles,
+        tri_shades,
+        bvh_nodes,
+        bvh_prims,
+        bvh_build_time,
         width: r.width,
         height: r.height,
         samples: r.samples,

@@ -9,6 +9,7 @@ pub const MATERIAL_MIRROR: u32 = 1;
 pub const MATERIAL_GLASS: u32 = 2;
 pub const NO_TEXTURE: u32 = u32::MAX;
 pub const NO_PRIM: u32 = u32::MAX;
+pub const BVH_STACK_SIZE: u32 = 64;
 pub const POLYGON_RECT: u32 = 1;
 pub const POLYGON_AFFINE_UV: u32 = 2;
 
@@ -37,6 +38,7 @@ pub struct Status {
     pub n_depth_cap: u32,
     pub n_rays: u32,
     pub n_cutoff: u32,
+    pub n_bvh_overflow: u32,
 }
 
 #[repr(C)]
@@ -100,6 +102,40 @@ pub struct PolyTri {
 }
 
 #[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Triangle {
+    pub v0: [f32; 3],
+    pub material_ix: u32,
+    pub v1: [f32; 3],
+    pub _pad0: u32,
+    pub v2: [f32; 3],
+    pub _pad1: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct TriShade {
+    pub n0: [f32; 3],
+    pub _pad0: f32,
+    pub n1: [f32; 3],
+    pub _pad1: f32,
+    pub n2: [f32; 3],
+    pub _pad2: f32,
+    pub uv01: [f32; 4],
+    pub uv2: [f32; 2],
+    pub _pad3: [f32; 2],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct BvhNode {
+    pub lo: [f32; 3],
+    pub first: u32,
+    pub hi: [f32; 3],
+    pub count: u32,
+}
+
+#[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
 pub struct TextureInfo {
     pub offset: u32,
@@ -143,13 +179,16 @@ mod tests {
         layouter.update(module.to_ctx()).unwrap();
         let (m, l) = (&module, &layouter);
         check!(m, l, Params { p00, width, du, height, dv, band_y0, background, ambient, band_height, inv_samples, _pad0, _pad1 });
-        check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_rays, n_cutoff });
+        check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_rays, n_cutoff, n_bvh_overflow });
         check!(m, l, Material { color, kind, ka, kd, ks, shininess, reflect, ior, texture_ix, _pad0 });
         check!(m, l, Light { position, _pad0, radiance, _pad1 });
         check!(m, l, Sphere { center, radius, material_ix, inv_radius, _pad0, _pad1 });
         check!(m, l, Polygon { origin, material_ix, normal, first_tri_ix, u_axis, n_tris, v_axis, flags, bbox });
         check!(m, l, PolyTri { l0, l1, l2, uv01, uv2, _pad0 });
         check!(m, l, TextureInfo { offset, width, height, _pad0 });
+        check!(m, l, Triangle { v0, material_ix, v1, _pad0, v2, _pad1 });
+        check!(m, l, TriShade { n0, _pad0, n1, _pad1, n2, _pad2, uv01, uv2, _pad3 });
+        check!(m, l, BvhNode { lo, first, hi, count });
     }
 
     #[test]
@@ -173,6 +212,7 @@ mod tests {
         assert_eq!(value("MATERIAL_GLASS"), MATERIAL_GLASS);
         assert_eq!(value("NO_TEXTURE"), NO_TEXTURE);
         assert_eq!(value("NO_PRIM"), NO_PRIM);
+        assert_eq!(value("BVH_STACK_SIZE"), BVH_STACK_SIZE);
         assert_eq!(value("POLYGON_RECT"), POLYGON_RECT);
         assert_eq!(value("POLYGON_AFFINE_UV"), POLYGON_AFFINE_UV);
     }

@@ -31,6 +31,7 @@ pub struct RenderStats {
     pub n_depth_cap: u64,
     pub n_rays: u64,
     pub n_cutoff: u64,
+    pub n_bvh_overflow: u64,
 }
 
 pub struct RenderOutput {
@@ -199,6 +200,14 @@ impl Kernel {
             scene_bufs.push((6, storage("polygons", bytemuck::cast_slice(&enc.polygons))));
             scene_bufs.push((7, storage("poly_tris", bytemuck::cast_slice(&enc.poly_tris))));
         }
+        if f.triangles {
+            scene_bufs.push((11, storage("triangles", bytemuck::cast_slice(&enc.triangles))));
+            scene_bufs.push((12, storage("tri_shades", bytemuck::cast_slice(&enc.tri_shades))));
+        }
+        if f.bvh {
+            scene_bufs.push((13, storage("bvh_nodes", bytemuck::cast_slice(&enc.bvh_nodes))));
+            scene_bufs.push((14, storage("bvh_prims", bytemuck::cast_slice(&enc.bvh_prims))));
+        }
         if f.textures {
             scene_bufs.push((8, storage("texture_infos", bytemuck::cast_slice(&enc.texture_infos))));
             scene_bufs.push((9, storage("texels", bytemuck::cast_slice(&enc.texels))));
@@ -305,6 +314,7 @@ impl Kernel {
                 stats.n_depth_cap += s.n_depth_cap as u64;
                 stats.n_rays += s.n_rays as u64;
                 stats.n_cutoff += s.n_cutoff as u64;
+                stats.n_bvh_overflow += s.n_bvh_overflow as u64;
             }
             status_read.unmap();
             match &timer {

@@ -1,5 +1,7 @@
 //! The validated scene, in f64 world coordinates: what the parser produces and every renderer reads.
 
+mod mesh;
+pub mod obj;
 mod parse;
 mod polygon;
 
@@ -17,6 +19,19 @@ pub struct Scene {
     pub materials: Vec<Material>,
     pub spheres: Vec<Sphere>,
     pub polygons: Vec<Polygon>,
+    pub triangles: Vec<Triangle>,
+    /// Things worth telling the user that are not errors (e.g. a textured mesh without uvs).
+    pub warnings: Vec<String>,
+}
+
+/// A mesh triangle in world space: positions, shading normals (the geometric normal for flat
+/// shading) and texture coordinates per corner.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Triangle {
+    pub v: [DVec3; 3],
+    pub n: [DVec3; 3],
+    pub uv: [DVec2; 3],
+    pub material_ix: usize,
 }
 
 #[derive(Debug, Clone, PartialEq)]

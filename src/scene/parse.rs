@@ -25,6 +25,26 @@ struct RawScene {
     spheres: Vec<S<RawSphere>>,
     #[serde(default)]
     polygons: Vec<S<RawPolygon>>,
+    #[serde(default)]
+    meshes: Vec<S<RawMesh>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawMesh {
+    pub file: S<String>,
+    pub material: Option<S<String>>,
+    pub translate: Option<S<[f64; 3]>>,
+    pub rotate: Option<S<[f64; 3]>>,
+    pub scale: Option<S<RawScale>>,
+    pub smooth: Option<bool>,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+pub(super) enum RawScale {
+    Uniform(f64),
+    PerAxis([f64; 3]),
 }
 
 #[derive(Deserialize)]
@@ -98,6 +118,14 @@ pub enum Assets {
 }
 
 impl Assets {
+    /// The real path of a relative file, where there is one.
+    pub(super) fn path(&self, rel: &str) -> Option<PathBuf> {
+        match self {
+            Assets::Dir(dir) => Some(dir.join(rel)),
+            Assets::Embedded(_) => None,
+        }
+    }
+
     fn read(&self, rel: &str) -> Result<Vec<u8>, String> {
         match self {
             Assets::Dir(dir) => {
@@ -379,7 +407,16 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         polygons.push(poly);
     }
 
-    Ok(Scene { camera, render, lights, textures, materials, spheres, polygons })
+    let mut scene =
+        Scene { camera, render, lights, textures, materials, spheres, polygons, triangles: Vec::new(), warnings: Vec::new() };
+    for (i, m) in raw.meshes.iter().enumerate() {
+        let material_ix = match &m.get_ref().material {
+            Some(name) => Some(material_ix(name)?),
+            None => None,
+        };
+        super::mesh::add_mesh(&mut scene, m.get_ref(), i, material_ix, assets, &|span, msg| ctx.err(span, msg))?;
+    }
+    Ok(scene)
 }
 
 fn positive_int(ctx: &Ctx, v: &S<u32>, field: &str) -> Result<u32, SceneError> {
@@ -469,7 +506,7 @@ fn build_material(ctx: &Ctx, name: &str, m: &S<RawMaterial>, textures: &[&str]) 
     })
 }
 
-fn srgb_to_linear(c: f32) -> f32 {
+pub(super) fn srgb_to_linear(c: f32) -> f32 {
     if c <= 0.04045 {
         c / 12.92
     } else {
@@ -479,11 +516,15 @@ fn srgb_to_linear(c: f32) -> f32 {
 
 fn load_texture(name: &str, rel: &str, assets: &Assets) -> Result<Texture, String> {
     let bytes = assets.read(rel).map_err(|e| format!("texture `{name}`: {e}"))?;
-    let format = image::guess_format(&bytes).map_err(|_| format!("texture `{name}`: {rel} is not a PNG or JPEG image"))?;
+    decode_texture(name, rel, &bytes)
+}
+
+pub(super) fn decode_texture(name: &str, rel: &str, bytes: &[u8]) -> Result<Texture, String> {
+    let format = image::guess_format(bytes).map_err(|_| format!("texture `{name}`: {rel} is not a PNG or JPEG image"))?;
     if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Jpeg) {
         return Err(format!("texture `{name}`: {rel} is {format:?}; textures must be PNG or JPEG"));
     }
-    let img = image::load_from_memory_with_format(&bytes, format)
+    let img = image::load_from_memory_with_format(bytes, format)
         .map_err(|e| format!("texture `{name}`: cannot decode {rel}: {e}"))?
         .to_rgb8();
     let lut: Vec<f32> = (0..256).map(|i| srgb_to_linear(i as f32 / 255.0)).collect();

@@ -1,0 +1,164 @@
+//! `[[meshes]]`: OBJ files placed in the scene (scale, then rotate x, y, z, then translate), with
+//! their MTL materials mapped onto gpurt's model.
+
+use super::obj::{load_obj, MtlMaterial};
+use super::parse::{decode_texture, Assets, RawMesh, RawScale};
+use super::{Material, MaterialKind, Scene, SceneError, Triangle};
+use glam::{DMat3, DVec2, DVec3};
+use std::ops::Range;
+
+/// MTL to gpurt: Kd/map_Kd → colour/texture; Ks, Ns → specular; illum 3 (or Ks stronger than
+/// Kd) → mirror reflection mixed in; d/Tr < 1 → glass with ior Ni.
+fn map_mtl(m: &MtlMaterial, name: String, texture_ix: Option<usize>) -> Material {
+    let mut mat = Material {
+        name,
+        kind: MaterialKind::Phong,
+        color: m.kd.clamp(DVec3::ZERO, DVec3::ONE),
+        texture_ix,
+        ka: 1.0,
+        kd: 0.8,
+        ks: m.ks.max_element().clamp(0.0, 1.0),
+        shininess: m.ns.max(0.0),
+        reflect: 0.0,
+        ior: 1.5,
+    };
+    if m.dissolve < 1.0 {
+        mat.kind = MaterialKind::Glass;
+        mat.color = DVec3::ONE;
+        mat.ior = if m.ni > 0.0 { m.ni } else { 1.5 };
+        mat.texture_ix = None;
+    } else if m.illum == 3 || m.ks.max_element() > m.kd.max_element() {
+        mat.reflect = m.ks.max_element().clamp(0.0, 1.0);
+    }
+    mat
+}
+
+fn transform(raw: &RawMesh, field: &str, err: &dyn Fn(Range<usize>, String) -> SceneError) -> Result<(DMat3, DVec3), SceneError> {
+    let finite3 = |v: &toml::Spanned<[f64; 3]>, what: &str| -> Result<DVec3, SceneError> {
+        if v.get_ref().iter().any(|c| !c.is_finite()) {
+            return Err(err(v.span(), format!("`{field}.{what}` must be finite")));
+        }
+        Ok(DVec3::from_array(*v.get_ref()))
+    };
+    let scale = match &raw.scale {
+        None => DVec3::ONE,
+        Some(s) => {
+            let v = match s.get_ref() {
+                RawScale::Uniform(k) => DVec3::splat(*k),
+                RawScale::PerAxis(a) => DVec3::from_array(*a),
+            };
+            if !v.is_finite() || v.abs().min_element() == 0.0 {
+                return Err(err(s.span(), format!("`{field}.scale` must be finite and non-zero")));
+            }
+            v
+        }
+    };
+    let rotate = match &raw.rotate {
+        Some(r) => finite3(r, "rotate")?,
+        None => DVec3::ZERO,
+    };
+    let translate = match &raw.translate {
+        Some(t) => finite3(t, "translate")?,
+        None => DVec3::ZERO,
+    };
+    let r = rotate * (std::f64::consts::PI / 180.0);
+    let rot = DMat3::from_rotation_z(r.z) * DMat3::from_rotation_y(r.y) * DMat3::from_rotation_x(r.x);
+    Ok((rot * DMat3::from_diagonal(scale), translate))
+}
+
+pub(super) fn add_mesh(
+    scene: &mut Scene,
+    raw: &RawMesh,
+    index: usize,
+    material_override: Option<usize>,
+    assets: &Assets,
+    err: &dyn Fn(Range<usize>, String) -> SceneError,
+) -> Result<(), SceneError> {
+    let field = format!("meshes[{index}]");
+    let file = raw.file.get_ref();
+    let Some(path) = assets.path(file) else {
+        return Err(err(raw.file.span(), format!("`{field}.file`: meshes need a scene file on disk")));
+    };
+    let obj = load_obj(&path).map_err(|e| err(raw.file.span(), format!("`{field}.file`: {e}")))?;
+    let (linear, translate) = transform(raw, &field, err)?;
+    let normal_matrix = linear.inverse().transpose();
+
+    // Materials: the override, else one scene material per MTL material used, else a default.
+    let mut mtl_ix: Vec<usize> = Vec::new();
+    if material_override.is_none() {
+        for m in &obj.materials {
+            let texture_ix = match &m.map_kd {
+                Some(tex_path) => {
+                    let bytes = std::fs::read(tex_path).map_err(|e| {
+                        err(raw.file.span(), format!("`{field}`: material `{}`: cannot read {}: {e}", m.name, tex_path.display()))
+                    })?;
+                    let name = format!("{file}:{}", m.name);
+                    let tex = decode_texture(&name, &tex_path.display().to_string(), &bytes)
+                        .map_err(|e| err(raw.file.span(), format!("`{field}`: {e}")))?;
+                    scene.textures.push(tex);
+                    Some(scene.textures.len() - 1)
+                }
+                None => None,
+            };
+            scene.materials.push(map_mtl(m, format!("{file}:{}", m.name), texture_ix));
+            mtl_ix.push(scene.materials.len() - 1);
+        }
+    }
+    let needs_default = material_override.is_none() && obj.triangles.iter().any(|t| t.material.is_none());
+    let default_ix = if needs_default {
+        scene.materials.push(map_mtl(&MtlMaterial::default(), format!("{file}:default"), None));
+        Some(scene.materials.len() - 1)
+    } else {
+        None
+    };
+
+    let positions: Vec<DVec3> = obj.positions.iter().map(|p| linear * *p + translate).collect();
+    let smooth = raw.smooth.unwrap_or(true);
+    let has_file_normals = obj.triangles.iter().all(|t| t.normal.iter().all(Option::is_some));
+    // Area-weighted vertex normals where the file gives none.
+    let mut computed = vec![DVec3::ZERO; positions.len()];
+    if smooth && !has_file_normals {
+        for t in &obj.triangles {
+            let [a, b, c] = t.position.map(|i| positions[i]);
+            let n = (b - a).cross(c - a);
+            for i in t.position {
+                computed[i] += n;
+            }
+        }
+    }
+    let (mut degenerate, mut unmapped) = (0usize, 0usize);
+    for t in &obj.triangles {
+        let v = t.position.map(|i| positions[i]);
+        let ng = (v[1] - v[0]).cross(v[2] - v[0]);
+        if ng.length().is_nan() || ng.length() <= 0.0 {
+            degenerate += 1;
+            continue;
+        }
+        let ng = ng.normalize();
+        let n = if !smooth {
+            [ng; 3]
+        } else if has_file_normals {
+            t.normal.map(|n| (normal_matrix * obj.normals[n.unwrap_or(0)]).try_normalize().unwrap_or(ng))
+        } else {
+            t.position.map(|i| computed[i].try_normalize().unwrap_or(ng))
+        };
+        let material_ix = material_override.or(t.material.map(|m| mtl_ix[m])).or(default_ix).unwrap_or(0);
+        let uv = match t.uv {
+            [Some(a), Some(b), Some(c)] => [obj.uvs[a], obj.uvs[b], obj.uvs[c]],
+            _ => {
+                unmapped += usize::from(scene.materials[material_ix].texture_ix.is_some());
+                [DVec2::ZERO; 3]
+            }
+        };
+        scene.triangles.push(Triangle { v, n, uv, material_ix });
+    }
+    if degenerate > 0 {
+        scene.warnings.push(format!("{file}: skipped {degenerate} degenerate (zero-area) triangles"));
+    }
+    if unmapped > 0 {
+        scene
+            .warnings
+            .push(format!("{file}: {unmapped} textured faces have no texture coordinates; their texture is unmapped (uv 0, 0)"));
+    }
+    Ok(())
+}

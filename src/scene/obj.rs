@@ -1,0 +1,292 @@
+//! Wavefront OBJ and MTL, read by hand so every problem names its file and line: v, vt, vn, f
+//! (any polygon size, fan-triangulated; negative indices), o/g/s (ignored), mtllib, usemtl.
+
+use glam::{DVec2, DVec3};
+use std::path::{Path, PathBuf};
+
+/// A parsed OBJ file: vertex attributes and triangles referencing them.
+#[derive(Debug, Clone, Default)]
+pub struct ObjMesh {
+    pub positions: Vec<DVec3>,
+    pub uvs: Vec<DVec2>,
+    pub normals: Vec<DVec3>,
+    pub triangles: Vec<ObjTriangle>,
+    /// Materials from the `mtllib` files, in the order first named by `usemtl`.
+    pub materials: Vec<MtlMaterial>,
+}
+
+/// Indices into an [`ObjMesh`]'s attribute lists (uv and normal are optional per corner).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObjTriangle {
+    pub position: [usize; 3],
+    pub uv: [Option<usize>; 3],
+    pub normal: [Option<usize>; 3],
+    /// Index into `materials`, from the last `usemtl`.
+    pub material: Option<usize>,
+}
+
+/// An MTL material, as much of it as gpurt's model uses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MtlMaterial {
+    pub name: String,
+    pub kd: DVec3,
+    pub ks: DVec3,
+    pub ns: f64,
+    /// Dissolve: 1 opaque (from `d`, or 1 − `Tr`).
+    pub dissolve: f64,
+    pub ni: f64,
+    pub illum: u32,
+    /// `map_Kd`, relative to the MTL file's folder.
+    pub map_kd: Option<PathBuf>,
+}
+
+impl Default for MtlMaterial {
+    fn default() -> Self {
+        MtlMaterial {
+            name: String::new(),
+            kd: DVec3::splat(0.8),
+            ks: DVec3::ZERO,
+            ns: 32.0,
+            dissolve: 1.0,
+            ni: 1.5,
+            illum: 2,
+            map_kd: None,
+        }
+    }
+}
+
+/// A problem in an OBJ or MTL file; `line` is 0 when the whole file is at fault.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ObjError {
+    pub file: String,
+    pub line: u32,
+    pub message: String,
+}
+
+impl std::fmt::Display for ObjError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.line == 0 {
+            write!(f, "{}: {}", self.file, self.message)
+        } else {
+            write!(f, "{}:{}: {}", self.file, self.line, self.message)
+        }
+    }
+}
+
+fn numbers<const N: usize>(words: &[&str], err: &dyn Fn(String) -> ObjError, what: &str) -> Result<[f64; N], ObjError> {
+    if words.len() < N {
+        return Err(err(format!("`{what}` needs {N} numbers, got {}", words.len())));
+    }
+    let mut out = [0.0; N];
+    for (o, w) in out.iter_mut().zip(words) {
+        *o = w.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| err(format!("malformed number `{w}` in `{what}`")))?;
+    }
+    Ok(out)
+}
+
+/// Resolves a 1-based (or negative, relative) OBJ index against a list of `len` entries.
+fn resolve(word: &str, len: usize, kind: &str, err: &dyn Fn(String) -> ObjError) -> Result<usize, ObjError> {
+    let i: i64 = word.parse().map_err(|_| err(format!("bad {kind} index `{word}`")))?;
+    let ix = if i > 0 { i - 1 } else { len as i64 + i };
+    if i == 0 || ix < 0 || ix >= len as i64 {
+        return Err(err(format!("{kind} index {i} out of range (the file has {len} so far)")));
+    }
+    Ok(ix as usize)
+}
+
+/// Reads an OBJ file and the MTL files it names (a missing MTL is an error only if a `usemtl`
+/// refers to a material that no MTL defines).
+pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ObjError {
+        file: shown.clone(),
+        line: 0,
+        message: format!("cannot read: {e}"),
+    })?;
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let mut mesh = ObjMesh::default();
+    let mut library: Vec<MtlMaterial> = Vec::new();
+    let mut missing_libs: Vec<String> = Vec::new();
+    let mut current: Option<usize> = None;
+    for (i, raw) in text.lines().enumerate() {
+        let line_no = i as u32 + 1;
+        let err = |message: String| ObjError { file: shown.clone(), line: line_no, message };
+        let line = raw.split('#').next().unwrap_or("").trim();
+        let mut words = line.split_whitespace();
+        let Some(tag) = words.next() else { continue };
+        let rest: Vec<&str> = words.collect();
+        match tag {
+            "v" => mesh.positions.push(DVec3::from_array(numbers::<3>(&rest, &err, "v")?)),
+            "vt" => {
+                let uv = numbers::<1>(&rest, &err, "vt")?;
+                let v = if rest.len() > 1 { numbers::<2>(&rest, &err, "vt")?[1] } else { 0.0 };
+                mesh.uvs.push(DVec2::new(uv[0], v));
+            }
+            "vn" => mesh.normals.push(DVec3::from_array(numbers::<3>(&rest, &err, "vn")?)),
+            "f" => {
+                if rest.len() < 3 {
+                    return Err(err(format!("a face needs at least 3 corners, got {}", rest.len())));
+                }
+                let mut corners = Vec::with_capacity(rest.len());
+                for w in &rest {
+                    let mut parts = w.split('/');
+                    let p = resolve(parts.next().unwrap_or(""), mesh.positions.len(), "vertex", &err)?;
+                    let t = match parts.next() {
+                        Some("") | None => None,
+                        Some(s) => Some(resolve(s, mesh.uvs.len(), "texture coordinate", &err)?),
+                    };
+                    let n = match parts.next() {
+                        Some("") | None => None,
+                        Some(s) => Some(resolve(s, mesh.normals.len(), "normal", &err)?),
+                    };
+                    if parts.next().is_some() {
+                        return Err(err(format!("malformed face corner `{w}`")));
+                    }
+                    corners.push((p, t, n));
+                }
+                for k in 1..corners.len() - 1 {
+                    let c = [corners[0], corners[k], corners[k + 1]];
+                    mesh.triangles.push(ObjTriangle {
+                        position: c.map(|c| c.0),
+                        uv: c.map(|c| c.1),
+                        normal: c.map(|c| c.2),
+                        material: current,
+                    });
+                }
+            }
+            "mtllib" => {
+                for name in &rest {
+                    match load_mtl(&dir.join(name)) {
+                        Ok(mut mats) => library.append(&mut mats),
+                        Err(e) if e.line == 0 => missing_libs.push(e.to_string()),
+                        Err(e) => return Err(e),
+                    }
+                }
+            }
+            "usemtl" => {
+                let name = rest.join(" ");
+                current = match mesh.materials.iter().position(|m| m.name == name) {
+                    Some(ix) => Some(ix),
+                    None => match library.iter().find(|m| m.name == name) {
+                        Some(m) => {
+                            mesh.materials.push(m.clone());
+                            Some(mesh.materials.len() - 1)
+                        }
+                        None if !missing_libs.is_empty() || library.is_empty() => None,
+                        None => return Err(err(format!("unknown material `{name}` (not in the mtllib files)"))),
+                    },
+                };
+            }
+            "o" | "g" | "s" | "l" | "p" => {}
+            other => return Err(err(format!("unknown statement `{other}`"))),
+        }
+    }
+    if mesh.triangles.is_empty() {
+        return Err(ObjError { file: shown, line: 0, message: "no faces".into() });
+    }
+    Ok(mesh)
+}
+
+/// Reads an MTL file.
+pub fn load_mtl(path: &Path) -> Result<Vec<MtlMaterial>, ObjError> {
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ObjError {
+        file: shown.clone(),
+        line: 0,
+        message: format!("cannot read: {e}"),
+    })?;
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let mut mats: Vec<MtlMaterial> = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line_no = i as u32 + 1;
+        let err = |message: String| ObjError { file: shown.clone(), line: line_no, message };
+        let line = raw.split('#').next().unwrap_or("").trim();
+        let mut words = line.split_whitespace();
+        let Some(tag) = words.next() else { continue };
+        let rest: Vec<&str> = words.collect();
+        if tag == "newmtl" {
+            mats.push(MtlMaterial { name: rest.join(" "), ..MtlMaterial::default() });
+            continue;
+        }
+        let Some(m) = mats.last_mut() else {
+            return Err(err(format!("`{tag}` before any `newmtl`")));
+        };
+        match tag {
+            "Kd" => m.kd = DVec3::from_array(numbers::<3>(&rest, &err, "Kd")?),
+            "Ks" => m.ks = DVec3::from_array(numbers::<3>(&rest, &err, "Ks")?),
+            "Ns" => m.ns = numbers::<1>(&rest, &err, "Ns")?[0],
+            "d" => m.dissolve = numbers::<1>(&rest, &err, "d")?[0],
+            "Tr" => m.dissolve = 1.0 - numbers::<1>(&rest, &err, "Tr")?[0],
+            "Ni" => m.ni = numbers::<1>(&rest, &err, "Ni")?[0],
+            "illum" => m.illum = numbers::<1>(&rest, &err, "illum")?[0] as u32,
+            "map_Kd" => match rest.last() {
+                Some(f) => m.map_kd = Some(dir.join(f)),
+                None => return Err(err("`map_Kd` needs a file".into())),
+            },
+            // Other MTL statements have no counterpart in gpurt's model.
+            _ => {}
+        }
+    }
+    Ok(mats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    #[test]
+    fn quads_negative_indices_and_materials() {
+        let dir = tempfile::tempdir().unwrap();
+        write(dir.path(), "m.mtl", "newmtl red\nKd 1 0 0\nNs 10\nnewmtl glass\nd 0.2\nNi 1.4\n");
+        let p = write(
+            dir.path(),
+            "q.obj",
+            "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nusemtl red\nf 1/1/1 2/1/1 3/1/1 4/1/1\nusemtl glass\nf -4 -3 -2\n",
+        );
+        let m = load_obj(&p).unwrap();
+        assert_eq!(m.triangles.len(), 3);
+        assert_eq!(m.triangles[1].position, [0, 2, 3]);
+        assert_eq!(m.triangles[2].position, [0, 1, 2]);
+        assert_eq!(m.triangles[0].uv, [Some(0); 3]);
+        assert_eq!(m.materials[0].kd, DVec3::X);
+        assert_eq!(m.materials[1].dissolve, 0.2);
+        assert_eq!(m.triangles[2].material, Some(1));
+    }
+
+    #[test]
+    fn errors_name_file_and_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let cases = [
+            ("v 0 0 0\nv 1 0 x\n", 2, "malformed number `x`"),
+            ("v 0 0 0\nv 1 0 0\nf 1 2 3\n", 3, "vertex index 3 out of range"),
+            ("v 0 0 0\nf 1 2\n", 2, "at least 3 corners"),
+            ("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 a\n", 4, "bad vertex index `a`"),
+            ("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1/5 2 3\n", 4, "texture coordinate index 5 out of range"),
+            ("bogus 1\n", 1, "unknown statement `bogus`"),
+        ];
+        for (text, line, needle) in cases {
+            let p = write(dir.path(), "bad.obj", text);
+            let e = load_obj(&p).unwrap_err();
+            assert_eq!(e.line, line, "{e}");
+            assert!(e.message.contains(needle) && e.to_string().starts_with(&format!("{}:{line}:", p.display())), "{e}");
+        }
+        assert!(load_obj(&dir.path().join("none.obj")).unwrap_err().message.contains("cannot read"));
+        write(dir.path(), "m.mtl", "newmtl a\nKd 1 1\n");
+        let p = write(dir.path(), "u.obj", "mtllib m.mtl\nv 0 0 0\n");
+        let e = load_obj(&p).unwrap_err();
+        assert!(e.file.ends_with("m.mtl") && e.line == 2, "{e}");
+        write(dir.path(), "ok.mtl", "newmtl a\n");
+        let p = write(dir.path(), "u2.obj", "mtllib ok.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl b\nf 1 2 3\n");
+        let e = load_obj(&p).unwrap_err();
+        assert!(e.line == 5 && e.message.contains("unknown material `b`"), "{e}");
+        // A missing mtllib is tolerated (real-world files name .mtl files they do not ship).
+        let p = write(dir.path(), "m2.obj", "mtllib gone.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl x\nf 1 2 3\n");
+        assert_eq!(load_obj(&p).unwrap().triangles[0].material, None);
+    }
+}
