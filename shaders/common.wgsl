@@ -37,7 +37,9 @@ struct Params {
     ambient: f32,
     band_height: u32,
     inv_samples: f32,
-    _pad0: u32,
+    // The sample this dispatch traces: one dispatch per sample keeps each invocation's work to
+    // one ray tree (lavapipe caps the loop iterations of an invocation at 65535).
+    sample_ix: u32,
     _pad1: u32,
 }
 

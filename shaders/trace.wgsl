@@ -167,14 +167,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // No workgroup barrier anywhere: lavapipe runs barrier-free workgroups without coroutines
     // (measured ~6% faster than a workgroup-level reduction of the ray count).
     if x < params.width && gid.y < params.band_height {
-        var sum = vec3<f32>(0.0);
-        for (var s = 0u; s < n_samples; s++) {
-            let off = sample_offset(x, y, s);
-            let dir = normalize(params.p00 + (f32(x) + off.x) * params.du + (f32(y) + off.y) * params.dv);
-            sum += trace_path(Ray(vec3<f32>(0.0), dir, NO_PRIM, false));
+        let s = params.sample_ix;
+        let off = sample_offset(x, y, s);
+        let dir = normalize(params.p00 + (f32(x) + off.x) * params.du + (f32(y) + off.y) * params.dv);
+        let pixel_ix = gid.y * params.width + x;
+        var color = trace_path(Ray(vec3<f32>(0.0), dir, NO_PRIM, false)) * params.inv_samples;
+        if s > 0u {
+            color += framebuffer[pixel_ix].xyz;
         }
-        let color = sum * params.inv_samples;
-        if !is_finite3(color) {
+        if s + 1u == n_samples && !is_finite3(color) {
             atomicAdd(&status.n_nan, 1u);
         }
         if n_depth_cap != 0u {
@@ -190,6 +191,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             atomicAdd(&status.n_bvh_overflow, n_bvh_overflow);
         }
         atomicAdd(&status.n_rays, n_rays);
-        framebuffer[gid.y * params.width + x] = vec4<f32>(color, 1.0);
+        framebuffer[pixel_ix] = vec4<f32>(color, 1.0);
     }
 }

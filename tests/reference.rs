@@ -37,6 +37,19 @@ fn gpu_matches_the_f64_reference_on_every_committed_scene() {
     eprintln!("{}", report.join("\n"));
 }
 
+/// Many samples of a mesh scene: every sample is its own pass, so no invocation runs into
+/// lavapipe's cap on loop iterations (which broke whole-pixel loops at 64 spp).
+#[test]
+fn many_samples_of_a_mesh_scene_match_the_reference() {
+    let Some(ctx) = gpu() else { return };
+    let mut scene = scene_file("meshes.toml");
+    scene.render.width = 48;
+    scene.render.height = 36;
+    scene.render.samples = 64;
+    let c = gpurt::compare::compare(&gpurt::cpu::render(&scene).image, &render(ctx, &scene).image).unwrap();
+    assert!(c.over_2 <= 0.002, "{}", c.to_json());
+}
+
 #[test]
 fn reference_is_exact_on_the_empty_scene_and_deterministic() {
     let scene = scene_file("empty.toml");

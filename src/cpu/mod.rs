@@ -603,17 +603,19 @@ impl<'a> Reference<'a> {
         (cell + jitter) / self.n_strata as f64
     }
 
-    /// Twin of `main` (trace.wgsl) for one pixel.
+    /// Twin of `main` (trace.wgsl) for one pixel, over all its per-sample passes.
     fn pixel(&self, x: u32, y: u32, counters: &mut Counters) -> DVec3 {
         let [p00, du, dv] = self.basis;
         let samples = self.scene.render.samples;
-        let mut sum = DVec3::ZERO;
+        let inv_samples = 1.0 / samples as f64;
+        let mut color = DVec3::ZERO;
         for s in 0..samples {
             let off = self.sample_offset(x, y, s);
             let dir = (p00 + (x as f64 + off.x) * du + (y as f64 + off.y) * dv).normalize();
-            sum += self.trace_path(Ray { origin: DVec3::ZERO, dir, origin_prim_ix: NO_PRIM, inward: false }, counters);
+            color +=
+                self.trace_path(Ray { origin: DVec3::ZERO, dir, origin_prim_ix: NO_PRIM, inward: false }, counters) * inv_samples;
         }
-        sum / samples as f64
+        color
     }
 }
 

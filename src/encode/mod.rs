@@ -372,7 +372,7 @@ pub fn encode_with(scene: &Scene, bvh_choice: BvhChoice) -> Encoded {
             ambient: r.ambient as f32,
             band_height: r.height,
             inv_samples: 1.0 / r.samples as f32,
-            _pad0: 0,
+            sample_ix: 0,
             _pad1: 0,
         },
         materials: if objects { materials } else { Vec::new() },

@@ -26,7 +26,7 @@ pub struct Params {
     pub ambient: f32,
     pub band_height: u32,
     pub inv_samples: f32,
-    pub _pad0: u32,
+    pub sample_ix: u32,
     pub _pad1: u32,
 }
 
@@ -178,7 +178,11 @@ mod tests {
         let mut layouter = naga::proc::Layouter::default();
         layouter.update(module.to_ctx()).unwrap();
         let (m, l) = (&module, &layouter);
-        check!(m, l, Params { p00, width, du, height, dv, band_y0, background, ambient, band_height, inv_samples, _pad0, _pad1 });
+        check!(
+            m,
+            l,
+            Params { p00, width, du, height, dv, band_y0, background, ambient, band_height, inv_samples, sample_ix, _pad1 }
+        );
         check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_rays, n_cutoff, n_bvh_overflow });
         check!(m, l, Material { color, kind, ka, kd, ks, shininess, reflect, ior, texture_ix, _pad0 });
         check!(m, l, Light { position, _pad0, radiance, _pad1 });

@@ -247,15 +247,25 @@ impl Kernel {
         for band in 0..n_bands {
             let y0 = band * rows;
             let band_height = rows.min(height - y0);
-            let params = Params { band_y0: y0, band_height, width, ..enc.params };
-            ctx.queue.write_buffer(&params_buf, 0, bytemuck::bytes_of(&params));
+            // One pass per sample, each reading its own parameters, copied into the uniform buffer
+            // right before it: every invocation traces one sample's ray tree per pass.
+            let per_sample: Vec<Params> =
+                (0..enc.samples).map(|s| Params { band_y0: y0, band_height, width, sample_ix: s, ..enc.params }).collect();
+            let params_src = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("per-sample params"),
+                contents: bytemuck::cast_slice(&per_sample),
+                usage: U::COPY_SRC,
+            });
             let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("band") });
             encoder.clear_buffer(&status_buf, 0, None);
-            {
-                let timestamp_writes = timer.as_ref().map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
+            let params_size = size_of::<Params>() as u64;
+            for s in 0..enc.samples {
+                encoder.copy_buffer_to_buffer(&params_src, s as u64 * params_size, &params_buf, 0, params_size);
+                let timed = s == 0 || s + 1 == enc.samples;
+                let timestamp_writes = timer.as_ref().filter(|_| timed).map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
                     query_set: set,
-                    beginning_of_pass_write_index: Some(0),
-                    end_of_pass_write_index: Some(1),
+                    beginning_of_pass_write_index: (s == 0).then_some(0),
+                    end_of_pass_write_index: (s + 1 == enc.samples).then_some(1),
                 });
                 let mut pass =
                     encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("trace"), timestamp_writes });
