@@ -25,6 +25,10 @@ pub struct BenchArgs {
     /// Instead: time `gpurt watch` from a file save to the new image on disk (showcase, 320×240).
     #[arg(long)]
     watch: bool,
+    /// Instead: meshes from 1k to 1M triangles (subdivided icospheres, and ../shared/models when
+    /// present): BVH build time, trace time and rays per second.
+    #[arg(long)]
+    meshes: bool,
 }
 
 struct Sample {
@@ -118,6 +122,9 @@ const MODES: [(&str, &str, bool); 2] =
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     if args.watch {
         return watch_latency(&args);
+    }
+    if args.meshes {
+        return mesh_scaling(&args);
     }
     let tmp = tempfile::tempdir().context("creating a scratch folder")?;
     let pov = !args.no_povray && args.scene.is_none() && args.pov_dir.join("showcase.pov").is_file() && which("povray");
@@ -254,6 +261,142 @@ fn watch_latency(args: &BenchArgs) -> anyhow::Result<()> {
     for what in ["shader constant", "scene light"] {
         let col = |k: usize| median(rows.iter().filter(|r| r.0 == what).map(|r| r.1[k]).collect());
         println!("| {what} | {:.0} | {:.0} | {:.0} | {:.0} |", col(0), col(1), col(2), col(3));
+    }
+    Ok(())
+}
+
+/// A unit icosphere subdivided `levels` times (20·4^levels triangles), as OBJ text.
+fn icosphere_obj(levels: u32) -> String {
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let norm = |v: [f64; 3]| {
+        let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        [v[0] / l, v[1] / l, v[2] / l]
+    };
+    let mut verts: Vec<[f64; 3]> = [
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ]
+    .map(norm)
+    .to_vec();
+    let mut faces: Vec<[usize; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..levels {
+        let mut mid = std::collections::HashMap::new();
+        let mut next = Vec::with_capacity(faces.len() * 4);
+        for [a, b, c] in faces {
+            let mut m = |i: usize, j: usize| {
+                *mid.entry((i.min(j), i.max(j))).or_insert_with(|| {
+                    let (p, q) = (verts[i], verts[j]);
+                    verts.push(norm([(p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0, (p[2] + q[2]) / 2.0]));
+                    verts.len() - 1
+                })
+            };
+            let (ab, bc, ca) = (m(a, b), m(b, c), m(c, a));
+            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        faces = next;
+    }
+    let mut out = String::with_capacity(faces.len() * 40);
+    for v in &verts {
+        out.push_str(&format!("v {:.7} {:.7} {:.7}\n", v[0], v[1], v[2]));
+    }
+    for f in &faces {
+        out.push_str(&format!("f {} {} {}\n", f[0] + 1, f[1] + 1, f[2] + 1));
+    }
+    out
+}
+
+/// Trace time against mesh size: icospheres of 1,280 to 1,310,720 triangles, and the shared
+/// models when ../shared/models is there.
+fn mesh_scaling(args: &BenchArgs) -> anyhow::Result<()> {
+    let dir = tempfile::tempdir().context("creating a scratch folder")?;
+    let mut models: Vec<(String, PathBuf, f64)> = Vec::new();
+    for level in 3..=8u32 {
+        let path = dir.path().join(format!("ico{level}.obj"));
+        std::fs::write(&path, icosphere_obj(level))?;
+        models.push((format!("icosphere L{level}"), path, 1.0));
+    }
+    let shared = Path::new("../shared/models");
+    for (name, scale) in [("teapot.obj", 0.4), ("stanford-bunny.obj", 12.0), ("armadillo.obj", 0.015)] {
+        if shared.join(name).is_file() {
+            models.push((name.to_string(), shared.join(name).canonicalize()?, scale));
+        }
+    }
+    if !shared.is_dir() {
+        eprintln!("note: ../shared/models not found: only the generated icospheres are timed");
+    }
+    let exe = std::env::current_exe().context("locating the gpurt binary")?;
+    println!("meshes at {}x{}, 1 spp, one light, phong; medians of {} renders", args.width, args.height, args.runs);
+    println!();
+    println!("| mesh | triangles | BVH build (ms) | BVH nodes | trace (ms) | rays | Mrays/s |");
+    println!("|---|---:|---:|---:|---:|---:|---:|");
+    for (name, path, scale) in &models {
+        let scene = dir.path().join("mesh.toml");
+        let file = path.display().to_string();
+        std::fs::write(
+            &scene,
+            format!(
+                "[camera]\nposition = [0.0, 0.6, -3.2]\nlook_at = [0.0, 0.0, 0.0]\nfov = 40.0\n[[lights]]\nposition = [-3.0, 4.0, -4.0]\n\
+                 [materials.m]\ntype = \"phong\"\ncolor = [0.8, 0.7, 0.6]\n[[meshes]]\nfile = {file:?}\nmaterial = \"m\"\nscale = {scale}\n"
+            ),
+        )?;
+        let (mut build, mut trace) = (Vec::new(), Vec::new());
+        let (mut rays, mut nodes) = (0.0, 0.0);
+        for _ in 0..args.runs {
+            let output = Command::new(&exe)
+                .arg("render")
+                .arg(&scene)
+                .args(["--quiet", "--stats-json", "--width", &args.width.to_string(), "--height", &args.height.to_string(), "-o"])
+                .arg(dir.path().join("mesh.png"))
+                .output()
+                .context("running gpurt render")?;
+            if !output.status.success() {
+                bail!("{name}: {}", String::from_utf8_lossy(&output.stderr));
+            }
+            let json = String::from_utf8_lossy(&output.stdout).to_string();
+            let num = |k: &str| json_field(&json, k).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
+            build.push(num("bvh_build_s") * 1e3);
+            trace.push(num("trace_s") * 1e3);
+            rays = num("rays");
+            nodes = num("bvh_nodes");
+        }
+        let tris: usize = std::fs::read_to_string(path)?
+            .lines()
+            .filter(|l| l.starts_with("f "))
+            .map(|l| l.split_whitespace().count() - 3)
+            .sum();
+        let (b, t) = (median(build), median(trace));
+        println!("| {name} | {tris} | {b:.0} | {nodes} | {t:.1} | {rays} | {:.2} |", rays / t / 1e3);
     }
     Ok(())
 }

@@ -262,10 +262,10 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         out.trace_time = times[times.len() / 2];
     }
     let s = out.stats;
-    if s.n_nan > 0 || s.n_stack_overflow > 0 {
+    if s.n_nan > 0 || s.n_stack_overflow > 0 || s.n_bvh_overflow > 0 {
         eprintln!(
-            "warning: {} non-finite pixels, {} stack overflows (please report: these indicate a bug)",
-            s.n_nan, s.n_stack_overflow
+            "warning: {} non-finite pixels, {} stack overflows, {} BVH stack overflows (please report: these indicate a bug)",
+            s.n_nan, s.n_stack_overflow, s.n_bvh_overflow
         );
     }
     gpurt::image_io::save(&out.image, &output).map_err(gpurt::Error::from)?;
@@ -302,6 +302,9 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
             format!("\"stack_overflow\":{}", s.n_stack_overflow),
             format!("\"depth_cap\":{}", s.n_depth_cap),
             format!("\"cutoff\":{}", s.n_cutoff),
+            format!("\"bvh_build_s\":{:.6}", encoded.bvh_build_time.as_secs_f64()),
+            format!("\"bvh_nodes\":{}", encoded.bvh_nodes.len()),
+            format!("\"bvh_overflow\":{}", s.n_bvh_overflow),
             format!("\"adapter\":\"{}\"", describe(&ctx.info).replace('"', "'")),
         ];
         println!("{{{}}}", fields.join(","));

@@ -167,6 +167,24 @@ impl Kernel {
         let rows = band_rows(ctx, width, height, enc.samples)?;
         let n_bands = height.div_ceil(rows);
         let device = &ctx.device;
+        let limits = ctx.limits();
+        let max_binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        for (field, bytes) in [
+            ("materials", std::mem::size_of_val(enc.materials.as_slice())),
+            ("spheres", std::mem::size_of_val(enc.spheres.as_slice())),
+            ("polygons", std::mem::size_of_val(enc.poly_tris.as_slice())),
+            ("triangles", std::mem::size_of_val(enc.tri_shades.as_slice())),
+            ("bvh", std::mem::size_of_val(enc.bvh_nodes.as_slice())),
+            ("textures", std::mem::size_of_val(enc.texels.as_slice())),
+        ] {
+            if bytes as u64 > max_binding {
+                return Err(GpuError::TooLarge {
+                    field,
+                    value: bytes as u64,
+                    limit: format!("bytes in one storage binding; the adapter allows {max_binding}"),
+                });
+            }
+        }
         let storage = |label: &str, bytes: &[u8]| {
             device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(label),
