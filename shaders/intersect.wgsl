@@ -171,20 +171,23 @@ fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
 #endif
 }
 
-// 1 / d with zero components replaced by a tiny value of the same sign: the slab test then
-// never computes 0 × inf (NaN), also for origins exactly on a slab plane.
+// 1 / d with zero components replaced by a tiny value of the same sign (no 1 / 0); `slab`
+// decides those axes by the origin alone.
 fn safe_inv(d: vec3<f32>) -> vec3<f32> {
     let tiny = vec3<f32>(1e-30);
     return 1.0 / select(d, select(-tiny, tiny, d >= vec3<f32>(0.0)), abs(d) < tiny);
 }
 
 // Entry distance of the ray into a node's box, or INF; the exit is widened by 2 ulps
-// (Ize 2013) so rounding cannot drop a box the ray grazes.
-fn slab(node: BvhNode, origin: vec3<f32>, inv: vec3<f32>, t_max: f32) -> f32 {
+// (Ize 2013) so rounding cannot drop a box the ray grazes. On an axis the ray does not move
+// along (`flat`), it is inside the slab for all t exactly when its origin is, boundary included:
+// a ray running along a box face is never culled.
+fn slab(node: BvhNode, origin: vec3<f32>, inv: vec3<f32>, flat: vec3<bool>, t_max: f32) -> f32 {
     let t0 = (node.lo - origin) * inv;
     let t1 = (node.hi - origin) * inv;
-    let near = min(t0, t1);
-    let far = max(t0, t1);
+    let inside = (origin >= node.lo) & (origin <= node.hi);
+    let near = select(min(t0, t1), select(vec3<f32>(INF), vec3<f32>(-INF), inside), flat);
+    let far = select(max(t0, t1), select(vec3<f32>(-INF), vec3<f32>(INF), inside), flat);
     let t_in = max(max(near.x, near.y), max(near.z, 0.0));
     let t_out = min(min(far.x, far.y), far.z) * 1.00000024;
     return select(INF, t_in, t_in <= t_out && t_in < t_max);
@@ -194,11 +197,12 @@ fn slab(node: BvhNode, origin: vec3<f32>, inv: vec3<f32>, t_max: f32) -> f32 {
 fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
     var best = Hit(t_max, NO_PRIM, vec2<f32>(0.0));
     let inv = safe_inv(ray.dir);
+    let flat = ray.dir == vec3<f32>(0.0);
     let sh = ray_shear(ray.dir);
     var stack: array<u32, BVH_STACK_SIZE>;
     var n_stack = 0u;
     var node_ix = 0u;
-    if slab(bvh_nodes[0], ray.origin, inv, best.t) == INF {
+    if slab(bvh_nodes[0], ray.origin, inv, flat, best.t) == INF {
         return best;
     }
     loop {
@@ -211,8 +215,8 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
                 return best;
             }
         } else {
-            let t_l = slab(bvh_nodes[node.first], ray.origin, inv, best.t);
-            let t_r = slab(bvh_nodes[node.first + 1u], ray.origin, inv, best.t);
+            let t_l = slab(bvh_nodes[node.first], ray.origin, inv, flat, best.t);
+            let t_r = slab(bvh_nodes[node.first + 1u], ray.origin, inv, flat, best.t);
             if t_l < INF || t_r < INF {
                 let left_first = t_l <= t_r;
                 node_ix = select(node.first + 1u, node.first, left_first);

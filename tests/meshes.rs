@@ -178,3 +178,40 @@ fn mesh_materials_transforms_and_normals() {
         assert!(t.n.iter().all(|n| (*n - ng).length() < 1e-9));
     }
 }
+
+/// The centre ray of a 1×1 image runs exactly along the view axis (p00 + ½du + ½dv cancels
+/// exactly in f32). Cubes placed so that the ray runs along a face plane, an edge or through a
+/// corner, for every axis and direction: the BVH's slab test (origin on the slab planes, zero
+/// direction components) and the watertight triangle test must find every one.
+#[test]
+fn axis_aligned_rays_find_cubes_touching_their_planes() {
+    let Some(ctx) = gpu() else { return };
+    let mut missed = Vec::new();
+    for axis in 0..3 {
+        for sign in [1.0, -1.0] {
+            let mut forward = [0.0; 3];
+            forward[axis] = sign;
+            let up = if axis == 1 { [0.0, 0.0, 1.0] } else { [0.0, 1.0, 0.0] };
+            // Cube corners at offsets {-1, 0} or {0, 1} on the two other axes: the ray lies on a
+            // face plane of each of them; 5 units ahead along the view axis.
+            for (a, b) in [(0.5, 0.5), (-0.5, 0.5), (0.5, -0.5), (-0.5, -0.5), (0.5, 0.0), (0.0, 0.5)] {
+                let mut center = [0.0; 3];
+                center[axis] = 5.0 * sign;
+                center[(axis + 1) % 3] = a;
+                center[(axis + 2) % 3] = b;
+                let text = format!(
+                    "[camera]\nposition = [0.0, 0.0, 0.0]\nlook_at = {forward:?}\nup = {up:?}\nfov = 30.0\n[render]\nwidth = 1\nheight = 1\n\
+                     background = [1.0, 0.0, 1.0]\nambient = 1.0\n[materials.white]\ntype = \"phong\"\n\
+                     [[meshes]]\nfile = \"models/cube.obj\"\nmaterial = \"white\"\ntranslate = {center:?}\n"
+                );
+                let scene = scene_text(&text);
+                let out = render(ctx, &scene);
+                assert_eq!(out.stats.n_bvh_overflow, 0);
+                if out.image.get(0, 0) == MAGENTA {
+                    missed.push(format!("axis {axis} sign {sign} cube at {center:?}"));
+                }
+            }
+        }
+    }
+    assert!(missed.is_empty(), "axis-aligned rays missed: {missed:?}");
+}

@@ -296,8 +296,15 @@ impl<'a> Reference<'a> {
         let inv = ray.dir.map(|c| 1.0 / if c.abs() < 1e-300 { 1e-300f64.copysign(c) } else { c });
         let slab = |b: &bvh::Bounds, t_max: f64| -> f64 {
             let (t0, t1) = ((b.lo - ray.origin) * inv, (b.hi - ray.origin) * inv);
-            let t_in = t0.min(t1).max_element().max(0.0);
-            let t_out = t0.max(t1).min_element() * (1.0 + 4.0 * f64::EPSILON);
+            let (mut near, mut far) = (t0.min(t1), t0.max(t1));
+            for k in 0..3 {
+                if ray.dir[k] == 0.0 {
+                    let inside = ray.origin[k] >= b.lo[k] && ray.origin[k] <= b.hi[k];
+                    (near[k], far[k]) = if inside { (-INF, INF) } else { (INF, -INF) };
+                }
+            }
+            let t_in = near.max_element().max(0.0);
+            let t_out = far.min_element() * (1.0 + 4.0 * f64::EPSILON);
             if t_in <= t_out && t_in < t_max {
                 t_in
             } else {

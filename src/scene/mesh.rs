@@ -142,7 +142,7 @@ pub(super) fn add_mesh(
         } else {
             t.position.map(|i| computed[i].try_normalize().unwrap_or(ng))
         };
-        let material_ix = material_override.or(t.material.map(|m| mtl_ix[m])).or(default_ix).unwrap_or(0);
+        let material_ix = material_override.or_else(|| t.material.map(|m| mtl_ix[m])).or(default_ix).unwrap_or(0);
         let uv = match t.uv {
             [Some(a), Some(b), Some(c)] => [obj.uvs[a], obj.uvs[b], obj.uvs[c]],
             _ => {
