@@ -75,6 +75,7 @@ impl Session<'_> {
         scene.render.height = scale(scene.render.height);
         let dir = self.scene_path.parent().map(Path::to_path_buf).unwrap_or_default();
         self.scene_files = scene.textures.iter().map(|t| absolute(&dir.join(&t.file))).collect();
+        self.scene_files.extend(scene.mesh_files.iter().map(|f| absolute(f)));
         self.scene_files.insert(self.scene_path.clone());
         self.scene = Some(scene);
         Ok(())

@@ -80,6 +80,9 @@ pub(super) fn add_mesh(
         return Err(err(raw.file.span(), format!("`{field}.file`: meshes need a scene file on disk")));
     };
     let obj = load_obj(&path).map_err(|e| err(raw.file.span(), format!("`{field}.file`: {e}")))?;
+    scene.mesh_files.push(path.clone());
+    scene.mesh_files.extend(obj.mtl_files.iter().cloned());
+    scene.mesh_files.extend(obj.materials.iter().filter_map(|m| m.map_kd.clone()));
     let (linear, translate) = transform(raw, &field, err)?;
     let normal_matrix = linear.inverse().transpose();
 

@@ -22,6 +22,8 @@ pub struct Scene {
     pub triangles: Vec<Triangle>,
     /// Things worth telling the user that are not errors (e.g. a textured mesh without uvs).
     pub warnings: Vec<String>,
+    /// Every mesh, MTL and MTL texture file the scene read (textures are in `textures`).
+    pub mesh_files: Vec<std::path::PathBuf>,
 }
 
 /// A mesh triangle in world space: positions, shading normals (the geometric normal for flat

@@ -13,6 +13,8 @@ pub struct ObjMesh {
     pub triangles: Vec<ObjTriangle>,
     /// Materials from the `mtllib` files, in the order first named by `usemtl`.
     pub materials: Vec<MtlMaterial>,
+    /// The MTL files it named that exist (for watchers).
+    pub mtl_files: Vec<PathBuf>,
 }
 
 /// Indices into an [`ObjMesh`]'s attribute lists (uv and normal are optional per corner).
@@ -157,7 +159,10 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
             "mtllib" => {
                 for name in &rest {
                     match load_mtl(&dir.join(name)) {
-                        Ok(mut mats) => library.append(&mut mats),
+                        Ok(mut mats) => {
+                            library.append(&mut mats);
+                            mesh.mtl_files.push(dir.join(name));
+                        }
                         Err(e) if e.line == 0 => missing_libs.push(e.to_string()),
                         Err(e) => return Err(e),
                     }

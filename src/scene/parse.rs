@@ -407,8 +407,18 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         polygons.push(poly);
     }
 
-    let mut scene =
-        Scene { camera, render, lights, textures, materials, spheres, polygons, triangles: Vec::new(), warnings: Vec::new() };
+    let mut scene = Scene {
+        camera,
+        render,
+        lights,
+        textures,
+        materials,
+        spheres,
+        polygons,
+        triangles: Vec::new(),
+        warnings: Vec::new(),
+        mesh_files: Vec::new(),
+    };
     for (i, m) in raw.meshes.iter().enumerate() {
         let material_ix = match &m.get_ref().material {
             Some(name) => Some(material_ix(name)?),
