@@ -226,10 +226,12 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     };
     let encoded = gpurt::encode::encode_with(&scene, choice);
     if encoded.features.bvh && !args.quiet {
+        let bytes = std::mem::size_of_val(encoded.bvh_nodes.as_slice()) + std::mem::size_of_val(encoded.bvh_prims.as_slice());
         eprintln!(
-            "BVH: {} nodes over {} primitives, built in {:.0} ms",
+            "BVH: {} nodes over {} primitives ({:.1} MiB), built in {:.0} ms",
             encoded.bvh_nodes.len(),
             encoded.bvh_prims.len(),
+            bytes as f64 / (1 << 20) as f64,
             encoded.bvh_build_time.as_secs_f64() * 1e3
         );
     }
