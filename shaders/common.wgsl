@@ -40,7 +40,9 @@ struct Params {
     // The sample this dispatch traces: one dispatch per sample keeps each invocation's work to
     // one ray tree (lavapipe caps the loop iterations of an invocation at 65535).
     sample_ix: u32,
-    _pad1: u32,
+    // min(1, scene extent): shrinks the fixed offsets of `offset_ray` for scenes smaller than a
+    // unit, so a scene scaled by 1e-6 renders like the unscaled one.
+    offset_scale: f32,
 }
 
 struct Status {

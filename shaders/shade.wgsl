@@ -13,11 +13,13 @@ struct Surface {
 }
 
 // Moves a spawned ray's origin off the surface by a few ulps along n, scale-aware
-// (Wächter & Binder, Ray Tracing Gems ch. 6).
+// (Wächter & Binder, Ray Tracing Gems ch. 6); near zero, where ulps vanish, by a fixed distance
+// relative to the scene's size (`offset_scale`).
 fn offset_ray(p: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
     let of_i = vec3<i32>(256.0 * n);
     let p_i = bitcast<vec3<f32>>(bitcast<vec3<i32>>(p) + select(of_i, -of_i, p < vec3<f32>(0.0)));
-    return select(p_i, p + (1.0 / 65536.0) * n, abs(p) < vec3<f32>(1.0 / 32.0));
+    let s = params.offset_scale;
+    return select(p_i, p + (s / 65536.0) * n, abs(p) < vec3<f32>(s / 32.0));
 }
 
 fn surface_at(ray: Ray, hit: Hit) -> Surface {

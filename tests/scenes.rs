@@ -11,14 +11,16 @@ fn repo() -> PathBuf {
 #[test]
 fn every_committed_scene_parses() {
     let mut n = 0;
-    for entry in std::fs::read_dir(repo().join("scenes")).unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "toml") {
-            load_file(&path).unwrap_or_else(|e| panic!("{e}"));
-            n += 1;
+    for dir in ["scenes", "scenes/hard"] {
+        for entry in std::fs::read_dir(repo().join(dir)).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                load_file(&path).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
         }
     }
-    assert!(n >= 7, "{n} scenes");
+    assert!(n >= 23, "{n} scenes");
 }
 
 #[test]

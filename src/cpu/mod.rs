@@ -84,6 +84,7 @@ pub struct Reference<'a> {
     lights: Vec<(DVec3, DVec3)>,
     basis: [DVec3; 3],
     n_strata: u32,
+    offset_scale: f64,
 }
 
 /// Per-invocation counters (common.wgsl's private counters).
@@ -96,11 +97,11 @@ struct Counters {
 }
 
 /// Twin of `offset_ray` (shade.wgsl) for f64: 256 ulps of f64, with the same small-value escape
-/// scaled to f64's precision.
-fn offset_ray(p: DVec3, n: DVec3) -> DVec3 {
+/// (relative to the scene's size `scale`) shrunk to f64's precision.
+fn offset_ray(p: DVec3, n: DVec3, scale: f64) -> DVec3 {
     let off = |p: f64, n: f64| -> f64 {
-        if p.abs() < 1.0 / 32.0 {
-            return p + n * (1.0 / 65536.0) * f64::EPSILON / f32::EPSILON as f64;
+        if p.abs() < scale / 32.0 {
+            return p + n * (scale / 65536.0) * f64::EPSILON / f32::EPSILON as f64;
         }
         let of_i = (256.0 * n) as i64;
         f64::from_bits((p.to_bits() as i64 + if p < 0.0 { -of_i } else { of_i }) as u64)
@@ -156,6 +157,7 @@ impl<'a> Reference<'a> {
             bvh,
             lights,
             basis: pixel_basis(scene),
+            offset_scale: crate::encode::offset_scale(scene),
             n_strata: (scene.render.samples as f64).sqrt().ceil() as u32,
         }
     }
@@ -473,7 +475,7 @@ impl<'a> Reference<'a> {
         let mat = &self.scene.materials[surf.material_ix];
         let base = self.material_color(surf);
         let mut c = mat.ka * base * self.scene.render.ambient;
-        let shadow_origin = offset_ray(surf.p, ng_f);
+        let shadow_origin = offset_ray(surf.p, ng_f, self.offset_scale);
         for (position, radiance) in &self.lights {
             let to_light = *position - surf.p;
             let dist2 = to_light.dot(to_light);
@@ -561,7 +563,12 @@ impl<'a> Reference<'a> {
                 f = Self::fresnel(cos_i, cos_t, eta);
                 let t_dir = (eta * cur.ray.dir + (eta * cos_i - cos_t) * n_f).normalize();
                 let tint = if front { mat.color } else { DVec3::ONE };
-                let refracted = Ray { origin: offset_ray(surf.p, -ng_f), dir: t_dir, origin_prim_ix: hit.prim_ix, inward: front };
+                let refracted = Ray {
+                    origin: offset_ray(surf.p, -ng_f, self.offset_scale),
+                    dir: t_dir,
+                    origin_prim_ix: hit.prim_ix,
+                    inward: front,
+                };
                 self.emit(
                     tree,
                     PendingRay { ray: refracted, weight: cur.weight * ((1.0 - f) * tint), depth: cur.depth + 1 },
@@ -571,7 +578,8 @@ impl<'a> Reference<'a> {
             reflect_weight = cur.weight * f;
         }
         let r_dir = cur.ray.dir + (2.0 * cos_i) * n_f;
-        let reflected = Ray { origin: offset_ray(surf.p, ng_f), dir: r_dir, origin_prim_ix: hit.prim_ix, inward: !front };
+        let reflected =
+            Ray { origin: offset_ray(surf.p, ng_f, self.offset_scale), dir: r_dir, origin_prim_ix: hit.prim_ix, inward: !front };
         self.emit(tree, PendingRay { ray: reflected, weight: reflect_weight, depth: cur.depth + 1 }, counters);
     }
 

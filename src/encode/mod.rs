@@ -184,6 +184,20 @@ pub fn prim_bounds(scene: &Scene) -> Vec<bvh::Bounds> {
     spheres.chain(polygons).chain(triangles).collect()
 }
 
+/// min(1, the diagonal of the camera-relative box holding every primitive and light): the scale
+/// of `offset_ray`'s fixed offsets (shade.wgsl).
+pub fn offset_scale(scene: &Scene) -> f64 {
+    let eye = scene.camera.position;
+    let all = prim_bounds(scene).into_iter().fold(bvh::Bounds::EMPTY, bvh::Bounds::union);
+    let all = scene.lights.iter().fold(all, |b, l| b.grow(l.position - eye));
+    let extent = (all.hi - all.lo).length();
+    if extent.is_finite() && extent > 0.0 {
+        extent.min(1.0)
+    } else {
+        1.0
+    }
+}
+
 /// The number of primitives above which `BvhChoice::Auto` builds a BVH.
 pub const BVH_THRESHOLD: usize = 32;
 
@@ -373,7 +387,7 @@ pub fn encode_with(scene: &Scene, bvh_choice: BvhChoice) -> Encoded {
             band_height: r.height,
             inv_samples: 1.0 / r.samples as f32,
             sample_ix: 0,
-            _pad1: 0,
+            offset_scale: offset_scale(scene) as f32,
         },
         materials: if objects { materials } else { Vec::new() },
         lights: if features.lights { lights } else { Vec::new() },

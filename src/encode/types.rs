@@ -27,7 +27,7 @@ pub struct Params {
     pub band_height: u32,
     pub inv_samples: f32,
     pub sample_ix: u32,
-    pub _pad1: u32,
+    pub offset_scale: f32,
 }
 
 #[repr(C)]
@@ -181,7 +181,20 @@ mod tests {
         check!(
             m,
             l,
-            Params { p00, width, du, height, dv, band_y0, background, ambient, band_height, inv_samples, sample_ix, _pad1 }
+            Params {
+                p00,
+                width,
+                du,
+                height,
+                dv,
+                band_y0,
+                background,
+                ambient,
+                band_height,
+                inv_samples,
+                sample_ix,
+                offset_scale
+            }
         );
         check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_rays, n_cutoff, n_bvh_overflow });
         check!(m, l, Material { color, kind, ka, kd, ks, shininess, reflect, ior, texture_ix, _pad0 });
