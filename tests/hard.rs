@@ -19,7 +19,7 @@ fn against_reference(name: &str) -> Comparison {
     compare(&c.image, &g.image).unwrap()
 }
 
-/// The default criterion: 99.9% of pixels within 2/255 of f64, FLIP mean ≤ 0.01. Three cases
+/// The default criterion: 99.9% of pixels within 2/255 of f64, FLIP mean ≤ 0.01. Five cases
 /// get a wider share, with the reason: f32 against f64 flips which side of a silhouette or of a
 /// Fresnel split a ray takes, and glass multiplies each flip over the ray tree.
 fn allowed_over_2(name: &str) -> f64 {
@@ -30,6 +30,11 @@ fn allowed_over_2(name: &str) -> f64 {
         "nested_glass" => 0.008,
         // The globe's dark grid lines are one texel wide: a 1e-7 change of u moves them; measured 0.35%.
         "globe_seam_pole" => 0.005,
+        // The refracted checker edges seen through the rim, where TIR starts: measured 0.32%.
+        "glass_tir" => 0.005,
+        // Along the terminator N·L crosses 0 and shadow rays graze neighbouring facets: f32 flips
+        // 8 of 6912 pixels (0.12%).
+        "shadow_terminator" => 0.002,
         _ => 0.001,
     }
 }
@@ -46,7 +51,7 @@ fn every_hard_case_against_the_f64_reference() {
         .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
         .collect();
     names.sort();
-    assert!(names.len() >= 14, "{names:?}");
+    assert!(names.len() >= 18, "{names:?}");
     let mut report = Vec::new();
     let mut failed = Vec::new();
     for name in &names {
