@@ -544,6 +544,19 @@ pub fn sweep(out_dir: &Path, size: (u32, u32)) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn put(img: &mut image::RgbImage, x: i64, y: i64, c: [u8; 3]) {
+    if x >= 0 && y >= 0 && x < img.width() as i64 && y < img.height() as i64 {
+        img.put_pixel(x as u32, y as u32, image::Rgb(c));
+    }
+}
+
+fn line(img: &mut image::RgbImage, a: (i64, i64), b: (i64, i64), c: [u8; 3]) {
+    let n = (b.0 - a.0).abs().max((b.1 - a.1).abs()).max(1);
+    for k in 0..=n {
+        put(img, a.0 + (b.0 - a.0) * k / n, a.1 + (b.1 - a.1) * k / n, c);
+    }
+}
+
 /// A log-log scatter plot: x = trace time, y = FLIP against the converged reference; one colour per
 /// scene, Pareto-front points ringed and joined. Decade grid lines; the ranges are in the table.
 fn plot(points: &[SweepPoint], on_front: &dyn Fn(&SweepPoint) -> bool, path: &Path) -> anyhow::Result<()> {
@@ -560,31 +573,16 @@ fn plot(points: &[SweepPoint], on_front: &dyn Fn(&SweepPoint) -> bool, path: &Pa
         let py = h - m - ((y - y0) / (y1 - y0).max(1e-9) * (h - 2 * m) as f64) as i64;
         (px, py)
     };
-    let mut put = |img: &mut image::RgbImage, x: i64, y: i64, c: [u8; 3]| {
-        if x >= 0 && y >= 0 && x < w && y < h {
-            img.put_pixel(x as u32, y as u32, image::Rgb(c));
-        }
-    };
-    let line = |img: &mut image::RgbImage,
-                put: &mut dyn FnMut(&mut image::RgbImage, i64, i64, [u8; 3]),
-                a: (i64, i64),
-                b: (i64, i64),
-                c: [u8; 3]| {
-        let n = (b.0 - a.0).abs().max((b.1 - a.1).abs()).max(1);
-        for k in 0..=n {
-            put(img, a.0 + (b.0 - a.0) * k / n, a.1 + (b.1 - a.1) * k / n, c);
-        }
-    };
     for d in (x0 as i64)..=(x1 as i64) {
         let (x, _) = to_px(d as f64, y0);
-        line(&mut img, &mut put, (x, m), (x, h - m), [220, 220, 220]);
+        line(&mut img, (x, m), (x, h - m), [220, 220, 220]);
     }
     for d in (y0 as i64)..=(y1 as i64) {
         let (_, y) = to_px(x0, d as f64);
-        line(&mut img, &mut put, (m, y), (w - m, y), [220, 220, 220]);
+        line(&mut img, (m, y), (w - m, y), [220, 220, 220]);
     }
-    line(&mut img, &mut put, (m, h - m), (w - m, h - m), [0, 0, 0]);
-    line(&mut img, &mut put, (m, m), (m, h - m), [0, 0, 0]);
+    line(&mut img, (m, h - m), (w - m, h - m), [0, 0, 0]);
+    line(&mut img, (m, m), (m, h - m), [0, 0, 0]);
     let colours = [[200, 40, 40], [40, 120, 200], [40, 160, 60], [180, 120, 20]];
     let mut names: Vec<&str> = points.iter().map(|p| p.scene.as_str()).collect();
     names.dedup();
@@ -608,7 +606,7 @@ fn plot(points: &[SweepPoint], on_front: &dyn Fn(&SweepPoint) -> bool, path: &Pa
         }
         front.sort();
         for pair in front.windows(2) {
-            line(&mut img, &mut put, pair[0], pair[1], c);
+            line(&mut img, pair[0], pair[1], c);
         }
     }
     img.save(path).context("writing the plot")?;
