@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{gpu, render, repo, scene_file};
+use common::{gpu, render, scene_file, scene_names};
 use gpurt::compare::{compare, Comparison};
 
 /// GPU vs f64 for one hard case (its file in scenes/hard/).
@@ -44,13 +44,7 @@ fn every_hard_case_against_the_f64_reference() {
     if gpu().is_none() {
         return;
     }
-    let mut names: Vec<String> = std::fs::read_dir(repo().join("scenes/hard"))
-        .unwrap()
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
+    let names = scene_names("scenes/hard");
     assert!(names.len() >= 18, "{names:?}");
     let mut report = Vec::new();
     let mut failed = Vec::new();

@@ -3,18 +3,12 @@
 
 mod common;
 
-use common::{gpu, render, repo, scene_file};
+use common::{gpu, render, scene_file, scene_names};
 
 #[test]
 fn gpu_matches_the_f64_reference_on_every_committed_scene() {
     let Some(ctx) = gpu() else { return };
-    let mut names: Vec<String> = std::fs::read_dir(repo().join("scenes"))
-        .unwrap()
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
+    let names = scene_names("scenes");
     let mut report = Vec::new();
     for name in &names {
         let mut scene = scene_file(&format!("{name}.toml"));

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{check_golden, gpu, render, repo, scene_file, scene_text, Tolerance};
+use common::{check_golden, gpu, render, repo, scene_file, scene_names, scene_text, Tolerance};
 use glam::DVec3;
 
 /// The per-scene tolerance, with its reason.
@@ -21,13 +21,7 @@ fn tolerance(scene: &str) -> Tolerance {
 #[test]
 fn golden_image_of_every_committed_scene() {
     let Some(ctx) = gpu() else { return };
-    let mut names: Vec<String> = std::fs::read_dir(repo().join("scenes"))
-        .unwrap()
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
+    let names = scene_names("scenes");
     assert!(names.len() >= 6, "expected the feature scenes in scenes/, found {names:?}");
     for name in names {
         let mut scene = scene_file(&format!("{name}.toml"));

@@ -96,27 +96,37 @@ fn resolve(word: &str, len: usize, kind: &str, err: &dyn Fn(String) -> ObjError)
     Ok(ix as usize)
 }
 
-/// Reads an OBJ file and the MTL files it names (a missing MTL is an error only if a `usemtl`
-/// refers to a material that no MTL defines).
-pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
+/// A file's text, its name as errors show it and its folder.
+fn read_source(path: &Path) -> Result<(String, String, PathBuf), ObjError> {
     let shown = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| ObjError {
         file: shown.clone(),
         line: 0,
         message: format!("cannot read: {e}"),
     })?;
-    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    Ok((text, shown, path.parent().map(Path::to_path_buf).unwrap_or_default()))
+}
+
+/// The statements of an OBJ or MTL text: (1-based line, keyword, arguments), comments and blank
+/// lines skipped.
+fn statements(text: &str) -> impl Iterator<Item = (u32, &str, Vec<&str>)> {
+    text.lines().enumerate().filter_map(|(i, raw)| {
+        let mut words = raw.split('#').next().unwrap_or("").split_whitespace();
+        let tag = words.next()?;
+        Some((i as u32 + 1, tag, words.collect()))
+    })
+}
+
+/// Reads an OBJ file and the MTL files it names (a missing MTL is an error only if a `usemtl`
+/// refers to a material that no MTL defines).
+pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
+    let (text, shown, dir) = read_source(path)?;
     let mut mesh = ObjMesh::default();
     let mut library: Vec<MtlMaterial> = Vec::new();
     let mut missing_libs: Vec<String> = Vec::new();
     let mut current: Option<usize> = None;
-    for (i, raw) in text.lines().enumerate() {
-        let line_no = i as u32 + 1;
+    for (line_no, tag, rest) in statements(&text) {
         let err = |message: String| ObjError { file: shown.clone(), line: line_no, message };
-        let line = raw.split('#').next().unwrap_or("").trim();
-        let mut words = line.split_whitespace();
-        let Some(tag) = words.next() else { continue };
-        let rest: Vec<&str> = words.collect();
         match tag {
             "v" => mesh.positions.push(DVec3::from_array(numbers::<3>(&rest, &err, "v")?)),
             "vt" => {
@@ -194,21 +204,10 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
 
 /// Reads an MTL file.
 pub fn load_mtl(path: &Path) -> Result<Vec<MtlMaterial>, ObjError> {
-    let shown = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| ObjError {
-        file: shown.clone(),
-        line: 0,
-        message: format!("cannot read: {e}"),
-    })?;
-    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let (text, shown, dir) = read_source(path)?;
     let mut mats: Vec<MtlMaterial> = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
-        let line_no = i as u32 + 1;
+    for (line_no, tag, rest) in statements(&text) {
         let err = |message: String| ObjError { file: shown.clone(), line: line_no, message };
-        let line = raw.split('#').next().unwrap_or("").trim();
-        let mut words = line.split_whitespace();
-        let Some(tag) = words.next() else { continue };
-        let rest: Vec<&str> = words.collect();
         if tag == "newmtl" {
             mats.push(MtlMaterial { name: rest.join(" "), ..MtlMaterial::default() });
             continue;

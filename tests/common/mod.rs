@@ -28,6 +28,18 @@ pub fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// The stems of the scene files in `dir` (relative to the repository), sorted.
+pub fn scene_names(dir: &str) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(repo().join(dir))
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
 pub fn scene_file(name: &str) -> Scene {
     gpurt::scene::load_file(&repo().join("scenes").join(name)).unwrap_or_else(|e| panic!("{e}"))
 }
