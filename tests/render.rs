@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{check_golden, gpu, render, repo, scene_file, scene_names, scene_text, Tolerance};
+use common::{check_golden, gpu, render, scene_file, scene_names, scene_text, Tolerance};
 use glam::DVec3;
 
 /// The per-scene tolerance, with its reason.
