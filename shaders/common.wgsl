@@ -165,6 +165,12 @@ struct TextureInfo {
 @group(0) @binding(6) var<storage, read> polygons: array<Polygon>;
 @group(0) @binding(7) var<storage, read> poly_tris: array<PolyTri>;
 #endif
+#ifdef HAS_AOV
+// Diagnostic buffers per pixel, beside the framebuffer: (primary hit prim_ix or -1, share of the
+// lights on the lit side that are visible at the primary hit or -1, deepest ray traced, weight cut
+// by the depth cap and the cut-off — an upper bound on the truncation, in units of radiance).
+@group(0) @binding(15) var<storage, read_write> aov: array<vec4<f32>>;
+#endif
 #ifdef HAS_TRIANGLES
 @group(0) @binding(11) var<storage, read> triangles: array<Triangle>;
 @group(0) @binding(12) var<storage, read> tri_shades: array<TriShade>;
@@ -201,3 +207,11 @@ var<private> n_depth_cap: u32;
 var<private> n_stack_overflow: u32;
 var<private> n_cutoff: u32;
 var<private> n_bvh_overflow: u32;
+#ifdef HAS_AOV
+var<private> aov_hit: f32;
+var<private> aov_lit: u32;
+var<private> aov_visible: u32;
+var<private> aov_depth: u32;
+var<private> aov_cut: f32;
+var<private> aov_primary: bool;
+#endif

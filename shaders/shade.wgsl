@@ -162,7 +162,14 @@ fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, vi
         }
         n_rays += 1u;
         let shadow = Ray(shadow_origin, l, prim_ix, dot(l, surf.n) < 0.0);
-        if any_hit(shadow, dist) {
+        let blocked = any_hit(shadow, dist);
+#ifdef HAS_AOV
+        if aov_primary {
+            aov_lit += 1u;
+            aov_visible += select(1u, 0u, blocked);
+        }
+#endif
+        if blocked {
             continue;
         }
         let r = 2.0 * ndl * n_f - l;

@@ -31,11 +31,17 @@ fn emit(child: PendingRay) {
     if weight < cutoff {
         radiance += child.weight * params.background;
         n_cutoff += 1u;
+#ifdef HAS_AOV
+        aov_cut += weight;
+#endif
         return;
     }
     if child.depth > max_depth {
         radiance += child.weight * params.background;
         n_depth_cap += 1u;
+#ifdef HAS_AOV
+        aov_cut += weight;
+#endif
         return;
     }
     if !has_next {
@@ -108,6 +114,13 @@ fn trace_path(primary: Ray) -> vec3<f32> {
         n_rays += 1u;
 #ifdef HAS_OBJECTS
         let hit = closest_hit(cur.ray);
+#ifdef HAS_AOV
+        aov_primary = cur.depth == 0u;
+        aov_depth = max(aov_depth, cur.depth);
+        if aov_primary {
+            aov_hit = select(f32(hit.prim_ix), -1.0, hit.prim_ix == NO_PRIM);
+        }
+#endif
         if hit.prim_ix == NO_PRIM {
             radiance += cur.weight * params.background;
         } else {
@@ -168,6 +181,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // (measured ~6% faster than a workgroup-level reduction of the ray count).
     if x < params.width && gid.y < params.band_height {
         let s = params.sample_ix;
+#ifdef HAS_AOV
+        aov_hit = -1.0;
+#endif
         let off = sample_offset(x, y, s);
         let dir = normalize(params.p00 + (f32(x) + off.x) * params.du + (f32(y) + off.y) * params.dv);
         let pixel_ix = gid.y * params.width + x;
@@ -192,5 +208,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         atomicAdd(&status.n_rays, n_rays);
         framebuffer[pixel_ix] = vec4<f32>(color, 1.0);
+#ifdef HAS_AOV
+        // Hit and shadow of the first sample; the deepest ray and the mean cut weight of all.
+        let shadow_share = select(-1.0, f32(aov_visible) / f32(max(aov_lit, 1u)), aov_lit > 0u);
+        var a = vec4<f32>(aov_hit, shadow_share, f32(aov_depth), aov_cut * params.inv_samples);
+        if s > 0u {
+            let prev = aov[pixel_ix];
+            a = vec4<f32>(prev.x, prev.y, max(prev.z, a.z), prev.w + a.w);
+        }
+        aov[pixel_ix] = a;
+#endif
     }
 }

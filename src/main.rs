@@ -126,6 +126,12 @@ pub struct RenderArgs {
     /// Render with the f64 CPU reference instead of the GPU (no GPU or driver needed).
     #[arg(long)]
     cpu: bool,
+    /// Diagnostic images written beside the output as <output>.<name>.exr: hit_id (primary
+    /// prim index, -1 = miss), shadow (share of lit-side lights visible at the primary hit, -1 =
+    /// none), depth (deepest ray traced), cut (weight the depth cap and cut-off dropped, an upper
+    /// bound on the truncation in radiance units); comma-separated, or `all`.
+    #[arg(long, value_delimiter = ',', value_parser = ["hit_id", "shadow", "depth", "cut", "all"])]
+    aov: Vec<String>,
     /// Acceleration structure: `auto` (a BVH for meshes or more than 32 primitives), `always`,
     /// or `never` (test every primitive: a debug option).
     #[arg(long, value_enum, default_value_t = BvhArg::Auto)]
@@ -175,6 +181,22 @@ fn parse_cutoff(s: &str) -> Result<f64, String> {
     }
 }
 
+/// The AOV channels to write, by name and channel of the diagnostic buffer.
+fn aov_channels(names: &[String]) -> Vec<(&'static str, usize)> {
+    let all = [("hit_id", 0), ("shadow", 1), ("depth", 2), ("cut", 3)];
+    all.into_iter().filter(|(n, _)| names.iter().any(|a| a == n || a == "all")).collect()
+}
+
+/// Writes each requested AOV channel as a grey EXR beside `output`.
+fn save_aovs(aov: &[[f32; 4]], width: u32, height: u32, output: &std::path::Path, names: &[String]) -> anyhow::Result<()> {
+    for (name, channel) in aov_channels(names) {
+        let path = output.with_extension(format!("{name}.exr"));
+        let pixels = aov.iter().map(|a| [a[channel]; 3]).collect();
+        gpurt::image_io::save(&gpurt::image_io::Image { width, height, pixels }, &path).map_err(gpurt::Error::from)?;
+    }
+    Ok(())
+}
+
 fn render(args: RenderArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let mut scene = gpurt::load_scene(args.scene.as_deref())?;
@@ -187,6 +209,7 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     if args.cpu {
         let out = gpurt::cpu::render(&scene);
         gpurt::image_io::save(&out.image, &output).map_err(gpurt::Error::from)?;
+        save_aovs(&out.aov, scene.render.width, scene.render.height, &output, &args.aov)?;
         let s = out.stats;
         if !args.quiet {
             eprintln!(
@@ -224,7 +247,8 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         BvhArg::Always => gpurt::encode::BvhChoice::Always,
         BvhArg::Never => gpurt::encode::BvhChoice::Never,
     };
-    let encoded = gpurt::encode::encode_with(&scene, choice);
+    let mut encoded = gpurt::encode::encode_with(&scene, choice);
+    encoded.features.aov = !args.aov.is_empty();
     if encoded.features.bvh && !args.quiet {
         let bytes = std::mem::size_of_val(encoded.bvh_nodes.as_slice()) + std::mem::size_of_val(encoded.bvh_prims.as_slice());
         eprintln!(
@@ -271,6 +295,9 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         );
     }
     gpurt::image_io::save(&out.image, &output).map_err(gpurt::Error::from)?;
+    if let Some(aov) = &out.aov {
+        save_aovs(aov, encoded.width, encoded.height, &output, &args.aov)?;
+    }
     let total = start.elapsed();
     let mrays = s.n_rays as f64 / out.trace_time.as_secs_f64().max(1e-9) / 1e6;
     if !args.quiet {

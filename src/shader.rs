@@ -27,6 +27,7 @@ pub const FEATURES: &[&str] = &[
     "HAS_GLASS",
     "HAS_TRIANGLES",
     "HAS_BVH",
+    "HAS_AOV",
 ];
 
 /// Where shader files come from.

@@ -181,3 +181,20 @@ fn compare_reports_and_rejects_size_mismatch() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("missing.png"), "{}", stderr(&o));
 }
+
+#[test]
+fn aov_files_beside_the_image() {
+    if !gpu_expected() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
+    let o = gpurt(&["render", "s.toml", "-o", "out.png", "--aov", "hit_id,cut"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let hit = gpurt::image_io::load(&dir.path().join("out.hit_id.exr")).unwrap();
+    assert_eq!(hit.get(16, 12)[0], 0.0, "the sphere is prim 0");
+    assert_eq!(hit.get(0, 0)[0], -1.0, "a miss");
+    assert!(dir.path().join("out.cut.exr").is_file() && !dir.path().join("out.depth.exr").exists());
+    let o = gpurt(&["render", "s.toml", "--aov", "bogus"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -87,13 +87,19 @@ pub struct Reference<'a> {
     offset_scale: f64,
 }
 
-/// Per-invocation counters (common.wgsl's private counters).
+/// Per-invocation counters and diagnostic values (common.wgsl's private variables).
 #[derive(Default, Clone, Copy)]
 struct Counters {
     n_rays: u64,
     n_depth_cap: u64,
     n_stack_overflow: u64,
     n_cutoff: u64,
+    aov_hit: f64,
+    aov_lit: u32,
+    aov_visible: u32,
+    aov_depth: u32,
+    aov_cut: f64,
+    aov_primary: bool,
 }
 
 /// Twin of `offset_ray` (shade.wgsl) for f64: 256 ulps of f64, with the same small-value escape
@@ -490,7 +496,12 @@ impl<'a> Reference<'a> {
             }
             counters.n_rays += 1;
             let shadow = Ray { origin: shadow_origin, dir: l, origin_prim_ix: surf.prim_ix, inward: l.dot(surf.n) < 0.0 };
-            if self.any_hit(&shadow, dist) {
+            let blocked = self.any_hit(&shadow, dist);
+            if counters.aov_primary {
+                counters.aov_lit += 1;
+                counters.aov_visible += u32::from(!blocked);
+            }
+            if blocked {
                 continue;
             }
             let r = 2.0 * ndl * n_f - l;
@@ -518,11 +529,13 @@ impl<'a> Reference<'a> {
         if weight < r.cutoff {
             tree.radiance += child.weight * r.background;
             counters.n_cutoff += 1;
+            counters.aov_cut += weight;
             return;
         }
         if child.depth > r.max_depth {
             tree.radiance += child.weight * r.background;
             counters.n_depth_cap += 1;
+            counters.aov_cut += weight;
             return;
         }
         if tree.next.is_none() {
@@ -590,6 +603,11 @@ impl<'a> Reference<'a> {
         loop {
             counters.n_rays += 1;
             let hit = self.closest_hit(&cur.ray);
+            counters.aov_primary = cur.depth == 0;
+            counters.aov_depth = counters.aov_depth.max(cur.depth);
+            if counters.aov_primary {
+                counters.aov_hit = if hit.prim_ix == NO_PRIM { -1.0 } else { hit.prim_ix as f64 };
+            }
             if hit.prim_ix == NO_PRIM {
                 tree.radiance += cur.weight * self.scene.render.background;
             } else {
@@ -618,31 +636,43 @@ impl<'a> Reference<'a> {
         (cell + jitter) / self.n_strata as f64
     }
 
-    /// Twin of `main` (trace.wgsl) for one pixel, over all its per-sample passes.
-    fn pixel(&self, x: u32, y: u32, counters: &mut Counters) -> DVec3 {
+    /// Twin of `main` (trace.wgsl) for one pixel, over all its per-sample passes: the colour
+    /// and the diagnostic values (hit id, shadow share, deepest ray, mean cut weight).
+    fn pixel(&self, x: u32, y: u32, counters: &mut Counters) -> (DVec3, [f64; 4]) {
         let [p00, du, dv] = self.basis;
         let samples = self.scene.render.samples;
         let inv_samples = 1.0 / samples as f64;
         let mut color = DVec3::ZERO;
+        let mut aov = [0.0; 4];
         for s in 0..samples {
+            (counters.aov_hit, counters.aov_lit, counters.aov_visible, counters.aov_depth, counters.aov_cut) =
+                (-1.0, 0, 0, 0, 0.0);
             let off = self.sample_offset(x, y, s);
             let dir = (p00 + (x as f64 + off.x) * du + (y as f64 + off.y) * dv).normalize();
             color +=
                 self.trace_path(Ray { origin: DVec3::ZERO, dir, origin_prim_ix: NO_PRIM, inward: false }, counters) * inv_samples;
+            let shadow = if counters.aov_lit > 0 { counters.aov_visible as f64 / counters.aov_lit as f64 } else { -1.0 };
+            if s == 0 {
+                aov = [counters.aov_hit, shadow, 0.0, 0.0];
+            }
+            aov[2] = aov[2].max(counters.aov_depth as f64);
+            aov[3] += counters.aov_cut * inv_samples;
         }
-        color
+        (color, aov)
     }
 }
 
 /// The reference image (f64, rounded to f32 at the end) and its counters, on all CPU threads.
 pub struct CpuOutput {
     pub image: Image,
+    /// The diagnostic buffers, as the GPU's `aov` (see shaders/common.wgsl).
+    pub aov: Vec<[f32; 4]>,
     pub stats: RenderStats,
     pub time: Duration,
 }
 
-/// One finished image row: its y and pixels.
-type Row = (u32, Vec<[f32; 3]>);
+/// One finished image row: its y, pixels and diagnostic values.
+type Row = (u32, Vec<[f32; 3]>, Vec<[f32; 4]>);
 
 pub fn render(scene: &Scene) -> CpuOutput {
     let start = Instant::now();
@@ -650,6 +680,7 @@ pub fn render(scene: &Scene) -> CpuOutput {
     let (w, h) = (scene.render.width, scene.render.height);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(h as usize).max(1);
     let mut image = Image::new(w, h);
+    let mut aov = vec![[0.0f32; 4]; (w * h) as usize];
     let mut stats = RenderStats::default();
     // Interleaved rows spread the expensive parts of the image over all threads.
     let results: Vec<(Vec<Row>, Counters)> = std::thread::scope(|scope| {
@@ -660,13 +691,13 @@ pub fn render(scene: &Scene) -> CpuOutput {
                     let mut counters = Counters::default();
                     let mut rows = Vec::new();
                     for y in (t as u32..h).step_by(threads) {
-                        let row = (0..w)
+                        let (row, aov): (Vec<[f32; 3]>, Vec<[f32; 4]>) = (0..w)
                             .map(|x| {
-                                let c = reference.pixel(x, y, &mut counters);
-                                [c.x as f32, c.y as f32, c.z as f32]
+                                let (c, a) = reference.pixel(x, y, &mut counters);
+                                ([c.x as f32, c.y as f32, c.z as f32], a.map(|v| v as f32))
                             })
-                            .collect();
-                        rows.push((y, row));
+                            .unzip();
+                        rows.push((y, row, aov));
                     }
                     (rows, counters)
                 })
@@ -675,8 +706,9 @@ pub fn render(scene: &Scene) -> CpuOutput {
         handles.into_iter().map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
     });
     for (rows, c) in results {
-        for (y, row) in rows {
+        for (y, row, aov_row) in rows {
             image.pixels[(y * w) as usize..((y + 1) * w) as usize].copy_from_slice(&row);
+            aov[(y * w) as usize..((y + 1) * w) as usize].copy_from_slice(&aov_row);
         }
         stats.n_rays += c.n_rays;
         stats.n_depth_cap += c.n_depth_cap;
@@ -684,5 +716,5 @@ pub fn render(scene: &Scene) -> CpuOutput {
         stats.n_cutoff += c.n_cutoff;
     }
     stats.n_nan = image.pixels.iter().filter(|p| p.iter().any(|c| !c.is_finite())).count() as u64;
-    CpuOutput { image, stats, time: start.elapsed() }
+    CpuOutput { image, aov, stats, time: start.elapsed() }
 }

@@ -20,6 +20,8 @@ pub struct Features {
     pub glass: bool,
     pub triangles: bool,
     pub bvh: bool,
+    /// Diagnostic buffers (hit id, shadow share, depth, cut weight); set by the caller.
+    pub aov: bool,
 }
 
 impl Features {
@@ -34,6 +36,7 @@ impl Features {
             (self.glass, "HAS_GLASS"),
             (self.triangles, "HAS_TRIANGLES"),
             (self.bvh, "HAS_BVH"),
+            (self.aov, "HAS_AOV"),
         ]
         .into_iter()
         .filter(|(on, _)| *on)
@@ -372,6 +375,7 @@ pub fn encode_with(scene: &Scene, bvh_choice: BvhChoice) -> Encoded {
         glass: used(MaterialKind::Glass),
         triangles: !triangles.is_empty(),
         bvh: use_bvh,
+        aov: false,
     };
     Encoded {
         features,

@@ -4,7 +4,7 @@ use super::{gpu_timeout, GpuContext, GpuError};
 use crate::encode::{Encoded, Params, Status};
 use crate::image_io::Image;
 use crate::shader::{expand, validate, ShaderSource, KERNEL};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use wgpu::util::DeviceExt;
@@ -43,6 +43,8 @@ pub struct RenderOutput {
     /// Whole render: uploads, every band, readback.
     pub total_time: Duration,
     pub n_bands: u32,
+    /// The diagnostic buffers, when the kernel has them (see `aov` in shaders/common.wgsl).
+    pub aov: Option<Vec<[f32; 4]>>,
 }
 
 /// Rows per band for this image on this device.
@@ -201,6 +203,9 @@ impl Kernel {
         let status_buf = plain("status", size_of::<Status>() as u64, U::STORAGE | U::COPY_SRC | U::COPY_DST);
         let frame_buf = plain("framebuffer", band_bytes, U::STORAGE | U::COPY_SRC);
         let frame_read = plain("framebuffer readback", band_bytes, U::MAP_READ | U::COPY_DST);
+        let aov_bufs = enc.features.aov.then(|| {
+            (plain("aov", band_bytes, U::STORAGE | U::COPY_SRC), plain("aov readback", band_bytes, U::MAP_READ | U::COPY_DST))
+        });
         let status_read = plain("status readback", size_of::<Status>() as u64, U::MAP_READ | U::COPY_DST);
 
         let f = enc.features;
@@ -235,6 +240,9 @@ impl Kernel {
             wgpu::BindGroupEntry { binding: 1, resource: status_buf.as_entire_binding() },
             wgpu::BindGroupEntry { binding: 2, resource: frame_buf.as_entire_binding() },
         ];
+        if let Some((aov_buf, _)) = &aov_bufs {
+            entries.push(wgpu::BindGroupEntry { binding: 15, resource: aov_buf.as_entire_binding() });
+        }
         entries.extend(
             scene_bufs.iter().map(|(binding, buf)| wgpu::BindGroupEntry { binding: *binding, resource: buf.as_entire_binding() }),
         );
@@ -260,6 +268,7 @@ impl Kernel {
         let period_ns = ctx.queue.get_timestamp_period() as f64;
 
         let mut image = Image::new(width, height);
+        let mut aov: Option<Vec<[f32; 4]>> = enc.features.aov.then(|| vec![[0.0; 4]; width as usize * height as usize]);
         let mut stats = RenderStats::default();
         let mut trace_time = Duration::ZERO;
         for band in 0..n_bands {
@@ -293,6 +302,9 @@ impl Kernel {
             }
             let used_bytes = band_height as u64 * width as u64 * PIXEL_BYTES;
             encoder.copy_buffer_to_buffer(&frame_buf, 0, &frame_read, 0, used_bytes);
+            if let Some((aov_buf, aov_read)) = &aov_bufs {
+                encoder.copy_buffer_to_buffer(aov_buf, 0, aov_read, 0, used_bytes);
+            }
             encoder.copy_buffer_to_buffer(&status_buf, 0, &status_read, 0, size_of::<Status>() as u64);
             if let Some((set, resolve, read)) = &timer {
                 encoder.resolve_query_set(set, 0..2, resolve, 0);
@@ -302,27 +314,43 @@ impl Kernel {
             let index = ctx.queue.submit([encoder.finish()]);
             let mut reads: Vec<(&wgpu::Buffer, u64)> =
                 vec![(&frame_read, used_bytes), (&status_read, size_of::<Status>() as u64)];
+            if let Some((_, aov_read)) = &aov_bufs {
+                reads.push((aov_read, used_bytes));
+            }
             if let Some((_, _, read)) = &timer {
                 reads.push((read, 16));
             }
-            let mapped: Vec<Arc<AtomicBool>> = reads
+            // Map states: 0 pending, 1 mapped, 2 failed. Another thread polling the same device may
+            // be the one that runs the callbacks, so wait for the states, not only for the poll.
+            let mapped: Vec<Arc<AtomicU8>> = reads
                 .iter()
                 .map(|(buf, len)| {
-                    let ok = Arc::new(AtomicBool::new(false));
-                    let flag = ok.clone();
-                    buf.slice(..*len).map_async(wgpu::MapMode::Read, move |r| flag.store(r.is_ok(), Ordering::SeqCst));
-                    ok
+                    let state = Arc::new(AtomicU8::new(0));
+                    let flag = state.clone();
+                    buf.slice(..*len)
+                        .map_async(wgpu::MapMode::Read, move |r| flag.store(if r.is_ok() { 1 } else { 2 }, Ordering::SeqCst));
+                    state
                 })
                 .collect();
             let timeout = gpu_timeout();
+            let waiting = Instant::now();
             match device.poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: Some(timeout) }) {
                 Ok(_) => {}
                 Err(wgpu::PollError::Timeout) => return Err(GpuError::Timeout(timeout)),
                 Err(e) => return Err(GpuError::Device(e.to_string())),
             }
+            while mapped.iter().any(|m| m.load(Ordering::SeqCst) == 0) {
+                if waiting.elapsed() > timeout {
+                    return Err(GpuError::Timeout(timeout));
+                }
+                match device.poll(wgpu::PollType::Poll) {
+                    Ok(_) => std::thread::yield_now(),
+                    Err(e) => return Err(GpuError::Device(e.to_string())),
+                }
+            }
             let wall = dispatched.elapsed();
             ctx.take_error()?;
-            if mapped.iter().any(|m| !m.load(Ordering::SeqCst)) {
+            if mapped.iter().any(|m| m.load(Ordering::SeqCst) != 1) {
                 return Err(GpuError::Device("reading back the framebuffer failed".into()));
             }
             {
@@ -334,6 +362,14 @@ impl Kernel {
                 }
             }
             frame_read.unmap();
+            if let (Some((_, aov_read)), Some(aov)) = (&aov_bufs, aov.as_mut()) {
+                {
+                    let view = aov_read.slice(..used_bytes).get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))?;
+                    let band: &[[f32; 4]] = bytemuck::cast_slice(&view);
+                    aov[(y0 * width) as usize..((y0 + band_height) * width) as usize].copy_from_slice(band);
+                }
+                aov_read.unmap();
+            }
             {
                 let view = status_read.slice(..).get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))?;
                 let s: Status = bytemuck::pod_read_unaligned(&view);
@@ -365,6 +401,7 @@ impl Kernel {
             trace_timer: if timer.is_some() { "GPU timestamps" } else { "wall clock" },
             total_time: start.elapsed(),
             n_bands,
+            aov,
         })
     }
 }
