@@ -91,6 +91,38 @@ pub fn check_size(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Re
     band_rows(ctx, width, height, samples).map(|_| ())
 }
 
+/// The scene's storage bindings for the kernel variant `enc` needs: (binding, label, contents).
+fn scene_data(enc: &Encoded) -> Vec<(u32, &'static str, &[u8])> {
+    let f = enc.features;
+    let mut data: Vec<(u32, &'static str, &[u8])> = Vec::new();
+    if f.objects {
+        data.push((3, "materials", bytemuck::cast_slice(&enc.materials)));
+    }
+    if f.lights {
+        data.push((4, "lights", bytemuck::cast_slice(&enc.lights)));
+    }
+    if f.spheres {
+        data.push((5, "spheres", bytemuck::cast_slice(&enc.spheres)));
+    }
+    if f.polygons {
+        data.push((6, "polygons", bytemuck::cast_slice(&enc.polygons)));
+        data.push((7, "poly_tris", bytemuck::cast_slice(&enc.poly_tris)));
+    }
+    if f.triangles {
+        data.push((11, "triangles", bytemuck::cast_slice(&enc.triangles)));
+        data.push((12, "tri_shades", bytemuck::cast_slice(&enc.tri_shades)));
+    }
+    if f.bvh {
+        data.push((13, "bvh_nodes", bytemuck::cast_slice(&enc.bvh_nodes)));
+        data.push((14, "bvh_prims", bytemuck::cast_slice(&enc.bvh_prims)));
+    }
+    if f.textures {
+        data.push((8, "texture_infos", bytemuck::cast_slice(&enc.texture_infos)));
+        data.push((9, "texels", bytemuck::cast_slice(&enc.texels)));
+    }
+    data
+}
+
 /// Runs `f` inside a validation error scope and returns its error, if any.
 fn scoped<T>(ctx: &GpuContext, f: impl FnOnce() -> T) -> Result<T, String> {
     let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -143,27 +175,67 @@ impl Kernel {
         })
         .map_err(GpuError::Pipeline)?;
         let mut kernel = Kernel { pipeline, compile_time: Duration::ZERO };
-        // Drivers may compile at first dispatch (lavapipe runs LLVM then): trace one pixel now so
-        // that cost is counted as pipeline creation, not as the first render.
-        kernel.render_size(ctx, encoded, 1, 1, &mut |_, _| {})?;
+        kernel.warm_up(ctx, encoded)?;
         kernel.compile_time = start.elapsed();
         Ok(kernel)
     }
 
-    /// Traces the image band by band; `progress(done, total)` is called after each band.
-    pub fn render(&self, ctx: &GpuContext, enc: &Encoded, progress: &mut dyn FnMut(u32, u32)) -> Result<RenderOutput, GpuError> {
-        self.render_size(ctx, enc, enc.width, enc.height, progress)
+    /// Drivers may compile at the first dispatch (lavapipe runs LLVM then): dispatch once now, on
+    /// small zeroed stand-ins for the scene's buffers and a band of height 0 (no invocation does
+    /// any work), so that cost counts as pipeline creation, not as the first render.
+    fn warm_up(&self, ctx: &GpuContext, enc: &Encoded) -> Result<(), GpuError> {
+        let device = &ctx.device;
+        let zeroed = |label: &str, size: u64, usage: wgpu::BufferUsages| {
+            device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+        };
+        use wgpu::BufferUsages as U;
+        let params = Params { band_height: 0, ..enc.params };
+        let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("warm-up params"),
+            contents: bytemuck::bytes_of(&params),
+            usage: U::UNIFORM,
+        });
+        let mut bufs: Vec<(u32, wgpu::Buffer)> = vec![(0, params_buf)];
+        bufs.push((1, zeroed("warm-up status", size_of::<Status>() as u64, U::STORAGE)));
+        bufs.push((2, zeroed("warm-up framebuffer", 256, U::STORAGE)));
+        if enc.features.aov {
+            bufs.push((15, zeroed("warm-up aov", 256, U::STORAGE)));
+        }
+        for (binding, label, bytes) in scene_data(enc) {
+            bufs.push((binding, zeroed(label, (bytes.len() as u64).clamp(4, 4096), U::STORAGE)));
+        }
+        let entries: Vec<wgpu::BindGroupEntry> = bufs
+            .iter()
+            .map(|(binding, buf)| wgpu::BindGroupEntry { binding: *binding, resource: buf.as_entire_binding() })
+            .collect();
+        let bind_group = scoped(ctx, || {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("warm-up"),
+                layout: &self.pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            })
+        })
+        .map_err(GpuError::Pipeline)?;
+        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("warm-up") });
+        {
+            let mut pass =
+                encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("warm-up"), timestamp_writes: None });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &bind_group, &[]);
+            pass.dispatch_workgroups(1, 1, 1);
+        }
+        let index = ctx.queue.submit([encoder.finish()]);
+        let timeout = gpu_timeout();
+        match device.poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: Some(timeout) }) {
+            Ok(_) => ctx.take_error(),
+            Err(wgpu::PollError::Timeout) => Err(GpuError::Timeout(timeout)),
+            Err(e) => Err(GpuError::Device(e.to_string())),
+        }
     }
 
-    /// Renders the top-left `width` × `height` pixels of the image `enc` describes.
-    fn render_size(
-        &self,
-        ctx: &GpuContext,
-        enc: &Encoded,
-        width: u32,
-        height: u32,
-        progress: &mut dyn FnMut(u32, u32),
-    ) -> Result<RenderOutput, GpuError> {
+    /// Traces the image band by band; `progress(done, total)` is called after each band.
+    pub fn render(&self, ctx: &GpuContext, enc: &Encoded, progress: &mut dyn FnMut(u32, u32)) -> Result<RenderOutput, GpuError> {
+        let (width, height) = (enc.width, enc.height);
         let start = Instant::now();
         check_size(ctx, width, height, enc.samples)?;
         let rows = band_rows(ctx, width, height, enc.samples)?;
@@ -208,33 +280,8 @@ impl Kernel {
         });
         let status_read = plain("status readback", size_of::<Status>() as u64, U::MAP_READ | U::COPY_DST);
 
-        let f = enc.features;
-        let mut scene_bufs: Vec<(u32, wgpu::Buffer)> = Vec::new();
-        if f.objects {
-            scene_bufs.push((3, storage("materials", bytemuck::cast_slice(&enc.materials))));
-        }
-        if f.lights {
-            scene_bufs.push((4, storage("lights", bytemuck::cast_slice(&enc.lights))));
-        }
-        if f.spheres {
-            scene_bufs.push((5, storage("spheres", bytemuck::cast_slice(&enc.spheres))));
-        }
-        if f.polygons {
-            scene_bufs.push((6, storage("polygons", bytemuck::cast_slice(&enc.polygons))));
-            scene_bufs.push((7, storage("poly_tris", bytemuck::cast_slice(&enc.poly_tris))));
-        }
-        if f.triangles {
-            scene_bufs.push((11, storage("triangles", bytemuck::cast_slice(&enc.triangles))));
-            scene_bufs.push((12, storage("tri_shades", bytemuck::cast_slice(&enc.tri_shades))));
-        }
-        if f.bvh {
-            scene_bufs.push((13, storage("bvh_nodes", bytemuck::cast_slice(&enc.bvh_nodes))));
-            scene_bufs.push((14, storage("bvh_prims", bytemuck::cast_slice(&enc.bvh_prims))));
-        }
-        if f.textures {
-            scene_bufs.push((8, storage("texture_infos", bytemuck::cast_slice(&enc.texture_infos))));
-            scene_bufs.push((9, storage("texels", bytemuck::cast_slice(&enc.texels))));
-        }
+        let scene_bufs: Vec<(u32, wgpu::Buffer)> =
+            scene_data(enc).into_iter().map(|(binding, label, bytes)| (binding, storage(label, bytes))).collect();
         let mut entries = vec![
             wgpu::BindGroupEntry { binding: 0, resource: params_buf.as_entire_binding() },
             wgpu::BindGroupEntry { binding: 1, resource: status_buf.as_entire_binding() },
