@@ -59,7 +59,13 @@ fn inside_polygon(poly: Polygon, local: vec2<f32>) -> bool {
     if any(local < poly.bbox.xy) || any(local > poly.bbox.zw) {
         return false;
     }
+#ifdef HAS_POLYGON_TRIS
     return (poly.flags & POLYGON_RECT) != 0u || find_tri(poly, local) != NO_PRIM;
+#else
+    // Every polygon of the scene is its box: the triangle loop is not even compiled (on lavapipe
+    // its mere presence in the intersection loops cost a third of the showcase's trace time).
+    return true;
+#endif
 }
 
 // The triangle of `poly` containing `local`, or NO_PRIM.

@@ -28,6 +28,7 @@ pub const FEATURES: &[&str] = &[
     "HAS_TRIANGLES",
     "HAS_BVH",
     "HAS_AOV",
+    "HAS_POLYGON_TRIS",
 ];
 
 /// Where shader files come from.
@@ -203,7 +204,11 @@ fn caret(line: &str, column: usize) -> String {
 
 /// Parses and validates expanded WGSL with naga; errors name the real file and line.
 pub fn validate(expanded: &Expanded) -> Result<naga::Module, ShaderError> {
-    let module = naga::front::wgsl::parse_str(&expanded.code).map_err(|e| {
+    validate_module(expanded, parse(expanded)?).map(|(module, _)| module)
+}
+
+fn parse(expanded: &Expanded) -> Result<naga::Module, ShaderError> {
+    naga::front::wgsl::parse_str(&expanded.code).map_err(|e| {
         let span = e.labels().next().map(|(s, _)| s);
         let label = e.labels().next().map(|(_, l)| l.to_string()).unwrap_or_default();
         let mut message = e.message().to_string();
@@ -211,9 +216,31 @@ pub fn validate(expanded: &Expanded) -> Result<naga::Module, ShaderError> {
             message = format!("{message} ({label})");
         }
         locate(expanded, span, message)
-    })?;
+    })
+}
+
+/// Validates a parsed module; also returns the bindings (group 0) the first entry point uses,
+/// which are the ones an automatic pipeline layout keeps.
+pub fn validate_with_bindings(expanded: &Expanded) -> Result<(naga::Module, BTreeSet<u32>), ShaderError> {
+    let (module, info) = validate_module(expanded, parse(expanded)?)?;
+    let used = match module.entry_points.first() {
+        Some(_) => {
+            let ep = info.get_entry_point(0);
+            module
+                .global_variables
+                .iter()
+                .filter(|(handle, _)| !ep[*handle].is_empty())
+                .filter_map(|(_, var)| var.binding.as_ref().filter(|b| b.group == 0).map(|b| b.binding))
+                .collect()
+        }
+        None => BTreeSet::new(),
+    };
+    Ok((module, used))
+}
+
+fn validate_module(expanded: &Expanded, module: naga::Module) -> Result<(naga::Module, naga::valid::ModuleInfo), ShaderError> {
     let mut validator = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all());
-    validator.validate(&module).map_err(|e| {
+    let info = validator.validate(&module).map_err(|e| {
         let span = e.spans().next().map(|(s, _)| *s);
         let mut message = e.as_inner().to_string();
         let mut source: &dyn std::error::Error = e.as_inner();
@@ -223,7 +250,7 @@ pub fn validate(expanded: &Expanded) -> Result<naga::Module, ShaderError> {
         }
         locate(expanded, span, message)
     })?;
-    Ok(module)
+    Ok((module, info))
 }
 
 fn locate(expanded: &Expanded, span: Option<naga::Span>, message: String) -> ShaderError {
@@ -275,6 +302,18 @@ mod tests {
                 panic!("variant {set:?} fails validation:\n{e}");
             }
         }
+    }
+
+    #[test]
+    fn used_bindings_follow_the_variant() {
+        let used = |features: &[&str]| {
+            validate_with_bindings(&expand(&ShaderSource::Embedded, KERNEL, &defines(features)).unwrap()).unwrap().1
+        };
+        let rects = used(&["HAS_OBJECTS", "HAS_POLYGONS"]);
+        assert!(rects.contains(&6) && !rects.contains(&7), "rectangles need no triangles: {rects:?}");
+        assert!(used(&["HAS_OBJECTS", "HAS_POLYGONS", "HAS_POLYGON_TRIS"]).contains(&7));
+        assert!(used(&["HAS_OBJECTS", "HAS_POLYGONS", "HAS_TEXTURES"]).contains(&7), "texture coordinates read triangle 0");
+        assert_eq!(used(&[]), BTreeSet::from([0, 1, 2]));
     }
 
     #[test]

@@ -22,6 +22,8 @@ pub struct Features {
     pub bvh: bool,
     /// Diagnostic buffers (hit id, shadow share, depth, cut weight); set by the caller.
     pub aov: bool,
+    /// Some polygon is not a rectangle in its frame, so inside tests need its triangles.
+    pub polygon_tris: bool,
 }
 
 impl Features {
@@ -37,6 +39,7 @@ impl Features {
             (self.triangles, "HAS_TRIANGLES"),
             (self.bvh, "HAS_BVH"),
             (self.aov, "HAS_AOV"),
+            (self.polygon_tris, "HAS_POLYGON_TRIS"),
         ]
         .into_iter()
         .filter(|(on, _)| *on)
@@ -376,6 +379,7 @@ pub fn encode_with(scene: &Scene, bvh_choice: BvhChoice) -> Encoded {
         triangles: !triangles.is_empty(),
         bvh: use_bvh,
         aov: false,
+        polygon_tris: polygons.iter().any(|p| p.flags & POLYGON_RECT == 0),
     };
     Encoded {
         features,

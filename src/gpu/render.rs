@@ -3,7 +3,7 @@
 use super::{gpu_timeout, GpuContext, GpuError};
 use crate::encode::{Encoded, Params, Status};
 use crate::image_io::Image;
-use crate::shader::{expand, validate, ShaderSource, KERNEL};
+use crate::shader::{expand, validate_with_bindings, ShaderSource, KERNEL};
 use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -20,6 +20,8 @@ const PIXEL_BYTES: u64 = 16;
 /// A compiled kernel variant for one scene's features and override constants.
 pub struct Kernel {
     pipeline: wgpu::ComputePipeline,
+    /// The bindings the kernel variant uses (what its automatic layout has).
+    bindings: std::collections::BTreeSet<u32>,
     pub compile_time: Duration,
 }
 
@@ -92,7 +94,7 @@ pub fn check_size(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Re
 }
 
 /// The scene's storage bindings for the kernel variant `enc` needs: (binding, label, contents).
-fn scene_data(enc: &Encoded) -> Vec<(u32, &'static str, &[u8])> {
+fn all_scene_data(enc: &Encoded) -> Vec<(u32, &'static str, &[u8])> {
     let f = enc.features;
     let mut data: Vec<(u32, &'static str, &[u8])> = Vec::new();
     if f.objects {
@@ -147,11 +149,16 @@ fn runtime_checks() -> wgpu::ShaderRuntimeChecks {
 }
 
 impl Kernel {
+    /// The scene data the kernel reads (a variant may leave a buffer of its features unread).
+    fn scene_data<'a>(&self, enc: &'a Encoded) -> Vec<(u32, &'static str, &'a [u8])> {
+        all_scene_data(enc).into_iter().filter(|(binding, _, _)| self.bindings.contains(binding)).collect()
+    }
+
     /// Preprocesses, validates (naga, with real file/line errors) and compiles the scene's variant.
     pub fn new(ctx: &GpuContext, shaders: &ShaderSource, encoded: &Encoded) -> Result<Self, GpuError> {
         let start = Instant::now();
         let expanded = expand(shaders, KERNEL, &encoded.features.defines())?;
-        validate(&expanded)?;
+        let (_, bindings) = validate_with_bindings(&expanded)?;
         let overrides = encoded.overrides();
         let pipeline = scoped(ctx, || {
             let desc = wgpu::ShaderModuleDescriptor {
@@ -174,7 +181,7 @@ impl Kernel {
             })
         })
         .map_err(GpuError::Pipeline)?;
-        let mut kernel = Kernel { pipeline, compile_time: Duration::ZERO };
+        let mut kernel = Kernel { pipeline, bindings, compile_time: Duration::ZERO };
         kernel.warm_up(ctx, encoded)?;
         kernel.compile_time = start.elapsed();
         Ok(kernel)
@@ -201,7 +208,7 @@ impl Kernel {
         if enc.features.aov {
             bufs.push((15, zeroed("warm-up aov", 256, U::STORAGE)));
         }
-        for (binding, label, bytes) in scene_data(enc) {
+        for (binding, label, bytes) in self.scene_data(enc) {
             bufs.push((binding, zeroed(label, (bytes.len() as u64).clamp(4, 4096), U::STORAGE)));
         }
         let entries: Vec<wgpu::BindGroupEntry> = bufs
@@ -281,7 +288,7 @@ impl Kernel {
         let status_read = plain("status readback", size_of::<Status>() as u64, U::MAP_READ | U::COPY_DST);
 
         let scene_bufs: Vec<(u32, wgpu::Buffer)> =
-            scene_data(enc).into_iter().map(|(binding, label, bytes)| (binding, storage(label, bytes))).collect();
+            self.scene_data(enc).into_iter().map(|(binding, label, bytes)| (binding, storage(label, bytes))).collect();
         let mut entries = vec![
             wgpu::BindGroupEntry { binding: 0, resource: params_buf.as_entire_binding() },
             wgpu::BindGroupEntry { binding: 1, resource: status_buf.as_entire_binding() },
@@ -460,7 +467,7 @@ mod tests {
     #[test]
     fn workgroup_size_matches_wgsl() {
         let all = crate::shader::FEATURES.iter().map(|s| s.to_string()).collect();
-        let module = validate(&expand(&ShaderSource::Embedded, KERNEL, &all).unwrap()).unwrap();
+        let module = crate::shader::validate(&expand(&ShaderSource::Embedded, KERNEL, &all).unwrap()).unwrap();
         let entry = module.entry_points.iter().find(|e| e.name == "main").unwrap();
         assert_eq!(entry.workgroup_size, [WORKGROUP_SIZE[0], WORKGROUP_SIZE[1], 1]);
     }
