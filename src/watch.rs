@@ -33,7 +33,7 @@ pub enum Message {
 }
 
 /// How long a burst of file events may last and still cause a single re-render.
-const DEBOUNCE: Duration = Duration::from_millis(60);
+const DEBOUNCE: Duration = Duration::from_millis(30);
 
 fn ms(d: Duration) -> String {
     format!("{:.0} ms", d.as_secs_f64() * 1e3)
@@ -160,7 +160,7 @@ pub fn run(ctx: &GpuContext, opts: WatchOptions, tx: Sender<Message>, rx: Receiv
         kernel: None,
     };
     let events = tx.clone();
-    let mut debouncer = new_debouncer(DEBOUNCE, None, move |result: DebounceEventResult| {
+    let mut debouncer = new_debouncer(DEBOUNCE, Some(Duration::from_millis(10)), move |result: DebounceEventResult| {
         let msg = match result {
             Ok(events) => Message::Changed(events.into_iter().flat_map(|e| e.event.paths).collect()),
             Err(errors) => Message::WatchFailed(errors.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; ")),
