@@ -78,9 +78,9 @@ struct Sphere {
     center: vec3<f32>,
     radius: f32,
     material_ix: u32,
-    inv_radius: f32,
     _pad0: u32,
     _pad1: u32,
+    _pad2: u32,
 }
 
 // A planar polygon: plane through `origin` (its first vertex) with a 2D frame (u_axis, v_axis),

@@ -267,9 +267,9 @@ pub fn encode_with(scene: &Scene, bvh_choice: BvhChoice) -> Encoded {
             center: f3(s.center - eye),
             radius: s.radius as f32,
             material_ix: s.material_ix as u32,
-            inv_radius: (1.0 / s.radius) as f32,
             _pad0: 0,
             _pad1: 0,
+            _pad2: 0,
         })
         .collect::<Vec<_>>();
 

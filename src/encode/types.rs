@@ -71,9 +71,9 @@ pub struct Sphere {
     pub center: [f32; 3],
     pub radius: f32,
     pub material_ix: u32,
-    pub inv_radius: f32,
     pub _pad0: u32,
     pub _pad1: u32,
+    pub _pad2: u32,
 }
 
 #[repr(C)]
@@ -199,7 +199,7 @@ mod tests {
         check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_rays, n_cutoff, n_bvh_overflow });
         check!(m, l, Material { color, kind, ka, kd, ks, shininess, reflect, ior, texture_ix, _pad0 });
         check!(m, l, Light { position, _pad0, radiance, _pad1 });
-        check!(m, l, Sphere { center, radius, material_ix, inv_radius, _pad0, _pad1 });
+        check!(m, l, Sphere { center, radius, material_ix, _pad0, _pad1, _pad2 });
         check!(m, l, Polygon { origin, material_ix, normal, first_tri_ix, u_axis, n_tris, v_axis, flags, bbox });
         check!(m, l, PolyTri { l0, l1, l2, uv01, uv2, _pad0 });
         check!(m, l, TextureInfo { offset, width, height, _pad0 });

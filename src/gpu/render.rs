@@ -72,19 +72,10 @@ fn band_rows(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Result<
 /// Checks that the adapter can render an image of this size (exit code 2 territory).
 pub fn check_size(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Result<(), GpuError> {
     let max_groups = ctx.limits().max_compute_workgroups_per_dimension;
-    if width.div_ceil(WORKGROUP_X) > max_groups {
-        return Err(GpuError::TooLarge {
-            field: "width",
-            value: width as u64,
-            limit: format!("at most {}", max_groups * WORKGROUP_X),
-        });
-    }
-    if height.div_ceil(WORKGROUP_Y) > max_groups {
-        return Err(GpuError::TooLarge {
-            field: "height",
-            value: height as u64,
-            limit: format!("at most {}", max_groups * WORKGROUP_Y),
-        });
+    for (field, value, group) in [("width", width, WORKGROUP_X), ("height", height, WORKGROUP_Y)] {
+        if value.div_ceil(group) > max_groups {
+            return Err(GpuError::TooLarge { field, value: value as u64, limit: format!("at most {}", max_groups * group) });
+        }
     }
     let pixels = width as u64 * height as u64;
     if pixels > 1 << 30 {
@@ -250,18 +241,12 @@ impl Kernel {
         let device = &ctx.device;
         let limits = ctx.limits();
         let max_binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
-        for (field, bytes) in [
-            ("materials", std::mem::size_of_val(enc.materials.as_slice())),
-            ("spheres", std::mem::size_of_val(enc.spheres.as_slice())),
-            ("polygons", std::mem::size_of_val(enc.poly_tris.as_slice())),
-            ("triangles", std::mem::size_of_val(enc.tri_shades.as_slice())),
-            ("bvh", std::mem::size_of_val(enc.bvh_nodes.as_slice())),
-            ("textures", std::mem::size_of_val(enc.texels.as_slice())),
-        ] {
-            if bytes as u64 > max_binding {
+        // Every buffer the kernel binds, from the same list the bind group is built from.
+        for (_, field, bytes) in self.scene_data(enc) {
+            if bytes.len() as u64 > max_binding {
                 return Err(GpuError::TooLarge {
                     field,
-                    value: bytes as u64,
+                    value: bytes.len() as u64,
                     limit: format!("bytes in one storage binding; the adapter allows {max_binding}"),
                 });
             }
