@@ -199,7 +199,10 @@ fn slab(node: BvhNode, origin: vec3<f32>, inv: vec3<f32>, flat: vec3<bool>, t_ma
     return select(INF, t_in, t_in <= t_out && t_in < t_max);
 }
 
-// Walks the BVH near child first; `any` stops at the first hit closer than t_max.
+// Walks the BVH near child first; `any` stops at the first hit closer than t_max. Two loops
+// ("while-while", Aila & Laine 2009): a ray descends inner nodes until it stands on a leaf, and
+// the leaves are tested after, so lanes of one SIMD batch run the leaf code together instead of
+// alternating inner and leaf work every iteration.
 fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
     var best = Hit(t_max, NO_PRIM, vec2<f32>(0.0));
     let inv = safe_inv(ray.dir);
@@ -212,15 +215,8 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
         return best;
     }
     loop {
-        let node = bvh_nodes[node_ix];
-        if node.count > 0u {
-            for (var k = 0u; k < node.count; k++) {
-                test_prim(bvh_prims[node.first + k], ray, sh, &best);
-            }
-            if any && best.prim_ix != NO_PRIM {
-                return best;
-            }
-        } else {
+        var node = bvh_nodes[node_ix];
+        while node.count == 0u {
             let t_l = slab(bvh_nodes[node.first], ray.origin, inv, flat, best.t);
             let t_r = slab(bvh_nodes[node.first + 1u], ray.origin, inv, flat, best.t);
             if t_l < INF || t_r < INF {
@@ -234,8 +230,20 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
                         n_bvh_overflow += 1u;
                     }
                 }
-                continue;
+            } else {
+                if n_stack == 0u {
+                    return best;
+                }
+                n_stack -= 1u;
+                node_ix = stack[n_stack];
             }
+            node = bvh_nodes[node_ix];
+        }
+        for (var k = 0u; k < node.count; k++) {
+            test_prim(bvh_prims[node.first + k], ray, sh, &best);
+        }
+        if any && best.prim_ix != NO_PRIM {
+            return best;
         }
         if n_stack == 0u {
             break;
