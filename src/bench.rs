@@ -344,7 +344,10 @@ fn icosphere_obj(levels: u32) -> String {
 }
 
 /// Trace time against mesh size: icospheres of 1,280 to 1,310,720 triangles, and the shared
-/// models when ../shared/models is there.
+/// models when ../shared/models is there. Each mesh is timed twice: lit (primary and shadow
+/// rays, Phong) and bare (no light: the camera rays' closest hits only, the work Embree's
+/// `rtcIntersect` does), and beside the bare time Embree's on the same rays
+/// (tools/embree_compare.py, when python3 with embreex is installed), in the same run.
 fn mesh_scaling(args: &BenchArgs) -> anyhow::Result<()> {
     let dir = tempfile::tempdir().context("creating a scratch folder")?;
     let mut models: Vec<(String, PathBuf, f64)> = Vec::new();
@@ -362,50 +365,100 @@ fn mesh_scaling(args: &BenchArgs) -> anyhow::Result<()> {
     if !shared.is_dir() {
         eprintln!("note: ../shared/models not found: only the generated icospheres are timed");
     }
+    let embree = Path::new("tools/embree_compare.py");
+    let has_embree = embree.is_file()
+        && Command::new("python3").args(["-c", "import embreex, numpy"]).output().is_ok_and(|o| o.status.success());
+    if !has_embree {
+        eprintln!("note: Embree not timed (needs tools/embree_compare.py, run from the repository root, and `pip install embreex numpy`)");
+    }
     let exe = std::env::current_exe().context("locating the gpurt binary")?;
-    println!("meshes at {}x{}, 1 spp, one light, phong; medians of {} renders", args.width, args.height, args.runs);
+    println!(
+        "meshes at {}x{}, 1 spp, phong; medians of {} renders; lit = camera and shadow rays, bare = camera rays' closest hits only",
+        args.width, args.height, args.runs
+    );
     println!();
-    println!("| mesh | triangles | BVH build (ms) | BVH nodes | trace (ms) | rays | Mrays/s |");
-    println!("|---|---:|---:|---:|---:|---:|---:|");
+    println!("| mesh | triangles | BVH build (ms) | BVH nodes | lit trace (ms) | lit rays | lit Mrays/s | bare trace (ms) | bare Mrays/s | Embree Mrays/s | Embree / gpurt |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for (name, path, scale) in &models {
-        let scene = dir.path().join("mesh.toml");
         let file = path.display().to_string();
-        std::fs::write(
-            &scene,
-            format!(
-                "[camera]\nposition = [0.0, 0.6, -3.2]\nlook_at = [0.0, 0.0, 0.0]\nfov = 40.0\n[[lights]]\nposition = [-3.0, 4.0, -4.0]\n\
-                 [materials.m]\ntype = \"phong\"\ncolor = [0.8, 0.7, 0.6]\n[[meshes]]\nfile = {file:?}\nmaterial = \"m\"\nscale = {scale}\n"
-            ),
-        )?;
-        let (mut build, mut trace) = (Vec::new(), Vec::new());
-        let (mut rays, mut nodes) = (0.0, 0.0);
-        for _ in 0..args.runs {
-            let output = Command::new(&exe)
-                .arg("render")
-                .arg(&scene)
-                .args(["--quiet", "--stats-json", "--width", &args.width.to_string(), "--height", &args.height.to_string(), "-o"])
-                .arg(dir.path().join("mesh.png"))
-                .output()
-                .context("running gpurt render")?;
-            if !output.status.success() {
-                bail!("{name}: {}", String::from_utf8_lossy(&output.stderr));
-            }
-            let json = String::from_utf8_lossy(&output.stdout).to_string();
-            let num = |k: &str| json_field(&json, k).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
-            build.push(num("bvh_build_s") * 1e3);
-            trace.push(num("trace_s") * 1e3);
-            rays = num("rays");
-            nodes = num("bvh_nodes");
+        let mut row = Vec::new();
+        for light in ["[[lights]]\nposition = [-3.0, 4.0, -4.0]\n", ""] {
+            let scene = dir.path().join("mesh.toml");
+            std::fs::write(
+                &scene,
+                format!(
+                    "[camera]\nposition = [0.0, 0.6, -3.2]\nlook_at = [0.0, 0.0, 0.0]\nfov = 40.0\n{light}\
+                     [materials.m]\ntype = \"phong\"\ncolor = [0.8, 0.7, 0.6]\n[[meshes]]\nfile = {file:?}\nmaterial = \"m\"\nscale = {scale}\n"
+                ),
+            )?;
+            row.push(time_mesh(&exe, args, name, &scene, &dir.path().join("mesh.png"))?);
         }
         let tris: usize = std::fs::read_to_string(path)?
             .lines()
             .filter(|l| l.starts_with("f "))
             .map(|l| l.split_whitespace().count() - 3)
             .sum();
-        let (b, t) = (median(build), median(trace));
-        println!("| {name} | {tris} | {b:.0} | {nodes} | {t:.1} | {rays} | {:.2} |", rays / t / 1e3);
+        let (lit, bare) = (&row[0], &row[1]);
+        let bare_rate = bare.rays / bare.trace_ms / 1e3;
+        let embree_rate = if has_embree { embree_mrays(embree, path, *scale)? } else { f64::NAN };
+        println!(
+            "| {name} | {tris} | {:.0} | {} | {:.1} | {} | {:.2} | {:.1} | {bare_rate:.2} | {embree_rate:.2} | {:.1} |",
+            lit.build_ms,
+            lit.nodes,
+            lit.trace_ms,
+            lit.rays,
+            lit.rays / lit.trace_ms / 1e3,
+            bare.trace_ms,
+            embree_rate / bare_rate
+        );
     }
     Ok(())
+}
+
+/// Medians of one mesh scene's renders.
+struct MeshTiming {
+    build_ms: f64,
+    trace_ms: f64,
+    rays: f64,
+    nodes: f64,
+}
+
+fn time_mesh(exe: &Path, args: &BenchArgs, name: &str, scene: &Path, out: &Path) -> anyhow::Result<MeshTiming> {
+    let (mut build, mut trace) = (Vec::new(), Vec::new());
+    let (mut rays, mut nodes) = (0.0, 0.0);
+    for _ in 0..args.runs {
+        let output = Command::new(exe)
+            .arg("render")
+            .arg(scene)
+            .args(["--quiet", "--stats-json", "--width", &args.width.to_string(), "--height", &args.height.to_string(), "-o"])
+            .arg(out)
+            .output()
+            .context("running gpurt render")?;
+        if !output.status.success() {
+            bail!("{name}: {}", String::from_utf8_lossy(&output.stderr));
+        }
+        let json = String::from_utf8_lossy(&output.stdout).to_string();
+        let num = |k: &str| json_field(&json, k).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
+        build.push(num("bvh_build_s") * 1e3);
+        trace.push(num("trace_s") * 1e3);
+        rays = num("rays");
+        nodes = num("bvh_nodes");
+    }
+    Ok(MeshTiming { build_ms: median(build), trace_ms: median(trace), rays, nodes })
+}
+
+/// Embree's closest-hit rate on the bench camera's rays (median of 7 runs), in Mrays/s.
+fn embree_mrays(script: &Path, mesh: &Path, scale: f64) -> anyhow::Result<f64> {
+    let output = Command::new("python3").arg(script).arg(mesh).arg(scale.to_string()).output().context("running python3")?;
+    let text = String::from_utf8_lossy(&output.stdout);
+    if !output.status.success() {
+        bail!("{}: {}", script.display(), String::from_utf8_lossy(&output.stderr));
+    }
+    text.split_whitespace()
+        .rev()
+        .nth(1)
+        .and_then(|v| v.parse().ok())
+        .with_context(|| format!("{}: unexpected output {text:?}", script.display()))
 }
 
 /// One point of the speed-against-error sweep.
