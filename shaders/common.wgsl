@@ -13,6 +13,12 @@ const POLYGON_RECT: u32 = 1u;
 const POLYGON_AFFINE_UV: u32 = 2u;
 const INF: f32 = 3.4028235e38;
 const BVH_STACK_SIZE: u32 = 64u;
+// A child link names an inner node by index, or a leaf: BVH_LEAF | (count - 1) << 27 | first prim.
+const BVH_LEAF: u32 = 0x80000000u;
+const BVH_LEAF_COUNT_SHIFT: u32 = 27u;
+const BVH_LEAF_FIRST_MASK: u32 = 0x07ffffffu;
+// The absent second child of a root that is itself a leaf.
+const BVH_NO_LINK: u32 = 0xffffffffu;
 const PI: f32 = 3.14159265358979;
 
 // Scene specialisation: the host sets these per scene and render settings, so loops over
@@ -133,13 +139,16 @@ struct TriShade {
     _pad3: vec2<f32>,
 }
 
-// A BVH node: a leaf when count > 0 (prims bvh_prims[first..first + count]), else the children
-// are nodes first and first + 1. Bounds are rounded outwards to f32.
+// An inner BVH node holding its two children's boxes, quantized to 16 bits per plane on a grid
+// of 2^exp steps from an origin: frame = (origin bits x, y, z, biased exponent bytes x | y << 8 |
+// z << 16); left/right = (per axis lo | hi << 16, link). Every dequantized plane origin + q * 2^exp
+// is exact in f32 and the boxes contain the children's f32 bounds. Three vec4 members because
+// lavapipe loads storage one member per SIMD lane at a time: a visit costs three such loads
+// where separate f32 boxes and counts cost six.
 struct BvhNode {
-    lo: vec3<f32>,
-    first: u32,
-    hi: vec3<f32>,
-    count: u32,
+    frame: vec4<u32>,
+    left: vec4<u32>,
+    right: vec4<u32>,
 }
 
 struct TextureInfo {

@@ -188,10 +188,10 @@ fn safe_inv(d: vec3<f32>) -> vec3<f32> {
 // (Ize 2013) so rounding cannot drop a box the ray grazes. On an axis the ray does not move
 // along (`flat`), it is inside the slab for all t exactly when its origin is, boundary included:
 // a ray running along a box face is never culled.
-fn slab(node: BvhNode, origin: vec3<f32>, inv: vec3<f32>, flat: vec3<bool>, t_max: f32) -> f32 {
-    let t0 = (node.lo - origin) * inv;
-    let t1 = (node.hi - origin) * inv;
-    let inside = (origin >= node.lo) & (origin <= node.hi);
+fn slab(lo: vec3<f32>, hi: vec3<f32>, origin: vec3<f32>, inv: vec3<f32>, flat: vec3<bool>, t_max: f32) -> f32 {
+    let t0 = (lo - origin) * inv;
+    let t1 = (hi - origin) * inv;
+    let inside = (origin >= lo) & (origin <= hi);
     let near = select(min(t0, t1), select(vec3<f32>(INF), vec3<f32>(-INF), inside), flat);
     let far = select(max(t0, t1), select(vec3<f32>(-INF), vec3<f32>(INF), inside), flat);
     let t_in = max(max(near.x, near.y), max(near.z, 0.0));
@@ -202,7 +202,7 @@ fn slab(node: BvhNode, origin: vec3<f32>, inv: vec3<f32>, flat: vec3<bool>, t_ma
 // Walks the BVH near child first; `any` stops at the first hit closer than t_max. Two loops
 // ("while-while", Aila & Laine 2009): a ray descends inner nodes until it stands on a leaf, and
 // the leaves are tested after, so lanes of one SIMD batch run the leaf code together instead of
-// alternating inner and leaf work every iteration.
+// alternating inner and leaf work every iteration. The stack holds child links.
 fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
     var best = Hit(t_max, NO_PRIM, vec2<f32>(0.0));
     let inv = safe_inv(ray.dir);
@@ -210,21 +210,26 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
     let sh = ray_shear(ray.dir);
     var stack: array<u32, BVH_STACK_SIZE>;
     var n_stack = 0u;
-    var node_ix = 0u;
-    if slab(bvh_nodes[0], ray.origin, inv, flat, best.t) == INF {
-        return best;
-    }
+    var link = 0u;
     loop {
-        var node = bvh_nodes[node_ix];
-        while node.count == 0u {
-            let t_l = slab(bvh_nodes[node.first], ray.origin, inv, flat, best.t);
-            let t_r = slab(bvh_nodes[node.first + 1u], ray.origin, inv, flat, best.t);
+        while (link & BVH_LEAF) == 0u {
+            let node = bvh_nodes[link];
+            let o = bitcast<vec3<f32>>(node.frame.xyz);
+            let step = bitcast<vec3<f32>>(((vec3<u32>(node.frame.w) >> vec3<u32>(0u, 8u, 16u)) & vec3<u32>(255u)) << vec3<u32>(23u));
+            let low = vec3<u32>(0xffffu);
+            let high = vec3<u32>(16u);
+            let t_l = slab(o + vec3<f32>(node.left.xyz & low) * step, o + vec3<f32>(node.left.xyz >> high) * step, ray.origin, inv, flat, best.t);
+            let t_r = select(
+                slab(o + vec3<f32>(node.right.xyz & low) * step, o + vec3<f32>(node.right.xyz >> high) * step, ray.origin, inv, flat, best.t),
+                INF,
+                node.right.w == BVH_NO_LINK
+            );
             if t_l < INF || t_r < INF {
                 let left_first = t_l <= t_r;
-                node_ix = select(node.first + 1u, node.first, left_first);
+                link = select(node.right.w, node.left.w, left_first);
                 if t_l < INF && t_r < INF {
                     if n_stack < BVH_STACK_SIZE {
-                        stack[n_stack] = select(node.first, node.first + 1u, left_first);
+                        stack[n_stack] = select(node.left.w, node.right.w, left_first);
                         n_stack += 1u;
                     } else {
                         n_bvh_overflow += 1u;
@@ -235,12 +240,13 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
                     return best;
                 }
                 n_stack -= 1u;
-                node_ix = stack[n_stack];
+                link = stack[n_stack];
             }
-            node = bvh_nodes[node_ix];
         }
-        for (var k = 0u; k < node.count; k++) {
-            test_prim(bvh_prims[node.first + k], ray, sh, &best);
+        let first = link & BVH_LEAF_FIRST_MASK;
+        let count = ((link >> BVH_LEAF_COUNT_SHIFT) & 15u) + 1u;
+        for (var k = 0u; k < count; k++) {
+            test_prim(bvh_prims[first + k], ray, sh, &best);
         }
         if any && best.prim_ix != NO_PRIM {
             return best;
@@ -249,7 +255,7 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
             break;
         }
         n_stack -= 1u;
-        node_ix = stack[n_stack];
+        link = stack[n_stack];
     }
     return best;
 }

@@ -298,7 +298,8 @@ impl<'a> Reference<'a> {
         }
     }
 
-    /// Twin of `bvh_trace` (intersect.wgsl), in f64 on the unrounded bounds.
+    /// Twin of `bvh_trace` (intersect.wgsl), in f64 on the tree's exact boxes, where the GPU
+    /// decodes its quantized ones (wider by at most a grid step: more boxes entered, same hits).
     fn bvh_trace(&self, bvh: &Bvh, ray: &Ray, t_max: f64, any: bool) -> Hit {
         let mut best = Hit { t: t_max, prim_ix: NO_PRIM, local: DVec2::ZERO };
         let inv = ray.dir.map(|c| 1.0 / if c.abs() < 1e-300 { 1e-300f64.copysign(c) } else { c });
@@ -325,15 +326,8 @@ impl<'a> Reference<'a> {
         let mut stack: Vec<u32> = Vec::new();
         let mut node_ix = 0u32;
         loop {
-            let node = bvh.nodes[node_ix as usize];
-            if node.count > 0 {
-                for &p in &bvh.prims[node.first as usize..(node.first + node.count) as usize] {
-                    self.test_prim(p, ray, &mut best);
-                }
-                if any && best.prim_ix != NO_PRIM {
-                    return best;
-                }
-            } else {
+            let mut node = bvh.nodes[node_ix as usize];
+            while node.count == 0 {
                 let t_l = slab(&bvh.nodes[node.first as usize].bounds, best.t);
                 let t_r = slab(&bvh.nodes[node.first as usize + 1].bounds, best.t);
                 if t_l < INF || t_r < INF {
@@ -342,8 +336,19 @@ impl<'a> Reference<'a> {
                     if t_l < INF && t_r < INF {
                         stack.push(if left_first { node.first + 1 } else { node.first });
                     }
-                    continue;
+                } else {
+                    match stack.pop() {
+                        Some(n) => node_ix = n,
+                        None => return best,
+                    }
                 }
+                node = bvh.nodes[node_ix as usize];
+            }
+            for &p in &bvh.prims[node.first as usize..(node.first + node.count) as usize] {
+                self.test_prim(p, ray, &mut best);
+            }
+            if any && best.prim_ix != NO_PRIM {
+                return best;
             }
             match stack.pop() {
                 Some(n) => node_ix = n,

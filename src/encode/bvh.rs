@@ -1,6 +1,8 @@
 //! A bounding volume hierarchy over every primitive (spheres, polygons, triangles): binned SAH on
-//! the host, flattened so that an interior node's children are adjacent (left, left + 1).
+//! the host, flattened so that an interior node's children are adjacent (left, left + 1), and
+//! packed for the GPU into inner nodes that carry their children's boxes quantized to 8 bits.
 
+use super::types::{BvhNode, BVH_LEAF, BVH_LEAF_COUNT_SHIFT, BVH_LEAF_FIRST_MASK, BVH_NO_LINK};
 use glam::DVec3;
 
 /// A primitive's bounds, in camera-relative f64.
@@ -136,6 +138,106 @@ pub fn build(bounds: &[Bounds]) -> Bvh {
     bvh
 }
 
+/// The largest f32 not above `v`.
+pub fn f32_down(v: f64) -> f32 {
+    let f = v as f32;
+    if f as f64 > v {
+        f.next_down()
+    } else {
+        f
+    }
+}
+
+/// The smallest f32 not below `v`.
+pub fn f32_up(v: f64) -> f32 {
+    let f = v as f32;
+    if (f as f64) < v {
+        f.next_up()
+    } else {
+        f
+    }
+}
+
+/// The GPU form of `bvh`: its inner nodes in order (node 0 is the root; a root that is a leaf
+/// becomes one node with that leaf and no second child), each with both children's boxes.
+/// Why quantized: lavapipe loads storage buffers one 32-bit word per SIMD lane at a time, so
+/// the loads per node visit set the traversal's speed: three vec4 loads where f32 boxes took six.
+pub fn pack(bvh: &Bvh) -> Vec<BvhNode> {
+    let Some(root) = bvh.nodes.first() else {
+        return Vec::new();
+    };
+    let mut gpu_ix = vec![u32::MAX; bvh.nodes.len()];
+    let inner: Vec<usize> = (0..bvh.nodes.len()).filter(|&i| bvh.nodes[i].count == 0).collect();
+    for (k, &i) in inner.iter().enumerate() {
+        gpu_ix[i] = k as u32;
+    }
+    let link = |i: usize| {
+        let n = bvh.nodes[i];
+        if n.count > 0 {
+            BVH_LEAF | (n.count - 1) << BVH_LEAF_COUNT_SHIFT | (n.first & BVH_LEAF_FIRST_MASK)
+        } else {
+            gpu_ix[i]
+        }
+    };
+    if root.count > 0 {
+        return vec![quantize(root.bounds, root.bounds, link(0), None)];
+    }
+    inner
+        .iter()
+        .map(|&i| {
+            let (l, r) = (bvh.nodes[i].first as usize, bvh.nodes[i].first as usize + 1);
+            quantize(bvh.nodes[l].bounds, bvh.nodes[r].bounds, link(l), Some((bvh.nodes[r].bounds, link(r))))
+        })
+        .collect()
+}
+
+/// One node over child boxes `l` (and `r`, when there is a second child), each first rounded
+/// outwards to f32. Per axis the grid step 2^e is at least two f32 ulps of the node's largest
+/// coordinate and the origin a multiple of it, so origin + q * 2^e is an f32 for every q in
+/// 0..=65535 and the GPU's dequantized planes are exact, FMA or not.
+fn quantize(l: Bounds, r_box: Bounds, link_l: u32, r: Option<(Bounds, u32)>) -> BvhNode {
+    let round = |b: Bounds| (b.lo.to_array().map(|v| f32_down(v) as f64), b.hi.to_array().map(|v| f32_up(v) as f64));
+    let (l_lo, l_hi) = round(l);
+    let (r_lo, r_hi) = round(if r.is_some() { r_box } else { l });
+    let mut node = BvhNode { frame: [0; 4], left: [0, 0, 0, link_l], right: [0, 0, 0, r.map_or(BVH_NO_LINK, |(_, k)| k)] };
+    for k in 0..3 {
+        let (lo, hi) = (l_lo[k].min(r_lo[k]), l_hi[k].max(r_hi[k]));
+        let mag = lo.abs().max(hi.abs());
+        // ulp(mag) = 2^(exponent(mag) - 23); normal exponents only (-126 ..= 127).
+        let mut e = if mag > 0.0 { mag.log2().floor() as i32 - 22 } else { -126 };
+        e = e.max(((hi - lo) / QUANT_MAX).log2().ceil() as i32).max(-126);
+        let (origin, step) = loop {
+            let step = 2f64.powi(e);
+            let origin = (lo / step).floor() * step;
+            if hi - origin <= QUANT_MAX * step {
+                break (origin, step);
+            }
+            e += 1;
+        };
+        let q_lo = |v: f64| ((v - origin) / step).floor().clamp(0.0, QUANT_MAX) as u32;
+        let q_hi = |v: f64| ((v - origin) / step).ceil().clamp(0.0, QUANT_MAX) as u32;
+        node.frame[k] = (origin as f32).to_bits();
+        node.frame[3] |= ((e + 127) as u32) << (8 * k);
+        node.left[k] = q_lo(l_lo[k]) | q_hi(l_hi[k]) << 16;
+        node.right[k] = q_lo(r_lo[k]) | q_hi(r_hi[k]) << 16;
+    }
+    node
+}
+
+/// Grid steps per node extent (16-bit planes).
+const QUANT_MAX: f64 = 65535.0;
+
+/// The f32 boxes the GPU decodes from `node` (twin of the decode in `bvh_trace`, intersect.wgsl):
+/// ([lo_l, hi_l], [lo_r, hi_r]).
+pub fn dequantize(node: &BvhNode) -> [[[f32; 3]; 2]; 2] {
+    let plane = |k: usize, q: u32| {
+        let step = f32::from_bits(((node.frame[3] >> (8 * k)) & 255) << 23);
+        f32::from_bits(node.frame[k]) + q as f32 * step
+    };
+    let child = |qs: &[u32; 4]| [0, 1].map(|side| std::array::from_fn(|k| plane(k, (qs[k] >> (16 * side)) & 0xffff)));
+    [child(&node.left), child(&node.right)]
+}
+
 /// Moves the items satisfying `pred` to the front; returns how many there are.
 fn partition_in_place<T>(items: &mut [T], pred: impl Fn(&T) -> bool) -> usize {
     let mut i = 0;
@@ -180,6 +282,64 @@ mod tests {
         }
         assert!(seen.iter().all(|s| *s == 1));
         assert!(bvh.depth < 30, "depth {}", bvh.depth);
+    }
+
+    /// Every child's box decodes (in f32, as the GPU does) to a box holding its f32 bounds, the
+    /// decoded planes are exact, and the links name the right nodes and leaves.
+    #[test]
+    fn packed_nodes_contain_their_children() {
+        let mut bounds = Vec::new();
+        for (i, (base, size)) in [(0.0, 0.3), (1e5, 1e-2), (-3e-6, 1e-9), (-7e4, 2e3), (0.0, 0.0)].into_iter().enumerate() {
+            for j in 0..200 {
+                let c =
+                    DVec3::new(base + (j % 7) as f64 * size, base - (j / 7) as f64 * size * 0.7, (i * j) as f64 * size * 0.01);
+                bounds.push(Bounds { lo: c - size * 0.5, hi: c + DVec3::new(size, 0.25 * size, 0.0) });
+            }
+        }
+        let bvh = build(&bounds);
+        let gpu = pack(&bvh);
+        let mut stack = vec![(0usize, 0u32)];
+        let mut leaves = 0;
+        while let Some((tree_ix, gpu_ix)) = stack.pop() {
+            let (node, g) = (bvh.nodes[tree_ix], &gpu[gpu_ix as usize]);
+            let boxes = dequantize(g);
+            for (c, link) in [(0usize, g.left[3]), (1, g.right[3])] {
+                let child = bvh.nodes[node.first as usize + c];
+                let [lo, hi] = boxes[c];
+                for k in 0..3 {
+                    assert!(
+                        lo[k] <= f32_down(child.bounds.lo[k]) && hi[k] >= f32_up(child.bounds.hi[k]),
+                        "node {tree_ix} child {c} axis {k}"
+                    );
+                    let step = 2f64.powi(((g.frame[3] >> (8 * k)) & 255) as i32 - 127);
+                    let q = [g.left[k], g.right[k]][c];
+                    let origin = f32::from_bits(g.frame[k]) as f64;
+                    assert_eq!(
+                        (lo[k] as f64, hi[k] as f64),
+                        (origin + (q & 0xffff) as f64 * step, origin + (q >> 16) as f64 * step)
+                    );
+                }
+                if child.count > 0 {
+                    leaves += 1;
+                    assert_eq!(link & BVH_LEAF, BVH_LEAF);
+                    assert_eq!(link & BVH_LEAF_FIRST_MASK, child.first);
+                    assert_eq!(((link >> BVH_LEAF_COUNT_SHIFT) & 15) + 1, child.count);
+                } else {
+                    stack.push((node.first as usize + c, link));
+                }
+            }
+        }
+        assert_eq!(leaves, bvh.nodes.iter().filter(|n| n.count > 0).count());
+        assert_eq!(gpu.len(), bvh.nodes.len() - leaves);
+    }
+
+    #[test]
+    fn a_leaf_root_packs_into_one_node_without_a_second_child() {
+        let bvh = build(&[Bounds { lo: DVec3::splat(-1.0), hi: DVec3::splat(2.5) }]);
+        let gpu = pack(&bvh);
+        assert_eq!(gpu.len(), 1);
+        assert_eq!((gpu[0].left[3], gpu[0].right[3]), (BVH_LEAF, BVH_NO_LINK));
+        assert_eq!(dequantize(&gpu[0])[0], [[-1.0; 3], [2.5; 3]]);
     }
 
     #[test]

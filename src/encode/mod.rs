@@ -328,32 +328,7 @@ pub fn encode_with(scene: &Scene, bvh_choice: BvhChoice) -> Encoded {
     let build_start = std::time::Instant::now();
     let (bvh_nodes, bvh_prims) = if use_bvh {
         let tree = bvh::build(&prim_bounds(scene));
-        let down = |v: f64| {
-            let f = v as f32;
-            if f as f64 > v {
-                f.next_down()
-            } else {
-                f
-            }
-        };
-        let up = |v: f64| {
-            let f = v as f32;
-            if (f as f64) < v {
-                f.next_up()
-            } else {
-                f
-            }
-        };
-        let nodes = tree
-            .nodes
-            .iter()
-            .map(|n| BvhNode {
-                lo: n.bounds.lo.to_array().map(down),
-                first: n.first,
-                hi: n.bounds.hi.to_array().map(up),
-                count: n.count,
-            })
-            .collect();
+        let nodes = bvh::pack(&tree);
         (nodes, tree.prims)
     } else {
         (Vec::new(), Vec::new())

@@ -10,6 +10,10 @@ pub const MATERIAL_GLASS: u32 = 2;
 pub const NO_TEXTURE: u32 = u32::MAX;
 pub const NO_PRIM: u32 = u32::MAX;
 pub const BVH_STACK_SIZE: u32 = 64;
+pub const BVH_LEAF: u32 = 1 << 31;
+pub const BVH_LEAF_COUNT_SHIFT: u32 = 27;
+pub const BVH_LEAF_FIRST_MASK: u32 = (1 << BVH_LEAF_COUNT_SHIFT) - 1;
+pub const BVH_NO_LINK: u32 = u32::MAX;
 pub const POLYGON_RECT: u32 = 1;
 pub const POLYGON_AFFINE_UV: u32 = 2;
 
@@ -129,10 +133,11 @@ pub struct TriShade {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct BvhNode {
-    pub lo: [f32; 3],
-    pub first: u32,
-    pub hi: [f32; 3],
-    pub count: u32,
+    /// Grid origin (f32 bits) x, y, z and the biased exponent bytes of the grid steps.
+    pub frame: [u32; 4],
+    /// Per axis (lo | hi << 16) of the left child's box, then the left child's link.
+    pub left: [u32; 4],
+    pub right: [u32; 4],
 }
 
 #[repr(C)]
@@ -205,7 +210,7 @@ mod tests {
         check!(m, l, TextureInfo { offset, width, height, _pad0 });
         check!(m, l, Triangle { v0, material_ix, v1, _pad0, v2, _pad1 });
         check!(m, l, TriShade { n0, _pad0, n1, _pad1, n2, _pad2, uv01, uv2, _pad3 });
-        check!(m, l, BvhNode { lo, first, hi, count });
+        check!(m, l, BvhNode { frame, left, right });
     }
 
     #[test]
@@ -230,6 +235,10 @@ mod tests {
         assert_eq!(value("NO_TEXTURE"), NO_TEXTURE);
         assert_eq!(value("NO_PRIM"), NO_PRIM);
         assert_eq!(value("BVH_STACK_SIZE"), BVH_STACK_SIZE);
+        assert_eq!(value("BVH_LEAF"), BVH_LEAF);
+        assert_eq!(value("BVH_LEAF_COUNT_SHIFT"), BVH_LEAF_COUNT_SHIFT);
+        assert_eq!(value("BVH_LEAF_FIRST_MASK"), BVH_LEAF_FIRST_MASK);
+        assert_eq!(value("BVH_NO_LINK"), BVH_NO_LINK);
         assert_eq!(value("POLYGON_RECT"), POLYGON_RECT);
         assert_eq!(value("POLYGON_AFFINE_UV"), POLYGON_AFFINE_UV);
     }
