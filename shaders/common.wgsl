@@ -55,7 +55,6 @@ struct Status {
     n_nan: atomic<u32>,
     n_stack_overflow: atomic<u32>,
     n_depth_cap: atomic<u32>,
-    n_rays: atomic<u32>,
     n_cutoff: atomic<u32>,
     n_bvh_overflow: atomic<u32>,
 }
@@ -160,6 +159,7 @@ struct TextureInfo {
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read_write> status: Status;
+// rgb: radiance summed over samples; alpha: the bits of the u32 count of rays traced for the pixel.
 @group(0) @binding(2) var<storage, read_write> framebuffer: array<vec4<f32>>;
 #ifdef HAS_OBJECTS
 @group(0) @binding(3) var<storage, read> materials: array<Material>;

@@ -188,8 +188,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let dir = normalize(params.p00 + (f32(x) + off.x) * params.du + (f32(y) + off.y) * params.dv);
         let pixel_ix = gid.y * params.width + x;
         var color = trace_path(Ray(vec3<f32>(0.0), dir, NO_PRIM, false)) * params.inv_samples;
+        // The pixel's ray count rides in alpha (u32 bits, summed by the host in u64): no shared
+        // 32-bit counter to overflow on big renders, and no atomic per invocation.
+        var rays = n_rays;
         if s > 0u {
-            color += framebuffer[pixel_ix].xyz;
+            let prev = framebuffer[pixel_ix];
+            color += prev.xyz;
+            rays += bitcast<u32>(prev.w);
         }
         if s + 1u == n_samples && !is_finite3(color) {
             atomicAdd(&status.n_nan, 1u);
@@ -206,8 +211,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if n_bvh_overflow != 0u {
             atomicAdd(&status.n_bvh_overflow, n_bvh_overflow);
         }
-        atomicAdd(&status.n_rays, n_rays);
-        framebuffer[pixel_ix] = vec4<f32>(color, 1.0);
+        framebuffer[pixel_ix] = vec4<f32>(color, bitcast<f32>(rays));
 #ifdef HAS_AOV
         // Hit and shadow of the first sample; the deepest ray and the mean cut weight of all.
         let shadow_share = select(-1.0, f32(aov_visible) / f32(max(aov_lit, 1u)), aov_lit > 0u);

@@ -40,7 +40,6 @@ pub struct Status {
     pub n_nan: u32,
     pub n_stack_overflow: u32,
     pub n_depth_cap: u32,
-    pub n_rays: u32,
     pub n_cutoff: u32,
     pub n_bvh_overflow: u32,
 }
@@ -201,7 +200,7 @@ mod tests {
                 offset_scale
             }
         );
-        check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_rays, n_cutoff, n_bvh_overflow });
+        check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_cutoff, n_bvh_overflow });
         check!(m, l, Material { color, kind, ka, kd, ks, shininess, reflect, ior, texture_ix, _pad0 });
         check!(m, l, Light { position, _pad0, radiance, _pad1 });
         check!(m, l, Sphere { center, radius, material_ix, _pad0, _pad1, _pad2 });

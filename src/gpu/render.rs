@@ -406,6 +406,7 @@ impl Kernel {
                 let dst = &mut image.pixels[(y0 * width) as usize..((y0 + band_height) * width) as usize];
                 for (d, s) in dst.iter_mut().zip(texels) {
                     *d = [s[0], s[1], s[2]];
+                    stats.n_rays += s[3].to_bits() as u64;
                 }
             }
             frame_read.unmap();
@@ -423,7 +424,6 @@ impl Kernel {
                 stats.n_nan += s.n_nan as u64;
                 stats.n_stack_overflow += s.n_stack_overflow as u64;
                 stats.n_depth_cap += s.n_depth_cap as u64;
-                stats.n_rays += s.n_rays as u64;
                 stats.n_cutoff += s.n_cutoff as u64;
                 stats.n_bvh_overflow += s.n_bvh_overflow as u64;
             }
