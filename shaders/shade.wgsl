@@ -70,7 +70,9 @@ fn surface_uv(surf: Surface) -> vec2<f32> {
 #ifdef HAS_SPHERES
     if surf.prim_ix < n_spheres {
         let d = surf.n;
-        return vec2<f32>(0.5 + atan2(d.z, d.x) / (2.0 * PI), 0.5 - asin(clamp(d.y, -1.0, 1.0)) / PI);
+        // The polar angle from atan2, not asin(y): asin is ill-conditioned at the poles, and
+        // lavapipe's f32 asin there moved the globe's converging grid lines by a texel.
+        return vec2<f32>(0.5 + atan2(d.z, d.x) / (2.0 * PI), atan2(length(d.xz), d.y) / PI);
     }
 #endif
 #ifdef HAS_TRIANGLES

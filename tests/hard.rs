@@ -19,25 +19,11 @@ fn against_reference(name: &str) -> Comparison {
     compare(&c.image, &g.image).unwrap()
 }
 
-/// The default criterion: 99.9% of pixels within 2/255 of f64, FLIP mean ≤ 0.01. Five cases
-/// get a wider share, with the reason: f32 against f64 flips which side of a silhouette or of a
-/// Fresnel split a ray takes, and glass multiplies each flip over the ray tree.
-fn allowed_over_2(name: &str) -> f64 {
-    match name {
-        // 49 glass spheres seen through each other: measured 1.0%.
-        "glass_grid" => 0.015,
-        // Glass in glass and touching glass spheres: measured 0.49%.
-        "nested_glass" => 0.008,
-        // The globe's dark grid lines are one texel wide: a 1e-7 change of u moves them; measured 0.35%.
-        "globe_seam_pole" => 0.005,
-        // The refracted checker edges seen through the rim, where TIR starts: measured 0.32%.
-        "glass_tir" => 0.005,
-        // Along the terminator N·L crosses 0 and shadow rays graze neighbouring facets: f32 flips
-        // 8 of 6912 pixels (0.12%).
-        "shadow_terminator" => 0.002,
-        _ => 0.001,
-    }
-}
+/// The criterion for every case: at most 0.1% of pixels more than 2/255 from f64, FLIP mean
+/// ≤ 0.01. (The glass cases once needed up to 1.5%: the f64 twin offset spawned rays by f64
+/// ulps where the GPU offsets by f32 ulps, so the two traced different rays through the glass;
+/// the globe's pole needed 0.5% until its latitude came from atan2 instead of asin.)
+const ALLOWED_OVER_2: f64 = 0.001;
 
 #[test]
 fn every_hard_case_against_the_f64_reference() {
@@ -51,7 +37,7 @@ fn every_hard_case_against_the_f64_reference() {
     for name in &names {
         let c = against_reference(name);
         report.push(format!("{name}: {}", c.to_json()));
-        if c.over_2 > allowed_over_2(name) || c.flip_mean > 0.01 {
+        if c.over_2 > ALLOWED_OVER_2 || c.flip_mean > 0.01 {
             failed.push(name.clone());
         }
     }

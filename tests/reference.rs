@@ -19,10 +19,10 @@ fn gpu_matches_the_f64_reference_on_every_committed_scene() {
         assert_eq!(cpu_out.stats.n_nan, 0, "{name}: the reference has non-finite pixels");
         let c = gpurt::compare::compare(&cpu_out.image, &gpu_out.image).unwrap();
         report.push(format!("{name}: {}", c.to_json()));
-        // Tolerance: f32 against f64 flips hit/miss on silhouette and shadow-edge pixels, and
-        // recursive reflection and refraction repeat each flip; textures are stored as halves on
-        // the GPU. Measured at most 0.094% of pixels over 2/255 (showcase) and FLIP mean 0.0013.
-        assert!(c.over_2 <= 0.002, "{name}: {:.3}% of pixels differ by more than 2/255\n{}", c.over_2 * 100.0, report.join("\n"));
+        // Tolerance, the hard cases' criterion: at most 0.1% of pixels over 2/255. Both trace the
+        // same rays (same samples, offsets and ray tree), so what is left is f32 arithmetic and
+        // half-float texels: measured max 1/255 and FLIP mean ≤ 0.0009 on every scene.
+        assert!(c.over_2 <= 0.001, "{name}: {:.3}% of pixels differ by more than 2/255\n{}", c.over_2 * 100.0, report.join("\n"));
         assert!(c.flip_mean <= 0.005, "{name}: FLIP mean {}\n{}", c.flip_mean, report.join("\n"));
         // The two count the same ray tree, up to the rays of flipped pixels.
         let (g, r) = (gpu_out.stats.n_rays as f64, cpu_out.stats.n_rays as f64);
@@ -41,7 +41,7 @@ fn many_samples_of_a_mesh_scene_match_the_reference() {
     scene.render.height = 36;
     scene.render.samples = 64;
     let c = gpurt::compare::compare(&gpurt::cpu::render(&scene).image, &render(ctx, &scene).image).unwrap();
-    assert!(c.over_2 <= 0.002, "{}", c.to_json());
+    assert!(c.over_2 <= 0.001, "{}", c.to_json());
 }
 
 #[test]

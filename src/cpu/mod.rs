@@ -102,17 +102,24 @@ struct Counters {
     aov_primary: bool,
 }
 
-/// Twin of `offset_ray` (shade.wgsl) for f64: 256 ulps of f64, with the same small-value escape
-/// (relative to the scene's size `scale`) shrunk to f64's precision.
+/// Twin of `offset_ray` (shade.wgsl): the same displacement, 256 ulps of each coordinate's f32
+/// value along n (or the same fixed step near zero), so both renderers trace the same spawned
+/// rays and their difference is arithmetic precision alone, not two different offsets.
 fn offset_ray(p: DVec3, n: DVec3, scale: f64) -> DVec3 {
     let off = |p: f64, n: f64| -> f64 {
         if p.abs() < scale / 32.0 {
-            return p + n * (scale / 65536.0) * f64::EPSILON / f32::EPSILON as f64;
+            return p + n * (scale / 65536.0);
         }
-        let of_i = (256.0 * n) as i64;
-        f64::from_bits((p.to_bits() as i64 + if p < 0.0 { -of_i } else { of_i }) as u64)
+        let of_i = (256.0 * n) as i32;
+        p + of_i as f64 * ulp_f32(p)
     };
     DVec3::new(off(p.x, n.x), off(p.y, n.y), off(p.z, n.z))
+}
+
+/// The spacing of f32 values around `v` (its unit in the last place), for |v| in f32's normal range.
+fn ulp_f32(v: f64) -> f64 {
+    let bits = (v.abs() as f32).to_bits() & 0x7f80_0000;
+    f32::from_bits(bits) as f64 * f32::EPSILON as f64
 }
 
 /// Twin of `hash_u32` (trace.wgsl).
@@ -429,7 +436,7 @@ impl<'a> Reference<'a> {
             let d = surf.n;
             return DVec2::new(
                 0.5 + d.z.atan2(d.x) / (2.0 * std::f64::consts::PI),
-                0.5 - d.y.clamp(-1.0, 1.0).asin() / std::f64::consts::PI,
+                d.x.hypot(d.z).atan2(d.y) / std::f64::consts::PI,
             );
         }
         if surf.prim_ix >= self.n_flat() {
