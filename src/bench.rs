@@ -1,6 +1,7 @@
 //! `gpurt bench`: the showcase's whole-command and trace times (medians), side by side with POV-Ray.
 
 use anyhow::{bail, Context};
+use gpurt::scene::DEFAULT_CUTOFF;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -476,7 +477,7 @@ struct SweepPoint {
 /// Sweeps samples per pixel, depth cap and throughput cut-off on the showcase and three hard
 /// cases; for each setting the median GPU trace time and the error against the f64
 /// render of the same settings and against a converged f64 reference (64 spp, depth 10, no
-/// cut-off). Medians of 5 renders (3 for slow settings). Writes a Markdown table, a CSV and a plot (log time against log FLIP, Pareto front).
+/// cut-off); the defaults' standing on the front. Medians of 5 renders (3 for slow settings). Writes a Markdown table, a CSV and a plot (log time against log FLIP, Pareto front).
 pub fn sweep(out_dir: &Path, size: (u32, u32)) -> anyhow::Result<()> {
     use gpurt::gpu::{GpuContext, Kernel};
     std::fs::create_dir_all(out_dir)?;
@@ -499,7 +500,7 @@ pub fn sweep(out_dir: &Path, size: (u32, u32)) -> anyhow::Result<()> {
         let reference = gpurt::cpu::render(&converged).image;
         for spp in [1, 4, 16, 64] {
             for depth in [1, 2, 4, 10] {
-                for cutoff in [0.0, 1e-3, 1e-2] {
+                for cutoff in [0.0, 1e-3, DEFAULT_CUTOFF, 1e-2] {
                     let mut scene = base.clone();
                     scene.render.samples = spp;
                     scene.render.max_depth = depth;
@@ -529,8 +530,10 @@ pub fn sweep(out_dir: &Path, size: (u32, u32)) -> anyhow::Result<()> {
                         rmse_converged: b.rmse,
                     };
                     eprintln!(
-                        "{name} spp {spp} depth {depth} cutoff {cutoff}: {:.2} ms, FLIP {:.5}",
-                        p.trace_ms, p.flip_converged
+                        "{name} spp {spp} depth {depth} cutoff {}: {:.2} ms, FLIP {:.5}",
+                        cutoff_name(cutoff),
+                        p.trace_ms,
+                        p.flip_converged
                     );
                     points.push(p);
                 }
@@ -568,13 +571,37 @@ pub fn sweep(out_dir: &Path, size: (u32, u32)) -> anyhow::Result<()> {
             p.scene,
             p.spp,
             p.depth,
-            p.cutoff,
+            cutoff_name(p.cutoff),
             p.trace_ms,
             p.flip_same,
             p.flip_converged,
             p.rmse_converged,
             if front { "*" } else { "" }
         ));
+    }
+    // The defaults' standing: one line per scene, naming what dominates them if anything does.
+    md.push_str(&format!("\nDefaults (spp 1, depth {}, cut-off 1/255):\n\n", gpurt::scene::MAX_DEPTH));
+    for p in points.iter().filter(|p| p.spp == 1 && p.depth == gpurt::scene::MAX_DEPTH && p.cutoff == DEFAULT_CUTOFF) {
+        let better: Vec<String> = points
+            .iter()
+            .filter(|q| {
+                q.scene == p.scene && q.trace_ms <= p.trace_ms && q.flip_converged <= p.flip_converged && !std::ptr::eq(*q, p)
+            })
+            .map(|q| {
+                format!(
+                    "spp {} depth {} cut-off {} ({:.2} ms, {:.5})",
+                    q.spp,
+                    q.depth,
+                    cutoff_name(q.cutoff),
+                    q.trace_ms,
+                    q.flip_converged
+                )
+            })
+            .collect();
+        md.push_str(&match better.is_empty() {
+            true => format!("- {}: on the front ({:.2} ms, FLIP {:.5})\n", p.scene, p.trace_ms, p.flip_converged),
+            false => format!("- {}: dominated by {}\n", p.scene, better.join("; ")),
+        });
     }
     let decades = |v: &mut dyn Iterator<Item = f64>| {
         let l: Vec<f64> = v.map(f64::log10).collect();
@@ -595,6 +622,15 @@ pub fn sweep(out_dir: &Path, size: (u32, u32)) -> anyhow::Result<()> {
     plot(&points, &on_front, &out_dir.join("speed_vs_error.png"))?;
     println!("wrote {}/speed_vs_error.{{md,csv,png}}", out_dir.display());
     Ok(())
+}
+
+/// A cut-off as the report prints it: the default by its name.
+fn cutoff_name(cutoff: f64) -> String {
+    if cutoff == DEFAULT_CUTOFF {
+        "1/255".into()
+    } else {
+        cutoff.to_string()
+    }
 }
 
 fn put(img: &mut image::RgbImage, x: i64, y: i64, c: [u8; 3]) {

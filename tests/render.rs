@@ -200,8 +200,13 @@ fn throughput_cutoff_trades_rays_for_bounded_error() {
     let mut scene = gpurt::scene::showcase().unwrap();
     scene.render.width = 160;
     scene.render.height = 120;
+    assert_eq!(scene.render.cutoff, gpurt::scene::DEFAULT_CUTOFF);
+    let default = render(ctx, &scene);
+    assert!(default.stats.n_cutoff > 0, "the default cut-off (1/255) drops the faintest rays");
+    scene.render.cutoff = 0.0;
     let exact = render(ctx, &scene);
     assert_eq!(exact.stats.n_cutoff, 0, "cut-off 0 traces every ray");
+    assert!(exact.stats.n_rays > default.stats.n_rays);
     scene.render.cutoff = 0.01;
     let cut = render(ctx, &scene);
     assert!(cut.stats.n_cutoff > 0 && cut.stats.n_rays < exact.stats.n_rays, "{:?} vs {:?}", cut.stats, exact.stats);

@@ -79,10 +79,15 @@ impl Default for RenderSettings {
             max_depth: MAX_DEPTH,
             background: DVec3::new(0.05, 0.05, 0.1),
             ambient: 0.1,
-            cutoff: 0.0,
+            cutoff: DEFAULT_CUTOFF,
         }
     }
 }
+
+/// The default throughput cut-off, POV-Ray's default `adc_bailout`: a cut ray changes its pixel by
+/// at most 1/255 of the radiance it could have brought back. Measured on the speed-against-error
+/// front (reports/speed_vs_error.md); where exact was 2.8-11x slower for no visible gain.
+pub const DEFAULT_CUTOFF: f64 = 1.0 / 255.0;
 
 /// The deepest reflection/refraction a scene may ask for; the WGSL stack is sized from it.
 pub const MAX_DEPTH: u32 = 10;
