@@ -1,6 +1,6 @@
 //! A bounding volume hierarchy over every primitive (spheres, polygons, triangles): binned SAH on
 //! the host, flattened so that an interior node's children are adjacent (left, left + 1), and
-//! packed for the GPU into inner nodes that carry their children's boxes quantized to 8 bits.
+//! packed for the GPU into inner nodes that carry their children's boxes quantized to 16 bits.
 
 use super::types::{BvhNode, BVH_LEAF, BVH_LEAF_COUNT_SHIFT, BVH_LEAF_FIRST_MASK, BVH_NO_LINK};
 use glam::DVec3;
