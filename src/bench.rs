@@ -472,6 +472,7 @@ struct SweepPoint {
     flip_same: f64,
     flip_converged: f64,
     rmse_converged: f64,
+    rays: u64,
 }
 
 /// Sweeps samples per pixel, depth cap and throughput cut-off on the showcase and three hard
@@ -509,10 +510,12 @@ pub fn sweep(out_dir: &Path, size: (u32, u32)) -> anyhow::Result<()> {
                     let kernel = Kernel::new(&ctx, &gpurt::shader::ShaderSource::Embedded, &enc).map_err(gpurt::Error::from)?;
                     let mut times = Vec::new();
                     let mut image = None;
+                    let mut rays = 0;
                     // Five renders, or three where one takes over half a second.
                     while times.len() < 3 || (times.len() < 5 && times[0] < 500.0) {
                         let out = kernel.render(&ctx, &enc, &mut |_, _| {}).map_err(gpurt::Error::from)?;
                         times.push(out.trace_time.as_secs_f64() * 1e3);
+                        rays = out.stats.n_rays;
                         image = Some(out.image);
                     }
                     let image = image.context("no render")?;
@@ -528,6 +531,7 @@ pub fn sweep(out_dir: &Path, size: (u32, u32)) -> anyhow::Result<()> {
                         flip_same: a.flip_mean,
                         flip_converged: b.flip_mean,
                         rmse_converged: b.rmse,
+                        rays,
                     };
                     eprintln!(
                         "{name} spp {spp} depth {depth} cutoff {}: {:.2} ms, FLIP {:.5}",
@@ -540,22 +544,24 @@ pub fn sweep(out_dir: &Path, size: (u32, u32)) -> anyhow::Result<()> {
             }
         }
     }
-    // Pareto front per scene: no other point is both faster and more accurate.
-    let on_front = |p: &SweepPoint| {
-        !points.iter().any(|q| {
-            q.scene == p.scene
-                && q.trace_ms <= p.trace_ms
-                && q.flip_converged <= p.flip_converged
-                && (q.trace_ms < p.trace_ms || q.flip_converged < p.flip_converged)
-        })
+    // Pareto front per scene: no other point is both faster and more accurate. Two settings that
+    // trace the same rays to the same errors (a cut-off no ray falls under) are the same work, so
+    // their timer noise decides nothing.
+    let dominates = |q: &SweepPoint, p: &SweepPoint| {
+        q.scene == p.scene
+            && q.trace_ms <= p.trace_ms
+            && q.flip_converged <= p.flip_converged
+            && (q.trace_ms < p.trace_ms || q.flip_converged < p.flip_converged)
+            && !(q.rays == p.rays && q.flip_converged == p.flip_converged && q.flip_same == p.flip_same)
     };
+    let on_front = |p: &SweepPoint| !points.iter().any(|q| dominates(q, p));
     let mut csv =
-        String::from("scene,spp,max_depth,cutoff,trace_ms,flip_vs_same_f64,flip_vs_converged,rmse_vs_converged,pareto\n");
+        String::from("scene,spp,max_depth,cutoff,trace_ms,rays,flip_vs_same_f64,flip_vs_converged,rmse_vs_converged,pareto\n");
     let mut md = format!(
         "# Speed against error\n\nDevice: {}. Image {}x{}; trace time = median of 5 GPU renders (3 where one takes over 0.5 s; GPU timestamps); error = FLIP mean of the GPU \
          image against (a) the f64 reference with the same settings and (b) a converged f64 reference (64 spp, depth 10, no cut-off). \
          Made by `gpurt bench --sweep`. `*` = on the scene's Pareto front (no setting both faster and more accurate).\n\n\
-         | scene | spp | depth | cut-off | trace (ms) | FLIP vs same f64 | FLIP vs converged | RMSE vs converged | front |\n|---|---:|---:|---:|---:|---:|---:|---:|:-:|\n",
+         | scene | spp | depth | cut-off | trace (ms) | rays | FLIP vs same f64 | FLIP vs converged | RMSE vs converged | front |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|:-:|\n",
         gpurt::gpu::describe(&ctx.info),
         size.0,
         size.1
@@ -563,16 +569,17 @@ pub fn sweep(out_dir: &Path, size: (u32, u32)) -> anyhow::Result<()> {
     for p in &points {
         let front = on_front(p);
         csv.push_str(&format!(
-            "{},{},{},{},{:.4},{:.6},{:.6},{:.6e},{}\n",
-            p.scene, p.spp, p.depth, p.cutoff, p.trace_ms, p.flip_same, p.flip_converged, p.rmse_converged, front
+            "{},{},{},{},{:.4},{},{:.6},{:.6},{:.6e},{}\n",
+            p.scene, p.spp, p.depth, p.cutoff, p.trace_ms, p.rays, p.flip_same, p.flip_converged, p.rmse_converged, front
         ));
         md.push_str(&format!(
-            "| {} | {} | {} | {} | {:.2} | {:.5} | {:.5} | {:.2e} | {} |\n",
+            "| {} | {} | {} | {} | {:.2} | {} | {:.5} | {:.5} | {:.2e} | {} |\n",
             p.scene,
             p.spp,
             p.depth,
             cutoff_name(p.cutoff),
             p.trace_ms,
+            p.rays,
             p.flip_same,
             p.flip_converged,
             p.rmse_converged,
@@ -584,9 +591,7 @@ pub fn sweep(out_dir: &Path, size: (u32, u32)) -> anyhow::Result<()> {
     for p in points.iter().filter(|p| p.spp == 1 && p.depth == gpurt::scene::MAX_DEPTH && p.cutoff == DEFAULT_CUTOFF) {
         let better: Vec<String> = points
             .iter()
-            .filter(|q| {
-                q.scene == p.scene && q.trace_ms <= p.trace_ms && q.flip_converged <= p.flip_converged && !std::ptr::eq(*q, p)
-            })
+            .filter(|q| dominates(q, p))
             .map(|q| {
                 format!(
                     "spp {} depth {} cut-off {} ({:.2} ms, {:.5})",
