@@ -13,12 +13,16 @@ const POLYGON_RECT: u32 = 1u;
 const POLYGON_AFFINE_UV: u32 = 2u;
 const INF: f32 = 3.4028235e38;
 const BVH_STACK_SIZE: u32 = 64u;
-// A child link names an inner node by index, or a leaf: BVH_LEAF | (count - 1) << 27 | first prim.
+// A child link names an inner node by index, or a leaf: BVH_LEAF | count << 27 | first prim.
 const BVH_LEAF: u32 = 0x80000000u;
 const BVH_LEAF_COUNT_SHIFT: u32 = 27u;
 const BVH_LEAF_FIRST_MASK: u32 = 0x07ffffffu;
-// The absent second child of a root that is itself a leaf.
-const BVH_NO_LINK: u32 = 0xffffffffu;
+const BVH_MAX_LEAF: u32 = 7u;
+// BvhNode.frame.w above the exponent bytes: which children are leaves, and their counts.
+const BVH_LEFT_LEAF: u32 = 0x01000000u;
+const BVH_RIGHT_LEAF: u32 = 0x02000000u;
+const BVH_COUNT_L_SHIFT: u32 = 26u;
+const BVH_COUNT_R_SHIFT: u32 = 29u;
 const PI: f32 = 3.14159265358979;
 
 // Scene specialisation: the host sets these per scene and render settings, so loops over
@@ -138,16 +142,17 @@ struct TriShade {
     _pad3: vec2<f32>,
 }
 
-// An inner BVH node holding its two children's boxes, quantized to 16 bits per plane on a grid
-// of 2^exp steps from an origin: frame = (origin bits x, y, z, biased exponent bytes x | y << 8 |
-// z << 16); left/right = (per axis lo | hi << 16, link). Every dequantized plane origin + q * 2^exp
-// is exact in f32 and the boxes contain the children's f32 bounds. Three vec4 members because
-// lavapipe loads storage one member per SIMD lane at a time: a visit costs three such loads
-// where separate f32 boxes and counts cost six.
+// An inner BVH node holding its two children's boxes, quantized to 8 bits per plane on a grid of
+// 2^exp steps from an origin: frame = (origin bits x, y, z; exponent bytes x | y << 8 | z << 16
+// and the leaf flags and counts above them); q = (per axis lo_l | hi_l << 8 | lo_r << 16 |
+// hi_r << 24; first). Every dequantized plane origin + q * 2^exp is exact in f32 and the boxes
+// contain the children's f32 bounds. Nodes are in depth-first order, so a node's first inner
+// child is the next node and `first` names the other child (an inner node or a leaf's first
+// primitive; two leaves' primitives are adjacent). Two vec4 members because lavapipe loads
+// storage one member per SIMD lane at a time: a visit costs two such loads.
 struct BvhNode {
     frame: vec4<u32>,
-    left: vec4<u32>,
-    right: vec4<u32>,
+    q: vec4<u32>,
 }
 
 struct TextureInfo {

@@ -215,21 +215,30 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
         while (link & BVH_LEAF) == 0u {
             let node = bvh_nodes[link];
             let o = bitcast<vec3<f32>>(node.frame.xyz);
-            let step = bitcast<vec3<f32>>(((vec3<u32>(node.frame.w) >> vec3<u32>(0u, 8u, 16u)) & vec3<u32>(255u)) << vec3<u32>(23u));
-            let low = vec3<u32>(0xffffu);
-            let high = vec3<u32>(16u);
-            let t_l = slab(o + vec3<f32>(node.left.xyz & low) * step, o + vec3<f32>(node.left.xyz >> high) * step, ray.origin, inv, flat, best.t);
-            let t_r = select(
-                slab(o + vec3<f32>(node.right.xyz & low) * step, o + vec3<f32>(node.right.xyz >> high) * step, ray.origin, inv, flat, best.t),
-                INF,
-                node.right.w == BVH_NO_LINK
+            let flags = node.frame.w;
+            let step = bitcast<vec3<f32>>(((vec3<u32>(flags) >> vec3<u32>(0u, 8u, 16u)) & vec3<u32>(255u)) << vec3<u32>(23u));
+            let q = node.q.xyz;
+            let byte = vec3<u32>(255u);
+            let t_l = slab(o + vec3<f32>(q & byte) * step, o + vec3<f32>((q >> vec3<u32>(8u)) & byte) * step, ray.origin, inv, flat, best.t);
+            let t_r = slab(o + vec3<f32>((q >> vec3<u32>(16u)) & byte) * step, o + vec3<f32>(q >> vec3<u32>(24u)) * step, ray.origin, inv, flat, best.t);
+            // The children's links (twin: child_links in src/encode/bvh.rs).
+            let count_l = (flags >> BVH_COUNT_L_SHIFT) & 7u;
+            let count_r = (flags >> BVH_COUNT_R_SHIFT) & 7u;
+            let left_leaf = (flags & BVH_LEFT_LEAF) != 0u;
+            let right_leaf = (flags & BVH_RIGHT_LEAF) != 0u;
+            let first = node.q.w;
+            let link_l = select(link + 1u, BVH_LEAF | (count_l << BVH_LEAF_COUNT_SHIFT) | first, left_leaf);
+            let link_r = select(
+                select(first, link + 1u, left_leaf),
+                BVH_LEAF | (count_r << BVH_LEAF_COUNT_SHIFT) | (first + select(0u, count_l, left_leaf)),
+                right_leaf
             );
             if t_l < INF || t_r < INF {
                 let left_first = t_l <= t_r;
-                link = select(node.right.w, node.left.w, left_first);
+                link = select(link_r, link_l, left_first);
                 if t_l < INF && t_r < INF {
                     if n_stack < BVH_STACK_SIZE {
-                        stack[n_stack] = select(node.left.w, node.right.w, left_first);
+                        stack[n_stack] = select(link_l, link_r, left_first);
                         n_stack += 1u;
                     } else {
                         n_bvh_overflow += 1u;
@@ -244,7 +253,7 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
             }
         }
         let first = link & BVH_LEAF_FIRST_MASK;
-        let count = ((link >> BVH_LEAF_COUNT_SHIFT) & 15u) + 1u;
+        let count = (link >> BVH_LEAF_COUNT_SHIFT) & 15u;
         for (var k = 0u; k < count; k++) {
             test_prim(bvh_prims[first + k], ray, sh, &best);
         }

@@ -1,8 +1,11 @@
 //! A bounding volume hierarchy over every primitive (spheres, polygons, triangles): binned SAH on
 //! the host, flattened so that an interior node's children are adjacent (left, left + 1), and
-//! packed for the GPU into inner nodes that carry their children's boxes quantized to 16 bits.
+//! packed for the GPU into inner nodes that carry their children's boxes quantized to 8 bits.
 
-use super::types::{BvhNode, BVH_LEAF, BVH_LEAF_COUNT_SHIFT, BVH_LEAF_FIRST_MASK, BVH_NO_LINK};
+use super::types::{
+    BvhNode, BVH_COUNT_L_SHIFT, BVH_COUNT_R_SHIFT, BVH_LEAF, BVH_LEAF_COUNT_SHIFT, BVH_LEAF_FIRST_MASK, BVH_LEFT_LEAF,
+    BVH_MAX_LEAF, BVH_RIGHT_LEAF,
+};
 use glam::DVec3;
 
 /// A primitive's bounds, in camera-relative f64.
@@ -113,8 +116,8 @@ pub fn build(bounds: &[Bounds]) -> Bvh {
         // or when all centroids coincide.
         let leaf_cost = node_bounds.area() * n as f64;
         let split = match best {
-            Some((cost, axis, pos)) if n > MAX_LEAF && (cost < leaf_cost || n > 16) => Some((axis, pos)),
-            _ if n > 16 => Some((extent.max_position(), cbounds.center()[extent.max_position()])),
+            Some((cost, axis, pos)) if n > MAX_LEAF && (cost < leaf_cost || n > BVH_MAX_LEAF as usize) => Some((axis, pos)),
+            _ if n > BVH_MAX_LEAF as usize => Some((extent.max_position(), cbounds.center()[extent.max_position()])),
             _ => None,
         };
         let Some((axis, pos)) = split else {
@@ -158,48 +161,73 @@ pub fn f32_up(v: f64) -> f32 {
     }
 }
 
-/// The GPU form of `bvh`: its inner nodes in order (node 0 is the root; a root that is a leaf
-/// becomes one node with that leaf and no second child), each with both children's boxes.
-/// Why quantized: lavapipe loads storage buffers one 32-bit word per SIMD lane at a time, so
-/// the loads per node visit set the traversal's speed: three vec4 loads where f32 boxes took six.
+/// The GPU form of `bvh`: its inner nodes in depth-first order, each with both children's
+/// boxes and a leaf's primitive range in place of a leaf child, so a visit is two vec4 loads
+/// (lavapipe loads storage one struct member per SIMD lane at a time: loads per visit set the
+/// traversal's speed). The first inner child of a node is the next node, which leaves one
+/// `first` field to say where the rest is (`child_links` decodes it). A root that is a leaf
+/// becomes one node with that leaf and an empty one.
 pub fn pack(bvh: &Bvh) -> Vec<BvhNode> {
     let Some(root) = bvh.nodes.first() else {
         return Vec::new();
     };
-    let mut gpu_ix = vec![u32::MAX; bvh.nodes.len()];
-    let inner: Vec<usize> = (0..bvh.nodes.len()).filter(|&i| bvh.nodes[i].count == 0).collect();
-    for (k, &i) in inner.iter().enumerate() {
-        gpu_ix[i] = k as u32;
-    }
-    let link = |i: usize| {
-        let n = bvh.nodes[i];
-        if n.count > 0 {
-            BVH_LEAF | (n.count - 1) << BVH_LEAF_COUNT_SHIFT | (n.first & BVH_LEAF_FIRST_MASK)
-        } else {
-            gpu_ix[i]
-        }
-    };
     if root.count > 0 {
-        return vec![quantize(root.bounds, root.bounds, link(0), None)];
+        return vec![encode_node((root.bounds, Some(root.count)), (root.bounds, Some(0)), root.first)];
     }
-    inner
+    // Preorder with the left child popped first: a node's first inner child follows it.
+    let mut gpu_ix = vec![u32::MAX; bvh.nodes.len()];
+    let mut order = Vec::new();
+    let mut stack = vec![0usize];
+    while let Some(i) = stack.pop() {
+        gpu_ix[i] = order.len() as u32;
+        order.push(i);
+        let first = bvh.nodes[i].first as usize;
+        for c in [first + 1, first] {
+            if bvh.nodes[c].count == 0 {
+                stack.push(c);
+            }
+        }
+    }
+    order
         .iter()
         .map(|&i| {
-            let (l, r) = (bvh.nodes[i].first as usize, bvh.nodes[i].first as usize + 1);
-            quantize(bvh.nodes[l].bounds, bvh.nodes[r].bounds, link(l), Some((bvh.nodes[r].bounds, link(r))))
+            let (l, r) = (bvh.nodes[bvh.nodes[i].first as usize], bvh.nodes[bvh.nodes[i].first as usize + 1]);
+            let first = match (l.count > 0, r.count > 0) {
+                (false, false) => gpu_ix[bvh.nodes[i].first as usize + 1],
+                (false, true) => r.first,
+                (true, _) => l.first,
+            };
+            let child = |n: Node| (n.bounds, (n.count > 0).then_some(n.count));
+            encode_node(child(l), child(r), first)
         })
         .collect()
 }
 
-/// One node over child boxes `l` (and `r`, when there is a second child), each first rounded
-/// outwards to f32. Per axis the grid step 2^e is at least two f32 ulps of the node's largest
-/// coordinate and the origin a multiple of it, so origin + q * 2^e is an f32 for every q in
-/// 0..=65535 and the GPU's dequantized planes are exact, FMA or not.
-fn quantize(l: Bounds, r_box: Bounds, link_l: u32, r: Option<(Bounds, u32)>) -> BvhNode {
+/// Twin of the link decode in `bvh_trace` (intersect.wgsl): the links of node `node_ix`'s
+/// children, each an inner node's index or BVH_LEAF | count << BVH_LEAF_COUNT_SHIFT | first prim.
+pub fn child_links(node_ix: u32, node: &BvhNode) -> [u32; 2] {
+    let flags = node.frame[3];
+    let first = node.q[3];
+    let leaf = |count: u32, first: u32| BVH_LEAF | count << BVH_LEAF_COUNT_SHIFT | first;
+    let count_l = (flags >> BVH_COUNT_L_SHIFT) & 7;
+    let count_r = (flags >> BVH_COUNT_R_SHIFT) & 7;
+    match (flags & BVH_LEFT_LEAF != 0, flags & BVH_RIGHT_LEAF != 0) {
+        (false, false) => [node_ix + 1, first],
+        (false, true) => [node_ix + 1, leaf(count_r, first)],
+        (true, false) => [leaf(count_l, first), node_ix + 1],
+        (true, true) => [leaf(count_l, first), leaf(count_r, first + count_l)],
+    }
+}
+
+/// One node over children `l` and `r`, each a box and, for a leaf, its primitive count (boxes
+/// first rounded outwards to f32, 8-bit planes). Per
+/// axis the grid step 2^e is at least two f32 ulps of the node's largest coordinate and the
+/// origin a multiple of it, so origin + q * 2^e is an f32 for every q in 0..=255 and the GPU's
+/// dequantized planes are exact, FMA or not.
+fn encode_node(l: (Bounds, Option<u32>), r: (Bounds, Option<u32>), first: u32) -> BvhNode {
     let round = |b: Bounds| (b.lo.to_array().map(|v| f32_down(v) as f64), b.hi.to_array().map(|v| f32_up(v) as f64));
-    let (l_lo, l_hi) = round(l);
-    let (r_lo, r_hi) = round(if r.is_some() { r_box } else { l });
-    let mut node = BvhNode { frame: [0; 4], left: [0, 0, 0, link_l], right: [0, 0, 0, r.map_or(BVH_NO_LINK, |(_, k)| k)] };
+    let ((l_lo, l_hi), (r_lo, r_hi)) = (round(l.0), round(r.0));
+    let mut node = BvhNode { frame: [0; 4], q: [0, 0, 0, first & BVH_LEAF_FIRST_MASK] };
     for k in 0..3 {
         let (lo, hi) = (l_lo[k].min(r_lo[k]), l_hi[k].max(r_hi[k]));
         let mag = lo.abs().max(hi.abs());
@@ -218,24 +246,28 @@ fn quantize(l: Bounds, r_box: Bounds, link_l: u32, r: Option<(Bounds, u32)>) -> 
         let q_hi = |v: f64| ((v - origin) / step).ceil().clamp(0.0, QUANT_MAX) as u32;
         node.frame[k] = (origin as f32).to_bits();
         node.frame[3] |= ((e + 127) as u32) << (8 * k);
-        node.left[k] = q_lo(l_lo[k]) | q_hi(l_hi[k]) << 16;
-        node.right[k] = q_lo(r_lo[k]) | q_hi(r_hi[k]) << 16;
+        node.q[k] = q_lo(l_lo[k]) | q_hi(l_hi[k]) << 8 | q_lo(r_lo[k]) << 16 | q_hi(r_hi[k]) << 24;
+    }
+    if let Some(count) = l.1 {
+        node.frame[3] |= BVH_LEFT_LEAF | count << BVH_COUNT_L_SHIFT;
+    }
+    if let Some(count) = r.1 {
+        node.frame[3] |= BVH_RIGHT_LEAF | count << BVH_COUNT_R_SHIFT;
     }
     node
 }
 
-/// Grid steps per node extent (16-bit planes).
-const QUANT_MAX: f64 = 65535.0;
+/// Grid steps per node extent (8-bit planes).
+const QUANT_MAX: f64 = 255.0;
 
 /// The f32 boxes the GPU decodes from `node` (twin of the decode in `bvh_trace`, intersect.wgsl):
 /// ([lo_l, hi_l], [lo_r, hi_r]).
 pub fn dequantize(node: &BvhNode) -> [[[f32; 3]; 2]; 2] {
-    let plane = |k: usize, q: u32| {
+    let plane = |k: usize, byte: u32| {
         let step = f32::from_bits(((node.frame[3] >> (8 * k)) & 255) << 23);
-        f32::from_bits(node.frame[k]) + q as f32 * step
+        f32::from_bits(node.frame[k]) + ((node.q[k] >> (8 * byte)) & 255) as f32 * step
     };
-    let child = |qs: &[u32; 4]| [0, 1].map(|side| std::array::from_fn(|k| plane(k, (qs[k] >> (16 * side)) & 0xffff)));
-    [child(&node.left), child(&node.right)]
+    [[0, 1], [2, 3]].map(|[lo, hi]| [std::array::from_fn(|k| plane(k, lo)), std::array::from_fn(|k| plane(k, hi))])
 }
 
 /// Moves the items satisfying `pred` to the front; returns how many there are.
@@ -269,7 +301,7 @@ mod tests {
             let node = bvh.nodes[ix];
             assert!(node.bounds.lo.cmpge(parent.lo).all() && node.bounds.hi.cmple(parent.hi).all());
             if node.count > 0 {
-                assert!(node.count as usize <= 16);
+                assert!(node.count <= BVH_MAX_LEAF);
                 for &p in &bvh.prims[node.first as usize..(node.first + node.count) as usize] {
                     seen[p as usize] += 1;
                     let b = bounds[p as usize];
@@ -285,7 +317,7 @@ mod tests {
     }
 
     /// Every child's box decodes (in f32, as the GPU does) to a box holding its f32 bounds, the
-    /// decoded planes are exact, and the links name the right nodes and leaves.
+    /// decoded planes are exact, and the decoded links name the right nodes and leaves.
     #[test]
     fn packed_nodes_contain_their_children() {
         let mut bounds = Vec::new();
@@ -303,7 +335,7 @@ mod tests {
         while let Some((tree_ix, gpu_ix)) = stack.pop() {
             let (node, g) = (bvh.nodes[tree_ix], &gpu[gpu_ix as usize]);
             let boxes = dequantize(g);
-            for (c, link) in [(0usize, g.left[3]), (1, g.right[3])] {
+            for (c, link) in child_links(gpu_ix, g).into_iter().enumerate() {
                 let child = bvh.nodes[node.first as usize + c];
                 let [lo, hi] = boxes[c];
                 for k in 0..3 {
@@ -312,19 +344,17 @@ mod tests {
                         "node {tree_ix} child {c} axis {k}"
                     );
                     let step = 2f64.powi(((g.frame[3] >> (8 * k)) & 255) as i32 - 127);
-                    let q = [g.left[k], g.right[k]][c];
                     let origin = f32::from_bits(g.frame[k]) as f64;
-                    assert_eq!(
-                        (lo[k] as f64, hi[k] as f64),
-                        (origin + (q & 0xffff) as f64 * step, origin + (q >> 16) as f64 * step)
-                    );
+                    let plane = |byte: usize| origin + ((g.q[k] >> (8 * byte)) & 255) as f64 * step;
+                    assert_eq!((lo[k] as f64, hi[k] as f64), (plane(2 * c), plane(2 * c + 1)));
                 }
                 if child.count > 0 {
                     leaves += 1;
                     assert_eq!(link & BVH_LEAF, BVH_LEAF);
                     assert_eq!(link & BVH_LEAF_FIRST_MASK, child.first);
-                    assert_eq!(((link >> BVH_LEAF_COUNT_SHIFT) & 15) + 1, child.count);
+                    assert_eq!((link >> BVH_LEAF_COUNT_SHIFT) & 15, child.count);
                 } else {
+                    assert_eq!(link & BVH_LEAF, 0);
                     stack.push((node.first as usize + c, link));
                 }
             }
@@ -334,11 +364,11 @@ mod tests {
     }
 
     #[test]
-    fn a_leaf_root_packs_into_one_node_without_a_second_child() {
+    fn a_leaf_root_packs_into_one_node_with_an_empty_second_leaf() {
         let bvh = build(&[Bounds { lo: DVec3::splat(-1.0), hi: DVec3::splat(2.5) }]);
         let gpu = pack(&bvh);
         assert_eq!(gpu.len(), 1);
-        assert_eq!((gpu[0].left[3], gpu[0].right[3]), (BVH_LEAF, BVH_NO_LINK));
+        assert_eq!(child_links(0, &gpu[0]), [BVH_LEAF | 1 << BVH_LEAF_COUNT_SHIFT, BVH_LEAF | 1]);
         assert_eq!(dequantize(&gpu[0])[0], [[-1.0; 3], [2.5; 3]]);
     }
 

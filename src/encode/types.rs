@@ -13,7 +13,11 @@ pub const BVH_STACK_SIZE: u32 = 64;
 pub const BVH_LEAF: u32 = 1 << 31;
 pub const BVH_LEAF_COUNT_SHIFT: u32 = 27;
 pub const BVH_LEAF_FIRST_MASK: u32 = (1 << BVH_LEAF_COUNT_SHIFT) - 1;
-pub const BVH_NO_LINK: u32 = u32::MAX;
+pub const BVH_MAX_LEAF: u32 = 7;
+pub const BVH_LEFT_LEAF: u32 = 1 << 24;
+pub const BVH_RIGHT_LEAF: u32 = 1 << 25;
+pub const BVH_COUNT_L_SHIFT: u32 = 26;
+pub const BVH_COUNT_R_SHIFT: u32 = 29;
 pub const POLYGON_RECT: u32 = 1;
 pub const POLYGON_AFFINE_UV: u32 = 2;
 
@@ -132,11 +136,11 @@ pub struct TriShade {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct BvhNode {
-    /// Grid origin (f32 bits) x, y, z and the biased exponent bytes of the grid steps.
+    /// Grid origin (f32 bits) x, y, z; then the biased exponent bytes of the grid steps x | y << 8
+    /// | z << 16 with the children's leaf flags and counts above them (`BVH_*_LEAF`, `BVH_COUNT_*`).
     pub frame: [u32; 4],
-    /// Per axis (lo | hi << 16) of the left child's box, then the left child's link.
-    pub left: [u32; 4],
-    pub right: [u32; 4],
+    /// Per axis the box planes lo_l | hi_l << 8 | lo_r << 16 | hi_r << 24; then `first`.
+    pub q: [u32; 4],
 }
 
 #[repr(C)]
@@ -209,7 +213,7 @@ mod tests {
         check!(m, l, TextureInfo { offset, width, height, _pad0 });
         check!(m, l, Triangle { v0, material_ix, v1, _pad0, v2, _pad1 });
         check!(m, l, TriShade { n0, _pad0, n1, _pad1, n2, _pad2, uv01, uv2, _pad3 });
-        check!(m, l, BvhNode { frame, left, right });
+        check!(m, l, BvhNode { frame, q });
     }
 
     #[test]
@@ -237,7 +241,11 @@ mod tests {
         assert_eq!(value("BVH_LEAF"), BVH_LEAF);
         assert_eq!(value("BVH_LEAF_COUNT_SHIFT"), BVH_LEAF_COUNT_SHIFT);
         assert_eq!(value("BVH_LEAF_FIRST_MASK"), BVH_LEAF_FIRST_MASK);
-        assert_eq!(value("BVH_NO_LINK"), BVH_NO_LINK);
+        assert_eq!(value("BVH_MAX_LEAF"), BVH_MAX_LEAF);
+        assert_eq!(value("BVH_LEFT_LEAF"), BVH_LEFT_LEAF);
+        assert_eq!(value("BVH_RIGHT_LEAF"), BVH_RIGHT_LEAF);
+        assert_eq!(value("BVH_COUNT_L_SHIFT"), BVH_COUNT_L_SHIFT);
+        assert_eq!(value("BVH_COUNT_R_SHIFT"), BVH_COUNT_R_SHIFT);
         assert_eq!(value("POLYGON_RECT"), POLYGON_RECT);
         assert_eq!(value("POLYGON_AFFINE_UV"), POLYGON_AFFINE_UV);
     }
