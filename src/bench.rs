@@ -348,7 +348,8 @@ fn icosphere_obj(levels: u32) -> String {
 /// models when ../shared/models is there. Each mesh is timed twice: lit (primary and shadow
 /// rays, Phong) and bare (no light: the camera rays' closest hits only, the work Embree's
 /// `rtcIntersect` does), and beside the bare time Embree's on the same rays
-/// (tools/embree_compare.py, when python3 with embreex is installed), in the same run.
+/// (tools/embree_compare.py, when python3 with embreex is installed), in the same run, the three
+/// taken in turn each round.
 fn mesh_scaling(args: &BenchArgs) -> anyhow::Result<()> {
     let dir = tempfile::tempdir().context("creating a scratch folder")?;
     let mut models: Vec<(String, PathBuf, f64)> = Vec::new();
@@ -382,9 +383,9 @@ fn mesh_scaling(args: &BenchArgs) -> anyhow::Result<()> {
     println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for (name, path, scale) in &models {
         let file = path.display().to_string();
-        let mut row = Vec::new();
-        for light in ["[[lights]]\nposition = [-3.0, 4.0, -4.0]\n", ""] {
-            let scene = dir.path().join("mesh.toml");
+        let mut scenes = Vec::new();
+        for (kind, light) in [("lit", "[[lights]]\nposition = [-3.0, 4.0, -4.0]\n"), ("bare", "")] {
+            let scene = dir.path().join(format!("{kind}.toml"));
             std::fs::write(
                 &scene,
                 format!(
@@ -392,31 +393,39 @@ fn mesh_scaling(args: &BenchArgs) -> anyhow::Result<()> {
                      [materials.m]\ntype = \"phong\"\ncolor = [0.8, 0.7, 0.6]\n[[meshes]]\nfile = {file:?}\nmaterial = \"m\"\nscale = {scale}\n"
                 ),
             )?;
-            row.push(time_mesh(&exe, args, name, &scene, &dir.path().join("mesh.png"))?);
+            scenes.push(scene);
+        }
+        // Round-robin, so host noise falls on gpurt and Embree alike.
+        let (mut lit, mut bare, mut embree_rates) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..args.runs {
+            lit.push(render_mesh(&exe, args, name, &scenes[0], &dir.path().join("mesh.png"))?);
+            bare.push(render_mesh(&exe, args, name, &scenes[1], &dir.path().join("mesh.png"))?);
+            if has_embree {
+                embree_rates.push(embree_mrays(embree, path, *scale)?);
+            }
         }
         let tris: usize = std::fs::read_to_string(path)?
             .lines()
             .filter(|l| l.starts_with("f "))
             .map(|l| l.split_whitespace().count() - 3)
             .sum();
-        let (lit, bare) = (&row[0], &row[1]);
-        let bare_rate = bare.rays / bare.trace_ms / 1e3;
-        let embree_rate = if has_embree { embree_mrays(embree, path, *scale)? } else { f64::NAN };
+        let med = |v: &[MeshTiming], f: fn(&MeshTiming) -> f64| median(v.iter().map(f).collect());
+        let (lit_ms, bare_ms) = (med(&lit, |t| t.trace_ms), med(&bare, |t| t.trace_ms));
+        let (lit_rays, bare_rays) = (lit[0].rays, bare[0].rays);
+        let bare_rate = bare_rays / bare_ms / 1e3;
+        let embree_rate = if has_embree { median(embree_rates) } else { f64::NAN };
         println!(
-            "| {name} | {tris} | {:.0} | {} | {:.1} | {} | {:.2} | {:.1} | {bare_rate:.2} | {embree_rate:.2} | {:.1} |",
-            lit.build_ms,
-            lit.nodes,
-            lit.trace_ms,
-            lit.rays,
-            lit.rays / lit.trace_ms / 1e3,
-            bare.trace_ms,
+            "| {name} | {tris} | {:.0} | {} | {lit_ms:.1} | {lit_rays} | {:.2} | {bare_ms:.1} | {bare_rate:.2} | {embree_rate:.2} | {:.1} |",
+            med(&lit, |t| t.build_ms),
+            lit[0].nodes,
+            lit_rays / lit_ms / 1e3,
             embree_rate / bare_rate
         );
     }
     Ok(())
 }
 
-/// Medians of one mesh scene's renders.
+/// One mesh render's numbers.
 struct MeshTiming {
     build_ms: f64,
     trace_ms: f64,
@@ -424,28 +433,25 @@ struct MeshTiming {
     nodes: f64,
 }
 
-fn time_mesh(exe: &Path, args: &BenchArgs, name: &str, scene: &Path, out: &Path) -> anyhow::Result<MeshTiming> {
-    let (mut build, mut trace) = (Vec::new(), Vec::new());
-    let (mut rays, mut nodes) = (0.0, 0.0);
-    for _ in 0..args.runs {
-        let output = Command::new(exe)
-            .arg("render")
-            .arg(scene)
-            .args(["--quiet", "--stats-json", "--width", &args.width.to_string(), "--height", &args.height.to_string(), "-o"])
-            .arg(out)
-            .output()
-            .context("running gpurt render")?;
-        if !output.status.success() {
-            bail!("{name}: {}", String::from_utf8_lossy(&output.stderr));
-        }
-        let json = String::from_utf8_lossy(&output.stdout).to_string();
-        let num = |k: &str| json_field(&json, k).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
-        build.push(num("bvh_build_s") * 1e3);
-        trace.push(num("trace_s") * 1e3);
-        rays = num("rays");
-        nodes = num("bvh_nodes");
+fn render_mesh(exe: &Path, args: &BenchArgs, name: &str, scene: &Path, out: &Path) -> anyhow::Result<MeshTiming> {
+    let output = Command::new(exe)
+        .arg("render")
+        .arg(scene)
+        .args(["--quiet", "--stats-json", "--width", &args.width.to_string(), "--height", &args.height.to_string(), "-o"])
+        .arg(out)
+        .output()
+        .context("running gpurt render")?;
+    if !output.status.success() {
+        bail!("{name}: {}", String::from_utf8_lossy(&output.stderr));
     }
-    Ok(MeshTiming { build_ms: median(build), trace_ms: median(trace), rays, nodes })
+    let json = String::from_utf8_lossy(&output.stdout).to_string();
+    let num = |k: &str| json_field(&json, k).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
+    Ok(MeshTiming {
+        build_ms: num("bvh_build_s") * 1e3,
+        trace_ms: num("trace_s") * 1e3,
+        rays: num("rays"),
+        nodes: num("bvh_nodes"),
+    })
 }
 
 /// Embree's closest-hit rate on the bench camera's rays (median of 7 runs), in Mrays/s.
