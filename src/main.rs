@@ -62,6 +62,7 @@ pub struct Settings {
     max_depth: Option<u32>,
     /// Throughput cut-off in [0, 1): secondary rays weighing less are not traced (return the
     /// background); each cut ray changes its pixel by at most weight × the largest radiance.
+    /// Default: the scene's, else 1/255 (POV-Ray's adc_bailout); 0 traces every ray.
     #[arg(long, value_parser = parse_cutoff)]
     cutoff: Option<f64>,
 }
