@@ -107,3 +107,23 @@ fn hall_of_mirrors_truncation_shrinks_with_the_depth_cap() {
         "a single bounce must visibly truncate the tunnel: {errors:?}"
     );
 }
+
+/// The BVH (quantized nodes at 1e5, 1e-6, a 1e7 floor, a radius-1e4 ground...) finds the hits
+/// the brute-force loop finds, in every hard case.
+#[test]
+fn bvh_and_brute_force_agree_on_every_hard_case() {
+    let Some(ctx) = gpu() else { return };
+    let shaders = gpurt::shader::ShaderSource::Embedded;
+    for name in scene_names("scenes/hard") {
+        let scene = scene_file(&format!("hard/{name}.toml"));
+        let run = |choice| {
+            let enc = gpurt::encode::encode_with(&scene, choice);
+            gpurt::gpu::Kernel::new(ctx, &shaders, &enc).unwrap().render(ctx, &enc, &mut |_, _| {}).unwrap()
+        };
+        let (a, b) = (run(gpurt::encode::BvhChoice::Always), run(gpurt::encode::BvhChoice::Never));
+        assert_eq!(a.stats.n_bvh_overflow, 0, "{name}");
+        // Identical but where a ray meets two primitives at exactly the same t.
+        let differ = a.image.pixels.iter().zip(&b.image.pixels).filter(|(p, q)| p != q).count();
+        assert!(differ <= a.image.pixels.len() / 1000, "{name}: {differ} pixels differ between BVH and brute force");
+    }
+}
