@@ -142,7 +142,7 @@ pub fn build(bounds: &[Bounds]) -> Bvh {
 }
 
 /// The largest f32 not above `v`.
-pub fn f32_down(v: f64) -> f32 {
+fn f32_down(v: f64) -> f32 {
     let f = v as f32;
     if f as f64 > v {
         f.next_down()
@@ -152,7 +152,7 @@ pub fn f32_down(v: f64) -> f32 {
 }
 
 /// The smallest f32 not below `v`.
-pub fn f32_up(v: f64) -> f32 {
+fn f32_up(v: f64) -> f32 {
     let f = v as f32;
     if (f as f64) < v {
         f.next_up()
@@ -191,9 +191,10 @@ pub fn pack(bvh: &Bvh) -> Vec<BvhNode> {
     order
         .iter()
         .map(|&i| {
-            let (l, r) = (bvh.nodes[bvh.nodes[i].first as usize], bvh.nodes[bvh.nodes[i].first as usize + 1]);
+            let left = bvh.nodes[i].first as usize;
+            let (l, r) = (bvh.nodes[left], bvh.nodes[left + 1]);
             let first = match (l.count > 0, r.count > 0) {
-                (false, false) => gpu_ix[bvh.nodes[i].first as usize + 1],
+                (false, false) => gpu_ix[left + 1],
                 (false, true) => r.first,
                 (true, _) => l.first,
             };
