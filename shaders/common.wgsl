@@ -61,6 +61,9 @@ struct Status {
     n_depth_cap: atomic<u32>,
     n_cutoff: atomic<u32>,
     n_bvh_overflow: atomic<u32>,
+    // Spawned rays whose weight left [0, 1] in some channel (or a Fresnel factor outside [0, 1]):
+    // energy created, a bug.
+    n_weight_range: atomic<u32>,
 }
 
 struct Material {
@@ -90,6 +93,9 @@ struct Sphere {
     _pad0: u32,
     _pad1: u32,
     _pad2: u32,
+    // Unit quaternion (xyz, w) turning world directions into the sphere's texture frame; read
+    // only for texture coordinates.
+    frame: vec4<f32>,
 }
 
 // A planar polygon: plane through `origin` (its first vertex) with a 2D frame (u_axis, v_axis),
@@ -221,6 +227,7 @@ var<private> n_depth_cap: u32;
 var<private> n_stack_overflow: u32;
 var<private> n_cutoff: u32;
 var<private> n_bvh_overflow: u32;
+var<private> n_weight_range: u32;
 #ifdef HAS_AOV
 var<private> aov_hit: f32;
 var<private> aov_lit: u32;

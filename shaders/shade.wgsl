@@ -65,14 +65,21 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
 }
 
 #ifdef HAS_TEXTURES
+// v rotated by the unit quaternion q.
+fn quat_rotate(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
+    let t = 2.0 * cross(q.xyz, v);
+    return v + q.w * t + cross(q.xyz, t);
+}
+
 // Texture coordinates, computed only for textured materials.
 fn surface_uv(surf: Surface) -> vec2<f32> {
 #ifdef HAS_SPHERES
     if surf.prim_ix < n_spheres {
-        let d = surf.n;
-        // The polar angle from atan2, not asin(y): asin is ill-conditioned at the poles, and
-        // lavapipe's f32 asin there moved the globe's converging grid lines by a texel.
-        return vec2<f32>(0.5 + atan2(d.z, d.x) / (2.0 * PI), atan2(length(d.xz), d.y) / PI);
+        let d = quat_rotate(spheres[surf.prim_ix].frame, surf.n);
+        // Centre column towards -z, seen unmirrored from outside; the polar angle from atan2, not
+        // asin(y): asin is ill-conditioned at the poles, and lavapipe's f32 asin there moved the
+        // globe's converging grid lines by a texel.
+        return vec2<f32>(0.5 + atan2(-d.x, -d.z) / (2.0 * PI), 1.0 - atan2(length(d.xz), d.y) / PI);
     }
 #endif
 #ifdef HAS_TRIANGLES
@@ -108,11 +115,13 @@ fn texel(info: TextureInfo, x: u32, y: u32) -> vec3<f32> {
     return vec3<f32>(unpack2x16float(packed.x), unpack2x16float(packed.y).x);
 }
 
-// Bilinear lookup with repeat wrapping; v = 0 is the image's top row.
+// Bilinear lookup with repeat wrapping; (0, 0) is the image's bottom-left corner and v grows
+// upwards (OBJ's convention), while texels are stored from the top row down.
 fn sample_texture(texture_ix: u32, uv: vec2<f32>) -> vec3<f32> {
     let info = texture_infos[texture_ix];
     let size = vec2<f32>(f32(info.width), f32(info.height));
-    let st = (uv - floor(uv)) * size - 0.5;
+    let down = vec2<f32>(uv.x, -uv.y);
+    let st = (down - floor(down)) * size - 0.5;
     let st0 = floor(st);
     let w = st - st0;
     var ix0 = i32(st0.x);

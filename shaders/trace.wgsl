@@ -1,4 +1,4 @@
-// trace.wgsl — the Whitted kernel: one invocation traces every sample of one pixel of a band.
+// trace.wgsl — the Whitted kernel: one invocation traces one sample (one pass) of one pixel of a band.
 
 #include "common.wgsl"
 #include "intersect.wgsl"
@@ -24,6 +24,10 @@ var<private> n_stack: u32;
 var<private> stack: array<PendingRay, STACK_SIZE>;
 
 fn emit(child: PendingRay) {
+    // Weights are products of factors in [0, 1]: anything else is energy created (or NaN).
+    if !(all(child.weight >= vec3<f32>(0.0)) && all(child.weight <= vec3<f32>(1.0))) {
+        n_weight_range += 1u;
+    }
     let weight = max(child.weight.x, max(child.weight.y, child.weight.z));
     if weight <= 0.0 {
         return;
@@ -79,16 +83,21 @@ fn shade_hit(cur: PendingRay, hit: Hit) {
     let cos_i = -dot(cur.ray.dir, n_f);
 #ifdef HAS_GLASS
     if mat.kind == MATERIAL_GLASS {
+        // Inside or outside (eta, tint) by the geometric normal, where the ray is; Fresnel and
+        // refraction about the shading normal turned to the ray's side (pbrt-v4's |cos θ|), so
+        // an interpolated normal facing away cannot push F above 1.
+        let c = abs(cos_i);
+        let n_t = select(n_f, -n_f, cos_i < 0.0);
         let eta = select(mat.ior, 1.0 / mat.ior, front);
         // cos²(t) = 1 - eta²·sin²(i), arranged so it is exact for eta = 1 and keeps its precision
         // at grazing incidence (no 1 - sin² cancellation).
         let eta2 = eta * eta;
-        let cos2_t = (1.0 - eta2) + eta2 * (cos_i * cos_i);
+        let cos2_t = (1.0 - eta2) + eta2 * (c * c);
         var f = 1.0;
         if cos2_t > 0.0 {
             let cos_t = sqrt(cos2_t);
-            f = fresnel(cos_i, cos_t, eta);
-            let t_dir = normalize(eta * cur.ray.dir + (eta * cos_i - cos_t) * n_f);
+            f = fresnel(c, cos_t, eta);
+            let t_dir = normalize(eta * cur.ray.dir + (eta * c - cos_t) * n_t);
             let tint = select(vec3<f32>(1.0), mat.color, front);
             let refracted = Ray(offset_ray(surf.p, -ng_f), t_dir, hit.prim_ix, front);
             emit(PendingRay(refracted, cur.weight * ((1.0 - f) * tint), cur.depth + 1u));
@@ -210,6 +219,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         if n_bvh_overflow != 0u {
             atomicAdd(&status.n_bvh_overflow, n_bvh_overflow);
+        }
+        if n_weight_range != 0u {
+            atomicAdd(&status.n_weight_range, n_weight_range);
         }
         framebuffer[pixel_ix] = vec4<f32>(color, bitcast<f32>(rays));
 #ifdef HAS_AOV

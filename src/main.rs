@@ -198,6 +198,17 @@ fn save_aovs(aov: &[[f32; 4]], width: u32, height: u32, output: &std::path::Path
     Ok(())
 }
 
+/// The status counters that mean a bug, on the GPU and the CPU path alike.
+fn warn_status(s: &gpurt::gpu::RenderStats) {
+    if s.n_nan > 0 || s.n_stack_overflow > 0 || s.n_bvh_overflow > 0 || s.n_weight_range > 0 {
+        eprintln!(
+            "warning: {} non-finite pixels, {} stack overflows, {} BVH stack overflows, {} ray weights outside [0, 1] \
+             (please report: these indicate a bug)",
+            s.n_nan, s.n_stack_overflow, s.n_bvh_overflow, s.n_weight_range
+        );
+    }
+}
+
 fn render(args: RenderArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let mut scene = gpurt::load_scene(args.scene.as_deref())?;
@@ -209,6 +220,7 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     gpurt::image_io::check_output_path(&output).map_err(gpurt::Error::from)?;
     if args.cpu {
         let out = gpurt::cpu::render(&scene);
+        warn_status(&out.stats);
         gpurt::image_io::save(&out.image, &output).map_err(gpurt::Error::from)?;
         save_aovs(&out.aov, scene.render.width, scene.render.height, &output, &args.aov)?;
         let s = out.stats;
@@ -289,12 +301,7 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         out.trace_time = times[times.len() / 2];
     }
     let s = out.stats;
-    if s.n_nan > 0 || s.n_stack_overflow > 0 || s.n_bvh_overflow > 0 {
-        eprintln!(
-            "warning: {} non-finite pixels, {} stack overflows, {} BVH stack overflows (please report: these indicate a bug)",
-            s.n_nan, s.n_stack_overflow, s.n_bvh_overflow
-        );
-    }
+    warn_status(&s);
     gpurt::image_io::save(&out.image, &output).map_err(gpurt::Error::from)?;
     if let Some(aov) = &out.aov {
         save_aovs(aov, encoded.width, encoded.height, &output, &args.aov)?;
@@ -335,6 +342,7 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
             format!("\"bvh_build_s\":{:.6}", encoded.bvh_build_time.as_secs_f64()),
             format!("\"bvh_nodes\":{}", encoded.bvh_nodes.len()),
             format!("\"bvh_overflow\":{}", s.n_bvh_overflow),
+            format!("\"weight_range\":{}", s.n_weight_range),
             format!("\"adapter\":\"{}\"", describe(&ctx.info).replace('"', "'")),
         ];
         println!("{{{}}}", fields.join(","));

@@ -114,8 +114,12 @@ impl Session<'_> {
             }
         };
         let mut warn = String::new();
-        if out.stats.n_nan > 0 || out.stats.n_stack_overflow > 0 {
-            warn = format!(" ({} non-finite pixels, {} stack overflows)", out.stats.n_nan, out.stats.n_stack_overflow);
+        let st = &out.stats;
+        if st.n_nan > 0 || st.n_stack_overflow > 0 || st.n_weight_range > 0 {
+            warn = format!(
+                " ({} non-finite pixels, {} stack overflows, {} ray weights outside [0, 1])",
+                st.n_nan, st.n_stack_overflow, st.n_weight_range
+            );
         }
         Ok(format!(
             "rendered {} ({what}): reload {}, pipeline {}, render {}, total {}{warn}",

@@ -3,9 +3,10 @@
 
 checker.png: 256x256, 8x8 checks alternating linear 0.9 and 0.15 grey (lit check at the top left).
 globe.png:   512x256 equirectangular globe: ocean, procedural land blobs, white poles above
-             |lat| > 70 deg and dark 30-degree grid lines. Pixel centres map to longitude and
-             latitude the way gpurt's sphere mapping reads them (u = 0.5 + atan2(z, x)/2pi,
-             v = 0.5 - asin(y)/pi, v = 0 at the top row).
+             |lat| > 70 deg and dark 30-degree grid lines. Column centres run from longitude
+             -180 to 180 deg left to right and rows from latitude 90 at the top to -90, as any
+             equirectangular Earth map; gpurt's sphere mapping (u = 0.5 + lon/2pi, v = 0.5 + lat/pi,
+             v = 0 at the bottom row) puts longitude 0 towards -z with east to the viewer's right.
 Colours are given in linear RGB and stored sRGB-encoded, as gpurt expects of 8-bit textures.
 """
 import math

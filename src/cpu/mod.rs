@@ -7,7 +7,7 @@ use crate::encode::{pixel_basis, polygon_frame, prim_bounds, PolygonFrame, BVH_T
 use crate::gpu::RenderStats;
 use crate::image_io::Image;
 use crate::scene::{MaterialKind, Scene};
-use glam::{DVec2, DVec3};
+use glam::{DQuat, DVec2, DVec3};
 use std::time::{Duration, Instant};
 
 const INF: f64 = f64::INFINITY;
@@ -59,6 +59,8 @@ struct Sphere {
     center: DVec3,
     radius: f64,
     material_ix: usize,
+    /// World directions to the texture frame.
+    frame: DQuat,
 }
 
 struct Polygon {
@@ -94,6 +96,7 @@ struct Counters {
     n_depth_cap: u64,
     n_stack_overflow: u64,
     n_cutoff: u64,
+    n_weight_range: u64,
     aov_hit: f64,
     aov_lit: u32,
     aov_visible: u32,
@@ -122,6 +125,13 @@ fn ulp_f32(v: f64) -> f64 {
     f32::from_bits(bits) as f64 * f32::EPSILON as f64
 }
 
+/// Twin of `quat_rotate` (shade.wgsl).
+fn quat_rotate(q: DQuat, v: DVec3) -> DVec3 {
+    let u = DVec3::new(q.x, q.y, q.z);
+    let t = 2.0 * u.cross(v);
+    v + q.w * t + u.cross(t)
+}
+
 /// Twin of `hash_u32` (trace.wgsl).
 fn hash_u32(x: u32) -> u32 {
     let h = x.wrapping_mul(747796405).wrapping_add(2891336453);
@@ -144,7 +154,7 @@ impl<'a> Reference<'a> {
         let spheres = scene
             .spheres
             .iter()
-            .map(|s| Sphere { center: s.center - eye, radius: s.radius, material_ix: s.material_ix })
+            .map(|s| Sphere { center: s.center - eye, radius: s.radius, material_ix: s.material_ix, frame: s.rotation.inverse() })
             .collect();
         let polygons = scene
             .polygons
@@ -433,10 +443,10 @@ impl<'a> Reference<'a> {
     /// Twin of `surface_uv` (shade.wgsl).
     fn surface_uv(&self, surf: &Surface) -> DVec2 {
         if surf.prim_ix < self.n_spheres() {
-            let d = surf.n;
+            let d = quat_rotate(self.spheres[surf.prim_ix as usize].frame, surf.n);
             return DVec2::new(
-                0.5 + d.z.atan2(d.x) / (2.0 * std::f64::consts::PI),
-                d.x.hypot(d.z).atan2(d.y) / std::f64::consts::PI,
+                0.5 + (-d.x).atan2(-d.z) / (2.0 * std::f64::consts::PI),
+                1.0 - d.x.hypot(d.z).atan2(d.y) / std::f64::consts::PI,
             );
         }
         if surf.prim_ix >= self.n_flat() {
@@ -457,7 +467,8 @@ impl<'a> Reference<'a> {
     fn sample_texture(&self, texture_ix: usize, uv: DVec2) -> DVec3 {
         let tex = &self.scene.textures[texture_ix];
         let size = DVec2::new(tex.width as f64, tex.height as f64);
-        let st = (uv - uv.floor()) * size - 0.5;
+        let down = DVec2::new(uv.x, -uv.y);
+        let st = (down - down.floor()) * size - 0.5;
         let st0 = st.floor();
         let w = st - st0;
         let (w_i, h_i) = (tex.width as i64, tex.height as i64);
@@ -534,6 +545,9 @@ impl<'a> Reference<'a> {
     /// Twin of `emit` (trace.wgsl).
     fn emit(&self, tree: &mut Tree, child: PendingRay, counters: &mut Counters) {
         let r = &self.scene.render;
+        if !(child.weight.cmpge(DVec3::ZERO).all() && child.weight.cmple(DVec3::ONE).all()) {
+            counters.n_weight_range += 1;
+        }
         let weight = max3(child.weight);
         if weight <= 0.0 {
             return;
@@ -579,14 +593,16 @@ impl<'a> Reference<'a> {
         }
         let cos_i = -cur.ray.dir.dot(n_f);
         if mat.kind == MaterialKind::Glass {
+            let c = cos_i.abs();
+            let n_t = if cos_i < 0.0 { -n_f } else { n_f };
             let eta = if front { 1.0 / mat.ior } else { mat.ior };
             let eta2 = eta * eta;
-            let cos2_t = (1.0 - eta2) + eta2 * (cos_i * cos_i);
+            let cos2_t = (1.0 - eta2) + eta2 * (c * c);
             let mut f = 1.0;
             if cos2_t > 0.0 {
                 let cos_t = cos2_t.sqrt();
-                f = Self::fresnel(cos_i, cos_t, eta);
-                let t_dir = (eta * cur.ray.dir + (eta * cos_i - cos_t) * n_f).normalize();
+                f = Self::fresnel(c, cos_t, eta);
+                let t_dir = (eta * cur.ray.dir + (eta * c - cos_t) * n_t).normalize();
                 let tint = if front { mat.color } else { DVec3::ONE };
                 let refracted = Ray {
                     origin: offset_ray(surf.p, -ng_f, self.offset_scale),
@@ -726,6 +742,7 @@ pub fn render(scene: &Scene) -> CpuOutput {
         stats.n_depth_cap += c.n_depth_cap;
         stats.n_stack_overflow += c.n_stack_overflow;
         stats.n_cutoff += c.n_cutoff;
+        stats.n_weight_range += c.n_weight_range;
     }
     stats.n_nan = image.pixels.iter().filter(|p| p.iter().any(|c| !c.is_finite())).count() as u64;
     CpuOutput { image, aov, stats, time: start.elapsed() }

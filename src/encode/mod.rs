@@ -270,6 +270,7 @@ pub fn encode_with(scene: &Scene, bvh_choice: BvhChoice) -> Encoded {
             _pad0: 0,
             _pad1: 0,
             _pad2: 0,
+            frame: s.rotation.inverse().as_quat().to_array(),
         })
         .collect::<Vec<_>>();
 

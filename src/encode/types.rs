@@ -46,6 +46,7 @@ pub struct Status {
     pub n_depth_cap: u32,
     pub n_cutoff: u32,
     pub n_bvh_overflow: u32,
+    pub n_weight_range: u32,
 }
 
 #[repr(C)]
@@ -81,6 +82,8 @@ pub struct Sphere {
     pub _pad0: u32,
     pub _pad1: u32,
     pub _pad2: u32,
+    /// Unit quaternion (x, y, z, w) from world directions to the texture frame.
+    pub frame: [f32; 4],
 }
 
 #[repr(C)]
@@ -204,10 +207,10 @@ mod tests {
                 offset_scale
             }
         );
-        check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_cutoff, n_bvh_overflow });
+        check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_cutoff, n_bvh_overflow, n_weight_range });
         check!(m, l, Material { color, kind, ka, kd, ks, shininess, reflect, ior, texture_ix, _pad0 });
         check!(m, l, Light { position, _pad0, radiance, _pad1 });
-        check!(m, l, Sphere { center, radius, material_ix, _pad0, _pad1, _pad2 });
+        check!(m, l, Sphere { center, radius, material_ix, _pad0, _pad1, _pad2, frame });
         check!(m, l, Polygon { origin, material_ix, normal, first_tri_ix, u_axis, n_tris, v_axis, flags, bbox });
         check!(m, l, PolyTri { l0, l1, l2, uv01, uv2, _pad0 });
         check!(m, l, TextureInfo { offset, width, height, _pad0 });

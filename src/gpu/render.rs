@@ -35,6 +35,8 @@ pub struct RenderStats {
     pub n_rays: u64,
     pub n_cutoff: u64,
     pub n_bvh_overflow: u64,
+    /// Spawned rays whose weight left [0, 1] (energy created: a bug).
+    pub n_weight_range: u64,
 }
 
 pub struct RenderOutput {
@@ -426,6 +428,7 @@ impl Kernel {
                 stats.n_depth_cap += s.n_depth_cap as u64;
                 stats.n_cutoff += s.n_cutoff as u64;
                 stats.n_bvh_overflow += s.n_bvh_overflow as u64;
+                stats.n_weight_range += s.n_weight_range as u64;
             }
             status_read.unmap();
             match &timer {

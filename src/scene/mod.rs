@@ -7,7 +7,7 @@ mod polygon;
 
 pub use parse::{load_file, parse, showcase, Assets, SHOWCASE_ASSETS, SHOWCASE_TOML};
 
-use glam::{DVec2, DVec3};
+use glam::{DQuat, DVec2, DVec3};
 use std::fmt;
 
 #[derive(Debug, Clone, PartialEq)]
@@ -136,6 +136,14 @@ pub struct Sphere {
     pub center: DVec3,
     pub radius: f64,
     pub material_ix: usize,
+    /// The texture frame's orientation in the world (`rotate`, degrees about x, then y, then z).
+    pub rotation: DQuat,
+}
+
+/// Rotation by `degrees` about x, then y, then z (meshes' and spheres' `rotate`).
+pub fn rotation_xyz(degrees: DVec3) -> glam::DMat3 {
+    let r = degrees * (std::f64::consts::PI / 180.0);
+    glam::DMat3::from_rotation_z(r.z) * glam::DMat3::from_rotation_y(r.y) * glam::DMat3::from_rotation_x(r.x)
 }
 
 /// A planar simple polygon with its triangulation (indices into `vertices`, counter-clockwise

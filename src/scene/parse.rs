@@ -97,6 +97,7 @@ struct RawSphere {
     center: S<[f64; 3]>,
     radius: S<f64>,
     material: S<String>,
+    rotate: Option<S<[f64; 3]>>,
 }
 
 #[derive(Deserialize)]
@@ -363,7 +364,12 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         if !(radius.is_finite() && radius > 0.0) {
             return Err(ctx.err(s.radius.span(), format!("`spheres[{i}].radius` must be positive and finite, got {radius}")));
         }
-        spheres.push(Sphere { center, radius, material_ix: material_ix(&s.material)? });
+        let rotate = match &s.rotate {
+            Some(r) => ctx.vec3(r, &format!("spheres[{i}].rotate"))?,
+            None => DVec3::ZERO,
+        };
+        let rotation = if rotate == DVec3::ZERO { DQuat::IDENTITY } else { DQuat::from_mat3(&rotation_xyz(rotate)).normalize() };
+        spheres.push(Sphere { center, radius, material_ix: material_ix(&s.material)?, rotation });
     }
 
     let mut polygons = Vec::new();
@@ -502,10 +508,17 @@ fn build_material(ctx: &Ctx, name: &str, m: &S<RawMaterial>, textures: &[&str]) 
         MaterialKind::Mirror => DVec3::new(0.9, 0.9, 0.9),
         _ => DVec3::ONE,
     };
+    let color = ctx.color(&r.color, &format!("{field}.color"), default_color)?;
+    if let (Some(c), true) = (&r.color, kind != MaterialKind::Phong && color.max_element() > 1.0) {
+        return Err(ctx.err(
+            c.span(),
+            format!("`{field}.color` of a {} material is a reflectance and must be at most 1, got {:?}", r.kind.get_ref(), c.get_ref()),
+        ));
+    }
     Ok(Material {
         name: name.to_string(),
         kind,
-        color: ctx.color(&r.color, &format!("{field}.color"), default_color)?,
+        color,
         texture_ix,
         ka: ctx.non_negative(&r.ka, &format!("{field}.ka"), 1.0)?,
         kd: ctx.non_negative(&r.kd, &format!("{field}.kd"), 0.8)?,

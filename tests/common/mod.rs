@@ -54,6 +54,7 @@ pub fn render(ctx: &GpuContext, scene: &Scene) -> RenderOutput {
     let out = gpurt::render(ctx, scene, &ShaderSource::Embedded).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(out.stats.n_nan, 0, "non-finite pixels");
     assert_eq!(out.stats.n_stack_overflow, 0, "stack overflows");
+    assert_eq!(out.stats.n_weight_range, 0, "ray weights outside [0, 1]");
     out
 }
 
