@@ -1,7 +1,7 @@
 //! `[[meshes]]`: OBJ files placed in the scene (scale, then rotate x, y, z, then translate), with
 //! their MTL materials mapped onto gpurt's model.
 
-use super::obj::{load_obj, MtlMaterial};
+use super::obj::{load_obj, MtlMaterial, ObjTriangle};
 use super::parse::{decode_texture, Assets, RawMesh, RawScale};
 use super::{Material, MaterialKind, Scene, SceneError, Triangle};
 use glam::{DMat3, DVec2, DVec3};
@@ -61,9 +61,7 @@ fn transform(raw: &RawMesh, field: &str, err: &dyn Fn(Range<usize>, String) -> S
         Some(t) => finite3(t, "translate")?,
         None => DVec3::ZERO,
     };
-    let r = rotate * (std::f64::consts::PI / 180.0);
-    let rot = DMat3::from_rotation_z(r.z) * DMat3::from_rotation_y(r.y) * DMat3::from_rotation_x(r.x);
-    Ok((rot * DMat3::from_diagonal(scale), translate))
+    Ok((super::rotation_xyz(rotate) * DMat3::from_diagonal(scale), translate))
 }
 
 pub(super) fn add_mesh(
@@ -85,6 +83,19 @@ pub(super) fn add_mesh(
     scene.mesh_files.extend(obj.materials.iter().filter_map(|m| m.map_kd.clone()));
     let (linear, translate) = transform(raw, &field, err)?;
     let normal_matrix = linear.inverse().transpose();
+    // A mirroring transform reverses every winding: listing the corners the other way round keeps
+    // the winding normal (and so inside and outside) pointing out of the transformed mesh.
+    let corners: [usize; 3] = if linear.determinant() < 0.0 { [0, 2, 1] } else { [0, 1, 2] };
+    let triangles: Vec<ObjTriangle> = obj
+        .triangles
+        .iter()
+        .map(|t| ObjTriangle {
+            position: corners.map(|k| t.position[k]),
+            uv: corners.map(|k| t.uv[k]),
+            normal: corners.map(|k| t.normal[k]),
+            material: t.material,
+        })
+        .collect();
 
     // Materials: the override, else one scene material per MTL material used, else a default.
     let mut mtl_ix: Vec<usize> = Vec::new();
@@ -107,7 +118,7 @@ pub(super) fn add_mesh(
             mtl_ix.push(scene.materials.len() - 1);
         }
     }
-    let needs_default = material_override.is_none() && obj.triangles.iter().any(|t| t.material.is_none());
+    let needs_default = material_override.is_none() && triangles.iter().any(|t| t.material.is_none());
     let default_ix = if needs_default {
         scene.materials.push(map_mtl(&MtlMaterial::default(), format!("{file}:default"), None));
         Some(scene.materials.len() - 1)
@@ -117,11 +128,11 @@ pub(super) fn add_mesh(
 
     let positions: Vec<DVec3> = obj.positions.iter().map(|p| linear * *p + translate).collect();
     let smooth = raw.smooth.unwrap_or(true);
-    let has_file_normals = obj.triangles.iter().all(|t| t.normal.iter().all(Option::is_some));
+    let has_file_normals = triangles.iter().all(|t| t.normal.iter().all(Option::is_some));
     // Area-weighted vertex normals where the file gives none.
     let mut computed = vec![DVec3::ZERO; positions.len()];
     if smooth && !has_file_normals {
-        for t in &obj.triangles {
+        for t in &triangles {
             let [a, b, c] = t.position.map(|i| positions[i]);
             let n = (b - a).cross(c - a);
             for i in t.position {
@@ -130,7 +141,7 @@ pub(super) fn add_mesh(
         }
     }
     let (mut degenerate, mut unmapped) = (0usize, 0usize);
-    for t in &obj.triangles {
+    for t in &triangles {
         let v = t.position.map(|i| positions[i]);
         let ng = (v[1] - v[0]).cross(v[2] - v[0]);
         if ng.length().is_nan() || ng.length() <= 0.0 {
