@@ -24,6 +24,9 @@ const BVH_RIGHT_LEAF: u32 = 0x02000000u;
 const BVH_COUNT_L_SHIFT: u32 = 26u;
 const BVH_COUNT_R_SHIFT: u32 = 29u;
 const PI: f32 = 3.14159265358979;
+// Spawned rays start this many times a hit's error magnitude (`Surface.err`) off the surface:
+// 2^-18, sixteen times the few f32 roundings (2^-22 relative each) that place a hit point.
+const OFFSET_ERR: f32 = 3.814697265625e-6;
 
 // Scene specialisation: the host sets these per scene and render settings, so loops over
 // primitives and lights have constant trip counts and unused features fold away.
@@ -50,9 +53,7 @@ struct Params {
     // The sample this dispatch traces: one dispatch per sample keeps each invocation's work to
     // one ray tree (lavapipe caps the loop iterations of an invocation at 65535).
     sample_ix: u32,
-    // min(1, scene extent): shrinks the fixed offsets of `offset_ray` for scenes smaller than a
-    // unit, so a scene scaled by 1e-6 renders like the unscaled one.
-    offset_scale: f32,
+    _pad0: u32,
 }
 
 struct Status {

@@ -10,16 +10,16 @@ struct Surface {
     material_ix: u32,
     // Position in a polygon's 2D frame.
     local: vec2<f32>,
+    // Per coordinate, the sum of the magnitudes of the terms `p` was computed from: its rounding
+    // error is a few f32 ulps of this (pbrt-v4's per-intersection error bounds).
+    err: vec3<f32>,
 }
 
-// Moves a spawned ray's origin off the surface by a few ulps along n, scale-aware
-// (Wächter & Binder, Ray Tracing Gems ch. 6); near zero, where ulps vanish, by a fixed distance
-// relative to the scene's size (`offset_scale`).
-fn offset_ray(p: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
-    let of_i = vec3<i32>(256.0 * n);
-    let p_i = bitcast<vec3<f32>>(bitcast<vec3<i32>>(p) + select(of_i, -of_i, p < vec3<f32>(0.0)));
-    let s = params.offset_scale;
-    return select(p_i, p + (s / 65536.0) * n, abs(p) < vec3<f32>(s / 32.0));
+// Moves a spawned ray's origin off the surface along n by OFFSET_ERR times the hit's own error
+// magnitude projected on n: the offset follows the hit and its primitive, not the scene, so one
+// scene can hold a 1e-4 sphere on a 1e4 floor lit from far away.
+fn offset_ray(p: vec3<f32>, n: vec3<f32>, err: vec3<f32>) -> vec3<f32> {
+    return p + (OFFSET_ERR * dot(abs(n), err)) * n;
 }
 
 fn surface_at(ray: Ray, hit: Hit) -> Surface {
@@ -34,6 +34,7 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
         surf.ns = n;
         // Re-projecting onto the sphere removes the error the ray parameter carries.
         surf.p = s.center + s.radius * n;
+        surf.err = abs(s.center) + s.radius * abs(n);
         surf.material_ix = s.material_ix;
         return surf;
     }
@@ -43,6 +44,7 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
         let poly = polygons[hit.prim_ix - n_spheres];
         // On the plane by construction, whatever error the ray parameter carries.
         surf.p = poly.origin + hit.local.x * poly.u_axis + hit.local.y * poly.v_axis;
+        surf.err = abs(poly.origin) + abs(hit.local.x * poly.u_axis) + abs(hit.local.y * poly.v_axis);
         surf.n = poly.normal;
         surf.ns = poly.normal;
         surf.material_ix = poly.material_ix;
@@ -56,6 +58,7 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
     let b0 = 1.0 - hit.local.x - hit.local.y;
     // From the barycentrics: on the triangle's plane, whatever error the ray parameter carries.
     surf.p = b0 * tri.v0 + hit.local.x * tri.v1 + hit.local.y * tri.v2;
+    surf.err = abs(b0 * tri.v0) + abs(hit.local.x * tri.v1) + abs(hit.local.y * tri.v2);
     surf.n = normalize(cross(tri.v1 - tri.v0, tri.v2 - tri.v0));
     let ns = b0 * shade.n0 + hit.local.x * shade.n1 + hit.local.y * shade.n2;
     surf.ns = select(surf.n, normalize(ns), dot(ns, ns) > 0.0);
@@ -157,7 +160,7 @@ fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, vi
     let base = material_color(mat, surf);
     var c = mat.ka * base * params.ambient;
 #ifdef HAS_LIGHTS
-    let shadow_origin = offset_ray(surf.p, ng_f);
+    let shadow_origin = offset_ray(surf.p, ng_f, surf.err);
     for (var li = 0u; li < n_lights; li++) {
         let light = lights[li];
         let to_light = light.position - surf.p;

@@ -99,14 +99,14 @@ fn shade_hit(cur: PendingRay, hit: Hit) {
             f = fresnel(c, cos_t, eta);
             let t_dir = normalize(eta * cur.ray.dir + (eta * c - cos_t) * n_t);
             let tint = select(vec3<f32>(1.0), mat.color, front);
-            let refracted = Ray(offset_ray(surf.p, -ng_f), t_dir, hit.prim_ix, front);
+            let refracted = Ray(offset_ray(surf.p, -ng_f, surf.err), t_dir, hit.prim_ix, front);
             emit(PendingRay(refracted, cur.weight * ((1.0 - f) * tint), cur.depth + 1u));
         }
         reflect_weight = cur.weight * f;
     }
 #endif
     let r_dir = cur.ray.dir + (2.0 * cos_i) * n_f;
-    let reflected = Ray(offset_ray(surf.p, ng_f), r_dir, hit.prim_ix, !front);
+    let reflected = Ray(offset_ray(surf.p, ng_f, surf.err), r_dir, hit.prim_ix, !front);
     emit(PendingRay(reflected, reflect_weight, cur.depth + 1u));
 #endif
 }

@@ -53,6 +53,7 @@ struct Surface {
     prim_ix: u32,
     material_ix: usize,
     local: DVec2,
+    err: DVec3,
 }
 
 struct Sphere {
@@ -86,7 +87,7 @@ pub struct Reference<'a> {
     lights: Vec<(DVec3, DVec3)>,
     basis: [DVec3; 3],
     n_strata: u32,
-    offset_scale: f64,
+    offset_err: f64,
 }
 
 /// Per-invocation counters and diagnostic values (common.wgsl's private variables).
@@ -105,24 +106,26 @@ struct Counters {
     aov_primary: bool,
 }
 
-/// Twin of `offset_ray` (shade.wgsl): the same displacement, 256 ulps of each coordinate's f32
-/// value along n (or the same fixed step near zero), so both renderers trace the same spawned
-/// rays and their difference is arithmetic precision alone, not two different offsets.
-fn offset_ray(p: DVec3, n: DVec3, scale: f64) -> DVec3 {
-    let off = |p: f64, n: f64| -> f64 {
-        if p.abs() < scale / 32.0 {
-            return p + n * (scale / 65536.0);
-        }
-        let of_i = (256.0 * n) as i32;
-        p + of_i as f64 * ulp_f32(p)
-    };
-    DVec3::new(off(p.x, n.x), off(p.y, n.y), off(p.z, n.z))
+/// Twin of `offset_ray` (shade.wgsl): `k` is the GPU's `OFFSET_ERR` for the twin, so both
+/// renderers move spawned rays by the same distance and their difference is arithmetic precision
+/// alone; `OFFSET_ERR_F64` gives offsets sized for f64's own rounding instead.
+fn offset_ray(p: DVec3, n: DVec3, err: DVec3, k: f64) -> DVec3 {
+    p + (k * n.abs().dot(err)) * n
 }
 
-/// The spacing of f32 values around `v` (its unit in the last place), for |v| in f32's normal range.
-fn ulp_f32(v: f64) -> f64 {
-    let bits = (v.abs() as f32).to_bits() & 0x7f80_0000;
-    f32::from_bits(bits) as f64 * f32::EPSILON as f64
+/// Spawned-ray offsets sized for f64 hit points: 16 roundings of 2^-51, as the GPU's
+/// `OFFSET_ERR` (2^-18) is 16 of f32's 2^-22.
+pub const OFFSET_ERR_F64: f64 = 1.0 / (1u64 << 47) as f64;
+
+/// Which spawned-ray offsets the reference uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Offsets {
+    /// The GPU's distances (the twin: same rays, so differences are arithmetic alone).
+    #[default]
+    Gpu,
+    /// Offsets sized for f64 (an independent check of the GPU's offsets: where they were too
+    /// large or too small for a scene, the two images part).
+    F64,
 }
 
 /// Twin of `quat_rotate` (shade.wgsl).
@@ -149,7 +152,7 @@ fn max3(v: DVec3) -> f64 {
 }
 
 impl<'a> Reference<'a> {
-    pub fn new(scene: &'a Scene) -> Self {
+    pub fn new(scene: &'a Scene, offsets: Offsets) -> Self {
         let eye = scene.camera.position;
         let spheres = scene
             .spheres
@@ -159,14 +162,17 @@ impl<'a> Reference<'a> {
         let polygons = scene
             .polygons
             .iter()
-            .map(|p| Polygon {
-                origin: p.vertices[0] - eye,
-                normal: p.normal,
-                u_axis: p.u_axis,
-                v_axis: p.v_axis,
-                material_ix: p.material_ix,
-                frame: polygon_frame(p),
-                uvs: p.triangles.iter().map(|t| t.map(|i| p.uvs[i])).collect(),
+            .map(|p| {
+                let frame = polygon_frame(p, eye);
+                Polygon {
+                    origin: frame.origin,
+                    normal: p.normal,
+                    u_axis: p.u_axis,
+                    v_axis: p.v_axis,
+                    material_ix: p.material_ix,
+                    frame,
+                    uvs: p.triangles.iter().map(|t| t.map(|i| p.uvs[i])).collect(),
+                }
             })
             .collect();
         let lights = scene.lights.iter().map(|l| (l.position - eye, l.color * l.intensity)).collect();
@@ -180,7 +186,10 @@ impl<'a> Reference<'a> {
             bvh,
             lights,
             basis: pixel_basis(scene),
-            offset_scale: crate::encode::offset_scale(scene),
+            offset_err: match offsets {
+                Offsets::Gpu => crate::encode::OFFSET_ERR as f64,
+                Offsets::F64 => OFFSET_ERR_F64,
+            },
             n_strata: (scene.render.samples as f64).sqrt().ceil() as u32,
         }
     }
@@ -411,6 +420,7 @@ impl<'a> Reference<'a> {
                 prim_ix: hit.prim_ix,
                 material_ix: s.material_ix,
                 local: hit.local,
+                err: s.center.abs() + s.radius * n.abs(),
             };
         }
         if hit.prim_ix < self.n_flat() {
@@ -422,6 +432,7 @@ impl<'a> Reference<'a> {
                 prim_ix: hit.prim_ix,
                 material_ix: poly.material_ix,
                 local: hit.local,
+                err: poly.origin.abs() + (hit.local.x * poly.u_axis).abs() + (hit.local.y * poly.v_axis).abs(),
             };
         }
         let tri_ix = (hit.prim_ix - self.n_flat()) as usize;
@@ -437,6 +448,7 @@ impl<'a> Reference<'a> {
             prim_ix: hit.prim_ix,
             material_ix: t.material_ix,
             local: hit.local,
+            err: (b0 * v0).abs() + (hit.local.x * v1).abs() + (hit.local.y * v2).abs(),
         }
     }
 
@@ -504,7 +516,7 @@ impl<'a> Reference<'a> {
         let mat = &self.scene.materials[surf.material_ix];
         let base = self.material_color(surf);
         let mut c = mat.ka * base * self.scene.render.ambient;
-        let shadow_origin = offset_ray(surf.p, ng_f, self.offset_scale);
+        let shadow_origin = offset_ray(surf.p, ng_f, surf.err, self.offset_err);
         for (position, radiance) in &self.lights {
             let to_light = *position - surf.p;
             let dist2 = to_light.dot(to_light);
@@ -605,7 +617,7 @@ impl<'a> Reference<'a> {
                 let t_dir = (eta * cur.ray.dir + (eta * c - cos_t) * n_t).normalize();
                 let tint = if front { mat.color } else { DVec3::ONE };
                 let refracted = Ray {
-                    origin: offset_ray(surf.p, -ng_f, self.offset_scale),
+                    origin: offset_ray(surf.p, -ng_f, surf.err, self.offset_err),
                     dir: t_dir,
                     origin_prim_ix: hit.prim_ix,
                     inward: front,
@@ -620,7 +632,7 @@ impl<'a> Reference<'a> {
         }
         let r_dir = cur.ray.dir + (2.0 * cos_i) * n_f;
         let reflected =
-            Ray { origin: offset_ray(surf.p, ng_f, self.offset_scale), dir: r_dir, origin_prim_ix: hit.prim_ix, inward: !front };
+            Ray { origin: offset_ray(surf.p, ng_f, surf.err, self.offset_err), dir: r_dir, origin_prim_ix: hit.prim_ix, inward: !front };
         self.emit(tree, PendingRay { ray: reflected, weight: reflect_weight, depth: cur.depth + 1 }, counters);
     }
 
@@ -703,8 +715,13 @@ pub struct CpuOutput {
 type Row = (u32, Vec<[f32; 3]>, Vec<[f32; 4]>);
 
 pub fn render(scene: &Scene) -> CpuOutput {
+    render_with(scene, Offsets::Gpu)
+}
+
+/// `render` with a choice of spawned-ray offsets.
+pub fn render_with(scene: &Scene, offsets: Offsets) -> CpuOutput {
     let start = Instant::now();
-    let reference = Reference::new(scene);
+    let reference = Reference::new(scene, offsets);
     let (w, h) = (scene.render.width, scene.render.height);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(h as usize).max(1);
     let mut image = Image::new(w, h);

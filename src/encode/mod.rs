@@ -136,9 +136,13 @@ pub fn pixel_basis(scene: &Scene) -> [DVec3; 3] {
     [p00, du, dv]
 }
 
-/// What the kernel knows of a polygon beyond the scene's description, in f64.
+/// What the kernel knows of a polygon beyond the scene's description, in f64, camera-relative.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PolygonFrame {
+    /// The frame's origin: the point of the polygon's plane nearest the camera, so the plane is
+    /// placed to the precision of its distance from the camera, not of its far corner's (a
+    /// 1e4-wide floor under a camera 1e-3 above it keeps its height to 1e-10).
+    pub origin: DVec3,
     /// 2D bounding box (min.xy, max.xy) in the polygon frame.
     pub bbox: [f64; 4],
     /// The polygon is its bounding box.
@@ -149,8 +153,12 @@ pub struct PolygonFrame {
     pub tri_lines: Vec<[[f64; 4]; 3]>,
 }
 
-pub fn polygon_frame(p: &crate::scene::Polygon) -> PolygonFrame {
-    let local: Vec<glam::DVec2> = (0..p.vertices.len()).map(|i| p.local(i)).collect();
+/// The frame of polygon `p` seen from `eye`; 2D positions are measured from `PolygonFrame::origin`.
+pub fn polygon_frame(p: &crate::scene::Polygon, eye: DVec3) -> PolygonFrame {
+    let v0 = p.vertices[0] - eye;
+    let origin = p.normal * p.normal.dot(v0);
+    let shift = glam::DVec2::new(v0.dot(p.u_axis), v0.dot(p.v_axis));
+    let local: Vec<glam::DVec2> = (0..p.vertices.len()).map(|i| p.local(i) + shift).collect();
     let lo = local.iter().fold(glam::DVec2::splat(f64::INFINITY), |m, v| m.min(*v));
     let hi = local.iter().fold(glam::DVec2::splat(f64::NEG_INFINITY), |m, v| m.max(*v));
     let eps = 1e-9 * (hi - lo).max_element();
@@ -158,11 +166,12 @@ pub fn polygon_frame(p: &crate::scene::Polygon) -> PolygonFrame {
         ((v.x - lo.x).abs() <= eps || (v.x - hi.x).abs() <= eps) && ((v.y - lo.y).abs() <= eps || (v.y - hi.y).abs() <= eps)
     };
     PolygonFrame {
+        origin,
         bbox: [lo.x, lo.y, hi.x, hi.y],
         // Four vertices on the box's corners of a simple polygon are the four distinct corners.
         rect: local.len() == 4 && local.iter().all(on_corner),
         affine_uv: uv_is_affine(p, &local),
-        tri_lines: p.triangles.iter().map(|t| tri_lines(p, *t)).collect(),
+        tri_lines: p.triangles.iter().map(|t| tri_lines(&local, *t)).collect(),
     }
 }
 
@@ -188,20 +197,6 @@ pub fn prim_bounds(scene: &Scene) -> Vec<bvh::Bounds> {
     let polygons = scene.polygons.iter().map(|p| of_points(&mut p.vertices.iter().copied()));
     let triangles = scene.triangles.iter().map(|t| of_points(&mut t.v.iter().copied()));
     spheres.chain(polygons).chain(triangles).collect()
-}
-
-/// min(1, the diagonal of the camera-relative box holding every primitive and light): the scale
-/// of `offset_ray`'s fixed offsets (shade.wgsl).
-pub fn offset_scale(scene: &Scene) -> f64 {
-    let eye = scene.camera.position;
-    let all = prim_bounds(scene).into_iter().fold(bvh::Bounds::EMPTY, bvh::Bounds::union);
-    let all = scene.lights.iter().fold(all, |b, l| b.grow(l.position - eye));
-    let extent = (all.hi - all.lo).length();
-    if extent.is_finite() && extent > 0.0 {
-        extent.min(1.0)
-    } else {
-        1.0
-    }
 }
 
 /// The number of primitives above which `BvhChoice::Auto` builds a BVH.
@@ -277,9 +272,9 @@ pub fn encode_with(scene: &Scene, bvh_choice: BvhChoice) -> Encoded {
     let mut polygons = Vec::new();
     let mut poly_tris = Vec::new();
     for p in &scene.polygons {
-        let frame = polygon_frame(p);
+        let frame = polygon_frame(p, eye);
         polygons.push(Polygon {
-            origin: f3(p.vertices[0] - eye),
+            origin: f3(frame.origin),
             material_ix: p.material_ix as u32,
             normal: f3(p.normal),
             first_tri_ix: poly_tris.len() as u32,
@@ -371,7 +366,7 @@ pub fn encode_with(scene: &Scene, bvh_choice: BvhChoice) -> Encoded {
             band_height: r.height,
             inv_samples: 1.0 / r.samples as f32,
             sample_ix: 0,
-            offset_scale: offset_scale(scene) as f32,
+            _pad0: 0,
         },
         materials: if objects { materials } else { Vec::new() },
         lights: if features.lights { lights } else { Vec::new() },
@@ -407,18 +402,18 @@ fn uv_is_affine(p: &crate::scene::Polygon, local: &[glam::DVec2]) -> bool {
     })
 }
 
-/// Edge lines of triangle `t` in the polygon frame: line i is the edge opposite vertex i,
+/// Edge lines of triangle `t` (indices into the polygon's 2D vertices `local`): line i is the edge opposite vertex i,
 /// (a, b, c) with a·x + b·y + c > 0 inside, and 1 / L_i(v_i) for barycentrics. The line of an edge
 /// is computed once, from its lower-indexed vertex, and negated exactly where the triangle runs the
 /// edge the other way, so neighbouring triangles share it bit for bit.
-pub fn tri_lines(p: &crate::scene::Polygon, t: [usize; 3]) -> [[f64; 4]; 3] {
+pub fn tri_lines(local: &[glam::DVec2], t: [usize; 3]) -> [[f64; 4]; 3] {
     let line = |a: usize, b: usize, opposite: usize| -> [f64; 4] {
         let (lo, hi, sign) = if a < b { (a, b, 1.0) } else { (b, a, -1.0) };
-        let (pa, pb) = (p.local(lo), p.local(hi));
+        let (pa, pb) = (local[lo], local[hi]);
         let (la, lb) = (-(pb.y - pa.y), pb.x - pa.x);
         let lc = -(la * pa.x + lb * pa.y);
         let (la, lb, lc) = (sign * la, sign * lb, sign * lc);
-        let q = p.local(opposite);
+        let q = local[opposite];
         [la, lb, lc, 1.0 / (la * q.x + lb * q.y + lc)]
     };
     [line(t[1], t[2], t[0]), line(t[2], t[0], t[1]), line(t[0], t[1], t[2])]

@@ -20,6 +20,8 @@ pub const BVH_COUNT_L_SHIFT: u32 = 26;
 pub const BVH_COUNT_R_SHIFT: u32 = 29;
 pub const POLYGON_RECT: u32 = 1;
 pub const POLYGON_AFFINE_UV: u32 = 2;
+/// Spawned-ray offset per unit of a hit's error magnitude, 2^-18 (shade.wgsl's `offset_ray`).
+pub const OFFSET_ERR: f32 = 1.0 / 262144.0;
 
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
@@ -35,7 +37,7 @@ pub struct Params {
     pub band_height: u32,
     pub inv_samples: f32,
     pub sample_ix: u32,
-    pub offset_scale: f32,
+    pub _pad0: u32,
 }
 
 #[repr(C)]
@@ -204,7 +206,7 @@ mod tests {
                 band_height,
                 inv_samples,
                 sample_ix,
-                offset_scale
+                _pad0
             }
         );
         check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_cutoff, n_bvh_overflow, n_weight_range });
@@ -251,5 +253,10 @@ mod tests {
         assert_eq!(value("BVH_COUNT_R_SHIFT"), BVH_COUNT_R_SHIFT);
         assert_eq!(value("POLYGON_RECT"), POLYGON_RECT);
         assert_eq!(value("POLYGON_AFFINE_UV"), POLYGON_AFFINE_UV);
+        let (_, c) = module.constants.iter().find(|(_, c)| c.name.as_deref() == Some("OFFSET_ERR")).expect("no WGSL const OFFSET_ERR");
+        match module.global_expressions[c.init] {
+            naga::Expression::Literal(naga::Literal::F32(v)) => assert_eq!(v, OFFSET_ERR),
+            ref e => panic!("OFFSET_ERR is not an f32 literal: {e:?}"),
+        }
     }
 }

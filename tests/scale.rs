@@ -1,0 +1,131 @@
+//! Offsets that hold at every scale, decided by invariance and by an f64 render rather than the
+//! twin: every committed scene and hard case scaled by 10^k renders like itself unscaled, also with
+//! its lights moved out to 1e5 times the scene's size; and the mixed-scale hard case (a 1e-4
+//! sphere on a 1e4 floor lit from 1e3 away) renders like an f64 render with f64-sized offsets.
+#![allow(clippy::unwrap_used)] // helpers of a test: a failed unwrap is a failed test
+
+mod common;
+
+use common::{gpu, scene_file, scene_names};
+use glam::DVec3;
+use gpurt::compare::compare;
+use gpurt::gpu::{GpuContext, Kernel};
+use gpurt::image_io::Image;
+use gpurt::scene::Scene;
+use gpurt::shader::ShaderSource;
+
+/// The scene with every position and length multiplied by `s` (about the world origin). The
+/// shading model has no distance falloff, so the picture is the same in exact arithmetic.
+fn scaled(scene: &Scene, s: f64) -> Scene {
+    let mut out = scene.clone();
+    out.camera.position *= s;
+    out.camera.look_at *= s;
+    for sp in &mut out.spheres {
+        sp.center *= s;
+        sp.radius *= s;
+    }
+    for p in &mut out.polygons {
+        for v in &mut p.vertices {
+            *v *= s;
+        }
+    }
+    for t in &mut out.triangles {
+        for v in &mut t.v {
+            *v *= s;
+        }
+    }
+    for l in &mut out.lights {
+        l.position *= s;
+    }
+    out
+}
+
+/// The lights moved out along their directions from the scene's centre to 1e5 times its size
+/// (a stand-in for the sun).
+fn far_lights(scene: &Scene) -> Scene {
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = -lo;
+    let mut grow = |p: DVec3| {
+        lo = lo.min(p);
+        hi = hi.max(p);
+    };
+    scene.spheres.iter().for_each(|s| {
+        grow(s.center - s.radius);
+        grow(s.center + s.radius)
+    });
+    scene.polygons.iter().flat_map(|p| &p.vertices).for_each(|v| grow(*v));
+    scene.triangles.iter().flat_map(|t| &t.v).for_each(|v| grow(*v));
+    let (centre, size) = ((lo + hi) / 2.0, (hi - lo).length());
+    let mut out = scene.clone();
+    for l in &mut out.lights {
+        if let Some(d) = (l.position - centre).try_normalize() {
+            l.position = centre + d * (1e5 * size);
+        }
+    }
+    out
+}
+
+/// Renders `scenes` (the same scene at several scales) with one kernel: the scale changes no
+/// count, so the pipeline is compiled once.
+fn render_all(ctx: &GpuContext, scenes: &[Scene]) -> Vec<Image> {
+    let encoded: Vec<_> = scenes.iter().map(gpurt::encode::encode).collect();
+    let kernel = Kernel::new(ctx, &ShaderSource::Embedded, &encoded[0]).unwrap();
+    encoded
+        .iter()
+        .map(|e| {
+            let out = kernel.render(ctx, e, &mut |_, _| {}).unwrap();
+            assert_eq!((out.stats.n_nan, out.stats.n_stack_overflow, out.stats.n_weight_range), (0, 0, 0));
+            out.image
+        })
+        .collect()
+}
+
+const SCALES: [f64; 4] = [1e-6, 1e-3, 1e3, 1e6];
+
+fn all_scenes() -> Vec<(String, Scene)> {
+    let mut out = Vec::new();
+    for name in scene_names("scenes") {
+        let mut scene = scene_file(&format!("{name}.toml"));
+        (scene.render.width, scene.render.height) = (128, 96);
+        out.push((name, scene));
+    }
+    for name in scene_names("scenes/hard") {
+        out.push((format!("hard/{name}"), scene_file(&format!("hard/{name}.toml"))));
+    }
+    out
+}
+
+#[test]
+fn every_scene_renders_alike_at_every_scale_with_near_and_far_lights() {
+    let Some(ctx) = gpu() else { return };
+    let mut failed = Vec::new();
+    for (name, scene) in all_scenes() {
+        for (lights, base) in [("its lights", scene.clone()), ("far lights", far_lights(&scene))] {
+            let mut set = vec![base.clone()];
+            set.extend(SCALES.iter().map(|&s| scaled(&base, s)));
+            let images = render_all(ctx, &set);
+            for (s, image) in SCALES.iter().zip(&images[1..]) {
+                let c = compare(&images[0], image).unwrap();
+                // Within 1/255 on 99.9% of pixels of the unscaled render.
+                if c.p999 > 1 {
+                    failed.push(format!("{name} with {lights} scaled by {s:e}: {}", c.to_json()));
+                }
+            }
+        }
+    }
+    assert!(failed.is_empty(), "renders that change with the scale:\n{}", failed.join("\n"));
+}
+
+#[test]
+fn mixed_scales_match_an_f64_render_with_f64_offsets() {
+    let scene = scene_file("hard/mixed_scale.toml");
+    let exact = gpurt::cpu::render_with(&scene, gpurt::cpu::Offsets::F64).image;
+    let mut images = vec![("cpu", gpurt::cpu::render(&scene).image)];
+    if let Some(ctx) = gpu() {
+        images.push(("gpu", common::render(ctx, &scene).image));
+    }
+    for (who, image) in images {
+        let c = compare(&exact, &image).unwrap();
+        assert!(c.p999 <= 1 && c.over_2 <= 0.001, "{who}: offsets sized for f32 move the picture: {}", c.to_json());
+    }
+}
