@@ -216,6 +216,12 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
+    if !args.quiet {
+        for m in &scene.meshes {
+            let f = |v: glam::DVec3| format!("[{:.4}, {:.4}, {:.4}]", v.x, v.y, v.z);
+            eprintln!("mesh {}: {} triangles, bounds {} to {}", m.file, m.n_triangles, f(m.lo), f(m.hi));
+        }
+    }
     let output = args.output.clone().unwrap_or_else(|| default_output(args.scene.as_deref()));
     gpurt::image_io::check_output_path(&output).map_err(gpurt::Error::from)?;
     if args.cpu {

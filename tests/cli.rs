@@ -198,3 +198,25 @@ fn aov_files_beside_the_image() {
     let o = gpurt(&["render", "s.toml", "--aov", "bogus"], dir.path());
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// A real-world OBJ: a byte-order mark, statements gpurt does not model, a `usemtl` whose
+/// `mtllib` is missing, and a mirroring transform; the report names each mesh's triangle count
+/// and its bounds after the transform (users place models by them).
+#[test]
+fn real_world_obj_warns_and_reports_placed_bounds() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("m.obj"),
+        "\u{feff}mtllib gone.mtl\nv 0 0 0\nv 2 0 0\nv 0 1 0\nv 0 0 3\nl 1 2\nusemtl paint\nf 1 2 3\nf 1 3 4\n",
+    )
+    .unwrap();
+    let scene = SCENE.replace("[[spheres]]", "[[meshes]]\nfile = \"m.obj\"\nscale = [1, 1, -1]\ntranslate = [0, 1, 0]\n\n[[spheres]]");
+    std::fs::write(dir.path().join("s.toml"), scene).unwrap();
+    // --cpu: the report comes before any rendering, GPU or not.
+    let o = gpurt(&["render", "s.toml", "-o", "out.png", "--cpu"], dir.path());
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(err.contains("m.obj:6: `l` statements are not modelled by gpurt: skipped 1"), "{err}");
+    assert!(err.contains("m.obj:7: material `paint` is not defined") && err.contains("gone.mtl"), "{err}");
+    assert!(err.contains("mesh m.obj: 2 triangles, bounds [0.0000, 1.0000, -3.0000] to [2.0000, 2.0000, 0.0000]"), "{err}");
+}

@@ -78,6 +78,7 @@ pub(super) fn add_mesh(
         return Err(err(raw.file.span(), format!("`{field}.file`: meshes need a scene file on disk")));
     };
     let obj = load_obj(&path).map_err(|e| err(raw.file.span(), format!("`{field}.file`: {e}")))?;
+    scene.warnings.extend(obj.warnings.iter().cloned());
     scene.mesh_files.push(path.clone());
     scene.mesh_files.extend(obj.mtl_files.iter().cloned());
     scene.mesh_files.extend(obj.materials.iter().filter_map(|m| m.map_kd.clone()));
@@ -141,6 +142,7 @@ pub(super) fn add_mesh(
         }
     }
     let (mut degenerate, mut unmapped) = (0usize, 0usize);
+    let first_triangle = scene.triangles.len();
     for t in &triangles {
         let v = t.position.map(|i| positions[i]);
         let ng = (v[1] - v[0]).cross(v[2] - v[0]);
@@ -166,6 +168,9 @@ pub(super) fn add_mesh(
         };
         scene.triangles.push(Triangle { v, n, uv, material_ix });
     }
+    let placed = &scene.triangles[first_triangle..];
+    let (lo, hi) = placed.iter().flat_map(|t| t.v).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    scene.meshes.push(super::MeshInfo { file: file.clone(), n_triangles: placed.len(), lo, hi });
     if degenerate > 0 {
         scene.warnings.push(format!("{file}: skipped {degenerate} degenerate (zero-area) triangles"));
     }

@@ -24,6 +24,18 @@ pub struct Scene {
     pub warnings: Vec<String>,
     /// Every mesh, MTL and MTL texture file the scene read (textures are in `textures`).
     pub mesh_files: Vec<std::path::PathBuf>,
+    /// Each `[[meshes]]` entry as placed, for the render report.
+    pub meshes: Vec<MeshInfo>,
+}
+
+/// A placed mesh: its file (as the scene gives it), triangle count and world bounds after the
+/// transform (users place models by them).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeshInfo {
+    pub file: String,
+    pub n_triangles: usize,
+    pub lo: DVec3,
+    pub hi: DVec3,
 }
 
 /// A mesh triangle in world space: positions, shading normals (the geometric normal for flat

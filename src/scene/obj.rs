@@ -1,5 +1,7 @@
 //! Wavefront OBJ and MTL, read by hand so every problem names its file and line: v, vt, vn, f
-//! (any polygon size, fan-triangulated; negative indices), o/g/s (ignored), mtllib, usemtl.
+//! (any polygon size, fan-triangulated; negative indices), o/g/s (ignored), mtllib, usemtl; the
+//! statements of the format gpurt does not model (free-form geometry, lines, points, ...) are
+//! skipped with one warning per kind.
 
 use glam::{DVec2, DVec3};
 use std::path::{Path, PathBuf};
@@ -15,7 +17,16 @@ pub struct ObjMesh {
     pub materials: Vec<MtlMaterial>,
     /// The MTL files it named that exist (for watchers).
     pub mtl_files: Vec<PathBuf>,
+    /// What was skipped or substituted, each naming the file and line.
+    pub warnings: Vec<String>,
 }
+
+/// OBJ statements of the format gpurt has no counterpart for: skipped with a warning.
+const UNMODELLED: &[&str] = &[
+    "vp", "l", "p", "cstype", "deg", "bmat", "step", "curv", "curv2", "surf", "parm", "trim", "hole", "scrv", "sp", "end",
+    "con", "mg", "bevel", "c_interp", "d_interp", "lod", "usemap", "maplib", "shadow_obj", "trace_obj", "ctech", "stech",
+    "call", "csh", "res",
+];
 
 /// Indices into an [`ObjMesh`]'s attribute lists (uv and normal are optional per corner).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -104,6 +115,8 @@ fn read_source(path: &Path) -> Result<(String, String, PathBuf), ObjError> {
         line: 0,
         message: format!("cannot read: {e}"),
     })?;
+    // A UTF-8 byte-order mark, as some Windows tools write.
+    let text = text.strip_prefix('\u{feff}').map(str::to_string).unwrap_or(text);
     Ok((text, shown, path.parent().map(Path::to_path_buf).unwrap_or_default()))
 }
 
@@ -125,6 +138,9 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
     let mut library: Vec<MtlMaterial> = Vec::new();
     let mut missing_libs: Vec<String> = Vec::new();
     let mut current: Option<usize> = None;
+    // Per skipped statement kind: its first line and how many there were.
+    let mut skipped: Vec<(&str, u32, usize)> = Vec::new();
+    let mut defaulted: Vec<String> = Vec::new();
     for (line_no, tag, rest) in statements(&text) {
         let err = |message: String| ObjError { file: shown.clone(), line: line_no, message };
         match tag {
@@ -187,14 +203,36 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
                             mesh.materials.push(m.clone());
                             Some(mesh.materials.len() - 1)
                         }
-                        None if !missing_libs.is_empty() || library.is_empty() => None,
+                        None if !missing_libs.is_empty() || library.is_empty() => {
+                            if !defaulted.contains(&name) {
+                                let why = if missing_libs.is_empty() {
+                                    "no mtllib names a material library".to_string()
+                                } else {
+                                    format!("its mtllib could not be read: {}", missing_libs.join("; "))
+                                };
+                                mesh.warnings.push(format!(
+                                    "{shown}:{line_no}: material `{name}` is not defined ({why}); its faces use the default material"
+                                ));
+                                defaulted.push(name);
+                            }
+                            None
+                        }
                         None => return Err(err(format!("unknown material `{name}` (not in the mtllib files)"))),
                     },
                 };
             }
-            "o" | "g" | "s" | "l" | "p" => {}
-            other => return Err(err(format!("unknown statement `{other}`"))),
+            "o" | "g" | "s" => {}
+            other => match UNMODELLED.iter().find(|k| **k == other) {
+                Some(&kind) => match skipped.iter_mut().find(|s| s.0 == kind) {
+                    Some(s) => s.2 += 1,
+                    None => skipped.push((kind, line_no, 1)),
+                },
+                None => return Err(err(format!("unknown statement `{other}`"))),
+            },
         }
+    }
+    for (kind, line, count) in skipped {
+        mesh.warnings.push(format!("{shown}:{line}: `{kind}` statements are not modelled by gpurt: skipped {count}"));
     }
     if mesh.triangles.is_empty() {
         return Err(ObjError { file: shown, line: 0, message: "no faces".into() });
@@ -289,8 +327,34 @@ mod tests {
         let p = write(dir.path(), "u2.obj", "mtllib ok.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl b\nf 1 2 3\n");
         let e = load_obj(&p).unwrap_err();
         assert!(e.line == 5 && e.message.contains("unknown material `b`"), "{e}");
-        // A missing mtllib is tolerated (real-world files name .mtl files they do not ship).
-        let p = write(dir.path(), "m2.obj", "mtllib gone.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl x\nf 1 2 3\n");
-        assert_eq!(load_obj(&p).unwrap().triangles[0].material, None);
+        // A missing mtllib is tolerated (real-world files name .mtl files they do not ship), with a
+        // warning naming the line, the material and the missing file.
+        let p = write(dir.path(), "m2.obj", "mtllib gone.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl x\nf 1 2 3\nusemtl x\n");
+        let m = load_obj(&p).unwrap();
+        assert_eq!(m.triangles[0].material, None);
+        assert_eq!(m.warnings.len(), 1, "{:?}", m.warnings);
+        let w = &m.warnings[0];
+        assert!(w.starts_with(&format!("{}:5:", p.display())) && w.contains("`x`") && w.contains("gone.mtl"), "{w}");
+    }
+
+    #[test]
+    fn real_world_files_byte_order_marks_and_unmodelled_statements() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = "\u{feff}# exported\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvp 0.5 0.5\nl 1 2\nf 1 2 3\nl 2 3\ncstype bspline\np 1\n";
+        let p = write(dir.path(), "bom.obj", text);
+        let m = load_obj(&p).unwrap();
+        assert_eq!(m.triangles.len(), 1);
+        let shown = p.display().to_string();
+        assert_eq!(
+            m.warnings,
+            [
+                format!("{shown}:5: `vp` statements are not modelled by gpurt: skipped 1"),
+                format!("{shown}:6: `l` statements are not modelled by gpurt: skipped 2"),
+                format!("{shown}:9: `cstype` statements are not modelled by gpurt: skipped 1"),
+                format!("{shown}:10: `p` statements are not modelled by gpurt: skipped 1"),
+            ]
+        );
+        let mtl = write(dir.path(), "bom.mtl", "\u{feff}newmtl a\nKd 1 0 0\n");
+        assert_eq!(load_mtl(&mtl).unwrap()[0].kd, DVec3::X);
     }
 }

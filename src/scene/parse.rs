@@ -424,6 +424,7 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         triangles: Vec::new(),
         warnings: Vec::new(),
         mesh_files: Vec::new(),
+        meshes: Vec::new(),
     };
     for (i, m) in raw.meshes.iter().enumerate() {
         let material_ix = match &m.get_ref().material {
