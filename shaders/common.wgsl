@@ -5,6 +5,8 @@ const STACK_SIZE: u32 = 11u;
 const MATERIAL_PHONG: u32 = 0u;
 const MATERIAL_MIRROR: u32 = 1u;
 const MATERIAL_GLASS: u32 = 2u;
+const LIGHT_POINT: u32 = 0u;
+const LIGHT_DIRECTIONAL: u32 = 1u;
 const NO_TEXTURE: u32 = 0xffffffffu;
 const NO_PRIM: u32 = 0xffffffffu;
 // Polygon flag: the polygon is exactly its 2D bounding box, so the box test is the inside test.
@@ -80,11 +82,13 @@ struct Material {
     _pad0: u32,
 }
 
+// A point light at `position`, or (kind LIGHT_DIRECTIONAL) sunlight arriving from the unit
+// direction `position` points to.
 struct Light {
     position: vec3<f32>,
-    _pad0: u32,
+    kind: u32,
     radiance: vec3<f32>,
-    _pad1: u32,
+    _pad0: u32,
 }
 
 struct Sphere {

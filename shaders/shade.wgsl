@@ -155,7 +155,8 @@ fn material_color(mat: Material, surf: Surface) -> vec3<f32> {
 }
 
 // Ambient plus, for every light on the lit side of n_f (the shading normal facing the viewer;
-// ng_f is the geometric one) and not blocked, diffuse and specular.
+// ng_f is the geometric one) and not blocked, diffuse and specular. A directional light's shadow
+// ray runs to infinity. Mirrors and glass come here only for their highlights (ka = kd = 0).
 fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, view: vec3<f32>, prim_ix: u32) -> vec3<f32> {
     let base = material_color(mat, surf);
     var c = mat.ka * base * params.ambient;
@@ -163,13 +164,21 @@ fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, vi
     let shadow_origin = offset_ray(surf.p, ng_f, surf.err);
     for (var li = 0u; li < n_lights; li++) {
         let light = lights[li];
-        let to_light = light.position - surf.p;
-        let dist2 = dot(to_light, to_light);
-        if dist2 <= 0.0 {
-            continue;
+        var l = light.position;
+        var dist = INF;
+#ifdef HAS_DIRECTIONAL
+        if light.kind == LIGHT_POINT {
+#endif
+            let to_light = light.position - surf.p;
+            let dist2 = dot(to_light, to_light);
+            if dist2 <= 0.0 {
+                continue;
+            }
+            dist = sqrt(dist2);
+            l = to_light / dist;
+#ifdef HAS_DIRECTIONAL
         }
-        let dist = sqrt(dist2);
-        let l = to_light / dist;
+#endif
         let ndl = dot(n_f, l);
         if ndl <= 0.0 {
             continue;

@@ -77,6 +77,9 @@ fn shade_hit(cur: PendingRay, hit: Hit) {
         reflect_weight = cur.weight * mat.reflect;
     }
 #ifdef HAS_BOUNCES
+    if mat.kind != MATERIAL_PHONG && mat.ks > 0.0 {
+        radiance += cur.weight * shade_phong(mat, surf, n_f, ng_f, -cur.ray.dir, hit.prim_ix);
+    }
     if mat.kind == MATERIAL_MIRROR {
         reflect_weight = cur.weight * mat.color;
     }

@@ -29,6 +29,7 @@ pub const FEATURES: &[&str] = &[
     "HAS_BVH",
     "HAS_AOV",
     "HAS_POLYGON_TRIS",
+    "HAS_DIRECTIONAL",
 ];
 
 /// Where shader files come from.

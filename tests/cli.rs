@@ -210,7 +210,8 @@ fn real_world_obj_warns_and_reports_placed_bounds() {
         "\u{feff}mtllib gone.mtl\nv 0 0 0\nv 2 0 0\nv 0 1 0\nv 0 0 3\nl 1 2\nusemtl paint\nf 1 2 3\nf 1 3 4\n",
     )
     .unwrap();
-    let scene = SCENE.replace("[[spheres]]", "[[meshes]]\nfile = \"m.obj\"\nscale = [1, 1, -1]\ntranslate = [0, 1, 0]\n\n[[spheres]]");
+    let scene =
+        SCENE.replace("[[spheres]]", "[[meshes]]\nfile = \"m.obj\"\nscale = [1, 1, -1]\ntranslate = [0, 1, 0]\n\n[[spheres]]");
     std::fs::write(dir.path().join("s.toml"), scene).unwrap();
     // --cpu: the report comes before any rendering, GPU or not.
     let o = gpurt(&["render", "s.toml", "-o", "out.png", "--cpu"], dir.path());

@@ -150,11 +150,7 @@ fn check_bound(label: &str, path: &Path) {
         images.push(("gpu", common::render(ctx, &scene).image));
     }
     for (who, image) in images {
-        let worst = image
-            .pixels
-            .iter()
-            .map(|p| (0..3).map(|c| p[c] as f64 / bound[c]).fold(0.0, f64::max))
-            .fold(0.0, f64::max);
+        let worst = image.pixels.iter().map(|p| (0..3).map(|c| p[c] as f64 / bound[c]).fold(0.0, f64::max)).fold(0.0, f64::max);
         // f32 rounding of a sum of at most a few hundred terms.
         assert!(worst <= 1.0 + 1e-4, "{label} ({who}): a pixel reaches {worst} times the radiance bound {bound:?}");
     }

@@ -66,7 +66,7 @@ fn a_light_below_the_floor_adds_nothing() {
     let Some(ctx) = gpu() else { return };
     let scene = scene_file("hard/degenerate_lights.toml");
     let mut without = scene.clone();
-    without.lights.retain(|l| l.position.y >= 0.0);
+    without.lights.retain(|l| !matches!(l.kind, gpurt::scene::LightKind::Point(p) if p.y < 0.0));
     assert_eq!(without.lights.len(), scene.lights.len() - 1);
     let (a, b) = (render(ctx, &scene), render(ctx, &without));
     // The floor is lit from above only; shininess 1000 must not leak specular from below (the

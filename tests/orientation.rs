@@ -186,7 +186,8 @@ fn polygon_and_obj_textures_stand_upright() {
     // (the winding normal faces the camera): u along the first edge, v along n × u, uv_scale 0.5
     // so the 2-unit quad holds the texture once.
     let from_minus_z = View { eye: DVec3::new(0.0, 0.0, -5.0), look_at: DVec3::ZERO, fov: 40.0, size: 96 };
-    let ccw_minus_z = [DVec3::new(1.0, -1.0, 0.0), DVec3::new(-1.0, -1.0, 0.0), DVec3::new(-1.0, 1.0, 0.0), DVec3::new(1.0, 1.0, 0.0)];
+    let ccw_minus_z =
+        [DVec3::new(1.0, -1.0, 0.0), DVec3::new(-1.0, -1.0, 0.0), DVec3::new(-1.0, 1.0, 0.0), DVec3::new(1.0, 1.0, 0.0)];
     let planar = |v: [DVec3; 4]| {
         move |uv: DVec2| {
             let u_axis = (v[1] - v[0]).normalize();
@@ -205,7 +206,8 @@ fn polygon_and_obj_textures_stand_upright() {
 
     // The other winding, seen from the side its normal faces (+z, where the image's right is +x).
     let from_plus_z = View { eye: DVec3::new(0.0, 0.0, 5.0), look_at: DVec3::ZERO, fov: 40.0, size: 96 };
-    let ccw_plus_z = [DVec3::new(-1.0, -1.0, 0.0), DVec3::new(1.0, -1.0, 0.0), DVec3::new(1.0, 1.0, 0.0), DVec3::new(-1.0, 1.0, 0.0)];
+    let ccw_plus_z =
+        [DVec3::new(-1.0, -1.0, 0.0), DVec3::new(1.0, -1.0, 0.0), DVec3::new(1.0, 1.0, 0.0), DVec3::new(-1.0, 1.0, 0.0)];
     quad_case(
         dir.path(),
         "polygon_ccw_about_plus_z",

@@ -221,3 +221,74 @@ fn throughput_cutoff_trades_rays_for_bounded_error() {
         .fold(0.0f32, f32::max);
     assert!(max < 0.1, "cut-off 0.01 moved a pixel by {max}");
 }
+
+/// Sunlight is the limit of a point light moved far away along the light's direction: the same
+/// picture, shadows included (their rays run to infinity).
+#[test]
+fn a_directional_light_is_the_limit_of_a_far_point_light() {
+    let Some(ctx) = gpu() else { return };
+    let sun = scene_file("sunlight.toml");
+    let mut far = sun.clone();
+    for l in &mut far.lights {
+        if let gpurt::scene::LightKind::Directional(d) = l.kind {
+            // 1e9 away: the light's direction varies by < 1e-8 rad over the 20-unit floor.
+            l.kind = gpurt::scene::LightKind::Point(DVec3::new(0.0, 0.8, 0.0) - d * 1e9);
+        }
+    }
+    let (a, b) = (render(ctx, &sun), render(ctx, &far));
+    let c = gpurt::compare::compare(&a.image, &b.image).unwrap();
+    assert!(c.p999 <= 1, "{}", c.to_json());
+    // Nothing else changes: the same rays are traced.
+    assert_eq!(a.stats.n_rays, b.stats.n_rays);
+}
+
+/// `ks` on mirrors and glass adds a Phong highlight from each unblocked light and nothing else:
+/// every pixel brightens or stays, and the mirror ball's peak lies where its normal is the half
+/// vector of the light and the view, worth at most ks × the light's radiance.
+#[test]
+fn highlights_on_mirrors_and_glass_add_only_the_phong_peak() {
+    let Some(ctx) = gpu() else { return };
+    let lit = scene_file("sunlight.toml");
+    let mut plain = lit.clone();
+    for m in &mut plain.materials {
+        if m.kind != gpurt::scene::MaterialKind::Phong {
+            m.ks = 0.0;
+        }
+    }
+    let (a, b) = (render(ctx, &lit).image, render(ctx, &plain).image);
+    let gain: Vec<f32> =
+        a.pixels.iter().zip(&b.pixels).map(|(x, y)| (0..3).map(|c| x[c] - y[c]).fold(f32::MIN, f32::max)).collect();
+    let least = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .map(|(x, y)| (0..3).map(|c| x[c] - y[c]).fold(f32::MAX, f32::min))
+        .fold(f32::MAX, f32::min);
+    assert!(least >= -1e-6, "a highlight darkened a pixel by {least}");
+    // The mirror ball's highlight: the point whose normal halves the light and view directions.
+    let (mirror, light) = (&lit.spheres[0], &lit.lights[0]);
+    let gpurt::scene::LightKind::Directional(d) = light.kind else { panic!("sunlight.toml has a directional light") };
+    let eye = lit.camera.position;
+    let mut n = (-d + (eye - mirror.center).normalize()).normalize();
+    for _ in 0..50 {
+        let p = mirror.center + mirror.radius * n;
+        n = (-d + (eye - p).normalize()).normalize();
+    }
+    let p = mirror.center + mirror.radius * n;
+    let (w, h) = (lit.render.width, lit.render.height);
+    let (right, up, forward) = lit.camera.basis();
+    let tan_half = (lit.camera.fov.to_radians() / 2.0).tan();
+    let v = p - eye;
+    let px = ((v.dot(right) / v.dot(forward) / (tan_half * w as f64 / h as f64) + 1.0) / 2.0 * w as f64) as i64;
+    let py = ((1.0 - v.dot(up) / v.dot(forward) / tan_half) / 2.0 * h as f64) as i64;
+    let peak = lit.materials[mirror.material_ix].ks * (light.color * light.intensity).max_element();
+    let mut best = 0.0f32;
+    for y in (py - 2).max(0)..(py + 3).min(h as i64) {
+        for x in (px - 2).max(0)..(px + 3).min(w as i64) {
+            best = best.max(gain[(y * w as i64 + x) as usize]);
+        }
+    }
+    assert!(best as f64 >= 0.5 * peak, "no highlight near pixel ({px}, {py}): gain {best}, peak {peak}");
+    let most = gain.iter().copied().fold(0.0, f32::max);
+    assert!(most as f64 <= peak * 1.0001, "a highlight adds {most}, more than ks × radiance = {peak}");
+}

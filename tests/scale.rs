@@ -11,7 +11,7 @@ use glam::DVec3;
 use gpurt::compare::compare;
 use gpurt::gpu::{GpuContext, Kernel};
 use gpurt::image_io::Image;
-use gpurt::scene::Scene;
+use gpurt::scene::{LightKind, Scene};
 use gpurt::shader::ShaderSource;
 
 /// The scene with every position and length multiplied by `s` (about the world origin). The
@@ -35,7 +35,9 @@ fn scaled(scene: &Scene, s: f64) -> Scene {
         }
     }
     for l in &mut out.lights {
-        l.position *= s;
+        if let LightKind::Point(p) = &mut l.kind {
+            *p *= s;
+        }
     }
     out
 }
@@ -58,8 +60,10 @@ fn far_lights(scene: &Scene) -> Scene {
     let (centre, size) = ((lo + hi) / 2.0, (hi - lo).length());
     let mut out = scene.clone();
     for l in &mut out.lights {
-        if let Some(d) = (l.position - centre).try_normalize() {
-            l.position = centre + d * (1e5 * size);
+        if let LightKind::Point(p) = &mut l.kind {
+            if let Some(d) = (*p - centre).try_normalize() {
+                *p = centre + d * (1e5 * size);
+            }
         }
     }
     out

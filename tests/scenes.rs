@@ -138,6 +138,11 @@ fn bad_numbers() {
     check_extra("[materials.p]\ntype = \"phong\"\ncolor = [1, -1, 0]\n", "color", "must not be negative");
     check_extra("[materials.p]\ntype = \"phong\"\nreflect = 1.5\n", "reflect", "[0, 1]");
     check_extra("[[lights]]\nposition = [0, 0, 0]\nintensity = -1\n", "intensity", "must not be negative");
+    check_extra("[[lights]]\nposition = [0, 1, 0]\ndirection = [0, -1, 0]\n", "direction", "not both");
+    check_extra("[[lights]]\ncolor = [1, 1, 1]\n", "[[lights]]", "needs `position` (a point light) or `direction`");
+    check_extra("[[lights]]\ndirection = [0, 0, 0]\n", "direction", "must not be zero");
+    check_extra("[materials.g]\ntype = \"glass\"\ncolor = [1.2, 1, 1]\n", "color", "at most 1");
+    check_extra("[materials.g]\ntype = \"mirror\"\nka = 0.5\n", "ka", "does not apply to a mirror material");
 }
 
 #[test]

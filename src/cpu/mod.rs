@@ -6,7 +6,7 @@ use crate::encode::bvh::{self, Bvh};
 use crate::encode::{pixel_basis, polygon_frame, prim_bounds, PolygonFrame, BVH_THRESHOLD, STACK_SIZE};
 use crate::gpu::RenderStats;
 use crate::image_io::Image;
-use crate::scene::{MaterialKind, Scene};
+use crate::scene::{LightKind, MaterialKind, Scene};
 use glam::{DQuat, DVec2, DVec3};
 use std::time::{Duration, Instant};
 
@@ -84,7 +84,8 @@ pub struct Reference<'a> {
     triangles: Vec<[DVec3; 3]>,
     /// Built as `encode` builds it (same policy, same builder), so both walk the same tree.
     bvh: Option<Bvh>,
-    lights: Vec<(DVec3, DVec3)>,
+    /// Camera-relative point lights, or the unit direction towards a directional light; radiance.
+    lights: Vec<(LightKind, DVec3)>,
     basis: [DVec3; 3],
     n_strata: u32,
     offset_err: f64,
@@ -175,7 +176,17 @@ impl<'a> Reference<'a> {
                 }
             })
             .collect();
-        let lights = scene.lights.iter().map(|l| (l.position - eye, l.color * l.intensity)).collect();
+        let lights = scene
+            .lights
+            .iter()
+            .map(|l| {
+                let kind = match l.kind {
+                    LightKind::Point(p) => LightKind::Point(p - eye),
+                    LightKind::Directional(d) => LightKind::Directional(-d),
+                };
+                (kind, l.color * l.intensity)
+            })
+            .collect();
         let n_prims = scene.spheres.len() + scene.polygons.len() + scene.triangles.len();
         let bvh = (!scene.triangles.is_empty() || n_prims > BVH_THRESHOLD).then(|| bvh::build(&prim_bounds(scene)));
         Reference {
@@ -517,14 +528,19 @@ impl<'a> Reference<'a> {
         let base = self.material_color(surf);
         let mut c = mat.ka * base * self.scene.render.ambient;
         let shadow_origin = offset_ray(surf.p, ng_f, surf.err, self.offset_err);
-        for (position, radiance) in &self.lights {
-            let to_light = *position - surf.p;
-            let dist2 = to_light.dot(to_light);
-            if dist2 <= 0.0 {
-                continue;
-            }
-            let dist = dist2.sqrt();
-            let l = to_light / dist;
+        for (kind, radiance) in &self.lights {
+            let (l, dist) = match *kind {
+                LightKind::Directional(towards) => (towards, INF),
+                LightKind::Point(position) => {
+                    let to_light = position - surf.p;
+                    let dist2 = to_light.dot(to_light);
+                    if dist2 <= 0.0 {
+                        continue;
+                    }
+                    let dist = dist2.sqrt();
+                    (to_light / dist, dist)
+                }
+            };
             let ndl = n_f.dot(l);
             if ndl <= 0.0 {
                 continue;
@@ -600,6 +616,9 @@ impl<'a> Reference<'a> {
             tree.radiance += cur.weight * ((1.0 - mat.reflect) * local);
             reflect_weight = cur.weight * mat.reflect;
         }
+        if mat.kind != MaterialKind::Phong && mat.ks > 0.0 {
+            tree.radiance += cur.weight * self.shade_phong(&surf, n_f, ng_f, -cur.ray.dir, counters);
+        }
         if mat.kind == MaterialKind::Mirror {
             reflect_weight = cur.weight * mat.color;
         }
@@ -631,8 +650,12 @@ impl<'a> Reference<'a> {
             reflect_weight = cur.weight * f;
         }
         let r_dir = cur.ray.dir + (2.0 * cos_i) * n_f;
-        let reflected =
-            Ray { origin: offset_ray(surf.p, ng_f, surf.err, self.offset_err), dir: r_dir, origin_prim_ix: hit.prim_ix, inward: !front };
+        let reflected = Ray {
+            origin: offset_ray(surf.p, ng_f, surf.err, self.offset_err),
+            dir: r_dir,
+            origin_prim_ix: hit.prim_ix,
+            inward: !front,
+        };
         self.emit(tree, PendingRay { ray: reflected, weight: reflect_weight, depth: cur.depth + 1 }, counters);
     }
 

@@ -3,7 +3,7 @@
 pub mod bvh;
 pub mod types;
 
-use crate::scene::{MaterialKind, Scene};
+use crate::scene::{LightKind, MaterialKind, Scene};
 use glam::DVec3;
 use std::collections::BTreeSet;
 pub use types::*;
@@ -24,6 +24,8 @@ pub struct Features {
     pub aov: bool,
     /// Some polygon is not a rectangle in its frame, so inside tests need its triangles.
     pub polygon_tris: bool,
+    /// Some light is directional.
+    pub directional: bool,
 }
 
 impl Features {
@@ -40,6 +42,7 @@ impl Features {
             (self.bvh, "HAS_BVH"),
             (self.aov, "HAS_AOV"),
             (self.polygon_tris, "HAS_POLYGON_TRIS"),
+            (self.directional, "HAS_DIRECTIONAL"),
         ]
         .into_iter()
         .filter(|(on, _)| *on)
@@ -337,13 +340,23 @@ pub fn encode_with(scene: &Scene, bvh_choice: BvhChoice) -> Encoded {
     let lights: Vec<Light> = scene
         .lights
         .iter()
-        .map(|l| Light { position: f3(l.position - eye), _pad0: 0, radiance: f3(l.color * l.intensity), _pad1: 0 })
+        .map(|l| {
+            let (position, kind) = match l.kind {
+                LightKind::Point(p) => (p - eye, LIGHT_POINT),
+                LightKind::Directional(d) => (-d, LIGHT_DIRECTIONAL),
+            };
+            Light { position: f3(position), kind, radiance: f3(l.color * l.intensity), _pad0: 0 }
+        })
         .collect();
+    // Mirrors and glass shade (their highlight) only where they have one.
+    let highlights = scene.materials.iter().zip(&used_materials).any(|(m, u)| *u && m.kind != MaterialKind::Phong && m.ks > 0.0);
+    let lit = !lights.is_empty() && (used(MaterialKind::Phong) || highlights);
     let features = Features {
         objects,
         spheres: !spheres.is_empty(),
         polygons: !polygons.is_empty(),
-        lights: !lights.is_empty() && used(MaterialKind::Phong),
+        lights: lit,
+        directional: lit && lights.iter().any(|l| l.kind == LIGHT_DIRECTIONAL),
         textures: !texture_infos.is_empty(),
         bounces: any_reflect || used(MaterialKind::Mirror) || used(MaterialKind::Glass),
         glass: used(MaterialKind::Glass),

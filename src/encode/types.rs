@@ -7,6 +7,8 @@ pub const STACK_SIZE: u32 = MAX_DEPTH + 1;
 pub const MATERIAL_PHONG: u32 = 0;
 pub const MATERIAL_MIRROR: u32 = 1;
 pub const MATERIAL_GLASS: u32 = 2;
+pub const LIGHT_POINT: u32 = 0;
+pub const LIGHT_DIRECTIONAL: u32 = 1;
 pub const NO_TEXTURE: u32 = u32::MAX;
 pub const NO_PRIM: u32 = u32::MAX;
 pub const BVH_STACK_SIZE: u32 = 64;
@@ -69,10 +71,11 @@ pub struct Material {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct Light {
+    /// A point light's position, or the unit direction towards a directional light.
     pub position: [f32; 3],
-    pub _pad0: u32,
+    pub kind: u32,
     pub radiance: [f32; 3],
-    pub _pad1: u32,
+    pub _pad0: u32,
 }
 
 #[repr(C)]
@@ -194,24 +197,11 @@ mod tests {
         check!(
             m,
             l,
-            Params {
-                p00,
-                width,
-                du,
-                height,
-                dv,
-                band_y0,
-                background,
-                ambient,
-                band_height,
-                inv_samples,
-                sample_ix,
-                _pad0
-            }
+            Params { p00, width, du, height, dv, band_y0, background, ambient, band_height, inv_samples, sample_ix, _pad0 }
         );
         check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_cutoff, n_bvh_overflow, n_weight_range });
         check!(m, l, Material { color, kind, ka, kd, ks, shininess, reflect, ior, texture_ix, _pad0 });
-        check!(m, l, Light { position, _pad0, radiance, _pad1 });
+        check!(m, l, Light { position, kind, radiance, _pad0 });
         check!(m, l, Sphere { center, radius, material_ix, _pad0, _pad1, _pad2, frame });
         check!(m, l, Polygon { origin, material_ix, normal, first_tri_ix, u_axis, n_tris, v_axis, flags, bbox });
         check!(m, l, PolyTri { l0, l1, l2, uv01, uv2, _pad0 });
@@ -241,6 +231,8 @@ mod tests {
         assert_eq!(value("MATERIAL_MIRROR"), MATERIAL_MIRROR);
         assert_eq!(value("MATERIAL_GLASS"), MATERIAL_GLASS);
         assert_eq!(value("NO_TEXTURE"), NO_TEXTURE);
+        assert_eq!(value("LIGHT_POINT"), LIGHT_POINT);
+        assert_eq!(value("LIGHT_DIRECTIONAL"), LIGHT_DIRECTIONAL);
         assert_eq!(value("NO_PRIM"), NO_PRIM);
         assert_eq!(value("BVH_STACK_SIZE"), BVH_STACK_SIZE);
         assert_eq!(value("BVH_LEAF"), BVH_LEAF);
@@ -253,7 +245,8 @@ mod tests {
         assert_eq!(value("BVH_COUNT_R_SHIFT"), BVH_COUNT_R_SHIFT);
         assert_eq!(value("POLYGON_RECT"), POLYGON_RECT);
         assert_eq!(value("POLYGON_AFFINE_UV"), POLYGON_AFFINE_UV);
-        let (_, c) = module.constants.iter().find(|(_, c)| c.name.as_deref() == Some("OFFSET_ERR")).expect("no WGSL const OFFSET_ERR");
+        let (_, c) =
+            module.constants.iter().find(|(_, c)| c.name.as_deref() == Some("OFFSET_ERR")).expect("no WGSL const OFFSET_ERR");
         match module.global_expressions[c.init] {
             naga::Expression::Literal(naga::Literal::F32(v)) => assert_eq!(v, OFFSET_ERR),
             ref e => panic!("OFFSET_ERR is not an f32 literal: {e:?}"),

@@ -23,8 +23,11 @@ fn map_mtl(m: &MtlMaterial, name: String, texture_ix: Option<usize>) -> Material
         ior: 1.5,
     };
     if m.dissolve < 1.0 {
+        // Glass keeps Ks and Ns as its highlight; it has no ambient or diffuse term.
         mat.kind = MaterialKind::Glass;
         mat.color = DVec3::ONE;
+        mat.ka = 0.0;
+        mat.kd = 0.0;
         mat.ior = if m.ni > 0.0 { m.ni } else { 1.5 };
         mat.texture_ix = None;
     } else if m.illum == 3 || m.ks.max_element() > m.kd.max_element() {
@@ -169,7 +172,8 @@ pub(super) fn add_mesh(
         scene.triangles.push(Triangle { v, n, uv, material_ix });
     }
     let placed = &scene.triangles[first_triangle..];
-    let (lo, hi) = placed.iter().flat_map(|t| t.v).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let (lo, hi) =
+        placed.iter().flat_map(|t| t.v).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
     scene.meshes.push(super::MeshInfo { file: file.clone(), n_triangles: placed.len(), lo, hi });
     if degenerate > 0 {
         scene.warnings.push(format!("{file}: skipped {degenerate} degenerate (zero-area) triangles"));

@@ -106,9 +106,18 @@ pub const MAX_DEPTH: u32 = 10;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Light {
-    pub position: DVec3,
+    pub kind: LightKind,
     pub color: DVec3,
     pub intensity: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LightKind {
+    /// A point light at this position.
+    Point(DVec3),
+    /// Sunlight: parallel rays travelling along this unit direction (as Mitsuba 3's
+    /// `directional` emitter takes it), shadow rays to infinity.
+    Directional(DVec3),
 }
 
 /// A decoded texture: linear RGB, rows from the top of the image.

@@ -71,7 +71,8 @@ struct RawRender {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawLight {
-    position: S<[f64; 3]>,
+    position: Option<S<[f64; 3]>>,
+    direction: Option<S<[f64; 3]>>,
     color: Option<S<[f64; 3]>>,
     intensity: Option<S<f64>>,
 }
@@ -325,10 +326,32 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
     }
 
     let mut lights = Vec::new();
-    for (i, l) in raw.lights.iter().enumerate() {
-        let l = l.get_ref();
+    for (i, span_l) in raw.lights.iter().enumerate() {
+        let l = span_l.get_ref();
+        let kind = match (&l.position, &l.direction) {
+            (Some(p), None) => LightKind::Point(ctx.vec3(p, &format!("lights[{i}].position"))?),
+            (None, Some(d)) => {
+                let v = ctx.vec3(d, &format!("lights[{i}].direction"))?;
+                match v.try_normalize() {
+                    Some(v) => LightKind::Directional(v),
+                    None => return Err(ctx.err(d.span(), format!("`lights[{i}].direction` must not be zero"))),
+                }
+            }
+            (Some(_), Some(d)) => {
+                return Err(ctx.err(
+                    d.span(),
+                    format!("`lights[{i}]` takes `position` (a point light) or `direction` (a directional light), not both"),
+                ))
+            }
+            (None, None) => {
+                return Err(ctx.err(
+                    span_l.span(),
+                    format!("`lights[{i}]` needs `position` (a point light) or `direction` (a directional light)"),
+                ))
+            }
+        };
         lights.push(Light {
-            position: ctx.vec3(&l.position, &format!("lights[{i}].position"))?,
+            kind,
             color: ctx.color(&l.color, &format!("lights[{i}].color"), DVec3::ONE)?,
             intensity: ctx.non_negative(&l.intensity, &format!("lights[{i}].intensity"), 1.0)?,
         });
@@ -464,8 +487,8 @@ fn build_material(ctx: &Ctx, name: &str, m: &S<RawMaterial>, textures: &[&str]) 
     };
     let allowed: &[&str] = match kind {
         MaterialKind::Phong => &["color", "texture", "ka", "kd", "ks", "shininess", "reflect"],
-        MaterialKind::Mirror => &["color"],
-        MaterialKind::Glass => &["color", "ior"],
+        MaterialKind::Mirror => &["color", "ks", "shininess"],
+        MaterialKind::Glass => &["color", "ior", "ks", "shininess"],
     };
     let given: [(&str, Option<Range<usize>>); 8] = [
         ("color", r.color.as_ref().map(|s| s.span())),
@@ -513,7 +536,11 @@ fn build_material(ctx: &Ctx, name: &str, m: &S<RawMaterial>, textures: &[&str]) 
     if let (Some(c), true) = (&r.color, kind != MaterialKind::Phong && color.max_element() > 1.0) {
         return Err(ctx.err(
             c.span(),
-            format!("`{field}.color` of a {} material is a reflectance and must be at most 1, got {:?}", r.kind.get_ref(), c.get_ref()),
+            format!(
+                "`{field}.color` of a {} material is a reflectance and must be at most 1, got {:?}",
+                r.kind.get_ref(),
+                c.get_ref()
+            ),
         ));
     }
     Ok(Material {
@@ -521,9 +548,11 @@ fn build_material(ctx: &Ctx, name: &str, m: &S<RawMaterial>, textures: &[&str]) 
         kind,
         color,
         texture_ix,
-        ka: ctx.non_negative(&r.ka, &format!("{field}.ka"), 1.0)?,
-        kd: ctx.non_negative(&r.kd, &format!("{field}.kd"), 0.8)?,
-        ks: ctx.non_negative(&r.ks, &format!("{field}.ks"), 0.5)?,
+        // Mirrors and glass have no ambient or diffuse term; their optional Phong highlight
+        // (ks, shininess) defaults to none.
+        ka: ctx.non_negative(&r.ka, &format!("{field}.ka"), if kind == MaterialKind::Phong { 1.0 } else { 0.0 })?,
+        kd: ctx.non_negative(&r.kd, &format!("{field}.kd"), if kind == MaterialKind::Phong { 0.8 } else { 0.0 })?,
+        ks: ctx.non_negative(&r.ks, &format!("{field}.ks"), if kind == MaterialKind::Phong { 0.5 } else { 0.0 })?,
         shininess: ctx.non_negative(&r.shininess, &format!("{field}.shininess"), 32.0)?,
         reflect,
         ior,
