@@ -71,15 +71,16 @@ fn shade_hit(cur: PendingRay, hit: Hit) {
     let ng_f = select(-surf.n, surf.n, front);
     let n_f = select(-surf.ns, surf.ns, front);
     var reflect_weight = vec3<f32>(0.0);
-    if mat.kind == MATERIAL_PHONG {
+    // One call site for Phong's local term and a mirror's or glass's highlight (their ka, kd and
+    // reflect are 0): on lavapipe, a second inlined copy of the light loop costs even unused.
+    if mat.kind == MATERIAL_PHONG || mat.ks > 0.0 {
         let local = shade_phong(mat, surf, n_f, ng_f, -cur.ray.dir, hit.prim_ix);
         radiance += cur.weight * ((1.0 - mat.reflect) * local);
+    }
+    if mat.kind == MATERIAL_PHONG {
         reflect_weight = cur.weight * mat.reflect;
     }
 #ifdef HAS_BOUNCES
-    if mat.kind != MATERIAL_PHONG && mat.ks > 0.0 {
-        radiance += cur.weight * shade_phong(mat, surf, n_f, ng_f, -cur.ray.dir, hit.prim_ix);
-    }
     if mat.kind == MATERIAL_MIRROR {
         reflect_weight = cur.weight * mat.color;
     }

@@ -611,13 +611,12 @@ impl<'a> Reference<'a> {
         let ng_f = if front { surf.n } else { -surf.n };
         let n_f = if front { surf.ns } else { -surf.ns };
         let mut reflect_weight = DVec3::ZERO;
-        if mat.kind == MaterialKind::Phong {
+        if mat.kind == MaterialKind::Phong || mat.ks > 0.0 {
             let local = self.shade_phong(&surf, n_f, ng_f, -cur.ray.dir, counters);
             tree.radiance += cur.weight * ((1.0 - mat.reflect) * local);
-            reflect_weight = cur.weight * mat.reflect;
         }
-        if mat.kind != MaterialKind::Phong && mat.ks > 0.0 {
-            tree.radiance += cur.weight * self.shade_phong(&surf, n_f, ng_f, -cur.ray.dir, counters);
+        if mat.kind == MaterialKind::Phong {
+            reflect_weight = cur.weight * mat.reflect;
         }
         if mat.kind == MaterialKind::Mirror {
             reflect_weight = cur.weight * mat.color;
