@@ -7,98 +7,7 @@ mod common;
 
 use glam::DVec3;
 use gpurt::scene::Scene;
-use std::fmt::Write;
 use std::path::Path;
-
-/// An icosphere subdivided once (80 faces) with the sphere's exact normals as `vn`: far from the
-/// faces' own normals, which is what makes smooth shading hard on glass.
-fn icosphere_obj() -> String {
-    let t = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut v: Vec<DVec3> = [
-        [-1.0, t, 0.0],
-        [1.0, t, 0.0],
-        [-1.0, -t, 0.0],
-        [1.0, -t, 0.0],
-        [0.0, -1.0, t],
-        [0.0, 1.0, t],
-        [0.0, -1.0, -t],
-        [0.0, 1.0, -t],
-        [t, 0.0, -1.0],
-        [t, 0.0, 1.0],
-        [-t, 0.0, -1.0],
-        [-t, 0.0, 1.0],
-    ]
-    .iter()
-    .map(|p| DVec3::from_array(*p).normalize())
-    .collect();
-    let faces: [[usize; 3]; 20] = [
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    let mut out = Vec::new();
-    let mut mid = std::collections::HashMap::new();
-    let mut midpoint = |a: usize, b: usize, v: &mut Vec<DVec3>| -> usize {
-        *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-            v.push(((v[a] + v[b]) / 2.0).normalize());
-            v.len() - 1
-        })
-    };
-    for [a, b, c] in faces {
-        let (ab, bc, ca) = (midpoint(a, b, &mut v), midpoint(b, c, &mut v), midpoint(c, a, &mut v));
-        out.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-    }
-    let mut text = String::new();
-    for p in &v {
-        writeln!(text, "v {} {} {}\nvn {} {} {}", p.x, p.y, p.z, p.x, p.y, p.z).unwrap();
-    }
-    for f in out {
-        let [a, b, c] = f.map(|i| i + 1);
-        writeln!(text, "f {a}//{a} {b}//{b} {c}//{c}").unwrap();
-    }
-    text
-}
-
-/// A torus of 10 × 6 segments (major radius 1, minor 0.4) with its exact normals.
-fn torus_obj() -> String {
-    let (n_major, n_minor, r_major, r_minor) = (10, 6, 1.0, 0.4);
-    let mut text = String::new();
-    for i in 0..n_major {
-        let a = i as f64 / n_major as f64 * std::f64::consts::TAU;
-        for j in 0..n_minor {
-            let b = j as f64 / n_minor as f64 * std::f64::consts::TAU;
-            let n = DVec3::new(a.cos() * b.cos(), b.sin(), a.sin() * b.cos());
-            let p = DVec3::new(a.cos() * r_major, 0.0, a.sin() * r_major) + r_minor * n;
-            writeln!(text, "v {} {} {}\nvn {} {} {}", p.x, p.y, p.z, n.x, n.y, n.z).unwrap();
-        }
-    }
-    for i in 0..n_major {
-        for j in 0..n_minor {
-            let ix = |i: usize, j: usize| (i % n_major) * n_minor + (j % n_minor) + 1;
-            let (a, b, c, d) = (ix(i, j), ix(i + 1, j), ix(i + 1, j + 1), ix(i, j + 1));
-            // Outward by the right-hand rule.
-            writeln!(text, "f {a}//{a} {d}//{d} {c}//{c} {b}//{b}").unwrap();
-        }
-    }
-    text
-}
 
 /// The largest radiance any ray can bring back: the background, or the largest Phong sum of any
 /// material (ambient plus every light unshadowed, diffuse and specular at their peaks). Every
@@ -159,12 +68,12 @@ fn check_bound(label: &str, path: &Path) {
 #[test]
 fn glass_on_coarse_smooth_meshes_creates_no_light() {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("icosphere.obj"), icosphere_obj()).unwrap();
-    std::fs::write(dir.path().join("torus.obj"), torus_obj()).unwrap();
-    for (mesh, rotate) in [("icosphere.obj", [0.0, 20.0, 0.0]), ("torus.obj", [60.0, 20.0, 0.0])] {
+    for (mesh, rotate) in [("icosphere_coarse.obj", [0.0, 20.0, 0.0]), ("torus_coarse.obj", [60.0, 20.0, 0.0])] {
+        // Made by tools/gen_models.py: the exact surface normals as vn, far from the faces' own.
+        let file = common::repo().join("scenes/models").join(mesh);
         for size in [1e-3, 1.0, 1e3] {
             let path = dir.path().join("scene.toml");
-            std::fs::write(&path, scene_text(mesh, size, size, rotate)).unwrap();
+            std::fs::write(&path, scene_text(&file.display().to_string(), size, size, rotate)).unwrap();
             check_bound(&format!("{mesh} at size {size}"), &path);
         }
     }

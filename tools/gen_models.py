@@ -3,6 +3,9 @@
 
 icosphere.obj  unit icosphere, 3 subdivisions (1280 triangles), shared vertices, closed, outward
 torus.obj      torus R = 1, r = 0.35, 48 x 24 quads with normals and uvs (2304 triangles)
+icosphere_coarse.obj, torus_coarse.obj
+               the same once subdivided (80 triangles) and at 10 x 6 quads (r = 0.4), both with the
+               exact surface normals as vn: far from the faces' own, the hard case for smooth glass
 grid.obj       the unit square [-1, 1]^2 in the xy plane as 16 x 16 quads (512 triangles)
 cube.obj/.mtl  unit cube [-0.5, 0.5]^3, per-face uvs, material `crate` textured with
                ../textures/checker.png
@@ -40,19 +43,24 @@ def icosphere(levels):
     return verts, faces
 
 
-def write_icosphere(path):
-    verts, faces = icosphere(3)
+def write_icosphere(path, levels=3, normals=False):
+    verts, faces = icosphere(levels)
     with open(path, "w") as f:
-        f.write("# gpurt test mesh: icosphere, 3 subdivisions (tools/gen_models.py)\no icosphere\n")
+        f.write("# gpurt test mesh: icosphere, %d subdivisions (tools/gen_models.py)\no icosphere\n" % levels)
         for v in verts:
             f.write("v %.9f %.9f %.9f\n" % v)
+            if normals:
+                f.write("vn %.9f %.9f %.9f\n" % v)
         for a, b, c in faces:
-            f.write("f %d %d %d\n" % (a + 1, b + 1, c + 1))
+            if normals:
+                f.write("f %d//%d %d//%d %d//%d\n" % (a + 1, a + 1, b + 1, b + 1, c + 1, c + 1))
+            else:
+                f.write("f %d %d %d\n" % (a + 1, b + 1, c + 1))
 
 
 def write_torus(path, n_u=48, n_v=24, big=1.0, small=0.35):
     with open(path, "w") as f:
-        f.write("# gpurt test mesh: torus R=1 r=0.35 (tools/gen_models.py)\no torus\n")
+        f.write("# gpurt test mesh: torus R=%g r=%g (tools/gen_models.py)\no torus\n" % (big, small))
         for i in range(n_u + 1):
             for j in range(n_v + 1):
                 u, v = 2 * math.pi * i / n_u, 2 * math.pi * j / n_v
@@ -104,6 +112,8 @@ def main():
     os.makedirs(out, exist_ok=True)
     write_icosphere(os.path.join(out, "icosphere.obj"))
     write_torus(os.path.join(out, "torus.obj"))
+    write_icosphere(os.path.join(out, "icosphere_coarse.obj"), levels=1, normals=True)
+    write_torus(os.path.join(out, "torus_coarse.obj"), n_u=10, n_v=6, small=0.4)
     write_grid(os.path.join(out, "grid.obj"))
     write_cube(os.path.join(out, "cube.obj"), os.path.join(out, "cube.mtl"))
 
