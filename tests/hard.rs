@@ -15,6 +15,7 @@ fn against_reference(name: &str) -> Comparison {
     assert_eq!(g.stats.n_bvh_overflow, 0, "{name}");
     let c = gpurt::cpu::render(&scene);
     assert_eq!(c.stats.n_nan, 0, "{name}: non-finite reference pixels");
+    assert_eq!(c.stats.n_weight_range, 0, "{name}: reference ray weights outside [0, 1]");
     assert_eq!(c.stats.n_stack_overflow, 0, "{name}");
     compare(&c.image, &g.image).unwrap()
 }

@@ -17,6 +17,7 @@ fn gpu_matches_the_f64_reference_on_every_committed_scene() {
         let gpu_out = render(ctx, &scene);
         let cpu_out = gpurt::cpu::render(&scene);
         assert_eq!(cpu_out.stats.n_nan, 0, "{name}: the reference has non-finite pixels");
+        assert_eq!(cpu_out.stats.n_weight_range, 0, "{name}: reference ray weights outside [0, 1]");
         let c = gpurt::compare::compare(&cpu_out.image, &gpu_out.image).unwrap();
         report.push(format!("{name}: {}", c.to_json()));
         // Tolerance, the hard cases' criterion: at most 0.1% of pixels over 2/255. Both trace the
