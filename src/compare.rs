@@ -67,11 +67,25 @@ fn flip(width: u32, height: u32, reference: &[u8], test: &[u8]) -> (f64, f64) {
 }
 
 impl Comparison {
+    /// One JSON object; a value that is not finite (an infinite PSNR, a NaN from non-finite
+    /// pixels) is `null`, so the line stays valid JSON.
     pub fn to_json(&self) -> String {
-        let psnr = if self.psnr.is_finite() { format!("{:.4}", self.psnr) } else { "null".into() };
+        let num = |v: f64, prec: usize, exp: bool| match (v.is_finite(), exp) {
+            (false, _) => "null".to_string(),
+            (true, true) => format!("{v:.prec$e}"),
+            (true, false) => format!("{v:.prec$}"),
+        };
         format!(
-            "{{\"width\":{},\"height\":{},\"rmse\":{:.6e},\"psnr_db\":{psnr},\"p99_9\":{},\"max\":{},\"over_2\":{:.6},\"flip_mean\":{:.6},\"flip_p99\":{:.6}}}",
-            self.width, self.height, self.rmse, self.p999, self.max, self.over_2, self.flip_mean, self.flip_p99
+            "{{\"width\":{},\"height\":{},\"rmse\":{},\"psnr_db\":{},\"p99_9\":{},\"max\":{},\"over_2\":{},\"flip_mean\":{},\"flip_p99\":{}}}",
+            self.width,
+            self.height,
+            num(self.rmse, 6, true),
+            num(self.psnr, 4, false),
+            self.p999,
+            self.max,
+            num(self.over_2, 6, false),
+            num(self.flip_mean, 6, false),
+            num(self.flip_p99, 6, false)
         )
     }
 }

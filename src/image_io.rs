@@ -93,6 +93,10 @@ pub enum OutputError {
     Encode { path: PathBuf, source: image::ImageError },
     #[error("{path}: cannot read image: {source}")]
     Read { path: PathBuf, source: image::ImageError },
+    #[error("{message}")]
+    Input { path: PathBuf, message: String },
+    #[error("{path}: refused as an output: it {why}")]
+    Refused { path: PathBuf, why: String },
 }
 
 /// Checks an output path before any work is done: a known extension and an existing folder.
@@ -109,6 +113,53 @@ pub fn check_output_path(path: &Path) -> Result<Format, OutputError> {
     Ok(format)
 }
 
+/// Everything that can be known about an output before rendering: a known extension, a folder
+/// that exists and takes new files, not a folder itself, and not one of `inputs` (compared by
+/// identity, so another name or a symlink for an input is caught too).
+pub fn check_output(path: &Path, inputs: &[PathBuf]) -> Result<Format, OutputError> {
+    let target = resolve_output(path);
+    if target.is_dir() {
+        return Err(OutputError::Refused { path: path.to_path_buf(), why: "is a folder".into() });
+    }
+    let format = check_output_path(path)?;
+    check_output_path(&target)?;
+    let dir = output_dir(&target);
+    // Creating (and removing) a file is the one reliable test of a folder taking new files.
+    match create_temp(&dir, &target) {
+        Ok((probe, _)) => {
+            let _ = std::fs::remove_file(probe);
+        }
+        Err(e) => {
+            return Err(OutputError::Refused {
+                path: path.to_path_buf(),
+                why: format!("lies in {}, which takes no new files ({e})", dir.display()),
+            })
+        }
+    }
+    if let Ok(out) = std::fs::metadata(&target) {
+        for input in inputs {
+            if std::fs::metadata(input).is_ok_and(|m| same_file(&m, &out)) {
+                return Err(OutputError::Refused {
+                    path: path.to_path_buf(),
+                    why: format!("is an input of this command ({})", input.display()),
+                });
+            }
+        }
+    }
+    Ok(format)
+}
+
+#[cfg(unix)]
+fn same_file(a: &std::fs::Metadata, b: &std::fs::Metadata) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    a.dev() == b.dev() && a.ino() == b.ino()
+}
+
+#[cfg(not(unix))]
+fn same_file(_: &std::fs::Metadata, _: &std::fs::Metadata) -> bool {
+    false
+}
+
 fn output_dir(path: &Path) -> PathBuf {
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -116,13 +167,69 @@ fn output_dir(path: &Path) -> PathBuf {
     }
 }
 
-/// Writes the image by extension through a temporary file in the same folder, renamed into place:
-/// readers see the old file or the whole new one, never a partial one.
-pub fn save(image: &Image, path: &Path) -> Result<(), OutputError> {
-    let format = check_output_path(path)?;
-    let io = |source| OutputError::Io { path: path.to_path_buf(), source };
+/// The file an output path names: a symlink's target (followed through up to 40 links), so the
+/// target is replaced and the link stays.
+fn resolve_output(path: &Path) -> PathBuf {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => match std::fs::read_link(&p) {
+                Ok(t) => p = output_dir(&p).join(t),
+                Err(_) => break,
+            },
+            _ => break,
+        }
+    }
+    p
+}
+
+/// Temporary files written but not yet renamed into place, for a signal handler to remove.
+static PENDING: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// Removes every temporary output file not yet renamed into place (call on SIGINT/SIGTERM).
+pub fn remove_pending_temp_files() {
+    let pending = std::mem::take(&mut *PENDING.lock().unwrap_or_else(|e| e.into_inner()));
+    for p in pending {
+        let _ = std::fs::remove_file(p);
+    }
+}
+
+fn track(path: &Path, on: bool) {
+    let mut pending = PENDING.lock().unwrap_or_else(|e| e.into_inner());
+    if on {
+        pending.push(path.to_path_buf());
+    } else {
+        pending.retain(|p| p != path);
+    }
+}
+
+/// A new file beside `target`, created with mode 0666 less the umask (as any new file), tracked
+/// for removal on a signal.
+fn create_temp(dir: &Path, target: &Path) -> std::io::Result<(PathBuf, std::fs::File)> {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static COUNTER: AtomicU32 = AtomicU32::new(0);
+    let stem = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    loop {
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let path = dir.join(format!(".{stem}.gpurt-{}-{n}.tmp", std::process::id()));
+        let mut options = std::fs::OpenOptions::new();
+        options.write(true).create_new(true);
+        #[cfg(unix)]
+        std::os::unix::fs::OpenOptionsExt::mode(&mut options, 0o666);
+        track(&path, true);
+        match options.open(&path) {
+            Ok(f) => return Ok((path, f)),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => track(&path, false),
+            Err(e) => {
+                track(&path, false);
+                return Err(e);
+            }
+        }
+    }
+}
+
+fn encode(image: &Image, format: Format, path: &Path) -> Result<Vec<u8>, OutputError> {
     let encode = |source| OutputError::Encode { path: path.to_path_buf(), source };
-    let mut tmp = tempfile::Builder::new().prefix(".gpurt-").suffix(".tmp").tempfile_in(output_dir(path)).map_err(io)?;
     let mut bytes = Vec::new();
     let mut cursor = std::io::Cursor::new(&mut bytes);
     match format {
@@ -136,10 +243,48 @@ pub fn save(image: &Image, path: &Path) -> Result<(), OutputError> {
             image::DynamicImage::ImageRgb32F(buf).write_to(&mut cursor, image::ImageFormat::OpenExr).map_err(encode)?;
         }
     }
-    tmp.as_file_mut().write_all(&bytes).map_err(io)?;
-    tmp.as_file().sync_all().map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+    Ok(bytes)
+}
+
+/// Writes the image by extension through a temporary file in the same folder, renamed into place:
+/// readers see the old file or the whole new one, never a partial one.
+pub fn save(image: &Image, path: &Path) -> Result<(), OutputError> {
+    save_all(&[(image, path)])
+}
+
+/// Writes several images all or none: each is encoded and written to a temporary file first, and
+/// only when every one is complete are they renamed into place. A new file gets the usual mode
+/// (0666 less the umask); a replaced one keeps its mode; a symlink's target is replaced.
+pub fn save_all(outputs: &[(&Image, &Path)]) -> Result<(), OutputError> {
+    let mut written: Vec<(PathBuf, PathBuf)> = Vec::new();
+    let result = (|| {
+        for (image, path) in outputs {
+            let format = check_output_path(path)?;
+            let target = resolve_output(path);
+            let io = |source| OutputError::Io { path: path.to_path_buf(), source };
+            // Encoded before any file exists: a signal during encoding leaves nothing behind.
+            let bytes = encode(image, format, path)?;
+            let (tmp, mut file) = create_temp(&output_dir(&target), &target).map_err(io)?;
+            written.push((tmp.clone(), target.clone()));
+            file.write_all(&bytes).map_err(io)?;
+            if let Ok(old) = std::fs::metadata(&target) {
+                file.set_permissions(old.permissions()).map_err(io)?;
+            }
+            file.sync_all().map_err(io)?;
+        }
+        for (tmp, target) in &written {
+            std::fs::rename(tmp, target).map_err(|source| OutputError::Io { path: target.clone(), source })?;
+            track(tmp, false);
+        }
+        Ok(())
+    })();
+    if result.is_err() {
+        for (tmp, _) in &written {
+            let _ = std::fs::remove_file(tmp);
+            track(tmp, false);
+        }
+    }
+    result
 }
 
 /// Writes a per-pixel difference image: the largest channel difference in 8-bit units, ×8, grey.
@@ -150,7 +295,12 @@ pub fn save_diff(diff: &[u8], width: u32, height: u32, path: &Path) -> Result<()
 
 /// Reads a PNG (sRGB, decoded to linear) or EXR (linear) image.
 pub fn load(path: &Path) -> Result<Image, OutputError> {
-    let img = image::open(path).map_err(|source| OutputError::Read { path: path.to_path_buf(), source })?;
+    let bytes = crate::limits::read_file(path, crate::limits::MAX_IMAGE_FILE_BYTES)
+        .map_err(|message| OutputError::Input { path: path.to_path_buf(), message })?;
+    let format = image::ImageFormat::from_path(path).or_else(|_| image::guess_format(&bytes));
+    let img = format
+        .and_then(|f| image::load_from_memory_with_format(&bytes, f))
+        .map_err(|source| OutputError::Read { path: path.to_path_buf(), source })?;
     let is_exr = matches!(check_output_path(path), Ok(Format::Exr));
     let (width, height) = (img.width(), img.height());
     let pixels = if is_exr {

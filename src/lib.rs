@@ -5,6 +5,7 @@ pub mod cpu;
 pub mod encode;
 pub mod gpu;
 pub mod image_io;
+pub mod limits;
 pub mod scene;
 pub mod shader;
 pub mod watch;
@@ -23,6 +24,8 @@ pub enum Error {
     Output(#[from] image_io::OutputError),
     #[error(transparent)]
     Compare(#[from] compare::SizeMismatch),
+    #[error(transparent)]
+    Limit(#[from] limits::LimitError),
 }
 
 impl Error {
@@ -36,8 +39,10 @@ impl Error {
                 image_io::OutputError::Extension { .. }
                     | image_io::OutputError::MissingDir { .. }
                     | image_io::OutputError::Read { .. }
+                    | image_io::OutputError::Input { .. }
+                    | image_io::OutputError::Refused { .. }
             ),
-            Error::Compare(_) => true,
+            Error::Compare(_) | Error::Limit(_) => true,
         }
     }
 }
@@ -73,6 +78,7 @@ pub fn load_scene(path: Option<&Path>) -> Result<scene::Scene, Error> {
 
 /// Compiles the scene's kernel variant and renders it.
 pub fn render(ctx: &gpu::GpuContext, scene: &scene::Scene, shaders: &shader::ShaderSource) -> Result<gpu::RenderOutput, Error> {
+    limits::check_image(scene.render.width, scene.render.height, scene.render.samples)?;
     let encoded = encode::encode(scene);
     gpu::check_size(ctx, encoded.width, encoded.height, encoded.samples)?;
     let kernel = gpu::Kernel::new(ctx, shaders, &encoded)?;

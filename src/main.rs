@@ -127,7 +127,7 @@ pub struct RenderArgs {
     /// Render with the f64 CPU reference instead of the GPU (no GPU or driver needed).
     #[arg(long)]
     cpu: bool,
-    /// Diagnostic images written beside the output as <output>.<name>.exr: hit_id (primary
+    /// Diagnostic images written beside the output as <output stem>.<name>.exr: hit_id (primary
     /// prim index, -1 = miss), shadow (share of lit-side lights visible at the primary hit, -1 =
     /// none), depth (deepest ray traced), cut (weight the depth cap and cut-off dropped, an upper
     /// bound on the truncation in radiance units); comma-separated, or `all`.
@@ -188,12 +188,93 @@ fn aov_channels(names: &[String]) -> Vec<(&'static str, usize)> {
     all.into_iter().filter(|(n, _)| names.iter().any(|a| a == n || a == "all")).collect()
 }
 
-/// Writes each requested AOV channel as a grey EXR beside `output`.
-fn save_aovs(aov: &[[f32; 4]], width: u32, height: u32, output: &std::path::Path, names: &[String]) -> anyhow::Result<()> {
-    for (name, channel) in aov_channels(names) {
-        let path = output.with_extension(format!("{name}.exr"));
-        let pixels = aov.iter().map(|a| [a[channel]; 3]).collect();
-        gpurt::image_io::save(&gpurt::image_io::Image { width, height, pixels }, &path).map_err(gpurt::Error::from)?;
+/// Where each requested AOV goes: `<output without its extension>.<name>.exr`.
+fn aov_paths(output: &std::path::Path, names: &[String]) -> Vec<(&'static str, usize, PathBuf)> {
+    aov_channels(names).into_iter().map(|(name, channel)| (name, channel, output.with_extension(format!("{name}.exr")))).collect()
+}
+
+/// Writes the image and each requested AOV channel (grey EXRs beside it), all or none.
+fn save_outputs(
+    image: &gpurt::image_io::Image,
+    aov: Option<&[[f32; 4]]>,
+    output: &std::path::Path,
+    names: &[String],
+) -> anyhow::Result<Vec<PathBuf>> {
+    let (width, height) = (image.width, image.height);
+    let aovs: Vec<(PathBuf, gpurt::image_io::Image)> = match aov {
+        Some(aov) => aov_paths(output, names)
+            .into_iter()
+            .map(|(_, channel, path)| {
+                let pixels = aov.iter().map(|a| [a[channel]; 3]).collect();
+                (path, gpurt::image_io::Image { width, height, pixels })
+            })
+            .collect(),
+        None => Vec::new(),
+    };
+    let mut all: Vec<(&gpurt::image_io::Image, &std::path::Path)> = vec![(image, output)];
+    all.extend(aovs.iter().map(|(p, i)| (i, p.as_path())));
+    gpurt::image_io::save_all(&all).map_err(gpurt::Error::from)?;
+    Ok(aovs.into_iter().map(|(p, _)| p).collect())
+}
+
+/// Every file a render reads: the scene, its textures, meshes, MTLs and MTL textures.
+fn input_files(scene_path: Option<&std::path::Path>, scene: &gpurt::scene::Scene) -> Vec<PathBuf> {
+    let mut inputs: Vec<PathBuf> = scene.mesh_files.clone();
+    if let Some(p) = scene_path {
+        inputs.push(p.to_path_buf());
+        let dir = p.parent().map(std::path::Path::to_path_buf).unwrap_or_default();
+        inputs.extend(scene.textures.iter().map(|t| dir.join(&t.file)));
+    }
+    inputs
+}
+
+/// On SIGINT or SIGTERM: remove any temporary output not yet renamed into place and exit with
+/// the conventional 128 + signal number (130, 143), so schedulers can tell a stop from a failure.
+fn exit_cleanly_on_signals() {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    match signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) {
+        Ok(mut signals) => {
+            std::thread::spawn(move || {
+                if let Some(sig) = signals.forever().next() {
+                    gpurt::image_io::remove_pending_temp_files();
+                    std::process::exit(128 + sig);
+                }
+            });
+        }
+        Err(e) => eprintln!("warning: cannot handle SIGINT/SIGTERM ({e}); a stop may leave a temporary file"),
+    }
+}
+
+/// Checks everything about a render that can be known before it starts: the outputs (the image and
+/// its AOVs), the image size and samples, the BVH choice.
+fn check_render(args: &RenderArgs, scene: &gpurt::scene::Scene, output: &std::path::Path) -> anyhow::Result<()> {
+    let inputs = input_files(args.scene.as_deref(), scene);
+    gpurt::image_io::check_output(output, &inputs).map_err(gpurt::Error::from)?;
+    for (_, _, path) in aov_paths(output, &args.aov) {
+        gpurt::image_io::check_output(&path, &inputs).map_err(gpurt::Error::from)?;
+    }
+    let r = &scene.render;
+    gpurt::limits::check_image(r.width, r.height, r.samples).map_err(gpurt::Error::from)?;
+    let n_prims = scene.spheres.len() + scene.polygons.len() + scene.triangles.len();
+    if matches!(args.bvh, BvhArg::Never) && n_prims > gpurt::encode::BRUTE_FORCE_MAX_PRIMS {
+        return Err(gpurt::Error::from(gpurt::limits::LimitError {
+            what: format!("--bvh never with {n_prims} primitives"),
+            limit: format!(
+                "at most {}: brute force tests every primitive for every ray, and drivers such as lavapipe stop an \
+                 invocation after 65535 loop iterations (the picture would be wrong); use --bvh auto",
+                gpurt::encode::BRUTE_FORCE_MAX_PRIMS
+            ),
+        })
+        .into());
+    }
+    Ok(())
+}
+
+/// A render that produced non-finite pixels has failed (exit 1), on either path; the image is
+/// still written, for inspection.
+fn fail_on_non_finite(s: &gpurt::gpu::RenderStats) -> anyhow::Result<()> {
+    if s.n_nan > 0 {
+        anyhow::bail!("{} non-finite pixels (written as they are; please report: this indicates a bug)", s.n_nan);
     }
     Ok(())
 }
@@ -223,12 +304,13 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         }
     }
     let output = args.output.clone().unwrap_or_else(|| default_output(args.scene.as_deref()));
-    gpurt::image_io::check_output_path(&output).map_err(gpurt::Error::from)?;
+    check_render(&args, &scene, &output)?;
+    exit_cleanly_on_signals();
     if args.cpu {
         let out = gpurt::cpu::render(&scene);
         warn_status(&out.stats);
-        gpurt::image_io::save(&out.image, &output).map_err(gpurt::Error::from)?;
-        save_aovs(&out.aov, scene.render.width, scene.render.height, &output, &args.aov)?;
+        let aovs = save_outputs(&out.image, Some(&out.aov), &output, &args.aov)?;
+        report_aovs(&aovs, args.quiet);
         let s = out.stats;
         if !args.quiet {
             eprintln!(
@@ -254,7 +336,7 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
                 s.n_cutoff
             );
         }
-        return Ok(());
+        return fail_on_non_finite(&s);
     }
     let shaders = match &args.shaders {
         Some(dir) => ShaderSource::Dir(dir.clone()),
@@ -308,10 +390,8 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     }
     let s = out.stats;
     warn_status(&s);
-    gpurt::image_io::save(&out.image, &output).map_err(gpurt::Error::from)?;
-    if let Some(aov) = &out.aov {
-        save_aovs(aov, encoded.width, encoded.height, &output, &args.aov)?;
-    }
+    let aovs = save_outputs(&out.image, out.aov.as_deref(), &output, &args.aov)?;
+    report_aovs(&aovs, args.quiet);
     let total = start.elapsed();
     let mrays = s.n_rays as f64 / out.trace_time.as_secs_f64().max(1e-9) / 1e6;
     if !args.quiet {
@@ -353,7 +433,15 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         ];
         println!("{{{}}}", fields.join(","));
     }
-    Ok(())
+    fail_on_non_finite(&s)
+}
+
+fn report_aovs(paths: &[PathBuf], quiet: bool) {
+    if !quiet {
+        for p in paths {
+            eprintln!("wrote {}", p.display());
+        }
+    }
 }
 
 fn default_output(scene: Option<&std::path::Path>) -> PathBuf {
@@ -402,7 +490,8 @@ fn watch(args: WatchArgs) -> anyhow::Result<()> {
 
 fn compare(args: CompareArgs) -> anyhow::Result<()> {
     if let Some(d) = &args.diff {
-        gpurt::image_io::check_output_path(d).map_err(gpurt::Error::from)?;
+        gpurt::image_io::check_output(d, &[args.a.clone(), args.b.clone()]).map_err(gpurt::Error::from)?;
+        exit_cleanly_on_signals();
     }
     let a = gpurt::image_io::load(&args.a).map_err(gpurt::Error::from)?;
     let b = gpurt::image_io::load(&args.b).map_err(gpurt::Error::from)?;

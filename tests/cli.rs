@@ -122,17 +122,32 @@ fn default_render_writes_the_showcase() {
     assert!(dir.path().join("showcase.png").is_file());
 }
 
+/// Image size and samples are checked on the host before anything is allocated, on the GPU and
+/// the CPU path alike (the CPU path once aborted on a 100000² image, 1e9 spp tried 80 GB).
 #[test]
-fn sizes_beyond_the_adapter_exit_2() {
-    if !gpu_expected() {
-        return;
-    }
+fn sizes_and_samples_beyond_the_limits_exit_2_on_both_paths() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
-    let o = gpurt(&["render", "s.toml", "--width", "4000000", "--height", "8", "-o", "big.png"], dir.path());
+    for extra in [&[][..], &["--cpu"][..]] {
+        for (args, needle) in [
+            (&["--width", "4000000", "--height", "8"][..], "width 4000000: must be 1..=65536"),
+            (&["--width", "100000", "--height", "100000"][..], "width 100000"),
+            (&["--width", "60000", "--height", "60000"][..], "3600000000 pixels: at most 268435456"),
+            (&["--spp", "1000000000"][..], "1000000000 samples per pixel: must be 1..=65536"),
+        ] {
+            let mut all = vec!["render", "s.toml", "-o", "big.png"];
+            all.extend_from_slice(args);
+            all.extend_from_slice(extra);
+            let o = gpurt(&all, dir.path());
+            assert_eq!(o.status.code(), Some(2), "{all:?}: {}", stderr(&o));
+            assert!(stderr(&o).contains(needle), "{all:?}: {}", stderr(&o));
+            assert!(!dir.path().join("big.png").exists());
+        }
+    }
+    std::fs::write(dir.path().join("w.toml"), SCENE.replace("width = 32", "width = 4294967295")).unwrap();
+    let o = gpurt(&["render", "w.toml", "--cpu", "-o", "big.png"], dir.path());
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("beyond what the adapter can hold"), "{}", stderr(&o));
-    assert!(!dir.path().join("big.png").exists());
+    assert!(stderr(&o).contains("w.toml:5:9: `render.width` must be at most 65536"), "{}", stderr(&o));
 }
 
 #[test]

@@ -175,9 +175,10 @@ fn bad_textures() {
         ("missing.png", "cannot read"),
         ("corrupt.png", "cannot decode"),
         ("text.png", "not a PNG or JPEG"),
-        ("folder.png", "cannot read"),
+        ("folder.png", "is not a regular file"),
     ] {
-        let text = format!("{BASE}[textures]\nt = \"{file}\"\n");
+        // Only textures a material names are read.
+        let text = format!("{BASE}[textures]\nt = \"{file}\"\n[materials.tm]\ntype = \"phong\"\ntexture = \"t\"\n");
         let e = parse(&text, "bad.toml", &Assets::Dir(dir.path().to_path_buf())).unwrap_err();
         assert!(e.message.contains(needle) && e.message.contains(file), "{file}: {e}");
         assert_eq!(e.line, line_of(&text, file), "{e}");
@@ -207,5 +208,6 @@ fn bad_polygons() {
 #[test]
 fn unreadable_scene_file() {
     let e = load_file(Path::new("/no/such/scene.toml")).unwrap_err();
-    assert!(e.message.contains("cannot read scene file") && e.file.contains("scene.toml"), "{e}");
+    assert!(e.message.contains("scene file: cannot read") && e.file.contains("scene.toml"), "{e}");
+    assert!(!e.to_string().contains(":0:"), "no fake position: {e}");
 }

@@ -202,6 +202,10 @@ pub fn prim_bounds(scene: &Scene) -> Vec<bvh::Bounds> {
     spheres.chain(polygons).chain(triangles).collect()
 }
 
+/// The most primitives `BvhChoice::Never` (brute force, a debug option) is allowed: every ray
+/// tests every primitive, and lavapipe stops an invocation after 65535 loop iterations.
+pub const BRUTE_FORCE_MAX_PRIMS: usize = 4096;
+
 /// The number of primitives above which `BvhChoice::Auto` builds a BVH.
 pub const BVH_THRESHOLD: usize = 32;
 

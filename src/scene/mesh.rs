@@ -4,6 +4,7 @@
 use super::obj::{load_obj, MtlMaterial, ObjTriangle};
 use super::parse::{decode_texture, Assets, RawMesh, RawScale};
 use super::{Material, MaterialKind, Scene, SceneError, Triangle};
+use crate::limits::{MAX_COORD, MAX_FACTOR};
 use glam::{DMat3, DVec2, DVec3};
 use std::ops::Range;
 
@@ -38,8 +39,8 @@ fn map_mtl(m: &MtlMaterial, name: String, texture_ix: Option<usize>) -> Material
 
 fn transform(raw: &RawMesh, field: &str, err: &dyn Fn(Range<usize>, String) -> SceneError) -> Result<(DMat3, DVec3), SceneError> {
     let finite3 = |v: &toml::Spanned<[f64; 3]>, what: &str| -> Result<DVec3, SceneError> {
-        if v.get_ref().iter().any(|c| !c.is_finite()) {
-            return Err(err(v.span(), format!("`{field}.{what}` must be finite")));
+        if v.get_ref().iter().any(|c| !c.is_finite() || c.abs() > MAX_COORD) {
+            return Err(err(v.span(), format!("`{field}.{what}` must be finite and within ±{MAX_COORD:e}")));
         }
         Ok(DVec3::from_array(*v.get_ref()))
     };
@@ -50,8 +51,8 @@ fn transform(raw: &RawMesh, field: &str, err: &dyn Fn(Range<usize>, String) -> S
                 RawScale::Uniform(k) => DVec3::splat(*k),
                 RawScale::PerAxis(a) => DVec3::from_array(*a),
             };
-            if !v.is_finite() || v.abs().min_element() == 0.0 {
-                return Err(err(s.span(), format!("`{field}.scale` must be finite and non-zero")));
+            if !v.is_finite() || v.abs().min_element() == 0.0 || v.abs().max_element() > MAX_FACTOR {
+                return Err(err(s.span(), format!("`{field}.scale` must be non-zero and within ±{MAX_FACTOR:e}")));
             }
             v
         }
@@ -73,6 +74,7 @@ pub(super) fn add_mesh(
     index: usize,
     material_override: Option<usize>,
     assets: &Assets,
+    texels_left: &mut u64,
     err: &dyn Fn(Range<usize>, String) -> SceneError,
 ) -> Result<(), SceneError> {
     let field = format!("meshes[{index}]");
@@ -107,11 +109,10 @@ pub(super) fn add_mesh(
         for m in &obj.materials {
             let texture_ix = match &m.map_kd {
                 Some(tex_path) => {
-                    let bytes = std::fs::read(tex_path).map_err(|e| {
-                        err(raw.file.span(), format!("`{field}`: material `{}`: cannot read {}: {e}", m.name, tex_path.display()))
-                    })?;
+                    let bytes = crate::limits::read_file(tex_path, crate::limits::MAX_IMAGE_FILE_BYTES)
+                        .map_err(|e| err(raw.file.span(), format!("`{field}`: material `{}`: {e}", m.name)))?;
                     let name = format!("{file}:{}", m.name);
-                    let tex = decode_texture(&name, &tex_path.display().to_string(), &bytes)
+                    let tex = decode_texture(&name, &tex_path.display().to_string(), &bytes, texels_left)
                         .map_err(|e| err(raw.file.span(), format!("`{field}`: {e}")))?;
                     scene.textures.push(tex);
                     Some(scene.textures.len() - 1)
@@ -131,6 +132,18 @@ pub(super) fn add_mesh(
     };
 
     let positions: Vec<DVec3> = obj.positions.iter().map(|p| linear * *p + translate).collect();
+    // Placed vertices within ±MAX_COORD, so f32 can trace them (and the BVH encoder's boxes stay finite).
+    if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite() || p.abs().max_element() > MAX_COORD) {
+        return Err(err(
+            raw.file.span(),
+            format!(
+                "`{field}`: the vertex at {}:{} is {:?} after the transform, beyond the ±{MAX_COORD:e} gpurt can trace",
+                path.display(),
+                obj.position_lines[i],
+                p.to_array()
+            ),
+        ));
+    }
     let smooth = raw.smooth.unwrap_or(true);
     let has_file_normals = triangles.iter().all(|t| t.normal.iter().all(Option::is_some));
     // Area-weighted vertex normals where the file gives none.

@@ -10,6 +10,8 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone, Default)]
 pub struct ObjMesh {
     pub positions: Vec<DVec3>,
+    /// The line of each `v`, for errors about a vertex.
+    pub position_lines: Vec<u32>,
     pub uvs: Vec<DVec2>,
     pub normals: Vec<DVec3>,
     pub triangles: Vec<ObjTriangle>,
@@ -136,13 +138,9 @@ fn resolve(word: &str, len: usize, kind: &str, err: &dyn Fn(String) -> ObjError)
 }
 
 /// A file's text, its name as errors show it and its folder.
-fn read_source(path: &Path) -> Result<(String, String, PathBuf), ObjError> {
+fn read_source(path: &Path, cap: u64) -> Result<(String, String, PathBuf), ObjError> {
     let shown = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| ObjError {
-        file: shown.clone(),
-        line: 0,
-        message: format!("cannot read: {e}"),
-    })?;
+    let text = crate::limits::read_text(path, cap).map_err(|e| ObjError { file: shown.clone(), line: 0, message: e })?;
     // A UTF-8 byte-order mark, as some Windows tools write.
     let text = text.strip_prefix('\u{feff}').map(str::to_string).unwrap_or(text);
     Ok((text, shown, path.parent().map(Path::to_path_buf).unwrap_or_default()))
@@ -161,7 +159,7 @@ fn statements(text: &str) -> impl Iterator<Item = (u32, &str, Vec<&str>)> {
 /// Reads an OBJ file and the MTL files it names (a missing MTL is an error only if a `usemtl`
 /// refers to a material that no MTL defines).
 pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
-    let (text, shown, dir) = read_source(path)?;
+    let (text, shown, dir) = read_source(path, crate::limits::MAX_MESH_BYTES)?;
     let mut mesh = ObjMesh::default();
     let mut library: Vec<MtlMaterial> = Vec::new();
     let mut missing_libs: Vec<String> = Vec::new();
@@ -172,7 +170,10 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
     for (line_no, tag, rest) in statements(&text) {
         let err = |message: String| ObjError { file: shown.clone(), line: line_no, message };
         match tag {
-            "v" => mesh.positions.push(DVec3::from_array(numbers::<3>(&rest, &err, "v")?)),
+            "v" => {
+                mesh.positions.push(DVec3::from_array(numbers::<3>(&rest, &err, "v")?));
+                mesh.position_lines.push(line_no);
+            }
             "vt" => {
                 let uv = numbers::<1>(&rest, &err, "vt")?;
                 let v = if rest.len() > 1 { numbers::<2>(&rest, &err, "vt")?[1] } else { 0.0 };
@@ -212,14 +213,16 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
             }
             "mtllib" => {
                 for name in &rest {
-                    match load_mtl(&dir.join(name)) {
-                        Ok(mut mats) => {
-                            library.append(&mut mats);
-                            mesh.mtl_files.push(dir.join(name));
-                        }
-                        Err(e) if e.line == 0 => missing_libs.push(e.to_string()),
-                        Err(e) => return Err(e),
+                    let lib = dir.join(name);
+                    // Only a library that does not exist is tolerated; one that exists but is no
+                    // regular file (a FIFO, /dev/zero), too large or malformed is an error.
+                    if !lib.exists() {
+                        missing_libs.push(format!("{} does not exist", lib.display()));
+                        continue;
                     }
+                    let mut mats = load_mtl(&lib).map_err(|e| if e.line == 0 { err(format!("mtllib: {e}")) } else { e })?;
+                    library.append(&mut mats);
+                    mesh.mtl_files.push(lib);
                 }
             }
             "usemtl" => {
@@ -270,7 +273,7 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
 
 /// Reads an MTL file.
 pub fn load_mtl(path: &Path) -> Result<Vec<MtlMaterial>, ObjError> {
-    let (text, shown, dir) = read_source(path)?;
+    let (text, shown, dir) = read_source(path, crate::limits::MAX_MTL_BYTES)?;
     let mut mats: Vec<MtlMaterial> = Vec::new();
     for (line_no, tag, rest) in statements(&text) {
         let err = |message: String| ObjError { file: shown.clone(), line: line_no, message };

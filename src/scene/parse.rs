@@ -2,6 +2,7 @@
 
 use super::polygon::build_polygon;
 use super::*;
+use crate::limits::{MAX_COORD, MAX_FACTOR};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -130,10 +131,7 @@ impl Assets {
 
     fn read(&self, rel: &str) -> Result<Vec<u8>, String> {
         match self {
-            Assets::Dir(dir) => {
-                let path = dir.join(rel);
-                std::fs::read(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))
-            }
+            Assets::Dir(dir) => crate::limits::read_file(&dir.join(rel), crate::limits::MAX_IMAGE_FILE_BYTES),
             Assets::Embedded(files) => files
                 .iter()
                 .find(|(name, _)| *name == rel)
@@ -157,11 +155,11 @@ pub fn showcase() -> Result<Scene, SceneError> {
 /// Reads and validates a scene file; textures are read relative to its directory.
 pub fn load_file(path: &Path) -> Result<Scene, SceneError> {
     let shown = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+    let text = crate::limits::read_text(path, crate::limits::MAX_SCENE_BYTES).map_err(|e| SceneError {
         file: shown.clone(),
         line: 0,
         column: 0,
-        message: format!("cannot read scene file: {e}"),
+        message: format!("scene file: {e}"),
     })?;
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     parse(&text, &shown, &Assets::Dir(dir))
@@ -185,20 +183,39 @@ impl Ctx<'_> {
         Ok(DVec3::from_array(*v.get_ref()))
     }
 
+    /// A position: finite and within ±MAX_COORD, so f32 can trace it camera-relative.
+    fn coord(&self, v: &S<[f64; 3]>, field: &str) -> Result<DVec3, SceneError> {
+        let p = self.vec3(v, field)?;
+        if p.abs().max_element() > MAX_COORD {
+            return Err(self.err(
+                v.span(),
+                format!("`{field}` is out of range: {:?} (positions are limited to ±{MAX_COORD:e})", v.get_ref()),
+            ));
+        }
+        Ok(p)
+    }
+
     fn color(&self, v: &Option<S<[f64; 3]>>, field: &str, default: DVec3) -> Result<DVec3, SceneError> {
         let Some(v) = v else { return Ok(default) };
         let c = self.vec3(v, field)?;
         if c.min_element() < 0.0 {
             return Err(self.err(v.span(), format!("`{field}` must not be negative, got {:?}", v.get_ref())));
         }
+        if c.max_element() > MAX_FACTOR {
+            return Err(self.err(v.span(), format!("`{field}` is out of range: {:?} (at most {MAX_FACTOR:e})", v.get_ref())));
+        }
         Ok(c)
     }
 
+    /// A finite number within ±MAX_FACTOR (so products of two stay finite in f32).
     fn number(&self, v: &Option<S<f64>>, field: &str, default: f64) -> Result<f64, SceneError> {
         let Some(v) = v else { return Ok(default) };
         let x = *v.get_ref();
         if !x.is_finite() {
             return Err(self.err(v.span(), format!("`{field}` must be finite, got {x}")));
+        }
+        if x.abs() > MAX_FACTOR {
+            return Err(self.err(v.span(), format!("`{field}` is out of range: {x:e} (at most {MAX_FACTOR:e})")));
         }
         Ok(x)
     }
@@ -219,30 +236,49 @@ fn line_col(text: &str, offset: usize) -> (u32, u32) {
     (line, column)
 }
 
-/// Levenshtein distance, for "did you mean" hints.
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut row: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut prev = row[0];
-        row[0] = i + 1;
-        for (j, &cb) in b.iter().enumerate() {
-            let cur = row[j + 1];
-            row[j + 1] = (prev + usize::from(ca != cb)).min(row[j] + 1).min(cur + 1);
-            prev = cur;
-        }
-    }
-    row[b.len()]
-}
+/// Names longer than this get no "did you mean" hint: the edit distance is quadratic in length.
+const MAX_HINT_LEN: usize = 64;
 
 /// The candidate closest to `word`, if it is close enough to be a likely typo.
 pub(crate) fn closest<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    if word.len() > MAX_HINT_LEN {
+        return None;
+    }
     candidates
         .into_iter()
-        .map(|c| (edit_distance(word, c), c))
+        .filter(|c| c.len() <= MAX_HINT_LEN)
+        .map(|c| (strsim::levenshtein(word, c), c))
         .filter(|(d, c)| *d <= (c.len().max(word.len()) / 2).max(1))
         .min_by_key(|(d, _)| *d)
         .map(|(_, c)| c)
+}
+
+/// The dotted path of the key whose value holds byte `offset` of a scene text
+/// (`spheres[2].radius`), from the line's key and the table header above it.
+fn field_at(text: &str, offset: usize) -> Option<String> {
+    let offset = offset.min(text.len());
+    let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[line_start..].lines().next().unwrap_or("");
+    let key = line.split_once('=')?.0.trim().trim_matches('"').to_string();
+    if key.is_empty() || key.starts_with('[') {
+        return None;
+    }
+    let header = text[..line_start].lines().rev().map(str::trim).find(|l| l.starts_with('['));
+    let table = match header {
+        Some(h) if h.starts_with("[[") => {
+            let name = h.trim_start_matches('[').split(']').next()?.trim().to_string();
+            let index = text[..line_start]
+                .lines()
+                .filter(|l| {
+                    l.trim().trim_start_matches('[').split(']').next() == Some(name.as_str()) && l.trim().starts_with("[[")
+                })
+                .count();
+            format!("{name}[{}]", index.saturating_sub(1))
+        }
+        Some(h) => h.trim_start_matches('[').split(']').next()?.trim().to_string(),
+        None => return Some(key),
+    };
+    Some(format!("{table}.{key}"))
 }
 
 fn hint(word: &str, candidates: &[&str]) -> String {
@@ -270,12 +306,18 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
     let ctx = Ctx { file, text };
     let raw: RawScene = toml::from_str(text).map_err(|e| {
         let span = e.span().unwrap_or(0..0);
-        ctx.err(span, explain_toml_error(e.message()))
+        let message = explain_toml_error(e.message());
+        // serde names the type it wanted, not the field: name the field too.
+        let message = match field_at(text, span.start) {
+            Some(field) if message.starts_with("invalid ") => format!("`{field}`: {message}"),
+            _ => message,
+        };
+        ctx.err(span, message)
     })?;
 
     let cam = raw.camera.get_ref();
-    let position = ctx.vec3(&cam.position, "camera.position")?;
-    let look_at = ctx.vec3(&cam.look_at, "camera.look_at")?;
+    let position = ctx.coord(&cam.position, "camera.position")?;
+    let look_at = ctx.coord(&cam.look_at, "camera.look_at")?;
     let up = match &cam.up {
         Some(u) => ctx.vec3(u, "camera.up")?,
         None => DVec3::Y,
@@ -303,13 +345,13 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
     if let Some(r) = &raw.render {
         let r = r.get_ref();
         if let Some(w) = &r.width {
-            render.width = positive_int(&ctx, w, "render.width")?;
+            render.width = positive_int(&ctx, w, "render.width", crate::limits::MAX_DIMENSION)?;
         }
         if let Some(h) = &r.height {
-            render.height = positive_int(&ctx, h, "render.height")?;
+            render.height = positive_int(&ctx, h, "render.height", crate::limits::MAX_DIMENSION)?;
         }
         if let Some(s) = &r.samples {
-            render.samples = positive_int(&ctx, s, "render.samples")?;
+            render.samples = positive_int(&ctx, s, "render.samples", crate::limits::MAX_SAMPLES)?;
         }
         if let Some(d) = &r.max_depth {
             if *d.get_ref() > MAX_DEPTH {
@@ -329,7 +371,7 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
     for (i, span_l) in raw.lights.iter().enumerate() {
         let l = span_l.get_ref();
         let kind = match (&l.position, &l.direction) {
-            (Some(p), None) => LightKind::Point(ctx.vec3(p, &format!("lights[{i}].position"))?),
+            (Some(p), None) => LightKind::Point(ctx.coord(p, &format!("lights[{i}].position"))?),
             (None, Some(d)) => {
                 let v = ctx.vec3(d, &format!("lights[{i}].direction"))?;
                 match v.try_normalize() {
@@ -357,15 +399,27 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         });
     }
 
+    // Only textures some material names are read and decoded, within one texel budget checked
+    // from the image headers before any decoding.
+    let named: std::collections::BTreeSet<&str> =
+        raw.materials.values().filter_map(|m| m.get_ref().texture.as_ref().map(|t| t.get_ref().as_str())).collect();
+    let mut warnings = Vec::new();
+    let mut texels_left = crate::limits::MAX_TEXELS;
     let mut textures = Vec::new();
     for (name, path) in &raw.textures {
-        textures.push(load_texture(name, path.get_ref(), assets).map_err(|m| ctx.err(path.span(), m))?);
+        if !named.contains(name.as_str()) {
+            let (line, _) = line_col(text, path.span().start);
+            warnings.push(format!("{file}:{line}: texture `{name}` is used by no material: not read"));
+            continue;
+        }
+        textures.push(load_texture(name, path.get_ref(), assets, &mut texels_left).map_err(|m| ctx.err(path.span(), m))?);
     }
-    let texture_names: Vec<&str> = raw.textures.keys().map(String::as_str).collect();
+    let declared: Vec<&str> = raw.textures.keys().map(String::as_str).collect();
+    let loaded: Vec<&str> = textures.iter().map(|t| t.name.as_str()).collect();
 
     let mut materials = Vec::new();
     for (name, m) in &raw.materials {
-        materials.push(build_material(&ctx, name, m, &texture_names)?);
+        materials.push(build_material(&ctx, name, m, &loaded, &declared)?);
     }
     let material_names: Vec<&str> = raw.materials.keys().map(String::as_str).collect();
     let material_ix = |m: &S<String>| -> Result<usize, SceneError> {
@@ -382,10 +436,18 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
     let mut spheres = Vec::new();
     for (i, s) in raw.spheres.iter().enumerate() {
         let s = s.get_ref();
-        let center = ctx.vec3(&s.center, &format!("spheres[{i}].center"))?;
+        let center = ctx.coord(&s.center, &format!("spheres[{i}].center"))?;
         let radius = *s.radius.get_ref();
         if !(radius.is_finite() && radius > 0.0) {
             return Err(ctx.err(s.radius.span(), format!("`spheres[{i}].radius` must be positive and finite, got {radius}")));
+        }
+        if radius > MAX_COORD || (center.abs() + radius).max_element() > MAX_COORD {
+            return Err(ctx.err(
+                s.radius.span(),
+                format!(
+                    "`spheres[{i}].radius` is out of range: {radius:e} (positions and lengths are limited to ±{MAX_COORD:e})"
+                ),
+            ));
         }
         let rotate = match &s.rotate {
             Some(r) => ctx.vec3(r, &format!("spheres[{i}].rotate"))?,
@@ -400,9 +462,24 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         let p = p.get_ref();
         let field = format!("polygons[{i}]");
         let mut vertices = Vec::new();
+        if p.vertices.get_ref().len() > crate::limits::MAX_POLYGON_VERTICES {
+            return Err(ctx.err(
+                p.vertices.span(),
+                format!(
+                    "`{field}.vertices` has {} vertices, more than the {} gpurt triangulates (use a mesh for larger shapes)",
+                    p.vertices.get_ref().len(),
+                    crate::limits::MAX_POLYGON_VERTICES
+                ),
+            ));
+        }
         for v in p.vertices.get_ref() {
             if v.iter().any(|c| !c.is_finite()) {
                 return Err(ctx.err(p.vertices.span(), format!("`{field}.vertices` must be finite, got {v:?}")));
+            }
+            if v.iter().any(|c| c.abs() > MAX_COORD) {
+                return Err(
+                    ctx.err(p.vertices.span(), format!("`{field}.vertices` is out of range: {v:?} (limited to ±{MAX_COORD:e})"))
+                );
             }
             vertices.push(DVec3::from_array(*v));
         }
@@ -417,8 +494,8 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
                         format!("`{field}.uvs` has {} entries but there are {} vertices", uvs.get_ref().len(), vertices.len()),
                     ));
                 }
-                if uvs.get_ref().iter().flatten().any(|c| !c.is_finite()) {
-                    return Err(ctx.err(uvs.span(), format!("`{field}.uvs` must be finite")));
+                if uvs.get_ref().iter().flatten().any(|c| !c.is_finite() || c.abs() > MAX_FACTOR) {
+                    return Err(ctx.err(uvs.span(), format!("`{field}.uvs` must be finite and within ±{MAX_FACTOR:e}")));
                 }
                 Some(uvs.get_ref().iter().map(|uv| DVec2::from_array(*uv)).collect())
             }
@@ -445,7 +522,7 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         spheres,
         polygons,
         triangles: Vec::new(),
-        warnings: Vec::new(),
+        warnings,
         mesh_files: Vec::new(),
         meshes: Vec::new(),
     };
@@ -454,21 +531,31 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
             Some(name) => Some(material_ix(name)?),
             None => None,
         };
-        super::mesh::add_mesh(&mut scene, m.get_ref(), i, material_ix, assets, &|span, msg| ctx.err(span, msg))?;
+        super::mesh::add_mesh(&mut scene, m.get_ref(), i, material_ix, assets, &mut texels_left, &|span, msg| {
+            ctx.err(span, msg)
+        })?;
     }
     Ok(scene)
 }
 
-fn positive_int(ctx: &Ctx, v: &S<u32>, field: &str) -> Result<u32, SceneError> {
+fn positive_int(ctx: &Ctx, v: &S<u32>, field: &str, max: u32) -> Result<u32, SceneError> {
     match *v.get_ref() {
         0 => Err(ctx.err(v.span(), format!("`{field}` must be at least 1"))),
+        n if n > max => Err(ctx.err(v.span(), format!("`{field}` must be at most {max}, got {n}"))),
         n => Ok(n),
     }
 }
 
 const MATERIAL_TYPES: &[&str] = &["phong", "mirror", "glass"];
 
-fn build_material(ctx: &Ctx, name: &str, m: &S<RawMaterial>, textures: &[&str]) -> Result<Material, SceneError> {
+/// `textures` are the loaded textures in index order; `declared` every name the scene gives.
+fn build_material(
+    ctx: &Ctx,
+    name: &str,
+    m: &S<RawMaterial>,
+    textures: &[&str],
+    declared: &[&str],
+) -> Result<Material, SceneError> {
     let r = m.get_ref();
     let field = format!("materials.{name}");
     let kind = match r.kind.get_ref().as_str() {
@@ -516,7 +603,7 @@ fn build_material(ctx: &Ctx, name: &str, m: &S<RawMaterial>, textures: &[&str]) 
     }
     let texture_ix = match &r.texture {
         Some(t) => Some(textures.iter().position(|n| n == t.get_ref()).ok_or_else(|| {
-            ctx.err(t.span(), format!("unknown texture `{}` in `{field}.texture`{}", t.get_ref(), hint(t.get_ref(), textures)))
+            ctx.err(t.span(), format!("unknown texture `{}` in `{field}.texture`{}", t.get_ref(), hint(t.get_ref(), declared)))
         })?),
         None => None,
     };
@@ -567,16 +654,30 @@ pub(super) fn srgb_to_linear(c: f32) -> f32 {
     }
 }
 
-fn load_texture(name: &str, rel: &str, assets: &Assets) -> Result<Texture, String> {
+fn load_texture(name: &str, rel: &str, assets: &Assets, texels_left: &mut u64) -> Result<Texture, String> {
     let bytes = assets.read(rel).map_err(|e| format!("texture `{name}`: {e}"))?;
-    decode_texture(name, rel, &bytes)
+    decode_texture(name, rel, &bytes, texels_left)
 }
 
-pub(super) fn decode_texture(name: &str, rel: &str, bytes: &[u8]) -> Result<Texture, String> {
+/// Decodes a PNG or JPEG texture to linear RGB, if its size (read from the header first) fits
+/// in `texels_left`, which it then takes from.
+pub(super) fn decode_texture(name: &str, rel: &str, bytes: &[u8], texels_left: &mut u64) -> Result<Texture, String> {
     let format = image::guess_format(bytes).map_err(|_| format!("texture `{name}`: {rel} is not a PNG or JPEG image"))?;
     if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Jpeg) {
         return Err(format!("texture `{name}`: {rel} is {format:?}; textures must be PNG or JPEG"));
     }
+    let (w, h) = image::ImageReader::with_format(std::io::Cursor::new(bytes), format)
+        .into_dimensions()
+        .map_err(|e| format!("texture `{name}`: cannot decode {rel}: {e}"))?;
+    let texels = w as u64 * h as u64;
+    if texels > *texels_left {
+        return Err(format!(
+            "texture `{name}`: {rel} is {w}×{h}; the scene's textures may hold at most {} texels in all ({} left)",
+            crate::limits::MAX_TEXELS,
+            *texels_left
+        ));
+    }
+    *texels_left -= texels;
     let img = image::load_from_memory_with_format(bytes, format)
         .map_err(|e| format!("texture `{name}`: cannot decode {rel}: {e}"))?
         .to_rgb8();
@@ -595,6 +696,17 @@ mod tests {
         assert_eq!(closest("zzzzzz", ["color", "ka"]), None);
         let m = explain_toml_error("unknown field `radus`, expected one of `center`, `radius`, `material`");
         assert!(m.ends_with("did you mean `radius`?"), "{m}");
+    }
+
+    #[test]
+    fn fields_of_offsets() {
+        let text = "[camera]\nfov = 1\n[[spheres]]\nradius = 1\n[[spheres]]\nradius = \"big\"\n[materials.m]\nks = 1\n";
+        let at = |needle: &str| field_at(text, text.find(needle).unwrap());
+        assert_eq!(at("1\n[[").as_deref(), Some("camera.fov"));
+        assert_eq!(at("\"big\"").as_deref(), Some("spheres[1].radius"));
+        assert_eq!(at("1\n[[spheres]]\nradius = \"").as_deref(), Some("spheres[0].radius"));
+        assert_eq!(at("ks = 1").map(|_| ()), Some(()));
+        assert_eq!(field_at(text, text.find("ks").unwrap()).as_deref(), Some("materials.m.ks"));
     }
 
     #[test]

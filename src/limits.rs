@@ -1,0 +1,115 @@
+//! Host-side limits, checked before anything is allocated or the GPU is touched: image size,
+//! samples, the coordinate and radiance ranges f32 can trace, file sizes, texels, polygon size.
+
+use std::io::Read;
+use std::path::Path;
+
+/// Pixels per image: 2^28 (16384 × 16384); the host holds 12 bytes per pixel (28 with `--aov`).
+pub const MAX_PIXELS: u64 = 1 << 28;
+/// Pixels per side.
+pub const MAX_DIMENSION: u32 = 1 << 16;
+/// Samples per pixel: each is one GPU pass, and a band keeps one 80-byte parameter block per
+/// sample (5 MiB at the cap).
+pub const MAX_SAMPLES: u32 = 1 << 16;
+/// Largest magnitude of a position or length: camera-relative differences and their squares
+/// (dot products, r²) then stay finite in f32 (2e18² = 4e36 < 3.4e38).
+pub const MAX_COORD: f64 = 1e18;
+/// Largest colour, intensity, ambient, Phong coefficient or texture coordinate: a product of two
+/// stays finite in f32 with room for sums over lights.
+pub const MAX_FACTOR: f64 = 1e15;
+/// File sizes read at most; anything larger (or endless, as /dev/zero) is refused.
+pub const MAX_SCENE_BYTES: u64 = 16 << 20;
+pub const MAX_MESH_BYTES: u64 = 1 << 30;
+pub const MAX_MTL_BYTES: u64 = 16 << 20;
+pub const MAX_IMAGE_FILE_BYTES: u64 = 256 << 20;
+/// Texels of all the textures a scene decodes, from the image headers before any decoding
+/// (8192²: 768 MiB as f32 on the host, 512 MiB as halves on the GPU).
+pub const MAX_TEXELS: u64 = 1 << 26;
+/// Vertices of one `[[polygons]]` entry (validation and ear clipping are quadratic: 10k
+/// vertices take about 0.4 s).
+pub const MAX_POLYGON_VERTICES: usize = 10_000;
+
+/// A setting beyond a limit.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{what}: {limit}")]
+pub struct LimitError {
+    pub what: String,
+    pub limit: String,
+}
+
+/// The image size and sample count of a render, whichever path renders it.
+pub fn check_image(width: u32, height: u32, samples: u32) -> Result<(), LimitError> {
+    for (name, v) in [("width", width), ("height", height)] {
+        if v == 0 || v > MAX_DIMENSION {
+            return Err(LimitError { what: format!("{name} {v}"), limit: format!("must be 1..={MAX_DIMENSION}") });
+        }
+    }
+    let pixels = width as u64 * height as u64;
+    if pixels > MAX_PIXELS {
+        return Err(LimitError {
+            what: format!("{width} × {height} = {pixels} pixels"),
+            limit: format!("at most {MAX_PIXELS} (16384 × 16384); split larger images into tiles"),
+        });
+    }
+    if samples == 0 || samples > MAX_SAMPLES {
+        return Err(LimitError { what: format!("{samples} samples per pixel"), limit: format!("must be 1..={MAX_SAMPLES}") });
+    }
+    Ok(())
+}
+
+/// A file's bytes, read only if it is a regular file (not a FIFO, a device such as /dev/zero or
+/// a folder) of at most `cap` bytes; never reads more than `cap` + 1 bytes.
+pub fn read_file(path: &Path, cap: u64) -> Result<Vec<u8>, String> {
+    // Before opening: opening a FIFO for reading blocks until a writer comes.
+    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    if !meta.is_file() {
+        return Err(format!("{} is not a regular file", path.display()));
+    }
+    let file = std::fs::File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let meta = file.metadata().map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    if !meta.is_file() {
+        return Err(format!("{} is not a regular file", path.display()));
+    }
+    let too_big = |n: u64| format!("{} is {n} bytes, more than the {cap} gpurt reads", path.display());
+    if meta.len() > cap {
+        return Err(too_big(meta.len()));
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(cap + 1).read_to_end(&mut bytes).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    if bytes.len() as u64 > cap {
+        return Err(too_big(bytes.len() as u64));
+    }
+    Ok(bytes)
+}
+
+/// `read_file` as UTF-8 text.
+pub fn read_text(path: &Path, cap: u64) -> Result<String, String> {
+    String::from_utf8(read_file(path, cap)?).map_err(|_| format!("{} is not UTF-8 text", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn image_limits() {
+        assert!(check_image(640, 480, 1).is_ok());
+        assert!(check_image(16384, 16384, MAX_SAMPLES).is_ok());
+        assert!(check_image(100_000, 100_000, 1).unwrap_err().to_string().contains("width 100000"));
+        assert!(check_image(60_000, 60_000, 1).unwrap_err().to_string().contains("pixels"));
+        assert!(check_image(64, 64, 1_000_000_000).unwrap_err().to_string().contains("samples"));
+        assert!(check_image(u32::MAX, 1, 1).is_err());
+    }
+
+    #[test]
+    fn only_regular_files_of_bounded_size() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.txt");
+        std::fs::write(&p, b"hello").unwrap();
+        assert_eq!(read_file(&p, 5).unwrap(), b"hello");
+        assert!(read_file(&p, 4).unwrap_err().contains("more than the 4"));
+        assert!(read_file(dir.path(), 100).unwrap_err().contains("not a regular file"));
+        assert!(read_file(Path::new("/dev/zero"), 100).unwrap_err().contains("not a regular file"));
+        assert!(read_file(&dir.path().join("none"), 100).unwrap_err().contains("cannot read"));
+    }
+}

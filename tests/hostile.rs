@@ -1,0 +1,279 @@
+//! Hostile inputs and outputs, each a finding of the mutation run against gpurt: no hang, no
+//! crash, no clobbered file, and a located message with exit 2 for every bad input.
+#![allow(clippy::unwrap_used)] // helpers of a test: a failed unwrap is a failed test
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// Runs gpurt in `dir`, killed (and the test failed) if it takes longer than 20 s: a hang is a bug.
+fn gpurt(args: &[&str], dir: &Path) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gpurt"))
+        .args(args)
+        .current_dir(dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run gpurt");
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while child.try_wait().unwrap().is_none() {
+        if Instant::now() > deadline {
+            child.kill().unwrap();
+            panic!("gpurt {args:?} hangs");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child.wait_with_output().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Exit 2 with `needle` in the message.
+fn refused(o: &Output, needle: &str) {
+    assert_eq!(o.status.code(), Some(2), "expected exit 2: {}", stderr(o));
+    assert!(stderr(o).contains(needle), "expected {needle:?} in: {}", stderr(o));
+    assert!(!stderr(o).contains("panicked"), "{}", stderr(o));
+}
+
+const SCENE: &str = "[camera]\nposition = [0, 0, -4]\nlook_at = [0, 0, 0]\n[render]\nwidth = 32\nheight = 24\n\
+                     [materials.m]\ntype = \"phong\"\n[[spheres]]\ncenter = [0, 0, 0]\nradius = 1\nmaterial = \"m\"\n";
+
+fn write(dir: &Path, name: &str, text: &str) {
+    std::fs::write(dir.join(name), text).unwrap();
+}
+
+fn quad_obj() -> &'static str {
+    "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3 4/4\n"
+}
+
+#[test]
+fn values_beyond_f32_are_refused_with_their_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "m.obj", quad_obj());
+    write(d, "far.obj", "v 0 0 0\nv 1 0 0\nv 1e39 1 0\nf 1 2 3\n");
+    let many_spheres: String =
+        (0..40).map(|i| format!("[[spheres]]\ncenter = [{i}, 0, 5]\nradius = 0.1\nmaterial = \"m\"\n")).collect();
+    let cases = [
+        ("[[meshes]]\nfile = \"m.obj\"\nscale = 1e39\n".to_string(), "`meshes[0].scale` must be non-zero and within"),
+        ("[[meshes]]\nfile = \"far.obj\"\n".to_string(), "far.obj:3 is [1e39"),
+        (
+            format!("{many_spheres}[[spheres]]\ncenter = [0, 0, 9]\nradius = 1e39\nmaterial = \"m\"\n"),
+            "`spheres[41].radius` is out of range",
+        ),
+        ("[[lights]]\nposition = [0, 5, 0]\nintensity = 1e39\n".to_string(), "`lights[0].intensity` is out of range"),
+        ("[[lights]]\nposition = [0, 5, 0]\ncolor = [1e308, 1, 1]\n".to_string(), "`lights[0].color` is out of range"),
+        ("[[lights]]\nposition = [0, 1e19, 0]\n".to_string(), "`lights[0].position` is out of range"),
+    ];
+    for (extra, needle) in cases {
+        write(d, "s.toml", &format!("{SCENE}{extra}"));
+        refused(&gpurt(&["render", "s.toml", "-o", "out.png"], d), needle);
+    }
+    write(d, "s.toml", &SCENE.replace("[render]", "[render]\nambient = 1e39"));
+    refused(&gpurt(&["render", "s.toml", "-o", "out.png"], d), "s.toml:5:11: `render.ambient` is out of range");
+    write(d, "s.toml", &SCENE.replace("position = [0, 0, -4]", "position = [0, 0, -1e308]"));
+    refused(&gpurt(&["render", "s.toml", "-o", "out.png"], d), "`camera.position` is out of range");
+    assert!(!d.join("out.png").exists());
+}
+
+#[test]
+fn a_wrongly_typed_value_names_its_field_and_a_missing_file_no_position() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "s.toml", &format!("{SCENE}[[spheres]]\ncenter = [0, 0, 0]\nradius = \"big\"\nmaterial = \"m\"\n"));
+    refused(&gpurt(&["render", "s.toml"], d), "`spheres[1].radius`: invalid type: string \"big\", expected f64");
+    let o = gpurt(&["render", "nonexist.toml"], d);
+    refused(&o, "nonexist.toml: scene file: cannot read");
+    assert!(!stderr(&o).contains(":0:0"), "{}", stderr(&o));
+    // A 60k-character material name: the "did you mean" hint is bounded.
+    let long = "x".repeat(60_000);
+    write(d, "s.toml", &SCENE.replace("material = \"m\"", &format!("material = \"{long}\"")));
+    let start = Instant::now();
+    refused(&gpurt(&["render", "s.toml"], d), "unknown material");
+    assert!(start.elapsed() < Duration::from_secs(5), "the hint took {:?}", start.elapsed());
+}
+
+#[cfg(unix)]
+fn fifo(path: &Path) {
+    let ok = Command::new("mkfifo").arg(path).status().unwrap().success();
+    assert!(ok, "mkfifo {}", path.display());
+}
+
+/// A FIFO or a device where a file is expected: refused at once (once, each hung forever or read
+/// until memory ran out), and an `mtllib` on /dev/zero is an error, not a missing library.
+#[cfg(unix)]
+#[test]
+fn only_regular_files_are_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    fifo(&d.join("pipe"));
+    write(d, "m.obj", quad_obj());
+    image::RgbImage::new(2, 2).save(d.join("t.png")).unwrap();
+    let textured = "[textures]\nt = \"TEX\"\n[materials.tm]\ntype = \"phong\"\ntexture = \"t\"\n[[polygons]]\nvertices = [[0, 0, 1], [1, 0, 1], [1, 1, 1]]\nmaterial = \"tm\"\n";
+    for target in ["pipe", "/dev/zero"] {
+        refused(&gpurt(&["render", target, "-o", "out.png"], d), "is not a regular file");
+        write(d, "s.toml", &format!("{SCENE}{}", textured.replace("TEX", target)));
+        refused(&gpurt(&["render", "s.toml", "-o", "out.png"], d), "is not a regular file");
+        write(d, "s.toml", &format!("{SCENE}[[meshes]]\nfile = \"{target}\"\n"));
+        refused(&gpurt(&["render", "s.toml", "-o", "out.png"], d), "is not a regular file");
+        write(d, "lib.obj", &format!("mtllib {target}\n{}", quad_obj()));
+        write(d, "s.toml", &format!("{SCENE}[[meshes]]\nfile = \"lib.obj\"\n"));
+        refused(&gpurt(&["render", "s.toml", "-o", "out.png"], d), "is not a regular file");
+        write(d, "k.mtl", &format!("newmtl k\nmap_Kd {target}\n"));
+        write(d, "kd.obj", &format!("mtllib k.mtl\nusemtl k\n{}", quad_obj()));
+        write(d, "s.toml", &format!("{SCENE}[[meshes]]\nfile = \"kd.obj\"\n"));
+        refused(&gpurt(&["render", "s.toml", "-o", "out.png"], d), "is not a regular file");
+        refused(&gpurt(&["compare", target, "t.png"], d), "is not a regular file");
+    }
+}
+
+/// An output that is an input is refused before rendering, by identity (not by name).
+#[cfg(unix)]
+#[test]
+fn outputs_never_clobber_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // A scene file named .png: its default output is itself.
+    write(d, "scene.png", SCENE);
+    refused(&gpurt(&["render", "scene.png"], d), "is an input of this command");
+    assert_eq!(std::fs::read_to_string(d.join("scene.png")).unwrap(), SCENE);
+    image::RgbImage::new(2, 2).save(d.join("t.png")).unwrap();
+    let before = std::fs::read(d.join("t.png")).unwrap();
+    write(
+        d,
+        "s.toml",
+        &format!("{SCENE}[textures]\nt = \"t.png\"\n[materials.tm]\ntype = \"phong\"\ntexture = \"t\"\n[[polygons]]\nvertices = [[0, 0, 1], [1, 0, 1], [1, 1, 1]]\nmaterial = \"tm\"\n"),
+    );
+    refused(&gpurt(&["render", "s.toml", "-o", "t.png"], d), "is an input of this command");
+    std::os::unix::fs::symlink(d.join("t.png"), d.join("link.png")).unwrap();
+    refused(&gpurt(&["render", "s.toml", "-o", "link.png"], d), "is an input of this command");
+    image::RgbImage::new(2, 2).save(d.join("u.png")).unwrap();
+    refused(&gpurt(&["compare", "t.png", "u.png", "--diff", "t.png"], d), "is an input of this command");
+    refused(&gpurt(&["compare", "t.png", "u.png", "--diff", "./link.png"], d), "is an input of this command");
+    assert_eq!(std::fs::read(d.join("t.png")).unwrap(), before);
+}
+
+#[test]
+fn output_paths_are_checked_before_rendering() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "s.toml", SCENE);
+    std::fs::create_dir(d.join("out.png")).unwrap();
+    let o = gpurt(&["render", "s.toml", "-o", "out.png", "--cpu"], d);
+    refused(&o, "out.png: refused as an output: it is a folder");
+    assert_eq!(stderr(&o).matches("error").count(), 1, "one message: {}", stderr(&o));
+    refused(&gpurt(&["render", "s.toml", "-o", "gone/out.png", "--cpu"], d), "does not exist");
+}
+
+/// New outputs honour the umask, a replaced file keeps its mode, a symlinked output has its target
+/// replaced, and no temporary file is left behind.
+#[cfg(unix)]
+#[test]
+fn output_files_keep_modes_and_links() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "s.toml", SCENE);
+    let mode = |p: &str| std::fs::metadata(d.join(p)).unwrap().permissions().mode() & 0o777;
+    let run = |out: &str| {
+        let o = Command::new("sh")
+            .arg("-c")
+            .arg(format!("umask 022 && exec {} render s.toml --cpu -q -o {out}", env!("CARGO_BIN_EXE_gpurt")))
+            .current_dir(d)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
+    run("new.png");
+    assert_eq!(mode("new.png"), 0o644);
+    std::fs::set_permissions(d.join("new.png"), std::fs::Permissions::from_mode(0o640)).unwrap();
+    run("new.png");
+    assert_eq!(mode("new.png"), 0o640, "an overwritten file keeps its mode");
+    std::fs::create_dir(d.join("real")).unwrap();
+    std::fs::write(d.join("real/target.png"), b"old").unwrap();
+    std::os::unix::fs::symlink("real/target.png", d.join("link.png")).unwrap();
+    run("link.png");
+    assert!(std::fs::symlink_metadata(d.join("link.png")).unwrap().file_type().is_symlink(), "the link stays a link");
+    assert!(image::open(d.join("real/target.png")).is_ok(), "its target holds the image");
+    let leftovers: Vec<_> = std::fs::read_dir(d)
+        .unwrap()
+        .chain(std::fs::read_dir(d.join("real")).unwrap())
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+/// SIGTERM and SIGINT stop a render with 143 and 130 and leave no temporary file.
+#[cfg(unix)]
+#[test]
+fn signals_exit_with_their_codes_and_leave_nothing_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "s.toml", SCENE);
+    for (signal, code) in [("TERM", 143), ("INT", 130)] {
+        let child = Command::new(env!("CARGO_BIN_EXE_gpurt"))
+            .args(["render", "s.toml", "--cpu", "-q", "--width", "2048", "--height", "2048", "--spp", "16", "-o", "big.exr"])
+            .current_dir(d)
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(400));
+        assert!(Command::new("kill").arg(format!("-{signal}")).arg(child.id().to_string()).status().unwrap().success());
+        let o = child.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(code), "SIG{signal}: {}", stderr(&o));
+        let names: Vec<String> =
+            std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        assert!(!names.iter().any(|n| n.ends_with(".tmp") || n == "big.exr"), "{names:?}");
+    }
+}
+
+#[test]
+fn oversized_work_is_refused_or_skipped_quickly() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // A polygon of 100k vertices (ear clipping is quadratic: it took 44 s).
+    let ring: Vec<String> = (0..100_000)
+        .map(|i| {
+            let a = i as f64 / 100_000.0 * std::f64::consts::TAU;
+            format!("[{}, {}, 3]", a.cos(), a.sin())
+        })
+        .collect();
+    write(d, "s.toml", &format!("{SCENE}[[polygons]]\nvertices = [{}]\nmaterial = \"m\"\n", ring.join(", ")));
+    let start = Instant::now();
+    refused(&gpurt(&["render", "s.toml", "-o", "out.png", "--cpu"], d), "100000 vertices, more than the 10000");
+    assert!(start.elapsed() < Duration::from_secs(5));
+    // Textures no material uses are not read at all (40 of 4096² once took 20 s and 7.9 GB).
+    let unused: String = (0..40).map(|i| format!("t{i} = \"missing{i}.png\"\n")).collect();
+    write(d, "s.toml", &format!("{SCENE}[textures]\n{unused}"));
+    let o = gpurt(&["render", "s.toml", "-o", "out.png", "--cpu"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("texture `t0` is used by no material: not read"), "{}", stderr(&o));
+    // Brute force over more primitives than a driver's loop cap allows: refused with the reason.
+    let spheres: String = (0..5000)
+        .map(|i| format!("[[spheres]]\ncenter = [{}, 0, 5]\nradius = 0.01\nmaterial = \"m\"\n", i as f64 * 0.02))
+        .collect();
+    write(d, "s.toml", &format!("{SCENE}{spheres}"));
+    refused(
+        &gpurt(&["render", "s.toml", "-o", "out.png", "--bvh", "never"], d),
+        "--bvh never with 5001 primitives: at most 4096",
+    );
+}
+
+/// `compare --json` stays valid JSON when an image holds non-finite values.
+#[test]
+fn compare_json_stays_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut img = image::Rgb32FImage::new(4, 4);
+    img.put_pixel(1, 1, image::Rgb([f32::NAN, f32::INFINITY, 0.5]));
+    image::DynamicImage::ImageRgb32F(img).save(d.join("nan.exr")).unwrap();
+    image::DynamicImage::ImageRgb32F(image::Rgb32FImage::new(4, 4)).save(d.join("zero.exr")).unwrap();
+    let o = gpurt(&["compare", "nan.exr", "zero.exr", "--json"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let line = String::from_utf8_lossy(&o.stdout).trim().to_string();
+    assert!(!line.contains("NaN") && !line.contains("inf"), "{line}");
+    assert!(line.starts_with('{') && line.ends_with('}') && line.contains("\"rmse\":null"), "{line}");
+}
