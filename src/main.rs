@@ -451,7 +451,18 @@ fn default_output(scene: Option<&std::path::Path>) -> PathBuf {
 
 fn watch(args: WatchArgs) -> anyhow::Result<()> {
     let output = args.output.clone().unwrap_or_else(|| default_output(Some(&args.scene)));
-    gpurt::image_io::check_output_path(&output).map_err(gpurt::Error::from)?;
+    // A scene that is missing (or no regular file) at the start is an input error; later, while
+    // watching, it may come and go.
+    if let Err(e) = gpurt::limits::read_text(&args.scene, gpurt::limits::MAX_SCENE_BYTES) {
+        return Err(gpurt::Error::from(gpurt::scene::SceneError {
+            file: args.scene.display().to_string(),
+            line: 0,
+            column: 0,
+            message: format!("scene file: {e}"),
+        })
+        .into());
+    }
+    gpurt::image_io::check_output(&output, std::slice::from_ref(&args.scene)).map_err(gpurt::Error::from)?;
     let shaders = match (&args.shaders, gpurt::shader::repo_shader_dir()) {
         (Some(dir), _) => ShaderSource::Dir(dir.clone()),
         (None, Some(dir)) => ShaderSource::Dir(dir),
@@ -483,8 +494,11 @@ fn watch(args: WatchArgs) -> anyhow::Result<()> {
         overrides: args.settings.overrides(),
         scale: args.scale,
     };
-    gpurt::watch::run(&ctx, opts, tx, rx)?;
-    eprintln!("stopped; {} holds the last good image", output.display());
+    if gpurt::watch::run(&ctx, opts, tx, rx)? {
+        eprintln!("stopped; {} holds the last good image", output.display());
+    } else {
+        eprintln!("stopped; no image was written");
+    }
     Ok(())
 }
 

@@ -131,22 +131,32 @@ impl Session<'_> {
         ))
     }
 
-    /// The folders to watch: the shader folder (recursively) and the folder of every scene file.
+    /// The folders to watch: the shader folder (recursively), the folder of every scene file and
+    /// that folder's parent, so a folder deleted and made again is seen (and watched again).
     fn watch_dirs(&self) -> Vec<(PathBuf, RecursiveMode)> {
         let mut dirs: Vec<(PathBuf, RecursiveMode)> = Vec::new();
         if let Some(d) = &self.shader_dir {
             dirs.push((d.clone(), RecursiveMode::Recursive));
         }
         let parents: BTreeSet<PathBuf> = self.scene_files.iter().filter_map(|f| f.parent().map(Path::to_path_buf)).collect();
-        dirs.extend(parents.into_iter().map(|p| (p, RecursiveMode::NonRecursive)));
+        let grandparents: BTreeSet<PathBuf> = parents.iter().filter_map(|p| p.parent().map(Path::to_path_buf)).collect();
+        dirs.extend(parents.into_iter().chain(grandparents).map(|p| (p, RecursiveMode::NonRecursive)));
+        dirs.retain(|(d, _)| d.is_dir());
         dirs
+    }
+
+    /// Whether `p` is a folder on the way to a scene file (its removal or return means watching
+    /// again and re-reading the scene).
+    fn holds_scene_files(&self, p: &Path) -> bool {
+        self.scene_files.iter().any(|f| f != p && f.starts_with(p))
     }
 }
 
 /// Runs the watch loop until `Message::Quit` arrives on `rx` (file events are sent on `tx`);
 /// every outcome is one line on stdout (renders) or
 /// stderr (errors). Only a failure to watch at all, or of the device, ends it with an error.
-pub fn run(ctx: &GpuContext, opts: WatchOptions, tx: Sender<Message>, rx: Receiver<Message>) -> Result<(), Error> {
+/// Returns whether an image was written.
+pub fn run(ctx: &GpuContext, opts: WatchOptions, tx: Sender<Message>, rx: Receiver<Message>) -> Result<bool, Error> {
     let shader_dir = match &opts.shaders {
         ShaderSource::Dir(d) => {
             Some(d.canonicalize().map_err(|e| crate::gpu::GpuError::Device(format!("{}: {e}", d.display())))?)
@@ -174,7 +184,13 @@ pub fn run(ctx: &GpuContext, opts: WatchOptions, tx: Sender<Message>, rx: Receiv
     .map_err(|e| crate::gpu::GpuError::Device(format!("cannot watch files: {e}")))?;
 
     let mut watched: Vec<PathBuf> = Vec::new();
-    let mut watch_all = |session: &Session, watched: &mut Vec<PathBuf>| {
+    let mut watch_all = |session: &Session, watched: &mut Vec<PathBuf>, afresh: bool| {
+        if afresh {
+            // A folder went away or came back: its old watch is dead; watch every folder again.
+            for dir in watched.drain(..) {
+                let _ = debouncer.unwatch(&dir);
+            }
+        }
         for (dir, mode) in session.watch_dirs() {
             if !watched.contains(&dir) {
                 match debouncer.watch(&dir, mode) {
@@ -185,14 +201,19 @@ pub fn run(ctx: &GpuContext, opts: WatchOptions, tx: Sender<Message>, rx: Receiv
         }
     };
     let mut changed: Option<BTreeSet<PathBuf>> = None;
+    let mut written = false;
+    let mut rewatch = false;
     loop {
         // Watch before rendering, and again for files the new scene uses, before reporting: an
         // edit made right after a report is always seen.
-        watch_all(&session, &mut watched);
+        watch_all(&session, &mut watched, std::mem::take(&mut rewatch));
         let result = session.update(changed.as_ref());
-        watch_all(&session, &mut watched);
+        watch_all(&session, &mut watched, false);
         match result {
-            Ok(line) if !line.is_empty() => println!("{line}"),
+            Ok(line) if !line.is_empty() => {
+                written = true;
+                println!("{line}")
+            }
             Ok(_) => {}
             Err(Error::Gpu(e))
                 if !matches!(
@@ -202,7 +223,10 @@ pub fn run(ctx: &GpuContext, opts: WatchOptions, tx: Sender<Message>, rx: Receiv
             {
                 return Err(Error::Gpu(e));
             }
-            Err(e) => eprintln!("error: {e}\n(watching; the last good image stays in {})", session.opts.output.display()),
+            Err(e) if written => {
+                eprintln!("error: {e}\n(watching; the last good image stays in {})", session.opts.output.display())
+            }
+            Err(e) => eprintln!("error: {e}\n(watching; no image written yet)"),
         }
         // Wait for a relevant change; a burst (or changes during the render) is one update.
         let mut batch = BTreeSet::new();
@@ -215,9 +239,18 @@ pub fn run(ctx: &GpuContext, opts: WatchOptions, tx: Sender<Message>, rx: Receiv
             msgs.extend(rx.try_iter());
             for msg in msgs {
                 match msg {
-                    Message::Quit => return Ok(()),
+                    Message::Quit => return Ok(written),
                     Message::WatchFailed(e) => eprintln!("warning: file watching: {e}"),
-                    Message::Changed(paths) => batch.extend(paths.iter().map(|p| absolute(p)).filter(|p| relevant(p, &session))),
+                    Message::Changed(paths) => {
+                        for p in paths.iter().map(|p| absolute(p)) {
+                            if session.holds_scene_files(&p) {
+                                rewatch = true;
+                                batch.insert(session.scene_path.clone());
+                            } else if relevant(&p, &session) {
+                                batch.insert(p);
+                            }
+                        }
+                    }
                 }
             }
         }

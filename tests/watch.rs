@@ -21,8 +21,12 @@ struct Watch {
 
 impl Watch {
     fn start(dir: &Path) -> Watch {
+        Watch::start_with(dir, &["watch", "scene.toml", "-o", "out.png", "--shaders", "shaders"])
+    }
+
+    fn start_with(dir: &Path, args: &[&str]) -> Watch {
         let mut child = Command::new(env!("CARGO_BIN_EXE_gpurt"))
-            .args(["watch", "scene.toml", "-o", "out.png", "--shaders", "shaders"])
+            .args(args)
             .current_dir(dir)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -150,4 +154,51 @@ fn watch_rerenders_survives_errors_and_exits_cleanly() {
     assert!(code.success(), "{code:?}");
     let img = gpurt::image_io::load(&out).unwrap();
     assert_eq!((img.width, img.height), (32, 24));
+}
+
+/// A scene that is missing or no regular file at the start is exit 2 (no message about an image
+/// that was never written); a FIFO never blocks the reader.
+#[cfg(unix)]
+#[test]
+fn watch_refuses_a_missing_or_irregular_scene_at_the_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_gpurt")).args(["watch", "nonexist.toml"]).current_dir(dir.path()).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("nonexist.toml: scene file: cannot read") && !err.contains("last good image"), "{err}");
+    assert!(Command::new("mkfifo").arg(dir.path().join("pipe.toml")).status().unwrap().success());
+    let o = Command::new(env!("CARGO_BIN_EXE_gpurt")).args(["watch", "pipe.toml"]).current_dir(dir.path()).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// The scene's folder deleted and made again: the watch keeps following the path.
+#[test]
+fn watch_follows_a_folder_deleted_and_recreated() {
+    if std::env::var("GPURT_NO_GPU").is_ok_and(|v| v == "1") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let sub = dir.path().join("sub");
+    std::fs::create_dir(&sub).unwrap();
+    std::fs::write(sub.join("scene.toml"), SCENE).unwrap();
+    let mut w = Watch::start_with(dir.path(), &["watch", "sub/scene.toml", "-o", "out.png"]);
+    w.expect(true, "rendered out.png (initial)");
+    let first = std::fs::read(dir.path().join("out.png")).unwrap();
+    std::fs::remove_dir_all(&sub).unwrap();
+    // The scene is gone for now: an error, the last image stays.
+    w.expect(false, "error:");
+    std::fs::create_dir(&sub).unwrap();
+    std::fs::write(sub.join("scene.toml"), SCENE.replace("radius = 1", "radius = 0.5")).unwrap();
+    w.expect(true, "changed");
+    // Watched again: a later edit in the new folder is seen too.
+    std::fs::write(sub.join("scene.toml"), SCENE.replace("radius = 1", "radius = 0.7")).unwrap();
+    let deadline = Instant::now() + WAIT;
+    loop {
+        let line = w.expect(true, "changed");
+        let now = std::fs::read(dir.path().join("out.png")).unwrap();
+        if now != first && line.contains("scene.toml") {
+            break;
+        }
+        assert!(Instant::now() < deadline, "no render of the edit in the recreated folder");
+    }
 }
