@@ -149,7 +149,21 @@ pub struct RenderArgs {
     repeat: u32,
 }
 
+/// Headless, Mesa's implicit device-selection Vulkan layer connects to Wayland and X11 while
+/// adapters are enumerated, only to pick the display's GPU, and libwayland prints "error:
+/// XDG_RUNTIME_DIR is invalid or not set" twice. With no display and no explicit
+/// `MESA_VK_DEVICE_SELECT`, turn the layer off (its documented `NODEVICE_SELECT=1`): wgpu's own
+/// adapter choice (`WGPU_ADAPTER_NAME`, `WGPU_POWER_PREF`) applies either way.
+fn quiet_headless_vulkan_layers() {
+    let set = |k: &str| std::env::var_os(k).is_some_and(|v| !v.is_empty());
+    if !["NODEVICE_SELECT", "MESA_VK_DEVICE_SELECT", "WAYLAND_DISPLAY", "DISPLAY"].iter().any(|k| set(k)) {
+        // Before any thread exists: nothing else reads the environment concurrently.
+        std::env::set_var("NODEVICE_SELECT", "1");
+    }
+}
+
 fn main() -> ExitCode {
+    quiet_headless_vulkan_layers();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(args) => render(args),

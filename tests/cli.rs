@@ -236,3 +236,27 @@ fn real_world_obj_warns_and_reports_placed_bounds() {
     assert!(err.contains("m.obj:7: material `paint` is not defined") && err.contains("gone.mtl"), "{err}");
     assert!(err.contains("mesh m.obj: 2 triangles, bounds [0.0000, 1.0000, -3.0000] to [2.0000, 2.0000, 0.0000]"), "{err}");
 }
+
+/// A headless render prints only gpurt's own lines: no "XDG_RUNTIME_DIR is invalid" from the
+/// Vulkan device-selection layer looking for a display.
+#[test]
+fn headless_render_prints_no_driver_noise() {
+    if !gpu_expected() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_gpurt"))
+        .args(["render", "s.toml", "-o", "out.png"])
+        .current_dir(dir.path())
+        .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .env_remove("NODEVICE_SELECT")
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+    assert!(err.lines().all(|l| l.starts_with("wrote ") || l.starts_with("warning: ")), "{err}");
+}
