@@ -56,11 +56,14 @@ pub(super) fn build_polygon(
             return Err(format!("the vertices are not coplanar (vertex {i} is {off:.3e} off the plane)"));
         }
     }
+    // The frame's u axis is the first edge within the plane: an edge (nearly) along the normal
+    // has no direction there (found by the polygon fuzzer: a NaN frame was accepted).
     let first_edge = vertices[1] - vertices[0];
-    if first_edge.length() <= 1e-12 * extent {
+    let in_plane = first_edge - normal * first_edge.dot(normal);
+    if first_edge.length() <= 1e-12 * extent || in_plane.length() <= 1e-9 * extent {
         return Err("vertices 0 and 1 coincide".into());
     }
-    let u_axis = (first_edge - normal * first_edge.dot(normal)).normalize();
+    let u_axis = in_plane.normalize();
     let v_axis = normal.cross(u_axis);
     let mut poly = Polygon { vertices, uvs: Vec::new(), material_ix, normal, u_axis, v_axis, triangles: Vec::new() };
     let local: Vec<DVec2> = (0..n).map(|i| poly.local(i)).collect();

@@ -1,0 +1,8 @@
+//! Fuzz target: scene (the contract is fuzz/checks.rs's `scene`).
+#![no_main]
+
+#[allow(dead_code)] // each target uses one of the checks
+#[path = "../checks.rs"]
+mod checks;
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| checks::scene(data));
