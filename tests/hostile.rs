@@ -277,3 +277,27 @@ fn compare_json_stays_json() {
     assert!(!line.contains("NaN") && !line.contains("inf"), "{line}");
     assert!(line.starts_with('{') && line.ends_with('}') && line.contains("\"rmse\":null"), "{line}");
 }
+
+/// AOVs have one documented name, `<output without its extension>.<name>.exr`, are listed in the
+/// report, and are written with the image, all or none: an AOV path that cannot be written
+/// stops the render before it starts and leaves the old image alone.
+#[test]
+fn aovs_are_named_listed_and_written_with_the_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "s.toml", SCENE);
+    let o = gpurt(&["render", "s.toml", "-o", "out.png", "--cpu", "--aov", "depth,hit_id"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for name in ["out.depth.exr", "out.hit_id.exr"] {
+        assert!(d.join(name).is_file(), "{name}");
+        assert!(stderr(&o).contains(&format!("wrote {name}")), "{}", stderr(&o));
+    }
+    std::fs::write(d.join("out.png"), b"old").unwrap();
+    std::fs::remove_file(d.join("out.depth.exr")).unwrap();
+    std::fs::create_dir(d.join("out.depth.exr")).unwrap();
+    refused(
+        &gpurt(&["render", "s.toml", "-o", "out.png", "--cpu", "--aov", "depth"], d),
+        "out.depth.exr: refused as an output: it is a folder",
+    );
+    assert_eq!(std::fs::read(d.join("out.png")).unwrap(), b"old");
+}
