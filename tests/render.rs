@@ -18,19 +18,36 @@ fn tolerance(scene: &str) -> Tolerance {
     }
 }
 
-#[test]
-fn golden_image_of_every_committed_scene() {
+/// Renders scenes/NAME.toml and checks it against its golden image.
+fn golden(name: &str) {
     let Some(ctx) = gpu() else { return };
+    let mut scene = scene_file(&format!("{name}.toml"));
+    // Golden images are small so the suite stays fast on a software rasteriser; the showcase's
+    // doubles as the README picture.
+    (scene.render.width, scene.render.height) = if name == "showcase" { (320, 240) } else { (160, 120) };
+    let out = render(ctx, &scene);
+    check_golden(name, &out.image, tolerance(name));
+}
+
+/// One test per committed scene, so a failure names its scene and the others still run.
+macro_rules! golden_tests {
+    ($($name:ident),* $(,)?) => {
+        const GOLDEN_SCENES: &[&str] = &[$(stringify!($name)),*];
+        mod golden {
+            $(#[test]
+            fn $name() {
+                super::golden(stringify!($name));
+            })*
+        }
+    };
+}
+
+golden_tests!(empty, glass, meshes, mirrors, polygons, shadows, showcase, sphere, sunlight, textures);
+
+#[test]
+fn every_committed_scene_has_a_golden_test() {
     let names = scene_names("scenes");
-    assert!(names.len() >= 6, "expected the feature scenes in scenes/, found {names:?}");
-    for name in names {
-        let mut scene = scene_file(&format!("{name}.toml"));
-        // Golden images are small so the suite stays fast on a software rasteriser; the showcase's
-        // doubles as the README picture.
-        (scene.render.width, scene.render.height) = if name == "showcase" { (320, 240) } else { (160, 120) };
-        let out = render(ctx, &scene);
-        check_golden(&name, &out.image, tolerance(&name));
-    }
+    assert_eq!(names, GOLDEN_SCENES, "add the new scene to golden_tests! in tests/render.rs");
 }
 
 #[test]

@@ -67,11 +67,17 @@ pub struct Tolerance {
     pub max_off_fraction: f64,
 }
 
-/// Compares with tests/golden/NAME.png; GPURT_BLESS=1 rewrites it. A missing golden image fails.
-/// On failure the actual and a difference image (×8) are written under the target folder.
+/// Whether GPURT_BLESS asks to rewrite the golden image `name`: `1` (or `all`) for every one, or a
+/// comma-separated list of names (`GPURT_BLESS=showcase,glass`).
+fn bless(name: &str) -> bool {
+    std::env::var("GPURT_BLESS").is_ok_and(|v| v == "1" || v == "all" || v.split(',').any(|n| n.trim() == name))
+}
+
+/// Compares with tests/golden/NAME.png; GPURT_BLESS rewrites it (see `bless`). A missing golden
+/// image fails. On failure the actual and a difference image (×8) are written under the target folder.
 pub fn check_golden(name: &str, image: &Image, tol: Tolerance) {
     let golden_path = repo().join("tests/golden").join(format!("{name}.png"));
-    if std::env::var("GPURT_BLESS").is_ok_and(|v| v == "1") {
+    if bless(name) {
         gpurt::image_io::save(image, &golden_path).unwrap();
         eprintln!("blessed {}", golden_path.display());
         return;
