@@ -100,29 +100,7 @@ fn f3(v: DVec3) -> [f32; 3] {
 
 /// f32 to IEEE half bits, rounding to nearest even (what WGSL's unpack2x16float inverts).
 pub fn f16_bits(x: f32) -> u16 {
-    let b = x.to_bits();
-    let sign = ((b >> 16) & 0x8000) as u16;
-    let exp = ((b >> 23) & 0xff) as i32;
-    let man = b & 0x7f_ffff;
-    if exp == 0xff {
-        return sign | 0x7c00 | if man != 0 { 0x200 } else { 0 };
-    }
-    let e = exp - 127 + 15;
-    if e >= 31 {
-        return sign | 0x7c00;
-    }
-    let round = |value: u32, rem: u32, halfway: u32| value + u32::from(rem > halfway || (rem == halfway && value & 1 == 1));
-    if e <= 0 {
-        if e < -10 {
-            return sign;
-        }
-        let m = man | 0x80_0000;
-        let shift = (14 - e) as u32;
-        let v = round(m >> shift, m & ((1 << shift) - 1), 1 << (shift - 1));
-        return sign | v as u16;
-    }
-    let v = round(((e as u32) << 10) | (man >> 13), man & 0x1fff, 0x1000);
-    sign | v as u16
+    half::f16::from_f32(x).to_bits()
 }
 
 /// Flattens a validated scene into GPU structs, relative to the camera (computed in f64).
