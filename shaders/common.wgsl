@@ -103,7 +103,7 @@ struct Sphere {
     frame: vec4<f32>,
 }
 
-// A planar polygon: plane through `origin` (its first vertex) with a 2D frame (u_axis, v_axis),
+// A planar polygon: plane through `origin` (its point nearest the camera) with a 2D frame (u_axis, v_axis),
 // covered by n_tris triangles of `poly_tris` starting at first_tri_ix; `bbox` (min.xy, max.xy)
 // bounds it in that frame and rejects most rays that hit the plane before any triangle is read.
 struct Polygon {

@@ -122,7 +122,9 @@ pub fn check_output(path: &Path, inputs: &[PathBuf]) -> Result<Format, OutputErr
         return Err(OutputError::Refused { path: path.to_path_buf(), why: "is a folder".into() });
     }
     let format = check_output_path(path)?;
-    check_output_path(&target)?;
+    if target != path {
+        check_output_path(&target)?;
+    }
     let dir = output_dir(&target);
     // Creating (and removing) a file is the one reliable test of a folder taking new files.
     match create_temp(&dir, &target) {

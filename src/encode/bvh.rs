@@ -233,17 +233,14 @@ fn encode_node(l: (Bounds, Option<u32>), r: (Bounds, Option<u32>), first: u32) -
         let (lo, hi) = (l_lo[k].min(r_lo[k]), l_hi[k].max(r_hi[k]));
         let mag = lo.abs().max(hi.abs());
         // ulp(mag) = 2^(exponent(mag) - 23); normal exponents only (-126 ..= 127).
-        let mut e = if mag > 0.0 { mag.log2().floor() as i32 - 22 } else { -126 };
-        e = e.max(((hi - lo) / QUANT_MAX).log2().ceil() as i32).max(-126);
+        let e_min = if mag > 0.0 { mag.log2().floor() as i32 - 22 } else { -126 };
+        let e_min = e_min.max(((hi - lo) / QUANT_MAX).log2().ceil() as i32).max(-126);
+        let origin_of = |step: f64| (lo / step).floor() * step;
         // Bounded: the largest f32 exponent's grid covers any box the scene validation lets
         // through (positions within ±1e18); the search never runs past it.
-        let grid = |e: i32| {
-            let step = 2f64.powi(e);
-            (e, (lo / step).floor() * step, step)
-        };
-        let (e_found, origin, step) =
-            (e..=127).map(grid).find(|&(_, origin, step)| hi - origin <= QUANT_MAX * step).unwrap_or_else(|| grid(127));
-        e = e_found;
+        let e = (e_min..=127).find(|&e| hi - origin_of(2f64.powi(e)) <= QUANT_MAX * 2f64.powi(e)).unwrap_or(127);
+        let step = 2f64.powi(e);
+        let origin = origin_of(step);
         let q_lo = |v: f64| ((v - origin) / step).floor().clamp(0.0, QUANT_MAX) as u32;
         let q_hi = |v: f64| ((v - origin) / step).ceil().clamp(0.0, QUANT_MAX) as u32;
         node.frame[k] = (origin as f32).to_bits();

@@ -397,8 +397,8 @@ fn uv_is_affine(p: &crate::scene::Polygon, local: &[glam::DVec2]) -> bool {
     })
 }
 
-/// Edge lines of triangle `t` (indices into the polygon's 2D vertices `local`): line i is the edge opposite vertex i,
-/// (a, b, c) with a·x + b·y + c > 0 inside, and 1 / L_i(v_i) for barycentrics. The line of an edge
+/// Edge lines of triangle `t` (indices into the polygon's 2D vertices `local`): line i is the edge
+/// opposite vertex i, (a, b, c) with a·x + b·y + c > 0 inside, and 1 / L_i(v_i) for barycentrics. The line of an edge
 /// is computed once, from its lower-indexed vertex, and negated exactly where the triangle runs the
 /// edge the other way, so neighbouring triangles share it bit for bit.
 pub fn tri_lines(local: &[glam::DVec2], t: [usize; 3]) -> [[f64; 4]; 3] {

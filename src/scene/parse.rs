@@ -253,6 +253,11 @@ pub(crate) fn closest<'a>(word: &str, candidates: impl IntoIterator<Item = &'a s
         .map(|(_, c)| c)
 }
 
+/// A TOML header line's table name: `[[spheres]] # x` -> `spheres`.
+fn table_name(line: &str) -> Option<&str> {
+    line.trim().trim_start_matches('[').split(']').next().map(str::trim)
+}
+
 /// The dotted path of the key whose value holds byte `offset` of a scene text
 /// (`spheres[2].radius`), from the line's key and the table header above it.
 fn field_at(text: &str, offset: usize) -> Option<String> {
@@ -263,22 +268,14 @@ fn field_at(text: &str, offset: usize) -> Option<String> {
     if key.is_empty() || key.starts_with('[') {
         return None;
     }
-    let header = text[..line_start].lines().rev().map(str::trim).find(|l| l.starts_with('['));
-    let table = match header {
-        Some(h) if h.starts_with("[[") => {
-            let name = h.trim_start_matches('[').split(']').next()?.trim().to_string();
-            let index = text[..line_start]
-                .lines()
-                .filter(|l| {
-                    l.trim().trim_start_matches('[').split(']').next() == Some(name.as_str()) && l.trim().starts_with("[[")
-                })
-                .count();
-            format!("{name}[{}]", index.saturating_sub(1))
-        }
-        Some(h) => h.trim_start_matches('[').split(']').next()?.trim().to_string(),
-        None => return Some(key),
-    };
-    Some(format!("{table}.{key}"))
+    let above = &text[..line_start];
+    let Some(header) = above.lines().rev().map(str::trim).find(|l| l.starts_with('[')) else { return Some(key) };
+    let name = table_name(header)?;
+    if !header.starts_with("[[") {
+        return Some(format!("{name}.{key}"));
+    }
+    let index = above.lines().filter(|l| l.trim().starts_with("[[") && table_name(l) == Some(name)).count();
+    Some(format!("{name}[{}].{key}", index.saturating_sub(1)))
 }
 
 fn hint(word: &str, candidates: &[&str]) -> String {
@@ -441,7 +438,7 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         if !(radius.is_finite() && radius > 0.0) {
             return Err(ctx.err(s.radius.span(), format!("`spheres[{i}].radius` must be positive and finite, got {radius}")));
         }
-        if radius > MAX_COORD || (center.abs() + radius).max_element() > MAX_COORD {
+        if (center.abs() + radius).max_element() > MAX_COORD {
             return Err(ctx.err(
                 s.radius.span(),
                 format!(
