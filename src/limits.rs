@@ -61,10 +61,7 @@ pub fn check_image(width: u32, height: u32, samples: u32) -> Result<(), LimitErr
 /// a folder) of at most `cap` bytes; never reads more than `cap` + 1 bytes.
 pub fn read_file(path: &Path, cap: u64) -> Result<Vec<u8>, String> {
     // Before opening: opening a FIFO for reading blocks until a writer comes.
-    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    if !meta.is_file() {
-        return Err(format!("{} is not a regular file", path.display()));
-    }
+    check_regular_file(path)?;
     let file = std::fs::File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let meta = file.metadata().map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     if !meta.is_file() {
@@ -80,6 +77,15 @@ pub fn read_file(path: &Path, cap: u64) -> Result<Vec<u8>, String> {
         return Err(too_big(bytes.len() as u64));
     }
     Ok(bytes)
+}
+
+/// Whether `path` names a regular file (following symlinks), without opening it.
+pub fn check_regular_file(path: &Path) -> Result<(), String> {
+    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    if !meta.is_file() {
+        return Err(format!("{} is not a regular file", path.display()));
+    }
+    Ok(())
 }
 
 /// `read_file` as UTF-8 text.

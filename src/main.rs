@@ -295,12 +295,8 @@ fn fail_on_non_finite(s: &gpurt::gpu::RenderStats) -> anyhow::Result<()> {
 
 /// The status counters that mean a bug, on the GPU and the CPU path alike.
 fn warn_status(s: &gpurt::gpu::RenderStats) {
-    if s.n_nan > 0 || s.n_stack_overflow > 0 || s.n_bvh_overflow > 0 || s.n_weight_range > 0 {
-        eprintln!(
-            "warning: {} non-finite pixels, {} stack overflows, {} BVH stack overflows, {} ray weights outside [0, 1] \
-             (please report: these indicate a bug)",
-            s.n_nan, s.n_stack_overflow, s.n_bvh_overflow, s.n_weight_range
-        );
+    if let Some(bugs) = s.bugs() {
+        eprintln!("warning: {bugs} (please report: these indicate a bug)");
     }
 }
 
@@ -467,7 +463,7 @@ fn watch(args: WatchArgs) -> anyhow::Result<()> {
     let output = args.output.clone().unwrap_or_else(|| default_output(Some(&args.scene)));
     // A scene that is missing (or no regular file) at the start is an input error; later, while
     // watching, it may come and go.
-    if let Err(e) = gpurt::limits::read_text(&args.scene, gpurt::limits::MAX_SCENE_BYTES) {
+    if let Err(e) = gpurt::limits::check_regular_file(&args.scene) {
         return Err(gpurt::Error::from(gpurt::scene::SceneError {
             file: args.scene.display().to_string(),
             line: 0,

@@ -113,14 +113,7 @@ impl Session<'_> {
                     + " changed"
             }
         };
-        let mut warn = String::new();
-        let st = &out.stats;
-        if st.n_nan > 0 || st.n_stack_overflow > 0 || st.n_weight_range > 0 {
-            warn = format!(
-                " ({} non-finite pixels, {} stack overflows, {} ray weights outside [0, 1])",
-                st.n_nan, st.n_stack_overflow, st.n_weight_range
-            );
-        }
+        let warn = out.stats.bugs().map(|b| format!(" ({b})")).unwrap_or_default();
         Ok(format!(
             "rendered {} ({what}): reload {}, pipeline {}, render {}, total {}{warn}",
             self.opts.output.display(),

@@ -39,6 +39,19 @@ pub struct RenderStats {
     pub n_weight_range: u64,
 }
 
+impl RenderStats {
+    /// The counts that mean a bug (non-finite pixels, stack overflows, ray weights out of range),
+    /// as one phrase, or None when all are zero.
+    pub fn bugs(&self) -> Option<String> {
+        (self.n_nan > 0 || self.n_stack_overflow > 0 || self.n_bvh_overflow > 0 || self.n_weight_range > 0).then(|| {
+            format!(
+                "{} non-finite pixels, {} stack overflows, {} BVH stack overflows, {} ray weights outside [0, 1]",
+                self.n_nan, self.n_stack_overflow, self.n_bvh_overflow, self.n_weight_range
+            )
+        })
+    }
+}
+
 pub struct RenderOutput {
     pub image: Image,
     pub stats: RenderStats,
