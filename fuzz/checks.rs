@@ -3,8 +3,10 @@
 //! and loops bounded (libFuzzer's -timeout and -rss_limit_mb enforce those), an accepted scene
 //! encodes to finite f32 values, and an accepted polygon's triangles cover exactly its area.
 
-use gpurt::encode::{encode_with, BvhChoice, Encoded};
+use gpurt::encode::{encode, Encoded};
+use gpurt::prepare::prepare;
 use gpurt::scene::{parse, Assets};
+use gpurt::{BvhChoice, RenderOptions};
 use std::path::PathBuf;
 
 /// Where targets that need a file write their input (one per process and target).
@@ -48,11 +50,10 @@ pub fn scene(data: &[u8]) {
     let text = String::from_utf8_lossy(data);
     let assets = Assets::Dir(PathBuf::from("/nonexistent/gpurt-fuzz"));
     if let Ok(scene) = parse(&text, "fuzz.toml", &assets) {
-        if gpurt::limits::check_image(scene.render.width, scene.render.height, scene.render.samples).is_err() {
-            return;
-        }
-        for choice in [BvhChoice::Auto, BvhChoice::Always] {
-            let e = encode_with(&scene, choice);
+        for bvh in [BvhChoice::Auto, BvhChoice::Always] {
+            // A scene over the render limits is refused before anything is prepared.
+            let Ok(prepared) = prepare(&scene, &RenderOptions { bvh, ..Default::default() }) else { return };
+            let e = encode(&prepared);
             assert!(encoded_is_finite(&e), "an accepted scene encodes to non-finite f32 values:\n{text}");
         }
     }
@@ -100,7 +101,7 @@ pub fn polygon(data: &[u8]) {
         "triangles cover {tris}, the polygon {shoelace}:\n{text}"
     );
     assert!(poly.triangles.iter().all(|t| t.iter().all(|&i| i < poly.vertices.len())));
-    assert!(encoded_is_finite(&encode_with(&scene, BvhChoice::Auto)));
+    assert!(encoded_is_finite(&encode(&prepare(&scene, &RenderOptions::default()).expect("within the limits"))));
 }
 
 /// Image bytes as a PNG, JPEG or EXR file for `gpurt compare`: decoded or refused, no panic.

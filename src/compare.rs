@@ -3,16 +3,18 @@
 
 use crate::image_io::Image;
 
-/// Differences between two images of the same size.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Differences between two images of the same size (as JSON: non-finite values are null).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Comparison {
     pub width: u32,
     pub height: u32,
     /// Root mean square of the per-channel linear differences.
     pub rmse: f64,
     /// Peak signal-to-noise ratio of the 8-bit sRGB encodings, dB (infinite when equal).
+    #[serde(rename = "psnr_db")]
     pub psnr: f64,
     /// 99.9th percentile and maximum of the per-pixel largest channel difference, 8-bit units.
+    #[serde(rename = "p99_9")]
     pub p999: u8,
     pub max: u8,
     /// Share of pixels whose largest channel difference exceeds 2/255.
@@ -70,23 +72,7 @@ impl Comparison {
     /// One JSON object; a value that is not finite (an infinite PSNR, a NaN from non-finite
     /// pixels) is `null`, so the line stays valid JSON.
     pub fn to_json(&self) -> String {
-        let num = |v: f64, prec: usize, exp: bool| match (v.is_finite(), exp) {
-            (false, _) => "null".to_string(),
-            (true, true) => format!("{v:.prec$e}"),
-            (true, false) => format!("{v:.prec$}"),
-        };
-        format!(
-            "{{\"width\":{},\"height\":{},\"rmse\":{},\"psnr_db\":{},\"p99_9\":{},\"max\":{},\"over_2\":{},\"flip_mean\":{},\"flip_p99\":{}}}",
-            self.width,
-            self.height,
-            num(self.rmse, 6, true),
-            num(self.psnr, 4, false),
-            self.p999,
-            self.max,
-            num(self.over_2, 6, false),
-            num(self.flip_mean, 6, false),
-            num(self.flip_p99, 6, false)
-        )
+        serde_json::to_string(self).unwrap_or_default()
     }
 }
 

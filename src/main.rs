@@ -1,11 +1,10 @@
-//! The gpurt command line: render, info, bench.
-
-mod bench;
+//! The gpurt command line: render, watch, compare, info and a quick bench.
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use gpurt::gpu::{describe, GpuContext, Kernel};
+use gpurt::gpu::{describe, GpuContext};
 use gpurt::shader::ShaderSource;
+use gpurt::{RenderOptions, RenderStats, Renderer};
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -24,13 +23,41 @@ enum Command {
     Render(RenderArgs),
     /// List the adapters wgpu sees, the one gpurt picks and its limits.
     Info,
-    /// Time the showcase render (whole command and trace), optionally against POV-Ray.
-    Bench(bench::BenchArgs),
+    /// Time a scene's render in this process: the first render (device, pipeline) and the
+    /// steady state (medians). The benchmarks with POV-Ray, Embree and the reports are
+    /// `cargo xtask` tasks of a source checkout.
+    Bench(BenchArgs),
     /// Render, then re-render whenever the shaders, the scene or a texture it uses changes.
     Watch(WatchArgs),
     /// Compare two images (PNG or EXR): RMSE, PSNR, 99.9th percentile and max error, share of
     /// pixels over 2/255, FLIP mean and 99th percentile.
     Compare(CompareArgs),
+}
+
+#[derive(clap::Args)]
+struct BenchArgs {
+    /// Scene file (TOML); without it the embedded showcase.
+    scene: Option<PathBuf>,
+    /// Renders after the first (medians are reported).
+    #[arg(long, default_value_t = 7, value_parser = clap::value_parser!(u32).range(1..))]
+    runs: u32,
+    #[command(flatten)]
+    settings: Settings,
+    /// Moved: `cargo xtask watch-latency`.
+    #[arg(long, hide = true)]
+    watch: bool,
+    /// Moved: `cargo xtask meshes`.
+    #[arg(long, hide = true)]
+    meshes: bool,
+    /// Moved: `cargo xtask sweep`.
+    #[arg(long, hide = true)]
+    sweep: bool,
+    /// Moved: `cargo xtask bench --pov-dir DIR`.
+    #[arg(long, hide = true)]
+    pov_dir: Option<PathBuf>,
+    /// Moved: `cargo xtask bench` (gpurt bench never runs POV-Ray).
+    #[arg(long, hide = true)]
+    no_povray: bool,
 }
 
 #[derive(clap::Args)]
@@ -169,7 +196,7 @@ fn main() -> ExitCode {
         Command::Render(args) => render(args),
         Command::Info => info(),
         Command::Compare(args) => compare(args),
-        Command::Bench(args) => bench::run(args),
+        Command::Bench(args) => bench(args),
         Command::Watch(args) => watch(args),
     };
     match result {
@@ -198,8 +225,7 @@ fn parse_cutoff(s: &str) -> Result<f64, String> {
 
 /// The AOV channels to write, by name and channel of the diagnostic buffer.
 fn aov_channels(names: &[String]) -> Vec<(&'static str, usize)> {
-    let all = [("hit_id", 0), ("shadow", 1), ("depth", 2), ("cut", 3)];
-    all.into_iter().filter(|(n, _)| names.iter().any(|a| a == n || a == "all")).collect()
+    gpurt::AOVS.into_iter().filter(|(n, _)| names.iter().any(|a| a == n || a == "all")).collect()
 }
 
 /// Where each requested AOV goes: `<output without its extension>.<name>.exr`.
@@ -259,34 +285,20 @@ fn exit_cleanly_on_signals() {
     }
 }
 
-/// Checks everything about a render that can be known before it starts: the outputs (the image and
-/// its AOVs), the image size and samples, the BVH choice.
-fn check_render(args: &RenderArgs, scene: &gpurt::scene::Scene, output: &std::path::Path) -> anyhow::Result<()> {
+/// Checks the outputs (the image and its AOVs) before anything is rendered; the library checks
+/// the scene against the options (`prepare`) before any image memory or GPU work.
+fn check_outputs(args: &RenderArgs, scene: &gpurt::scene::Scene, output: &std::path::Path) -> anyhow::Result<()> {
     let inputs = input_files(args.scene.as_deref(), scene);
     gpurt::image_io::check_output(output, &inputs).map_err(gpurt::Error::from)?;
     for (_, _, path) in aov_paths(output, &args.aov) {
         gpurt::image_io::check_output(&path, &inputs).map_err(gpurt::Error::from)?;
-    }
-    let r = &scene.render;
-    gpurt::limits::check_image(r.width, r.height, r.samples).map_err(gpurt::Error::from)?;
-    let n_prims = scene.spheres.len() + scene.polygons.len() + scene.triangles.len();
-    if matches!(args.bvh, BvhArg::Never) && n_prims > gpurt::encode::BRUTE_FORCE_MAX_PRIMS {
-        return Err(gpurt::Error::from(gpurt::limits::LimitError {
-            what: format!("--bvh never with {n_prims} primitives"),
-            limit: format!(
-                "at most {}: brute force tests every primitive for every ray, and drivers such as lavapipe stop an \
-                 invocation after 65535 loop iterations (the picture would be wrong); use --bvh auto",
-                gpurt::encode::BRUTE_FORCE_MAX_PRIMS
-            ),
-        })
-        .into());
     }
     Ok(())
 }
 
 /// A render that produced non-finite pixels has failed (exit 1), on either path; the image is
 /// still written, for inspection.
-fn fail_on_non_finite(s: &gpurt::gpu::RenderStats) -> anyhow::Result<()> {
+fn fail_on_non_finite(s: &RenderStats) -> anyhow::Result<()> {
     if s.n_nan > 0 {
         anyhow::bail!("{} non-finite pixels (written as they are; please report: this indicates a bug)", s.n_nan);
     }
@@ -294,7 +306,7 @@ fn fail_on_non_finite(s: &gpurt::gpu::RenderStats) -> anyhow::Result<()> {
 }
 
 /// The status counters that mean a bug, on the GPU and the CPU path alike.
-fn warn_status(s: &gpurt::gpu::RenderStats) {
+fn warn_status(s: &RenderStats) {
     if let Some(bugs) = s.bugs() {
         eprintln!("warning: {bugs} (please report: these indicate a bug)");
     }
@@ -302,8 +314,7 @@ fn warn_status(s: &gpurt::gpu::RenderStats) {
 
 fn render(args: RenderArgs) -> anyhow::Result<()> {
     let start = Instant::now();
-    let mut scene = gpurt::load_scene(args.scene.as_deref())?;
-    args.settings.overrides().apply(&mut scene);
+    let scene = gpurt::load_scene(args.scene.as_deref())?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
@@ -314,71 +325,25 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         }
     }
     let output = args.output.clone().unwrap_or_else(|| default_output(args.scene.as_deref()));
-    check_render(&args, &scene, &output)?;
+    check_outputs(&args, &scene, &output)?;
+    let opts = RenderOptions {
+        overrides: args.settings.overrides(),
+        bvh: match args.bvh {
+            BvhArg::Auto => gpurt::BvhChoice::Auto,
+            BvhArg::Always => gpurt::BvhChoice::Always,
+            BvhArg::Never => gpurt::BvhChoice::Never,
+        },
+        aov: !args.aov.is_empty(),
+    };
     exit_cleanly_on_signals();
-    if args.cpu {
-        let out = gpurt::cpu::render(&scene);
-        warn_status(&out.stats);
-        let aovs = save_outputs(&out.image, Some(&out.aov), &output, &args.aov)?;
-        report_aovs(&aovs, args.quiet);
-        let s = out.stats;
-        if !args.quiet {
-            eprintln!(
-                "wrote {} ({}x{}, {} spp, depth {}) in {:.0} ms with the f64 CPU reference: {} rays, {} cut at the depth cap",
-                output.display(),
-                scene.render.width,
-                scene.render.height,
-                scene.render.samples,
-                scene.render.max_depth,
-                start.elapsed().as_secs_f64() * 1e3,
-                s.n_rays,
-                s.n_depth_cap
-            );
-        }
-        if args.stats_json {
-            println!(
-                "{{\"total_s\":{:.6},\"trace_s\":{:.6},\"rays\":{},\"nan\":{},\"depth_cap\":{},\"cutoff\":{},\"adapter\":\"cpu f64\"}}",
-                start.elapsed().as_secs_f64(),
-                out.time.as_secs_f64(),
-                s.n_rays,
-                s.n_nan,
-                s.n_depth_cap,
-                s.n_cutoff
-            );
-        }
-        return fail_on_non_finite(&s);
-    }
-    let shaders = match &args.shaders {
-        Some(dir) => ShaderSource::Dir(dir.clone()),
-        None => ShaderSource::Embedded,
+    let renderer = if args.cpu {
+        Renderer::cpu(gpurt::cpu::Offsets::Gpu)
+    } else {
+        Renderer::gpu(match &args.shaders {
+            Some(dir) => ShaderSource::Dir(dir.clone()),
+            None => ShaderSource::Embedded,
+        })
     };
-
-    let choice = match args.bvh {
-        BvhArg::Auto => gpurt::encode::BvhChoice::Auto,
-        BvhArg::Always => gpurt::encode::BvhChoice::Always,
-        BvhArg::Never => gpurt::encode::BvhChoice::Never,
-    };
-    let mut encoded = gpurt::encode::encode_with(&scene, choice);
-    encoded.features.aov = !args.aov.is_empty();
-    if encoded.features.bvh && !args.quiet {
-        let bytes = std::mem::size_of_val(encoded.bvh_nodes.as_slice()) + std::mem::size_of_val(encoded.bvh_prims.as_slice());
-        eprintln!(
-            "BVH: {} nodes over {} primitives ({:.1} MiB), built in {:.0} ms",
-            encoded.bvh_nodes.len(),
-            encoded.bvh_prims.len(),
-            bytes as f64 / (1 << 20) as f64,
-            encoded.bvh_build_time.as_secs_f64() * 1e3
-        );
-    }
-    // Shader problems are input errors: report them before any device is opened.
-    gpurt::shader::validate(
-        &gpurt::shader::expand(&shaders, gpurt::shader::KERNEL, &encoded.features.defines()).map_err(gpurt::Error::from)?,
-    )
-    .map_err(gpurt::Error::from)?;
-    let ctx = GpuContext::new().map_err(gpurt::Error::from)?;
-    let device_ready = start.elapsed();
-    gpurt::gpu::check_size(&ctx, encoded.width, encoded.height, encoded.samples).map_err(gpurt::Error::from)?;
-    let kernel = Kernel::new(&ctx, &shaders, &encoded).map_err(gpurt::Error::from)?;
     let show_progress = !args.quiet && std::io::stderr().is_terminal();
     let mut progress = |done: u32, total: u32| {
         if show_progress && total > 1 {
@@ -389,11 +354,11 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
             let _ = std::io::stderr().flush();
         }
     };
-    let mut out = kernel.render(&ctx, &encoded, &mut progress).map_err(gpurt::Error::from)?;
+    let mut out = renderer.render(&scene, &opts, &mut progress)?;
     if args.repeat > 1 {
         let mut times = vec![out.trace_time];
         for _ in 1..args.repeat {
-            times.push(kernel.render(&ctx, &encoded, &mut |_, _| {}).map_err(gpurt::Error::from)?.trace_time);
+            times.push(renderer.render(&scene, &opts, &mut |_, _| {})?.trace_time);
         }
         times.sort();
         out.trace_time = times[times.len() / 2];
@@ -401,49 +366,102 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     let s = out.stats;
     warn_status(&s);
     let aovs = save_outputs(&out.image, out.aov.as_deref(), &output, &args.aov)?;
-    report_aovs(&aovs, args.quiet);
     let total = start.elapsed();
-    let mrays = s.n_rays as f64 / out.trace_time.as_secs_f64().max(1e-9) / 1e6;
+    let settings = opts.overrides.applied(&scene.render);
     if !args.quiet {
-        let cut = if encoded.cutoff > 0.0 { format!(", {} below the cut-off", s.n_cutoff) } else { String::new() };
+        if let Some(b) = &out.bvh {
+            eprintln!(
+                "BVH: {} nodes over {} primitives ({:.1} MiB), built in {:.0} ms",
+                b.n_nodes,
+                b.n_prims,
+                b.bytes as f64 / (1 << 20) as f64,
+                b.build_time.as_secs_f64() * 1e3
+            );
+        }
+        report_aovs(&aovs, args.quiet);
+        let mrays = s.n_rays as f64 / out.trace_time.as_secs_f64().max(1e-9) / 1e6;
+        let cut = if settings.cutoff > 0.0 { format!(", {} below the cut-off", s.n_cutoff) } else { String::new() };
         eprintln!(
             "wrote {} ({}x{}, {} spp, depth {}) in {:.0} ms: trace {:.1} ms ({}), {} rays ({mrays:.1} Mrays/s), \
              {} cut at the depth cap{cut}, on {}",
             output.display(),
-            encoded.width,
-            encoded.height,
-            encoded.samples,
-            encoded.max_depth,
+            settings.width,
+            settings.height,
+            settings.samples,
+            settings.max_depth,
             total.as_secs_f64() * 1e3,
             out.trace_time.as_secs_f64() * 1e3,
             out.trace_timer,
             s.n_rays,
             s.n_depth_cap,
-            describe(&ctx.info)
+            renderer.device()
         );
     }
     if args.stats_json {
-        let fields = [
-            format!("\"total_s\":{:.6}", total.as_secs_f64()),
-            format!("\"device_s\":{:.6}", device_ready.as_secs_f64()),
-            format!("\"compile_s\":{:.6}", kernel.compile_time.as_secs_f64()),
-            format!("\"render_s\":{:.6}", out.total_time.as_secs_f64()),
-            format!("\"trace_s\":{:.6}", out.trace_time.as_secs_f64()),
-            format!("\"trace_timer\":\"{}\"", out.trace_timer),
-            format!("\"rays\":{}", s.n_rays),
-            format!("\"nan\":{}", s.n_nan),
-            format!("\"stack_overflow\":{}", s.n_stack_overflow),
-            format!("\"depth_cap\":{}", s.n_depth_cap),
-            format!("\"cutoff\":{}", s.n_cutoff),
-            format!("\"bvh_build_s\":{:.6}", encoded.bvh_build_time.as_secs_f64()),
-            format!("\"bvh_nodes\":{}", encoded.bvh_nodes.len()),
-            format!("\"bvh_overflow\":{}", s.n_bvh_overflow),
-            format!("\"weight_range\":{}", s.n_weight_range),
-            format!("\"adapter\":\"{}\"", describe(&ctx.info).replace('"', "'")),
-        ];
-        println!("{{{}}}", fields.join(","));
+        let json = serde_json::json!({
+            "total_s": total.as_secs_f64(),
+            "compile_s": out.compile_time.as_secs_f64(),
+            "render_s": out.total_time.as_secs_f64(),
+            "trace_s": out.trace_time.as_secs_f64(),
+            "trace_timer": out.trace_timer,
+            "rays": s.n_rays,
+            "nan": s.n_nan,
+            "stack_overflow": s.n_stack_overflow,
+            "depth_cap": s.n_depth_cap,
+            "cutoff": s.n_cutoff,
+            "bvh_build_s": out.bvh.map_or(0.0, |b| b.build_time.as_secs_f64()),
+            "bvh_nodes": out.bvh.map_or(0, |b| b.n_nodes),
+            "bvh_overflow": s.n_bvh_overflow,
+            "weight_range": s.n_weight_range,
+            "adapter": renderer.device(),
+        });
+        println!("{json}");
     }
     fail_on_non_finite(&s)
+}
+
+fn bench(args: BenchArgs) -> anyhow::Result<()> {
+    let moved = [
+        (args.watch, "--watch", "watch-latency"),
+        (args.meshes, "--meshes", "meshes"),
+        (args.sweep, "--sweep", "sweep"),
+        (args.pov_dir.is_some() || args.no_povray, "--pov-dir/--no-povray", "bench"),
+    ];
+    if let Some((_, flag, task)) = moved.iter().find(|m| m.0) {
+        eprintln!("error: `gpurt bench {flag}` moved out of the binary: run `cargo xtask {task}` in a gpurt source checkout");
+        std::process::exit(2);
+    }
+    let scene = gpurt::load_scene(args.scene.as_deref())?;
+    let opts = RenderOptions { overrides: args.settings.overrides(), ..Default::default() };
+    let renderer = Renderer::gpu(ShaderSource::Embedded);
+    let start = Instant::now();
+    let first = renderer.render(&scene, &opts, &mut |_, _| {})?;
+    let first_s = start.elapsed().as_secs_f64();
+    let (mut render, mut trace) = (Vec::new(), Vec::new());
+    for _ in 0..args.runs {
+        let out = renderer.render(&scene, &opts, &mut |_, _| {})?;
+        render.push(out.total_time.as_secs_f64());
+        trace.push(out.trace_time.as_secs_f64());
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (render, trace) = (median(render), median(trace));
+    let r = opts.overrides.applied(&scene.render);
+    let name = args.scene.as_ref().map_or("showcase (embedded)".into(), |p| p.display().to_string());
+    println!("{name}, {}x{}, {} spp, depth {}, on {}", r.width, r.height, r.samples, r.max_depth, renderer.device());
+    println!("| | ms |");
+    println!("|---|---:|");
+    println!(
+        "| first render (device, pipeline {:.0} ms, trace) | {:.1} |",
+        first.compile_time.as_secs_f64() * 1e3,
+        first_s * 1e3
+    );
+    println!("| render, median of {} (prepare, upload, trace, readback) | {:.1} |", args.runs, render * 1e3);
+    println!("| trace, median ({}) | {:.1} |", first.trace_timer, trace * 1e3);
+    println!("{} rays, {:.1} Mrays/s", first.stats.n_rays, first.stats.n_rays as f64 / trace.max(1e-9) / 1e6);
+    Ok(())
 }
 
 fn report_aovs(paths: &[PathBuf], quiet: bool) {
@@ -489,22 +507,22 @@ fn watch(args: WatchArgs) -> anyhow::Result<()> {
             gpurt::shader::KERNEL
         );
     }
-    let ctx = GpuContext::new().map_err(gpurt::Error::from)?;
+    let renderer = Renderer::gpu(shaders);
+    let ctx = renderer.open().map_err(gpurt::Error::from)?;
     let (tx, rx) = std::sync::mpsc::channel();
     let quit = tx.clone();
     ctrlc::set_handler(move || {
         let _ = quit.send(gpurt::watch::Message::Quit);
     })
     .context("installing the Ctrl-C handler")?;
-    eprintln!("watching {} (Ctrl-C to stop) on {}", args.scene.display(), describe(&ctx.info));
+    eprintln!("watching {} (Ctrl-C to stop) on {}", args.scene.display(), ctx.map_or_else(String::new, |c| describe(&c.info)));
     let opts = gpurt::watch::WatchOptions {
         scene: args.scene.clone(),
         output: output.clone(),
-        shaders,
         overrides: args.settings.overrides(),
         scale: args.scale,
     };
-    if gpurt::watch::run(&ctx, opts, tx, rx)? {
+    if gpurt::watch::run(&renderer, opts, tx, rx)? {
         eprintln!("stopped; {} holds the last good image", output.display());
     } else {
         eprintln!("stopped; no image was written");

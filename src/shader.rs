@@ -1,6 +1,7 @@
 //! WGSL sources: the embedded shaders or a directory, a small `#include`/`#ifdef` preprocessor
 //! that keeps a line map, and naga validation whose errors point at the real file and line.
 
+use crate::prepare::features::{is_feature, FEATURES};
 use std::collections::BTreeSet;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -14,22 +15,6 @@ pub const EMBEDDED: &[(&str, &str)] = &[
     ("intersect.wgsl", include_str!("../shaders/intersect.wgsl")),
     ("shade.wgsl", include_str!("../shaders/shade.wgsl")),
     ("trace.wgsl", include_str!("../shaders/trace.wgsl")),
-];
-
-/// Every feature switch a kernel variant may define; see [`crate::encode::Features`].
-pub const FEATURES: &[&str] = &[
-    "HAS_OBJECTS",
-    "HAS_SPHERES",
-    "HAS_POLYGONS",
-    "HAS_LIGHTS",
-    "HAS_TEXTURES",
-    "HAS_BOUNCES",
-    "HAS_GLASS",
-    "HAS_TRIANGLES",
-    "HAS_BVH",
-    "HAS_AOV",
-    "HAS_POLYGON_TRIS",
-    "HAS_DIRECTIONAL",
 ];
 
 /// Where shader files come from.
@@ -102,8 +87,18 @@ impl fmt::Display for ShaderError {
 
 impl std::error::Error for ShaderError {}
 
-/// Expands `#include "file"` (once per file), `#ifdef`, `#ifndef`, `#else` and `#endif`.
+/// Expands `#include "file"` (once per file), `#ifdef`, `#ifndef`, `#else` and `#endif`. Every
+/// flag must be a feature of `prepare::features::FEATURES`: a typo would compile code out silently.
 pub fn expand(source: &ShaderSource, entry: &str, defines: &BTreeSet<String>) -> Result<Expanded, ShaderError> {
+    if let Some(unknown) = defines.iter().find(|d| !is_feature(d)) {
+        return Err(ShaderError {
+            file: source.display_path(entry),
+            line: 0,
+            column: 0,
+            message: format!("`{unknown}` is not a feature switch (see prepare::features::FEATURES)"),
+            snippet: String::new(),
+        });
+    }
     let mut out = Expanded { code: String::new(), lines: Vec::new(), files: Vec::new() };
     let mut stack = Vec::new();
     expand_file(source, entry, defines, &mut out, &mut stack, None)?;
@@ -153,6 +148,13 @@ fn expand_file(
             let arg = words.next();
             match (word, arg) {
                 ("ifdef" | "ifndef", Some(flag)) => {
+                    if !is_feature(flag) {
+                        let known: Vec<&str> = FEATURES.iter().map(|f| f.name).collect();
+                        return Err(err(
+                            raw.find(flag).unwrap_or(indent),
+                            format!("unknown feature `{flag}`; the features are {}", known.join(", ")),
+                        ));
+                    }
                     let on = defines.contains(flag) == (word == "ifdef");
                     conds.push((on, on, line_no));
                 }
@@ -220,9 +222,9 @@ fn parse(expanded: &Expanded) -> Result<naga::Module, ShaderError> {
     })
 }
 
-/// Validates a parsed module; also returns the bindings (group 0) the first entry point uses,
-/// which are the ones an automatic pipeline layout keeps.
-pub fn validate_with_bindings(expanded: &Expanded) -> Result<(naga::Module, BTreeSet<u32>), ShaderError> {
+/// Validates a parsed module; also returns the bindings (group 0) the first entry point uses:
+/// variable name and binding number.
+pub fn validate_with_bindings(expanded: &Expanded) -> Result<(naga::Module, Vec<(String, u32)>), ShaderError> {
     let (module, info) = validate_module(expanded, parse(expanded)?)?;
     let used = match module.entry_points.first() {
         Some(_) => {
@@ -231,10 +233,12 @@ pub fn validate_with_bindings(expanded: &Expanded) -> Result<(naga::Module, BTre
                 .global_variables
                 .iter()
                 .filter(|(handle, _)| !ep[*handle].is_empty())
-                .filter_map(|(_, var)| var.binding.as_ref().filter(|b| b.group == 0).map(|b| b.binding))
+                .filter_map(|(_, var)| {
+                    var.binding.as_ref().filter(|b| b.group == 0).map(|b| (var.name.clone().unwrap_or_default(), b.binding))
+                })
                 .collect()
         }
-        None => BTreeSet::new(),
+        None => Vec::new(),
     };
     Ok((module, used))
 }
@@ -296,8 +300,7 @@ mod tests {
     #[test]
     fn every_feature_combination_validates() {
         for mask in 0u32..(1 << FEATURES.len()) {
-            let set: BTreeSet<String> =
-                FEATURES.iter().enumerate().filter(|(i, _)| mask & (1 << i) != 0).map(|(_, f)| f.to_string()).collect();
+            let set = crate::prepare::Features::from_mask(mask).defines();
             let expanded = expand(&ShaderSource::Embedded, KERNEL, &set).expect("expand");
             if let Err(e) = validate(&expanded) {
                 panic!("variant {set:?} fails validation:\n{e}");
@@ -307,14 +310,16 @@ mod tests {
 
     #[test]
     fn used_bindings_follow_the_variant() {
-        let used = |features: &[&str]| {
-            validate_with_bindings(&expand(&ShaderSource::Embedded, KERNEL, &defines(features)).unwrap()).unwrap().1
+        let used = |features: &[&str]| -> BTreeSet<String> {
+            let expanded = expand(&ShaderSource::Embedded, KERNEL, &defines(features)).unwrap();
+            validate_with_bindings(&expanded).unwrap().1.into_iter().map(|(name, _)| name).collect()
         };
+        let has = |set: &BTreeSet<String>, name: &str| set.contains(name);
         let rects = used(&["HAS_OBJECTS", "HAS_POLYGONS"]);
-        assert!(rects.contains(&6) && !rects.contains(&7), "rectangles need no triangles: {rects:?}");
-        assert!(used(&["HAS_OBJECTS", "HAS_POLYGONS", "HAS_POLYGON_TRIS"]).contains(&7));
-        assert!(used(&["HAS_OBJECTS", "HAS_POLYGONS", "HAS_TEXTURES"]).contains(&7), "texture coordinates read triangle 0");
-        assert_eq!(used(&[]), BTreeSet::from([0, 1, 2]));
+        assert!(has(&rects, "polygons") && !has(&rects, "poly_tris"), "rectangles need no triangles: {rects:?}");
+        assert!(has(&used(&["HAS_OBJECTS", "HAS_POLYGONS", "HAS_POLYGON_TRIS"]), "poly_tris"));
+        assert!(has(&used(&["HAS_OBJECTS", "HAS_POLYGONS", "HAS_TEXTURES"]), "poly_tris"), "texture coordinates read triangle 0");
+        assert_eq!(used(&[]), defines(&["params", "status", "framebuffer"]));
     }
 
     #[test]
@@ -341,14 +346,14 @@ mod tests {
     #[test]
     fn conditionals_and_bad_directives() {
         let dir = tempfile::tempdir().unwrap();
-        std::fs::write(dir.path().join("a.wgsl"), "#ifdef X\nx\n#else\ny\n#endif\n#ifndef X\nz\n#endif\n").unwrap();
+        std::fs::write(dir.path().join("a.wgsl"), "#ifdef HAS_AOV\nx\n#else\ny\n#endif\n#ifndef HAS_AOV\nz\n#endif\n").unwrap();
         let src = ShaderSource::Dir(dir.path().to_path_buf());
-        let on = expand(&src, "a.wgsl", &defines(&["X"])).unwrap();
+        let on = expand(&src, "a.wgsl", &defines(&["HAS_AOV"])).unwrap();
         assert_eq!(on.code, "x\n");
         assert_eq!(on.lines[0].line, 2);
         let off = expand(&src, "a.wgsl", &defines(&[])).unwrap();
         assert_eq!(off.code, "y\nz\n");
-        std::fs::write(dir.path().join("b.wgsl"), "#ifdef X\n").unwrap();
+        std::fs::write(dir.path().join("b.wgsl"), "#ifdef HAS_AOV\n").unwrap();
         assert!(expand(&src, "b.wgsl", &defines(&[])).unwrap_err().message.contains("never closed"));
         std::fs::write(dir.path().join("c.wgsl"), "ok\n#pragma once\n").unwrap();
         assert_eq!(expand(&src, "c.wgsl", &defines(&[])).unwrap_err().line, 2);
@@ -357,5 +362,10 @@ mod tests {
         std::fs::write(dir.path().join("e.wgsl"), "#include \"missing.wgsl\"\n").unwrap();
         let missing = expand(&src, "e.wgsl", &defines(&[])).unwrap_err();
         assert!(missing.file.ends_with("e.wgsl") && missing.line == 1, "{missing}");
+        std::fs::write(dir.path().join("f.wgsl"), "ok\n  #ifdef HAS_TYPO\n#endif\n").unwrap();
+        let typo = expand(&src, "f.wgsl", &defines(&[])).unwrap_err();
+        assert_eq!((typo.line, typo.column), (2, 10), "{typo}");
+        assert!(typo.message.contains("unknown feature `HAS_TYPO`"), "{typo}");
+        assert!(expand(&src, "a.wgsl", &defines(&["HAS_TYPO"])).unwrap_err().message.contains("not a feature"));
     }
 }

@@ -1,11 +1,9 @@
 //! `gpurt watch`: render, then re-render whenever the shaders, the scene file or a file it uses
 //! changes, keeping the last good scene, pipeline and image whenever an edit is broken.
 
-use crate::encode::{encode, Encoded};
-use crate::gpu::{check_size, GpuContext, Kernel};
 use crate::scene::Scene;
 use crate::shader::ShaderSource;
-use crate::{image_io, Error, Overrides};
+use crate::{image_io, Error, Overrides, RenderOptions, Renderer};
 use notify::RecursiveMode;
 use notify_debouncer_full::{new_debouncer, DebounceEventResult};
 use std::collections::BTreeSet;
@@ -18,7 +16,6 @@ use std::time::{Duration, Instant};
 pub struct WatchOptions {
     pub scene: PathBuf,
     pub output: PathBuf,
-    pub shaders: ShaderSource,
     pub overrides: Overrides,
     /// Factor on the scene's width and height, for quick previews.
     pub scale: f64,
@@ -39,13 +36,6 @@ fn ms(d: Duration) -> String {
     format!("{:.0} ms", d.as_secs_f64() * 1e3)
 }
 
-/// The kernel variant a scene needs: its feature set and override constants.
-type KernelKey = (BTreeSet<String>, Vec<(&'static str, f64)>);
-
-fn kernel_key(enc: &Encoded) -> KernelKey {
-    (enc.features.defines(), enc.overrides())
-}
-
 fn absolute(path: &Path) -> PathBuf {
     let joined = if path.is_absolute() { path.to_path_buf() } else { std::env::current_dir().unwrap_or_default().join(path) };
     // The file may be mid-rename; its folder exists.
@@ -56,14 +46,13 @@ fn absolute(path: &Path) -> PathBuf {
 }
 
 struct Session<'a> {
-    ctx: &'a GpuContext,
+    renderer: &'a Renderer,
     opts: WatchOptions,
     scene_path: PathBuf,
     shader_dir: Option<PathBuf>,
     /// The last scene that loaded, and the files it read.
     scene: Option<Scene>,
     scene_files: BTreeSet<PathBuf>,
-    kernel: Option<(Kernel, KernelKey)>,
 }
 
 impl Session<'_> {
@@ -91,17 +80,10 @@ impl Session<'_> {
         }
         let reload = start.elapsed();
         let Some(scene) = &self.scene else { return Ok(String::new()) };
-        let enc = encode(scene);
-        check_size(self.ctx, enc.width, enc.height, enc.samples)?;
-        let key = kernel_key(&enc);
-        let mut pipeline = Duration::ZERO;
-        if shader_changed || self.kernel.as_ref().is_none_or(|(_, k)| *k != key) {
-            let kernel = Kernel::new(self.ctx, &self.opts.shaders, &enc)?;
-            pipeline = kernel.compile_time;
-            self.kernel = Some((kernel, key));
+        if shader_changed {
+            self.renderer.reload_shaders();
         }
-        let Some((kernel, _)) = &self.kernel else { return Ok(String::new()) };
-        let out = kernel.render(self.ctx, &enc, &mut |_, _| {})?;
+        let out = self.renderer.render(scene, &RenderOptions::default(), &mut |_, _| {})?;
         image_io::save(&out.image, &self.opts.output)?;
         let what = match changed {
             None => "initial".to_string(),
@@ -118,7 +100,7 @@ impl Session<'_> {
             "rendered {} ({what}): reload {}, pipeline {}, render {}, total {}{warn}",
             self.opts.output.display(),
             ms(reload),
-            ms(pipeline),
+            ms(out.compile_time),
             ms(out.total_time),
             ms(start.elapsed())
         ))
@@ -149,23 +131,16 @@ impl Session<'_> {
 /// every outcome is one line on stdout (renders) or
 /// stderr (errors). Only a failure to watch at all, or of the device, ends it with an error.
 /// Returns whether an image was written.
-pub fn run(ctx: &GpuContext, opts: WatchOptions, tx: Sender<Message>, rx: Receiver<Message>) -> Result<bool, Error> {
-    let shader_dir = match &opts.shaders {
-        ShaderSource::Dir(d) => {
+pub fn run(renderer: &Renderer, opts: WatchOptions, tx: Sender<Message>, rx: Receiver<Message>) -> Result<bool, Error> {
+    let shader_dir = match renderer.shaders() {
+        Some(ShaderSource::Dir(d)) => {
             Some(d.canonicalize().map_err(|e| crate::gpu::GpuError::Device(format!("{}: {e}", d.display())))?)
         }
-        ShaderSource::Embedded => None,
+        _ => None,
     };
     let scene_path = absolute(&opts.scene);
-    let mut session = Session {
-        ctx,
-        scene_files: BTreeSet::from([scene_path.clone()]),
-        scene_path,
-        shader_dir,
-        opts,
-        scene: None,
-        kernel: None,
-    };
+    let mut session =
+        Session { renderer, scene_files: BTreeSet::from([scene_path.clone()]), scene_path, shader_dir, opts, scene: None };
     let events = tx.clone();
     let mut debouncer = new_debouncer(DEBOUNCE, Some(Duration::from_millis(10)), move |result: DebounceEventResult| {
         let msg = match result {

@@ -6,11 +6,8 @@ mod common;
 use common::{gpu, scene_file};
 
 fn gpu_with_aov(scene: &gpurt::scene::Scene) -> (gpurt::image_io::Image, Vec<[f32; 4]>) {
-    let ctx = gpu().expect("checked by the caller");
-    let mut enc = gpurt::encode::encode(scene);
-    enc.features.aov = true;
-    let kernel = gpurt::gpu::Kernel::new(ctx, &gpurt::shader::ShaderSource::Embedded, &enc).expect("kernel");
-    let out = kernel.render(ctx, &enc, &mut |_, _| {}).expect("render");
+    let opts = gpurt::RenderOptions { aov: true, ..Default::default() };
+    let out = common::render_with(gpu().expect("checked by the caller"), scene, &opts);
     (out.image, out.aov.expect("the AOV variant returns its buffers"))
 }
 
@@ -44,7 +41,9 @@ fn hit_ids_and_shadows_match_the_reference_off_edges() {
         scene.render.width = 160;
         scene.render.height = 120;
         let (image, g) = gpu_with_aov(&scene);
-        let c = gpurt::cpu::render(&scene).aov;
+        let c = common::cpu_with(&scene, &gpurt::RenderOptions { aov: true, ..Default::default() }, gpurt::cpu::Offsets::Gpu)
+            .aov
+            .expect("asked for");
         let (w, h) = (160, 120);
         assert_eq!(off_edge_mismatches(&g, &c, w, h, 0), 0, "{name}: hit ids differ away from silhouettes");
         assert_eq!(off_edge_mismatches(&g, &c, w, h, 1), 0, "{name}: shadow shares differ away from shadow edges");

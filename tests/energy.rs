@@ -52,7 +52,7 @@ fn scene_text(mesh: &str, size: f64, mesh_scale: f64, rotate: [f64; 3]) -> Strin
 fn check_bound(label: &str, path: &Path) {
     let scene = gpurt::scene::load_file(path).unwrap_or_else(|e| panic!("{e}"));
     let bound = radiance_bound(&scene);
-    let cpu = gpurt::cpu::render(&scene);
+    let cpu = common::cpu(&scene);
     assert_eq!(cpu.stats.n_weight_range, 0, "{label}: the reference counted ray weights outside [0, 1]");
     let mut images = vec![("cpu", cpu.image)];
     if let Some(ctx) = common::gpu() {

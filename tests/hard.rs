@@ -13,7 +13,7 @@ fn against_reference(name: &str) -> Comparison {
     let scene = scene_file(&format!("hard/{name}.toml"));
     let g = render(ctx, &scene);
     assert_eq!(g.stats.n_bvh_overflow, 0, "{name}");
-    let c = gpurt::cpu::render(&scene);
+    let c = common::cpu(&scene);
     assert_eq!(c.stats.n_nan, 0, "{name}: non-finite reference pixels");
     assert_eq!(c.stats.n_weight_range, 0, "{name}: reference ray weights outside [0, 1]");
     assert_eq!(c.stats.n_stack_overflow, 0, "{name}");
@@ -114,14 +114,10 @@ fn hall_of_mirrors_truncation_shrinks_with_the_depth_cap() {
 #[test]
 fn bvh_and_brute_force_agree_on_every_hard_case() {
     let Some(ctx) = gpu() else { return };
-    let shaders = gpurt::shader::ShaderSource::Embedded;
     for name in scene_names("scenes/hard") {
         let scene = scene_file(&format!("hard/{name}.toml"));
-        let run = |choice| {
-            let enc = gpurt::encode::encode_with(&scene, choice);
-            gpurt::gpu::Kernel::new(ctx, &shaders, &enc).unwrap().render(ctx, &enc, &mut |_, _| {}).unwrap()
-        };
-        let (a, b) = (run(gpurt::encode::BvhChoice::Always), run(gpurt::encode::BvhChoice::Never));
+        let run = |bvh| common::render_with(ctx, &scene, &gpurt::RenderOptions { bvh, ..Default::default() });
+        let (a, b) = (run(gpurt::BvhChoice::Always), run(gpurt::BvhChoice::Never));
         assert_eq!(a.stats.n_bvh_overflow, 0, "{name}");
         // Identical but where a ray meets two primitives at exactly the same t.
         let differ = a.image.pixels.iter().zip(&b.image.pixels).filter(|(p, q)| p != q).count();

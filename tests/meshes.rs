@@ -23,7 +23,7 @@ fn cracks(scene_toml: &str, inside: impl Fn(DVec3, DVec3) -> bool) -> (usize, us
     let Some(ctx) = gpu() else { return (0, 1) };
     let scene = scene_text(scene_toml);
     let out = render(ctx, &scene);
-    let [p00, du, dv] = gpurt::encode::pixel_basis(&scene);
+    let [p00, du, dv] = gpurt::prepare::pixel_basis(&scene.camera, &scene.render);
     let (mut holes, mut covered) = (0, 0);
     for y in 0..scene.render.height {
         for x in 0..scene.render.width {
@@ -117,12 +117,9 @@ fn bvh_and_brute_force_agree() {
     let end = start + text[start..].find("\n\n").unwrap();
     let scene = scene_text(&format!("{}{}", &text[..start], &text[end..]));
     assert_eq!(scene.triangles.len(), 1280 + 12);
-    let with = gpurt::encode::encode_with(&scene, gpurt::encode::BvhChoice::Always);
-    let without = gpurt::encode::encode_with(&scene, gpurt::encode::BvhChoice::Never);
-    assert!(with.features.bvh && !without.features.bvh);
-    let shaders = gpurt::shader::ShaderSource::Embedded;
-    let a = gpurt::gpu::Kernel::new(ctx, &shaders, &with).unwrap().render(ctx, &with, &mut |_, _| {}).unwrap();
-    let b = gpurt::gpu::Kernel::new(ctx, &shaders, &without).unwrap().render(ctx, &without, &mut |_, _| {}).unwrap();
+    let run = |bvh| common::render_with(ctx, &scene, &gpurt::RenderOptions { bvh, ..Default::default() });
+    let (a, b) = (run(gpurt::BvhChoice::Always), run(gpurt::BvhChoice::Never));
+    assert!(a.bvh.is_some() && b.bvh.is_none());
     assert_eq!(a.stats.n_bvh_overflow, 0);
     // The same closest hits with the same arithmetic: identical pixels, except that a ray through
     // an edge shared at exactly equal t may take the other triangle of the edge.

@@ -109,7 +109,7 @@ fn check(label: &str, image: &Image, view: &View, samples: &[Sample]) -> usize {
 /// Renders the scene file on the GPU (where one is expected) and with the CPU reference.
 fn renders(path: &Path) -> Vec<(&'static str, Image)> {
     let scene = gpurt::scene::load_file(path).unwrap_or_else(|e| panic!("{e}"));
-    let mut out = vec![("cpu", gpurt::cpu::render(&scene).image)];
+    let mut out = vec![("cpu", common::cpu(&scene).image)];
     if let Some(ctx) = common::gpu() {
         out.push(("gpu", common::render(ctx, &scene).image));
     }

@@ -15,7 +15,7 @@ fn gpu_matches_the_f64_reference_on_every_committed_scene() {
         scene.render.width = 160;
         scene.render.height = 120;
         let gpu_out = render(ctx, &scene);
-        let cpu_out = gpurt::cpu::render(&scene);
+        let cpu_out = common::cpu(&scene);
         assert_eq!(cpu_out.stats.n_nan, 0, "{name}: the reference has non-finite pixels");
         assert_eq!(cpu_out.stats.n_weight_range, 0, "{name}: reference ray weights outside [0, 1]");
         let c = gpurt::compare::compare(&cpu_out.image, &gpu_out.image).unwrap();
@@ -41,7 +41,7 @@ fn many_samples_of_a_mesh_scene_match_the_reference() {
     scene.render.width = 48;
     scene.render.height = 36;
     scene.render.samples = 64;
-    let c = gpurt::compare::compare(&gpurt::cpu::render(&scene).image, &render(ctx, &scene).image).unwrap();
+    let c = gpurt::compare::compare(&common::cpu(&scene).image, &render(ctx, &scene).image).unwrap();
     assert!(c.over_2 <= 0.001, "{}", c.to_json());
 }
 
@@ -49,13 +49,13 @@ fn many_samples_of_a_mesh_scene_match_the_reference() {
 fn reference_is_exact_on_the_empty_scene_and_deterministic() {
     let scene = scene_file("empty.toml");
     let bg = scene.render.background.as_vec3().to_array();
-    let out = gpurt::cpu::render(&scene);
+    let out = common::cpu(&scene);
     assert!(out.image.pixels.iter().all(|p| *p == bg));
     let mut show = gpurt::scene::showcase().unwrap();
     show.render.width = 64;
     show.render.height = 48;
     show.render.samples = 3;
-    let (a, b) = (gpurt::cpu::render(&show), gpurt::cpu::render(&show));
+    let (a, b) = (common::cpu(&show), common::cpu(&show));
     assert_eq!(a.image, b.image, "the reference is deterministic whatever the thread count");
     assert_eq!(a.stats, b.stats);
     assert_eq!(a.stats.n_stack_overflow, 0);

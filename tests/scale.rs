@@ -9,10 +9,9 @@ mod common;
 use common::{gpu, scene_file, scene_names};
 use glam::DVec3;
 use gpurt::compare::compare;
-use gpurt::gpu::{GpuContext, Kernel};
 use gpurt::image_io::Image;
 use gpurt::scene::{LightKind, Scene};
-use gpurt::shader::ShaderSource;
+use gpurt::Renderer;
 
 /// The scene with every position and length multiplied by `s` (about the world origin). The
 /// shading model has no distance falloff, so the picture is the same in exact arithmetic.
@@ -69,19 +68,10 @@ fn far_lights(scene: &Scene) -> Scene {
     out
 }
 
-/// Renders `scenes` (the same scene at several scales) with one kernel: the scale changes no
-/// count, so the pipeline is compiled once.
-fn render_all(ctx: &GpuContext, scenes: &[Scene]) -> Vec<Image> {
-    let encoded: Vec<_> = scenes.iter().map(gpurt::encode::encode).collect();
-    let kernel = Kernel::new(ctx, &ShaderSource::Embedded, &encoded[0]).unwrap();
-    encoded
-        .iter()
-        .map(|e| {
-            let out = kernel.render(ctx, e, &mut |_, _| {}).unwrap();
-            assert_eq!((out.stats.n_nan, out.stats.n_stack_overflow, out.stats.n_weight_range), (0, 0, 0));
-            out.image
-        })
-        .collect()
+/// Renders `scenes` (the same scene at several scales): the scale changes no count, so the
+/// renderer compiles the variant once.
+fn render_all(renderer: &Renderer, scenes: &[Scene]) -> Vec<Image> {
+    scenes.iter().map(|s| common::render(renderer, s).image).collect()
 }
 
 const SCALES: [f64; 4] = [1e-6, 1e-3, 1e3, 1e6];
@@ -123,8 +113,8 @@ fn every_scene_renders_alike_at_every_scale_with_near_and_far_lights() {
 #[test]
 fn mixed_scales_match_an_f64_render_with_f64_offsets() {
     let scene = scene_file("hard/mixed_scale.toml");
-    let exact = gpurt::cpu::render_with(&scene, gpurt::cpu::Offsets::F64).image;
-    let mut images = vec![("cpu", gpurt::cpu::render(&scene).image)];
+    let exact = common::cpu_with(&scene, &Default::default(), gpurt::cpu::Offsets::F64).image;
+    let mut images = vec![("cpu", common::cpu(&scene).image)];
     if let Some(ctx) = gpu() {
         images.push(("gpu", common::render(ctx, &scene).image));
     }

@@ -49,7 +49,7 @@ fn flipped(image: &Image) -> Image {
 fn a_mirrored_mesh_renders_as_the_mirror_image() {
     let mirrored = common::scene_text(&scene(-1.0, 1.0));
     let reference = common::scene_text(&scene(1.0, -1.0));
-    let mut pairs = vec![("cpu", gpurt::cpu::render(&mirrored).image, gpurt::cpu::render(&reference).image)];
+    let mut pairs = vec![("cpu", common::cpu(&mirrored).image, common::cpu(&reference).image)];
     if let Some(ctx) = common::gpu() {
         pairs.push(("gpu", common::render(ctx, &mirrored).image, common::render(ctx, &reference).image));
     }

@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
-"""Embree's closest-hit speed on the camera rays of `gpurt bench --meshes`, for BENCHMARKS.md.
+"""Embree's closest-hit speed on the camera rays of `cargo xtask meshes`, for BENCHMARKS.md.
 
     pip install embreex numpy
-    python3 tools/embree_compare.py MESH.obj [scale]
+    python3 tools/embree_compare.py MESH.obj [scale [width height]]
 
-Same camera as the bench (position (0, 0.6, -3.2), look at the origin, fov 40, 640x480, a ray
+Same camera as the bench (position (0, 0.6, -3.2), look at the origin, fov 40, 640x480 unless
+given, a ray
 through every pixel centre, x mirrored like gpurt's right = forward x up), one Embree scene of
 the mesh's triangles, closest hit; prints the median of 7 runs in Mrays/s on all CPU threads
 Embree uses.
@@ -57,10 +58,11 @@ def camera_rays(width=640, height=480, fov=40.0):
 def main():
     path = sys.argv[1]
     scale = float(sys.argv[2]) if len(sys.argv) > 2 else 1.0
+    width, height = (int(sys.argv[3]), int(sys.argv[4])) if len(sys.argv) > 4 else (640, 480)
     tris = load_obj(path, scale)
     scene = rtcs.EmbreeScene()
     TriangleMesh(scene, tris)
-    o, d = camera_rays()
+    o, d = camera_rays(width, height)
     scene.run(o, d)
     times = []
     for _ in range(7):

@@ -163,12 +163,11 @@ pub struct TextureInfo {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::shader::{expand, validate, ShaderSource, FEATURES, KERNEL};
+    use crate::shader::{expand, validate, ShaderSource, KERNEL};
     use std::mem::{offset_of, size_of};
 
     fn module() -> naga::Module {
-        let all = FEATURES.iter().map(|s| s.to_string()).collect();
-        validate(&expand(&ShaderSource::Embedded, KERNEL, &all).unwrap()).unwrap()
+        validate(&expand(&ShaderSource::Embedded, KERNEL, &crate::prepare::Features::all().defines()).unwrap()).unwrap()
     }
 
     fn check_struct(module: &naga::Module, layouter: &naga::proc::Layouter, name: &str, size: usize, fields: &[(&str, usize)]) {

@@ -2,7 +2,7 @@
 
 mod render;
 
-pub use render::{check_size, Kernel, RenderOutput, RenderStats};
+pub use render::{check_size, Kernel};
 
 use std::sync::{Arc, Mutex};
 use std::time::Duration;

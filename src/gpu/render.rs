@@ -1,10 +1,12 @@
 //! The tracing pipeline for one scene variant, and a render dispatched in bands of rows.
 
 use super::{gpu_timeout, GpuContext, GpuError};
+use crate::encode::bindings::{Access, Binding};
 use crate::encode::types::BVH_LEAF_FIRST_MASK;
 use crate::encode::{Encoded, Params, Status};
 use crate::image_io::Image;
-use crate::shader::{expand, validate_with_bindings, ShaderSource, KERNEL};
+use crate::output::{RenderOutput, RenderStats};
+use crate::shader::Expanded;
 use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -21,48 +23,10 @@ const PIXEL_BYTES: u64 = 16;
 /// A compiled kernel variant for one scene's features and override constants.
 pub struct Kernel {
     pipeline: wgpu::ComputePipeline,
-    /// The bindings the kernel variant uses (what its automatic layout has).
-    bindings: std::collections::BTreeSet<u32>,
+    layout: wgpu::BindGroupLayout,
+    /// The bindings the kernel variant uses, with the numbers its WGSL gives them.
+    bindings: Vec<(&'static Binding, u32)>,
     pub compile_time: Duration,
-}
-
-/// What the status buffer counted, summed over all bands.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct RenderStats {
-    pub n_nan: u64,
-    pub n_stack_overflow: u64,
-    pub n_depth_cap: u64,
-    pub n_rays: u64,
-    pub n_cutoff: u64,
-    pub n_bvh_overflow: u64,
-    /// Spawned rays whose weight left [0, 1] (energy created: a bug).
-    pub n_weight_range: u64,
-}
-
-impl RenderStats {
-    /// The counts that mean a bug (non-finite pixels, stack overflows, ray weights out of range),
-    /// as one phrase, or None when all are zero.
-    pub fn bugs(&self) -> Option<String> {
-        (self.n_nan > 0 || self.n_stack_overflow > 0 || self.n_bvh_overflow > 0 || self.n_weight_range > 0).then(|| {
-            format!(
-                "{} non-finite pixels, {} stack overflows, {} BVH stack overflows, {} ray weights outside [0, 1]",
-                self.n_nan, self.n_stack_overflow, self.n_bvh_overflow, self.n_weight_range
-            )
-        })
-    }
-}
-
-pub struct RenderOutput {
-    pub image: Image,
-    pub stats: RenderStats,
-    /// GPU time inside the tracing passes (timestamp queries), or wall time around dispatch and wait.
-    pub trace_time: Duration,
-    pub trace_timer: &'static str,
-    /// Whole render: uploads, every band, readback.
-    pub total_time: Duration,
-    pub n_bands: u32,
-    /// The diagnostic buffers, when the kernel has them (see `aov` in shaders/common.wgsl).
-    pub aov: Option<Vec<[f32; 4]>>,
 }
 
 /// Rows per band for this image on this device.
@@ -100,38 +64,6 @@ pub fn check_size(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Re
     band_rows(ctx, width, height, samples).map(|_| ())
 }
 
-/// The scene's storage bindings for the kernel variant `enc` needs: (binding, label, contents).
-fn all_scene_data(enc: &Encoded) -> Vec<(u32, &'static str, &[u8])> {
-    let f = enc.features;
-    let mut data: Vec<(u32, &'static str, &[u8])> = Vec::new();
-    if f.objects {
-        data.push((3, "materials", bytemuck::cast_slice(&enc.materials)));
-    }
-    if f.lights {
-        data.push((4, "lights", bytemuck::cast_slice(&enc.lights)));
-    }
-    if f.spheres {
-        data.push((5, "spheres", bytemuck::cast_slice(&enc.spheres)));
-    }
-    if f.polygons {
-        data.push((6, "polygons", bytemuck::cast_slice(&enc.polygons)));
-        data.push((7, "poly_tris", bytemuck::cast_slice(&enc.poly_tris)));
-    }
-    if f.triangles {
-        data.push((11, "triangles", bytemuck::cast_slice(&enc.triangles)));
-        data.push((12, "tri_shades", bytemuck::cast_slice(&enc.tri_shades)));
-    }
-    if f.bvh {
-        data.push((13, "bvh_nodes", bytemuck::cast_slice(&enc.bvh_nodes)));
-        data.push((14, "bvh_prims", bytemuck::cast_slice(&enc.bvh_prims)));
-    }
-    if f.textures {
-        data.push((8, "texture_infos", bytemuck::cast_slice(&enc.texture_infos)));
-        data.push((9, "texels", bytemuck::cast_slice(&enc.texels)));
-    }
-    data
-}
-
 /// Runs `f` inside a validation error scope and returns its error, if any.
 fn scoped<T>(ctx: &GpuContext, f: impl FnOnce() -> T) -> Result<T, String> {
     let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -156,28 +88,87 @@ fn runtime_checks() -> wgpu::ShaderRuntimeChecks {
 }
 
 impl Kernel {
-    /// The scene data the kernel reads (a variant may leave a buffer of its features unread).
+    /// The scene data the kernel reads (a variant may leave a buffer of its features unread):
+    /// (binding number, name, contents).
     fn scene_data<'a>(&self, enc: &'a Encoded) -> Vec<(u32, &'static str, &'a [u8])> {
-        all_scene_data(enc).into_iter().filter(|(binding, _, _)| self.bindings.contains(binding)).collect()
+        self.bindings
+            .iter()
+            .filter(|(b, _)| b.scene)
+            .filter_map(|(b, number)| enc.scene_bytes(b.name).map(|bytes| (*number, b.name, bytes)))
+            .collect()
     }
 
-    /// Preprocesses, validates (naga, with real file/line errors) and compiles the scene's variant.
-    pub fn new(ctx: &GpuContext, shaders: &ShaderSource, encoded: &Encoded) -> Result<Self, GpuError> {
+    /// The number of the per-render binding `name`, if the variant uses it.
+    fn number(&self, name: &str) -> Option<u32> {
+        self.bindings.iter().find(|(b, _)| b.name == name).map(|(_, n)| *n)
+    }
+
+    /// Bind group entries: the per-render buffers by name, then the scene's.
+    fn entries<'a>(
+        &self,
+        per_render: &[(&str, &'a wgpu::Buffer)],
+        scene: &'a [(u32, wgpu::Buffer)],
+    ) -> Vec<wgpu::BindGroupEntry<'a>> {
+        let mut entries: Vec<wgpu::BindGroupEntry> = per_render
+            .iter()
+            .filter_map(|(name, buf)| {
+                self.number(name).map(|binding| wgpu::BindGroupEntry { binding, resource: buf.as_entire_binding() })
+            })
+            .collect();
+        entries.extend(
+            scene.iter().map(|(binding, buf)| wgpu::BindGroupEntry { binding: *binding, resource: buf.as_entire_binding() }),
+        );
+        entries
+    }
+
+    /// Compiles a validated variant (`bindings`: what naga found its entry point uses).
+    pub fn new(ctx: &GpuContext, expanded: &Expanded, used: &[(String, u32)], encoded: &Encoded) -> Result<Self, GpuError> {
         let start = Instant::now();
-        let expanded = expand(shaders, KERNEL, &encoded.features.defines())?;
-        let (_, bindings) = validate_with_bindings(&expanded)?;
+        let bindings: Vec<(&'static Binding, u32)> = used
+            .iter()
+            .map(|(name, number)| {
+                crate::encode::bindings::find(name).map(|b| (b, *number)).ok_or_else(|| {
+                    GpuError::Pipeline(format!("the kernel binds `{name}`, which encode::bindings::BINDINGS does not list"))
+                })
+            })
+            .collect::<Result<_, _>>()?;
         let overrides = encoded.overrides();
-        let pipeline = scoped(ctx, || {
+        let layout_entries: Vec<wgpu::BindGroupLayoutEntry> = bindings
+            .iter()
+            .map(|(b, number)| wgpu::BindGroupLayoutEntry {
+                binding: *number,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: match b.access {
+                        Access::Uniform => wgpu::BufferBindingType::Uniform,
+                        Access::Read => wgpu::BufferBindingType::Storage { read_only: true },
+                        Access::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
+                    },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            })
+            .collect();
+        let (pipeline, layout) = scoped(ctx, || {
+            let layout = ctx
+                .device
+                .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("scene"), entries: &layout_entries });
+            let pipeline_layout = ctx.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("trace"),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
             let desc = wgpu::ShaderModuleDescriptor {
-                label: Some(KERNEL),
+                label: Some(crate::shader::KERNEL),
                 source: wgpu::ShaderSource::Wgsl(expanded.code.as_str().into()),
             };
             let checks = runtime_checks();
             // SAFETY: see `runtime_checks`.
             let module = unsafe { ctx.device.create_shader_module_trusted(desc, checks) };
-            ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            let pipeline = ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some("trace"),
-                layout: None,
+                layout: Some(&pipeline_layout),
                 module: &module,
                 entry_point: Some("main"),
                 compilation_options: wgpu::PipelineCompilationOptions {
@@ -185,10 +176,11 @@ impl Kernel {
                     zero_initialize_workgroup_memory: true,
                 },
                 cache: None,
-            })
+            });
+            (pipeline, layout)
         })
         .map_err(GpuError::Pipeline)?;
-        let mut kernel = Kernel { pipeline, bindings, compile_time: Duration::ZERO };
+        let mut kernel = Kernel { pipeline, layout, bindings, compile_time: Duration::ZERO };
         kernel.warm_up(ctx, encoded)?;
         kernel.compile_time = start.elapsed();
         Ok(kernel)
@@ -209,23 +201,20 @@ impl Kernel {
             contents: bytemuck::bytes_of(&params),
             usage: U::UNIFORM,
         });
-        let mut bufs: Vec<(u32, wgpu::Buffer)> = vec![(0, params_buf)];
-        bufs.push((1, zeroed("warm-up status", size_of::<Status>() as u64, U::STORAGE)));
-        bufs.push((2, zeroed("warm-up framebuffer", 256, U::STORAGE)));
-        if enc.features.aov {
-            bufs.push((15, zeroed("warm-up aov", 256, U::STORAGE)));
-        }
-        for (binding, label, bytes) in self.scene_data(enc) {
-            bufs.push((binding, zeroed(label, (bytes.len() as u64).clamp(4, 4096), U::STORAGE)));
-        }
-        let entries: Vec<wgpu::BindGroupEntry> = bufs
-            .iter()
-            .map(|(binding, buf)| wgpu::BindGroupEntry { binding: *binding, resource: buf.as_entire_binding() })
+        let status = zeroed("warm-up status", size_of::<Status>() as u64, U::STORAGE);
+        let frame = zeroed("warm-up framebuffer", 256, U::STORAGE);
+        let aov = zeroed("warm-up aov", 256, U::STORAGE);
+        let scene: Vec<(u32, wgpu::Buffer)> = self
+            .scene_data(enc)
+            .into_iter()
+            .map(|(binding, label, bytes)| (binding, zeroed(label, (bytes.len() as u64).clamp(4, 4096), U::STORAGE)))
             .collect();
+        let entries =
+            self.entries(&[("params", &params_buf), ("status", &status), ("framebuffer", &frame), ("aov", &aov)], &scene);
         let bind_group = scoped(ctx, || {
             device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("warm-up"),
-                layout: &self.pipeline.get_bind_group_layout(0),
+                layout: &self.layout,
                 entries: &entries,
             })
         })
@@ -297,23 +286,13 @@ impl Kernel {
 
         let scene_bufs: Vec<(u32, wgpu::Buffer)> =
             self.scene_data(enc).into_iter().map(|(binding, label, bytes)| (binding, storage(label, bytes))).collect();
-        let mut entries = vec![
-            wgpu::BindGroupEntry { binding: 0, resource: params_buf.as_entire_binding() },
-            wgpu::BindGroupEntry { binding: 1, resource: status_buf.as_entire_binding() },
-            wgpu::BindGroupEntry { binding: 2, resource: frame_buf.as_entire_binding() },
-        ];
+        let mut per_render = vec![("params", &params_buf), ("status", &status_buf), ("framebuffer", &frame_buf)];
         if let Some((aov_buf, _)) = &aov_bufs {
-            entries.push(wgpu::BindGroupEntry { binding: 15, resource: aov_buf.as_entire_binding() });
+            per_render.push(("aov", aov_buf));
         }
-        entries.extend(
-            scene_bufs.iter().map(|(binding, buf)| wgpu::BindGroupEntry { binding: *binding, resource: buf.as_entire_binding() }),
-        );
+        let entries = self.entries(&per_render, &scene_bufs);
         let bind_group = scoped(ctx, || {
-            device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("scene"),
-                layout: &self.pipeline.get_bind_group_layout(0),
-                entries: &entries,
-            })
+            device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("scene"), layout: &self.layout, entries: &entries })
         })
         .map_err(GpuError::Pipeline)?;
 
@@ -463,8 +442,10 @@ impl Kernel {
             trace_time,
             trace_timer: if timer.is_some() { "GPU timestamps" } else { "wall clock" },
             total_time: start.elapsed(),
+            compile_time: Duration::ZERO,
             n_bands,
             aov,
+            bvh: None,
         })
     }
 }
@@ -472,10 +453,11 @@ impl Kernel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::shader::{expand, ShaderSource, KERNEL};
 
     #[test]
     fn workgroup_size_matches_wgsl() {
-        let all = crate::shader::FEATURES.iter().map(|s| s.to_string()).collect();
+        let all = crate::prepare::Features::all().defines();
         let module = crate::shader::validate(&expand(&ShaderSource::Embedded, KERNEL, &all).unwrap()).unwrap();
         let entry = module.entry_points.iter().find(|e| e.name == "main").unwrap();
         assert_eq!(entry.workgroup_size, [WORKGROUP_SIZE[0], WORKGROUP_SIZE[1], 1]);

@@ -1,27 +1,38 @@
-//! Shared helpers for the GPU tests: one device per test binary, renders, golden-image checks.
+//! Shared helpers for the GPU tests: one renderer (device and pipeline cache) per test binary, renders, golden-image checks.
 #![allow(dead_code, clippy::unwrap_used)]
 
-use gpurt::gpu::{GpuContext, RenderOutput};
+use gpurt::cpu::Offsets;
 use gpurt::image_io::Image;
 use gpurt::scene::Scene;
 use gpurt::shader::ShaderSource;
+use gpurt::{RenderOptions, RenderOutput, Renderer};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-/// The test device, or None when GPURT_NO_GPU=1 says no GPU is expected (CI never sets it).
-pub fn gpu() -> Option<&'static GpuContext> {
-    static CTX: OnceLock<Option<GpuContext>> = OnceLock::new();
-    CTX.get_or_init(|| {
+/// The test GPU renderer, or None when GPURT_NO_GPU=1 says no GPU is expected (CI never sets it).
+pub fn gpu() -> Option<&'static Renderer> {
+    static GPU: OnceLock<Option<Renderer>> = OnceLock::new();
+    GPU.get_or_init(|| {
         if std::env::var("GPURT_NO_GPU").is_ok_and(|v| v == "1") {
             eprintln!("GPURT_NO_GPU=1: skipping GPU test");
             return None;
         }
-        match GpuContext::new() {
-            Ok(ctx) => Some(ctx),
+        let renderer = Renderer::gpu(ShaderSource::Embedded);
+        match renderer.open() {
+            Ok(_) => Some(renderer),
             Err(e) => panic!("no GPU for the GPU tests ({e}); set GPURT_NO_GPU=1 only where no GPU is expected"),
         }
     })
     .as_ref()
+}
+
+/// Renders with the f64 CPU reference (the GPU's offsets: its twin).
+pub fn cpu(scene: &Scene) -> RenderOutput {
+    cpu_with(scene, &RenderOptions::default(), Offsets::Gpu)
+}
+
+pub fn cpu_with(scene: &Scene, opts: &RenderOptions, offsets: Offsets) -> RenderOutput {
+    Renderer::cpu(offsets).render(scene, opts, &mut |_, _| {}).unwrap_or_else(|e| panic!("{e}"))
 }
 
 pub fn repo() -> PathBuf {
@@ -50,8 +61,12 @@ pub fn scene_text(text: &str) -> Scene {
 }
 
 /// Renders and checks the status buffer: no NaN pixel and no stack overflow, ever.
-pub fn render(ctx: &GpuContext, scene: &Scene) -> RenderOutput {
-    let out = gpurt::render(ctx, scene, &ShaderSource::Embedded).unwrap_or_else(|e| panic!("{e}"));
+pub fn render(renderer: &Renderer, scene: &Scene) -> RenderOutput {
+    render_with(renderer, scene, &RenderOptions::default())
+}
+
+pub fn render_with(renderer: &Renderer, scene: &Scene, opts: &RenderOptions) -> RenderOutput {
+    let out = renderer.render(scene, opts, &mut |_, _| {}).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(out.stats.n_nan, 0, "non-finite pixels");
     assert_eq!(out.stats.n_stack_overflow, 0, "stack overflows");
     assert_eq!(out.stats.n_weight_range, 0, "ray weights outside [0, 1]");

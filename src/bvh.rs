@@ -2,7 +2,7 @@
 //! the host, flattened so that an interior node's children are adjacent (left, left + 1), and
 //! packed for the GPU into inner nodes that carry their children's boxes quantized to 8 bits.
 
-use super::types::{
+use crate::encode::types::{
     BvhNode, BVH_COUNT_L_SHIFT, BVH_COUNT_R_SHIFT, BVH_LEAF, BVH_LEAF_COUNT_SHIFT, BVH_LEAF_FIRST_MASK, BVH_LEFT_LEAF,
     BVH_MAX_LEAF, BVH_RIGHT_LEAF,
 };

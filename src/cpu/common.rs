@@ -1,0 +1,43 @@
+//! Twins of the types of shaders/common.wgsl, and the per-invocation counters that live there as private variables.
+
+use glam::{DVec2, DVec3};
+
+pub(super) const INF: f64 = f64::INFINITY;
+pub(super) const NO_PRIM: u32 = u32::MAX;
+
+/// Mirror of the WGSL struct `Ray` (common.wgsl).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Ray {
+    pub origin: DVec3,
+    pub dir: DVec3,
+    pub origin_prim_ix: u32,
+    pub inward: bool,
+}
+
+/// Mirror of the WGSL struct `Hit` (common.wgsl).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Hit {
+    pub t: f64,
+    pub prim_ix: u32,
+    pub local: DVec2,
+}
+
+/// Per-invocation counters and diagnostic values (common.wgsl's private variables).
+#[derive(Default, Clone, Copy)]
+pub(super) struct Counters {
+    pub n_rays: u64,
+    pub n_depth_cap: u64,
+    pub n_stack_overflow: u64,
+    pub n_cutoff: u64,
+    pub n_weight_range: u64,
+    pub aov_hit: f64,
+    pub aov_lit: u32,
+    pub aov_visible: u32,
+    pub aov_depth: u32,
+    pub aov_cut: f64,
+    pub aov_primary: bool,
+}
+
+pub(super) fn max3(v: DVec3) -> f64 {
+    v.x.max(v.y).max(v.z)
+}

@@ -1,0 +1,242 @@
+//! Twins of shaders/intersect.wgsl: ray against sphere, polygon and triangle, the BVH walk, closest and any hit.
+
+use super::common::{Hit, Ray, INF, NO_PRIM};
+use super::Reference;
+use crate::bvh::{Bounds, Bvh};
+use crate::prepare::Polygon;
+use glam::{DVec2, DVec3};
+
+/// Mirror of the WGSL struct `RayShear` (intersect.wgsl): the permuted axes and shear of the watertight test.
+#[derive(Clone, Copy)]
+pub(super) struct RayShear {
+    k: [usize; 3],
+    s: DVec3,
+}
+
+/// Twin of `ray_shear` (intersect.wgsl).
+pub(super) fn ray_shear(d: DVec3) -> RayShear {
+    let a = d.abs();
+    let kz = if a.x > a.y && a.x > a.z {
+        0
+    } else if a.y > a.z {
+        1
+    } else {
+        2
+    };
+    let (mut kx, mut ky) = ((kz + 1) % 3, (kz + 2) % 3);
+    if d[kz] < 0.0 {
+        std::mem::swap(&mut kx, &mut ky);
+    }
+    RayShear { k: [kx, ky, kz], s: DVec3::new(d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]) }
+}
+
+/// Twin of `edge_cross` (intersect.wgsl).
+fn edge_cross(p: DVec2, q: DVec2) -> f64 {
+    if p.x < q.x || (p.x == q.x && p.y < q.y) {
+        p.x * q.y - p.y * q.x
+    } else {
+        -(q.x * p.y - q.y * p.x)
+    }
+}
+
+/// Twin of `safe_inv` (intersect.wgsl), with f64's tiny value.
+fn safe_inv(d: DVec3) -> DVec3 {
+    d.map(|c| 1.0 / if c.abs() < 1e-300 { 1e-300f64.copysign(c) } else { c })
+}
+
+/// Twin of `slab` (intersect.wgsl), on the tree's exact boxes, the exit widened by 4 f64 ulps.
+fn slab(b: &Bounds, ray: &Ray, inv: DVec3, t_max: f64) -> f64 {
+    let (t0, t1) = ((b.lo - ray.origin) * inv, (b.hi - ray.origin) * inv);
+    let (mut near, mut far) = (t0.min(t1), t0.max(t1));
+    for k in 0..3 {
+        if ray.dir[k] == 0.0 {
+            let inside = ray.origin[k] >= b.lo[k] && ray.origin[k] <= b.hi[k];
+            (near[k], far[k]) = if inside { (-INF, INF) } else { (INF, -INF) };
+        }
+    }
+    let t_in = near.max_element().max(0.0);
+    let t_out = far.min_element() * (1.0 + 4.0 * f64::EPSILON);
+    if t_in <= t_out && t_in < t_max {
+        t_in
+    } else {
+        INF
+    }
+}
+
+/// Twin of `intersect_plane` (intersect.wgsl): (t, local x, local y).
+fn intersect_plane(poly: &Polygon, ray: &Ray) -> (f64, DVec2) {
+    let denom = ray.dir.dot(poly.normal);
+    let rel = ray.origin - poly.frame.origin;
+    let t = -rel.dot(poly.normal) / denom;
+    let q = rel + t * ray.dir;
+    (t, DVec2::new(q.dot(poly.u_axis), q.dot(poly.v_axis)))
+}
+
+/// Twin of `inside_tri` (intersect.wgsl).
+fn inside_tri(lines: &[[f64; 4]; 3], local: DVec2) -> bool {
+    lines.iter().all(|l| l[0] * local.x + l[1] * local.y + l[2] >= 0.0)
+}
+
+/// Twin of `find_tri` (intersect.wgsl): the index within the polygon.
+pub(super) fn find_tri(poly: &Polygon, local: DVec2) -> Option<usize> {
+    poly.frame.tri_lines.iter().position(|lines| inside_tri(lines, local))
+}
+
+/// Twin of `inside_polygon` (intersect.wgsl).
+fn inside_polygon(poly: &Polygon, local: DVec2) -> bool {
+    let b = &poly.frame.bbox;
+    if local.x < b[0] || local.y < b[1] || local.x > b[2] || local.y > b[3] {
+        return false;
+    }
+    poly.frame.rect || find_tri(poly, local).is_some()
+}
+
+impl Reference<'_> {
+    /// Twin of `intersect_sphere` (intersect.wgsl).
+    fn intersect_sphere(&self, sphere_ix: u32, ray: &Ray) -> f64 {
+        let s = &self.prep.spheres[sphere_ix as usize];
+        let f = ray.origin - s.center;
+        let b = -f.dot(ray.dir);
+        let perp = f + b * ray.dir;
+        let r2 = s.radius * s.radius;
+        let disc = r2 - perp.dot(perp);
+        if disc < 0.0 {
+            return INF;
+        }
+        let q = b + if b >= 0.0 { 1.0 } else { -1.0 } * disc.sqrt();
+        if q == 0.0 {
+            return INF;
+        }
+        let c = f.dot(f) - r2;
+        let t0 = c / q;
+        let t_near = t0.min(q);
+        let t_far = t0.max(q);
+        if sphere_ix == ray.origin_prim_ix {
+            if !ray.inward || t_far <= 0.0 {
+                return INF;
+            }
+            return t_far;
+        }
+        if t_near > 0.0 {
+            return t_near;
+        }
+        if t_far > 0.0 {
+            return t_far;
+        }
+        INF
+    }
+
+    /// Twin of `intersect_triangle` (intersect.wgsl): the watertight test in f64,
+    /// (t, barycentric of v1, of v2).
+    fn intersect_triangle(&self, tri_ix: usize, prim_ix: u32, ray: &Ray, sh: &RayShear, t_max: f64) -> Option<(f64, DVec2)> {
+        if prim_ix == ray.origin_prim_ix {
+            return None;
+        }
+        let ([kx, ky, kz], s) = (sh.k, sh.s);
+        let [a3, b3, c3] = self.prep.triangles[tri_ix].map(|v| v - ray.origin);
+        let proj = |p: DVec3| DVec2::new(p[kx] - s.x * p[kz], p[ky] - s.y * p[kz]);
+        let (pa, pb, pc) = (proj(a3), proj(b3), proj(c3));
+        let (u, v, w) = (edge_cross(pc, pb), edge_cross(pa, pc), edge_cross(pb, pa));
+        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+            return None;
+        }
+        let det = u + v + w;
+        if det == 0.0 {
+            return None;
+        }
+        let t = (u * (s.z * a3[kz]) + v * (s.z * b3[kz]) + w * (s.z * c3[kz])) / det;
+        (t > 0.0 && t < t_max).then(|| (t, DVec2::new(v / det, w / det)))
+    }
+
+    /// Twin of `test_prim` (intersect.wgsl).
+    fn test_prim(&self, prim_ix: u32, ray: &Ray, sh: &RayShear, best: &mut Hit) {
+        if prim_ix < self.n_spheres() {
+            let t = self.intersect_sphere(prim_ix, ray);
+            if t < best.t {
+                *best = Hit { t, prim_ix, local: DVec2::ZERO };
+            }
+        } else if prim_ix < self.n_flat() {
+            let poly = &self.prep.polygons[(prim_ix - self.n_spheres()) as usize];
+            let (t, local) = intersect_plane(poly, ray);
+            if prim_ix != ray.origin_prim_ix && t > 0.0 && t < best.t && inside_polygon(poly, local) {
+                *best = Hit { t, prim_ix, local };
+            }
+        } else if let Some((t, local)) = self.intersect_triangle((prim_ix - self.n_flat()) as usize, prim_ix, ray, sh, best.t) {
+            *best = Hit { t, prim_ix, local };
+        }
+    }
+
+    /// Twin of `bvh_trace` (intersect.wgsl), in f64 on the tree's exact boxes, where the GPU
+    /// decodes its quantized ones (wider by at most a grid step: more boxes entered, same hits).
+    fn bvh_trace(&self, bvh: &Bvh, ray: &Ray, t_max: f64, any: bool) -> Hit {
+        let mut best = Hit { t: t_max, prim_ix: NO_PRIM, local: DVec2::ZERO };
+        let inv = safe_inv(ray.dir);
+        let sh = ray_shear(ray.dir);
+        if slab(&bvh.nodes[0].bounds, ray, inv, best.t) == INF {
+            return best;
+        }
+        let mut stack: Vec<u32> = Vec::new();
+        let mut node_ix = 0u32;
+        loop {
+            let mut node = bvh.nodes[node_ix as usize];
+            while node.count == 0 {
+                let t_l = slab(&bvh.nodes[node.first as usize].bounds, ray, inv, best.t);
+                let t_r = slab(&bvh.nodes[node.first as usize + 1].bounds, ray, inv, best.t);
+                if t_l < INF || t_r < INF {
+                    let left_first = t_l <= t_r;
+                    node_ix = if left_first { node.first } else { node.first + 1 };
+                    if t_l < INF && t_r < INF {
+                        stack.push(if left_first { node.first + 1 } else { node.first });
+                    }
+                } else {
+                    match stack.pop() {
+                        Some(n) => node_ix = n,
+                        None => return best,
+                    }
+                }
+                node = bvh.nodes[node_ix as usize];
+            }
+            for &p in &bvh.prims[node.first as usize..(node.first + node.count) as usize] {
+                self.test_prim(p, ray, &sh, &mut best);
+            }
+            if any && best.prim_ix != NO_PRIM {
+                return best;
+            }
+            match stack.pop() {
+                Some(n) => node_ix = n,
+                None => break,
+            }
+        }
+        best
+    }
+
+    fn n_prims(&self) -> u32 {
+        self.prep.n_prims() as u32
+    }
+
+    /// Twin of `closest_hit` (intersect.wgsl).
+    pub(super) fn closest_hit(&self, ray: &Ray) -> Hit {
+        if let Some(bvh) = &self.prep.bvh {
+            return self.bvh_trace(bvh, ray, INF, false);
+        }
+        let sh = ray_shear(ray.dir);
+        let mut best = Hit { t: INF, prim_ix: NO_PRIM, local: DVec2::ZERO };
+        for prim_ix in 0..self.n_prims() {
+            self.test_prim(prim_ix, ray, &sh, &mut best);
+        }
+        best
+    }
+
+    /// Twin of `any_hit` (intersect.wgsl).
+    pub(super) fn any_hit(&self, ray: &Ray, t_max: f64) -> bool {
+        if let Some(bvh) = &self.prep.bvh {
+            return self.bvh_trace(bvh, ray, t_max, true).prim_ix != NO_PRIM;
+        }
+        let sh = ray_shear(ray.dir);
+        let mut best = Hit { t: t_max, prim_ix: NO_PRIM, local: DVec2::ZERO };
+        (0..self.n_prims()).any(|prim_ix| {
+            self.test_prim(prim_ix, ray, &sh, &mut best);
+            best.prim_ix != NO_PRIM
+        })
+    }
+}

@@ -1,0 +1,261 @@
+//! Twins of shaders/trace.wgsl: the ray tree walk, sample positions and the per-pixel entry point, and the row loop that runs them on every CPU thread.
+
+use super::common::{max3, Counters, Hit, Ray, NO_PRIM};
+use super::shade::{fresnel, offset_ray};
+use super::{Offsets, Reference};
+use crate::encode::STACK_SIZE;
+use crate::image_io::Image;
+use crate::output::{RenderOutput, RenderStats};
+use crate::prepare::Prepared;
+use crate::scene::MaterialKind;
+use glam::{DVec2, DVec3};
+use std::time::{Duration, Instant};
+
+/// Mirror of the WGSL struct `PendingRay` (trace.wgsl).
+#[derive(Clone, Copy, Debug)]
+struct PendingRay {
+    ray: Ray,
+    weight: DVec3,
+    depth: u32,
+}
+
+/// The walk's state: trace.wgsl's private `radiance`, `next`/`has_next` and stack.
+struct Tree {
+    radiance: DVec3,
+    next: Option<PendingRay>,
+    stack: Vec<PendingRay>,
+}
+
+/// Twin of `hash_u32` (trace.wgsl).
+fn hash_u32(x: u32) -> u32 {
+    let h = x.wrapping_mul(747796405).wrapping_add(2891336453);
+    let h = ((h >> ((h >> 28) + 4)) ^ h).wrapping_mul(277803737);
+    (h >> 22) ^ h
+}
+
+/// Twin of `unit_float` (trace.wgsl).
+fn unit_float(h: u32) -> f64 {
+    (h >> 8) as f64 * (1.0 / 16777216.0)
+}
+
+/// Twin of `is_finite3` (trace.wgsl).
+fn is_finite3(c: [f32; 3]) -> bool {
+    c.iter().all(|v| v.is_finite())
+}
+
+impl Reference<'_> {
+    /// Twin of `emit` (trace.wgsl).
+    fn emit(&self, tree: &mut Tree, child: PendingRay, counters: &mut Counters) {
+        let r = &self.prep.settings;
+        if !(child.weight.cmpge(DVec3::ZERO).all() && child.weight.cmple(DVec3::ONE).all()) {
+            counters.n_weight_range += 1;
+        }
+        let weight = max3(child.weight);
+        if weight <= 0.0 {
+            return;
+        }
+        if weight < r.cutoff {
+            tree.radiance += child.weight * r.background;
+            counters.n_cutoff += 1;
+            counters.aov_cut += weight;
+            return;
+        }
+        if child.depth > r.max_depth {
+            tree.radiance += child.weight * r.background;
+            counters.n_depth_cap += 1;
+            counters.aov_cut += weight;
+            return;
+        }
+        if tree.next.is_none() {
+            tree.next = Some(child);
+            return;
+        }
+        if tree.stack.len() >= STACK_SIZE as usize {
+            counters.n_stack_overflow += 1;
+            return;
+        }
+        tree.stack.push(child);
+    }
+
+    /// Twin of `shade_hit` (trace.wgsl).
+    fn shade_hit(&self, tree: &mut Tree, cur: &PendingRay, hit: &Hit, counters: &mut Counters) {
+        let surf = self.surface_at(&cur.ray, hit);
+        let mat = &self.prep.scene.materials[surf.material_ix];
+        let front = cur.ray.dir.dot(surf.n) < 0.0;
+        let ng_f = if front { surf.n } else { -surf.n };
+        let n_f = if front { surf.ns } else { -surf.ns };
+        let mut reflect_weight = DVec3::ZERO;
+        if mat.kind == MaterialKind::Phong || mat.ks > 0.0 {
+            let local = self.shade_phong(&surf, n_f, ng_f, -cur.ray.dir, counters);
+            tree.radiance += cur.weight * ((1.0 - mat.reflect) * local);
+        }
+        if mat.kind == MaterialKind::Phong {
+            reflect_weight = cur.weight * mat.reflect;
+        }
+        if mat.kind == MaterialKind::Mirror {
+            reflect_weight = cur.weight * mat.color;
+        }
+        let cos_i = -cur.ray.dir.dot(n_f);
+        if mat.kind == MaterialKind::Glass {
+            let c = cos_i.abs();
+            let n_t = if cos_i < 0.0 { -n_f } else { n_f };
+            let eta = if front { 1.0 / mat.ior } else { mat.ior };
+            let eta2 = eta * eta;
+            let cos2_t = (1.0 - eta2) + eta2 * (c * c);
+            let mut f = 1.0;
+            if cos2_t > 0.0 {
+                let cos_t = cos2_t.sqrt();
+                f = fresnel(c, cos_t, eta);
+                let t_dir = (eta * cur.ray.dir + (eta * c - cos_t) * n_t).normalize();
+                let tint = if front { mat.color } else { DVec3::ONE };
+                let refracted = Ray {
+                    origin: offset_ray(surf.p, -ng_f, surf.err, self.offset_err),
+                    dir: t_dir,
+                    origin_prim_ix: hit.prim_ix,
+                    inward: front,
+                };
+                self.emit(
+                    tree,
+                    PendingRay { ray: refracted, weight: cur.weight * ((1.0 - f) * tint), depth: cur.depth + 1 },
+                    counters,
+                );
+            }
+            reflect_weight = cur.weight * f;
+        }
+        let r_dir = cur.ray.dir + (2.0 * cos_i) * n_f;
+        let reflected = Ray {
+            origin: offset_ray(surf.p, ng_f, surf.err, self.offset_err),
+            dir: r_dir,
+            origin_prim_ix: hit.prim_ix,
+            inward: !front,
+        };
+        self.emit(tree, PendingRay { ray: reflected, weight: reflect_weight, depth: cur.depth + 1 }, counters);
+    }
+
+    /// Twin of `trace_path` (trace.wgsl).
+    fn trace_path(&self, primary: Ray, counters: &mut Counters) -> DVec3 {
+        let mut tree = Tree { radiance: DVec3::ZERO, next: None, stack: Vec::with_capacity(STACK_SIZE as usize) };
+        let mut cur = PendingRay { ray: primary, weight: DVec3::ONE, depth: 0 };
+        loop {
+            counters.n_rays += 1;
+            let hit = self.closest_hit(&cur.ray);
+            counters.aov_primary = cur.depth == 0;
+            counters.aov_depth = counters.aov_depth.max(cur.depth);
+            if counters.aov_primary {
+                counters.aov_hit = if hit.prim_ix == NO_PRIM { -1.0 } else { hit.prim_ix as f64 };
+            }
+            if hit.prim_ix == NO_PRIM {
+                tree.radiance += cur.weight * self.prep.settings.background;
+            } else {
+                self.shade_hit(&mut tree, &cur, &hit, counters);
+            }
+            if let Some(n) = tree.next.take() {
+                cur = n;
+                continue;
+            }
+            match tree.stack.pop() {
+                Some(p) => cur = p,
+                None => break,
+            }
+        }
+        tree.radiance
+    }
+
+    /// Twin of `sample_offset` (trace.wgsl).
+    fn sample_offset(&self, x: u32, y: u32, s: u32) -> DVec2 {
+        if self.prep.settings.samples == 1 {
+            return DVec2::splat(0.5);
+        }
+        let n_strata = self.prep.n_strata;
+        let h = hash_u32(hash_u32(x.wrapping_add(65536u32.wrapping_mul(y))) ^ s);
+        let jitter = DVec2::new(unit_float(h), unit_float(hash_u32(h)));
+        let cell = DVec2::new((s % n_strata) as f64, (s / n_strata) as f64);
+        (cell + jitter) / n_strata as f64
+    }
+
+    /// Twin of `main` (trace.wgsl) for one pixel, over all its per-sample passes: the colour
+    /// and the diagnostic values (hit id, shadow share, deepest ray, mean cut weight).
+    fn pixel(&self, x: u32, y: u32, counters: &mut Counters) -> (DVec3, [f64; 4]) {
+        let [p00, du, dv] = self.prep.basis;
+        let samples = self.prep.settings.samples;
+        let inv_samples = 1.0 / samples as f64;
+        let mut color = DVec3::ZERO;
+        let mut aov = [0.0; 4];
+        for s in 0..samples {
+            (counters.aov_hit, counters.aov_lit, counters.aov_visible, counters.aov_depth, counters.aov_cut) =
+                (-1.0, 0, 0, 0, 0.0);
+            let off = self.sample_offset(x, y, s);
+            let dir = (p00 + (x as f64 + off.x) * du + (y as f64 + off.y) * dv).normalize();
+            color +=
+                self.trace_path(Ray { origin: DVec3::ZERO, dir, origin_prim_ix: NO_PRIM, inward: false }, counters) * inv_samples;
+            let shadow = if counters.aov_lit > 0 { counters.aov_visible as f64 / counters.aov_lit as f64 } else { -1.0 };
+            if s == 0 {
+                aov = [counters.aov_hit, shadow, 0.0, 0.0];
+            }
+            aov[2] = aov[2].max(counters.aov_depth as f64);
+            aov[3] += counters.aov_cut * inv_samples;
+        }
+        (color, aov)
+    }
+}
+
+/// One finished image row: its y, pixels and diagnostic values.
+type Row = (u32, Vec<[f32; 3]>, Vec<[f32; 4]>);
+
+/// The reference image (f64, rounded to f32 at the end) and its counters, on all CPU threads.
+pub fn render(prep: &Prepared, offsets: Offsets) -> RenderOutput {
+    let start = Instant::now();
+    let reference = Reference::new(prep, offsets);
+    let (w, h) = (prep.settings.width, prep.settings.height);
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(h as usize).max(1);
+    let mut image = Image::new(w, h);
+    let mut aov = vec![[0.0f32; 4]; (w * h) as usize];
+    let mut stats = RenderStats::default();
+    // Interleaved rows spread the expensive parts of the image over all threads.
+    let results: Vec<(Vec<Row>, Counters)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                let reference = &reference;
+                scope.spawn(move || {
+                    let mut counters = Counters::default();
+                    let mut rows = Vec::new();
+                    for y in (t as u32..h).step_by(threads) {
+                        let (row, aov): (Vec<[f32; 3]>, Vec<[f32; 4]>) = (0..w)
+                            .map(|x| {
+                                let (c, a) = reference.pixel(x, y, &mut counters);
+                                ([c.x as f32, c.y as f32, c.z as f32], a.map(|v| v as f32))
+                            })
+                            .unzip();
+                        rows.push((y, row, aov));
+                    }
+                    (rows, counters)
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    });
+    for (rows, c) in results {
+        for (y, row, aov_row) in rows {
+            image.pixels[(y * w) as usize..((y + 1) * w) as usize].copy_from_slice(&row);
+            aov[(y * w) as usize..((y + 1) * w) as usize].copy_from_slice(&aov_row);
+        }
+        stats.n_rays += c.n_rays;
+        stats.n_depth_cap += c.n_depth_cap;
+        stats.n_stack_overflow += c.n_stack_overflow;
+        stats.n_cutoff += c.n_cutoff;
+        stats.n_weight_range += c.n_weight_range;
+    }
+    stats.n_nan = image.pixels.iter().filter(|p| !is_finite3(**p)).count() as u64;
+    let time = start.elapsed();
+    RenderOutput {
+        image,
+        stats,
+        aov: prep.features.aov.then_some(aov),
+        trace_time: time,
+        trace_timer: "wall clock",
+        total_time: time,
+        compile_time: Duration::ZERO,
+        n_bands: 1,
+        bvh: None,
+    }
+}

@@ -1,0 +1,153 @@
+//! The kernel's bindings in one table: name, the feature that declares it, element type and access; binding numbers are read from the WGSL by naga.
+
+use super::types::*;
+use std::mem::size_of;
+
+/// How the kernel uses a binding.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Access {
+    Uniform,
+    Read,
+    ReadWrite,
+}
+
+/// One `var` of group 0 in shaders/common.wgsl.
+#[derive(Debug, Clone, Copy)]
+pub struct Binding {
+    /// The WGSL variable's name, which is also the buffer's label and `Encoded::scene_bytes` key.
+    pub name: &'static str,
+    /// The `#ifdef` that declares it (None: every variant has it).
+    pub feature: Option<&'static str>,
+    /// The WGSL type of one element (of the struct itself for a uniform).
+    pub element: &'static str,
+    /// Bytes per element, the Rust mirror's size.
+    pub stride: usize,
+    pub access: Access,
+    /// Filled by the host from `Encoded` (false: a per-render buffer made by the dispatch).
+    pub scene: bool,
+}
+
+const fn binding(name: &'static str, feature: Option<&'static str>, element: &'static str, stride: usize) -> Binding {
+    Binding { name, feature, element, stride, access: Access::Read, scene: true }
+}
+
+/// Every binding of the kernel.
+pub const BINDINGS: &[Binding] = &[
+    Binding { access: Access::Uniform, scene: false, ..binding("params", None, "Params", size_of::<Params>()) },
+    Binding { access: Access::ReadWrite, scene: false, ..binding("status", None, "Status", size_of::<Status>()) },
+    Binding { access: Access::ReadWrite, scene: false, ..binding("framebuffer", None, "vec4<f32>", 16) },
+    Binding { access: Access::ReadWrite, scene: false, ..binding("aov", Some("HAS_AOV"), "vec4<f32>", 16) },
+    binding("materials", Some("HAS_OBJECTS"), "Material", size_of::<Material>()),
+    binding("lights", Some("HAS_LIGHTS"), "Light", size_of::<Light>()),
+    binding("spheres", Some("HAS_SPHERES"), "Sphere", size_of::<Sphere>()),
+    binding("polygons", Some("HAS_POLYGONS"), "Polygon", size_of::<Polygon>()),
+    binding("poly_tris", Some("HAS_POLYGONS"), "PolyTri", size_of::<PolyTri>()),
+    binding("triangles", Some("HAS_TRIANGLES"), "Triangle", size_of::<Triangle>()),
+    binding("tri_shades", Some("HAS_TRIANGLES"), "TriShade", size_of::<TriShade>()),
+    binding("bvh_nodes", Some("HAS_BVH"), "BvhNode", size_of::<BvhNode>()),
+    binding("bvh_prims", Some("HAS_BVH"), "u32", 4),
+    binding("texture_infos", Some("HAS_TEXTURES"), "TextureInfo", size_of::<TextureInfo>()),
+    binding("texels", Some("HAS_TEXTURES"), "vec2<u32>", 8),
+];
+
+/// The table's entry for the WGSL variable `name`.
+pub fn find(name: &str) -> Option<&'static Binding> {
+    BINDINGS.iter().find(|b| b.name == name)
+}
+
+/// A binding a kernel variant uses: its table entry and the number the WGSL gives it.
+#[derive(Debug, Clone, Copy)]
+pub struct Bound {
+    pub binding: &'static Binding,
+    pub number: u32,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::prepare::Features;
+    use crate::shader::{expand, validate, ShaderSource, KERNEL};
+    use std::collections::BTreeSet;
+
+    fn type_name(module: &naga::Module, ty: naga::Handle<naga::Type>) -> String {
+        let t = &module.types[ty];
+        match (&t.name, &t.inner) {
+            (Some(n), _) => n.clone(),
+            (None, naga::TypeInner::Scalar(s)) => scalar(s),
+            (None, naga::TypeInner::Vector { size, scalar: s }) => format!("vec{}<{}>", *size as u8, scalar(s)),
+            (None, other) => format!("{other:?}"),
+        }
+    }
+
+    fn scalar(s: &naga::Scalar) -> String {
+        match s.kind {
+            naga::ScalarKind::Float => format!("f{}", s.width * 8),
+            naga::ScalarKind::Uint => format!("u{}", s.width * 8),
+            naga::ScalarKind::Sint => format!("i{}", s.width * 8),
+            k => format!("{k:?}"),
+        }
+    }
+
+    /// (name, binding number, element type, stride, access) of every group-0 variable.
+    fn wgsl_bindings(features: &Features) -> Vec<(String, u32, String, usize, Access)> {
+        let module = validate(&expand(&ShaderSource::Embedded, KERNEL, &features.defines()).unwrap()).unwrap();
+        let mut layouter = naga::proc::Layouter::default();
+        layouter.update(module.to_ctx()).unwrap();
+        module
+            .global_variables
+            .iter()
+            .filter_map(|(_, v)| {
+                let b = v.binding.as_ref()?;
+                assert_eq!(b.group, 0);
+                let (element, stride) = match &module.types[v.ty].inner {
+                    naga::TypeInner::Array { base, stride, .. } => (type_name(&module, *base), *stride as usize),
+                    _ => (type_name(&module, v.ty), layouter[v.ty].size as usize),
+                };
+                let access = match v.space {
+                    naga::AddressSpace::Uniform => Access::Uniform,
+                    naga::AddressSpace::Storage { access } if access.contains(naga::StorageAccess::STORE) => Access::ReadWrite,
+                    _ => Access::Read,
+                };
+                Some((v.name.clone().unwrap_or_default(), b.binding, element, stride, access))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn table_matches_wgsl() {
+        let wgsl = wgsl_bindings(&Features::all());
+        let names: BTreeSet<&str> = wgsl.iter().map(|w| w.0.as_str()).collect();
+        let table: BTreeSet<&str> = BINDINGS.iter().map(|b| b.name).collect();
+        assert_eq!(names, table, "the WGSL bindings and BINDINGS differ");
+        let numbers: BTreeSet<u32> = wgsl.iter().map(|w| w.1).collect();
+        assert_eq!(numbers.len(), wgsl.len(), "two bindings share a number");
+        for (name, _, element, stride, access) in &wgsl {
+            let b = find(name).unwrap();
+            assert_eq!((b.element, b.stride, b.access), (element.as_str(), *stride, *access), "binding {name}");
+        }
+    }
+
+    #[test]
+    fn each_binding_is_declared_by_its_feature() {
+        for b in BINDINGS {
+            let declared = |f: &Features| wgsl_bindings(f).iter().any(|w| w.0 == b.name);
+            let mut off = Features::all();
+            let Some(feature) = b.feature else {
+                assert!(declared(&Features::default()), "{} must be in every variant", b.name);
+                continue;
+            };
+            let entry = crate::prepare::features::FEATURES.iter().find(|f| f.name == feature).unwrap();
+            (entry.set)(&mut off, false);
+            assert!(!declared(&off), "{} is declared without {feature}", b.name);
+        }
+    }
+
+    #[test]
+    fn every_scene_binding_has_bytes() {
+        let enc =
+            crate::encode::encode(&crate::prepare::prepare(&crate::scene::showcase().unwrap(), &Default::default()).unwrap());
+        for b in BINDINGS {
+            assert_eq!(enc.scene_bytes(b.name).is_some(), b.scene, "{}", b.name);
+        }
+    }
+}

@@ -1,0 +1,60 @@
+//! What a render returns on either path (GPU or f64 CPU reference): the image, the status counters, the diagnostic buffers and timings.
+
+use crate::image_io::Image;
+use std::time::Duration;
+
+/// The diagnostic images (`--aov`): name and channel of the diagnostic buffer (see `aov` in
+/// shaders/common.wgsl).
+pub const AOVS: [(&str, usize); 4] = [("hit_id", 0), ("shadow", 1), ("depth", 2), ("cut", 3)];
+
+/// What the status buffer counted, summed over all bands.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RenderStats {
+    pub n_nan: u64,
+    pub n_stack_overflow: u64,
+    pub n_depth_cap: u64,
+    pub n_rays: u64,
+    pub n_cutoff: u64,
+    pub n_bvh_overflow: u64,
+    /// Spawned rays whose weight left [0, 1] (energy created: a bug).
+    pub n_weight_range: u64,
+}
+
+impl RenderStats {
+    /// The counts that mean a bug (non-finite pixels, stack overflows, ray weights out of range),
+    /// as one phrase, or None when all are zero.
+    pub fn bugs(&self) -> Option<String> {
+        (self.n_nan > 0 || self.n_stack_overflow > 0 || self.n_bvh_overflow > 0 || self.n_weight_range > 0).then(|| {
+            format!(
+                "{} non-finite pixels, {} stack overflows, {} BVH stack overflows, {} ray weights outside [0, 1]",
+                self.n_nan, self.n_stack_overflow, self.n_bvh_overflow, self.n_weight_range
+            )
+        })
+    }
+}
+
+/// The BVH a render traced through.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BvhSummary {
+    pub n_nodes: usize,
+    pub n_prims: usize,
+    /// Bytes the kernel reads (packed nodes and primitive list; the CPU's tree is larger).
+    pub bytes: usize,
+    pub build_time: Duration,
+}
+
+pub struct RenderOutput {
+    pub image: Image,
+    pub stats: RenderStats,
+    /// The diagnostic buffers (`AOVS`), when the options asked for them.
+    pub aov: Option<Vec<[f32; 4]>>,
+    /// Time inside the tracing passes (GPU timestamps), or wall time around dispatch and wait.
+    pub trace_time: Duration,
+    pub trace_timer: &'static str,
+    /// The whole render call: preparation, pipeline, uploads, every band, readback.
+    pub total_time: Duration,
+    /// Pipeline creation for this render (zero when the variant was cached).
+    pub compile_time: Duration,
+    pub n_bands: u32,
+    pub bvh: Option<BvhSummary>,
+}

@@ -1,0 +1,92 @@
+//! The kernel's feature switches: one table from which the `#ifdef` names, the preprocessor's known flags and the variant key come.
+
+use std::collections::BTreeSet;
+
+/// One feature: its `#ifdef` name and where it lives in `Features`.
+pub struct Feature {
+    pub name: &'static str,
+    pub get: fn(&Features) -> bool,
+    pub set: fn(&mut Features, bool),
+}
+
+/// Declares `Features` and `FEATURES` from one list, so a field cannot miss its name.
+macro_rules! features {
+    ($($(#[doc = $doc:literal])* $field:ident => $name:literal),* $(,)?) => {
+        /// What the scene uses; each becomes a `#ifdef` of the kernel, so unused features cost nothing.
+        #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
+        pub struct Features {
+            $($(#[doc = $doc])* pub $field: bool,)*
+        }
+
+        /// Every feature switch a kernel variant may define.
+        pub const FEATURES: &[Feature] = &[$(Feature {
+            name: $name,
+            get: |f| f.$field,
+            set: |f, on| f.$field = on,
+        }),*];
+    };
+}
+
+features! {
+    objects => "HAS_OBJECTS",
+    spheres => "HAS_SPHERES",
+    polygons => "HAS_POLYGONS",
+    lights => "HAS_LIGHTS",
+    textures => "HAS_TEXTURES",
+    bounces => "HAS_BOUNCES",
+    glass => "HAS_GLASS",
+    triangles => "HAS_TRIANGLES",
+    bvh => "HAS_BVH",
+    /// Diagnostic buffers (hit id, shadow share, depth, cut weight).
+    aov => "HAS_AOV",
+    /// Some polygon is not a rectangle in its frame, so inside tests need its triangles.
+    polygon_tris => "HAS_POLYGON_TRIS",
+    /// Some light is directional.
+    directional => "HAS_DIRECTIONAL",
+}
+
+impl Features {
+    /// The `#ifdef` names that are on.
+    pub fn defines(&self) -> BTreeSet<String> {
+        FEATURES.iter().filter(|f| (f.get)(self)).map(|f| f.name.to_string()).collect()
+    }
+
+    /// Every feature on.
+    pub fn all() -> Features {
+        let mut f = Features::default();
+        for feature in FEATURES {
+            (feature.set)(&mut f, true);
+        }
+        f
+    }
+
+    /// The features numbered by the bits of `mask` (bit i: `FEATURES[i]`).
+    pub fn from_mask(mask: u32) -> Features {
+        let mut f = Features::default();
+        for (i, feature) in FEATURES.iter().enumerate() {
+            (feature.set)(&mut f, mask & (1 << i) != 0);
+        }
+        f
+    }
+}
+
+/// Whether `name` is a feature switch.
+pub fn is_feature(name: &str) -> bool {
+    FEATURES.iter().any(|f| f.name == name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_distinct_and_each_sets_its_own_field() {
+        let names: BTreeSet<&str> = FEATURES.iter().map(|f| f.name).collect();
+        assert_eq!(names.len(), FEATURES.len(), "a name is listed twice");
+        for (i, feature) in FEATURES.iter().enumerate() {
+            let one = Features::from_mask(1 << i);
+            assert!((feature.get)(&one));
+            assert_eq!(one.defines(), BTreeSet::from([feature.name.to_string()]), "{} sets another field", feature.name);
+        }
+    }
+}

@@ -1,0 +1,317 @@
+//! The one f64 preparation of a scene for a render: settings, camera basis, camera-relative frames, lights, BVH and kernel features, read by both the f32 packing and the CPU reference.
+
+pub mod features;
+
+pub use features::Features;
+
+use crate::bvh::{self, Bvh};
+use crate::limits::LimitError;
+use crate::scene::{LightKind, MaterialKind, RenderSettings, Scene};
+use glam::{DQuat, DVec2, DVec3};
+use std::time::{Duration, Instant};
+
+/// Render settings given on the command line; each replaces the scene's `[render]` value.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Overrides {
+    pub width: Option<u32>,
+    pub height: Option<u32>,
+    pub samples: Option<u32>,
+    pub max_depth: Option<u32>,
+    pub cutoff: Option<f64>,
+}
+
+impl Overrides {
+    /// The scene's settings with these replaced.
+    pub fn applied(&self, r: &RenderSettings) -> RenderSettings {
+        RenderSettings {
+            width: self.width.unwrap_or(r.width),
+            height: self.height.unwrap_or(r.height),
+            samples: self.samples.unwrap_or(r.samples),
+            max_depth: self.max_depth.unwrap_or(r.max_depth),
+            cutoff: self.cutoff.unwrap_or(r.cutoff),
+            ..r.clone()
+        }
+    }
+
+    pub fn apply(&self, scene: &mut Scene) {
+        scene.render = self.applied(&scene.render);
+    }
+}
+
+/// Whether to trace through a BVH; `Auto` uses one for meshes or more than `BVH_THRESHOLD`
+/// primitives, where it wins over testing every primitive (brute force is a debug option).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BvhChoice {
+    #[default]
+    Auto,
+    Always,
+    Never,
+}
+
+/// Everything a caller may choose about one render besides the scene: one value for the command
+/// line, watch, the benchmarks and the tests, on the GPU and the CPU path alike.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RenderOptions {
+    pub overrides: Overrides,
+    pub bvh: BvhChoice,
+    /// Fill the diagnostic buffers (`output::AOVS`).
+    pub aov: bool,
+}
+
+/// The most primitives `BvhChoice::Never` (brute force, a debug option) is allowed: every ray
+/// tests every primitive, and lavapipe stops an invocation after 65535 loop iterations.
+pub const BRUTE_FORCE_MAX_PRIMS: usize = 4096;
+
+/// The number of primitives above which `BvhChoice::Auto` builds a BVH.
+pub const BVH_THRESHOLD: usize = 32;
+
+/// A sphere, camera-relative.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sphere {
+    pub center: DVec3,
+    pub radius: f64,
+    pub material_ix: usize,
+    /// World directions to the texture frame (the inverse of the scene's `rotate`).
+    pub frame: DQuat,
+}
+
+/// A polygon as the kernel sees it: its plane's frame, camera-relative.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Polygon {
+    pub frame: PolygonFrame,
+    pub normal: DVec3,
+    pub u_axis: DVec3,
+    pub v_axis: DVec3,
+    pub material_ix: usize,
+    /// Per triangle, the corners' texture coordinates.
+    pub uvs: Vec<[DVec2; 3]>,
+}
+
+/// What the kernel knows of a polygon beyond the scene's description, in f64, camera-relative.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolygonFrame {
+    /// The frame's origin: the point of the polygon's plane nearest the camera, so the plane is
+    /// placed to the precision of its distance from the camera, not of its far corner's (a
+    /// 1e4-wide floor under a camera 1e-3 above it keeps its height to 1e-10).
+    pub origin: DVec3,
+    /// 2D bounding box (min.xy, max.xy) in the polygon frame.
+    pub bbox: [f64; 4],
+    /// The polygon is its bounding box.
+    pub rect: bool,
+    /// Texture coordinates are one affine function of the position (the first triangle's).
+    pub affine_uv: bool,
+    /// Per triangle: the three edge lines (a, b, c, 1/L_i(v_i)), see `tri_lines`.
+    pub tri_lines: Vec<[[f64; 4]; 3]>,
+}
+
+/// A light, camera-relative: a point light's position or the unit direction towards a
+/// directional light, and its radiance (colour × intensity).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Light {
+    pub kind: LightKind,
+    pub radiance: DVec3,
+}
+
+/// The scene prepared for one render, in f64 and camera-relative (the camera sits at the origin).
+#[derive(Debug, Clone)]
+pub struct Prepared<'a> {
+    pub scene: &'a Scene,
+    /// The scene's `[render]` with the overrides applied: what every renderer reads.
+    pub settings: RenderSettings,
+    /// See `pixel_basis`.
+    pub basis: [DVec3; 3],
+    /// Strata per image axis: ceil(sqrt(samples)).
+    pub n_strata: u32,
+    pub spheres: Vec<Sphere>,
+    pub polygons: Vec<Polygon>,
+    /// Mesh triangle corners (normals and uvs are read from the scene).
+    pub triangles: Vec<[DVec3; 3]>,
+    pub lights: Vec<Light>,
+    /// Materials some primitive uses (only their textures are uploaded).
+    pub used_materials: Vec<bool>,
+    pub bvh: Option<Bvh>,
+    /// Host time spent building the BVH (zero without one).
+    pub bvh_build_time: Duration,
+    pub features: Features,
+}
+
+impl Prepared<'_> {
+    pub fn n_prims(&self) -> usize {
+        self.spheres.len() + self.polygons.len() + self.triangles.len()
+    }
+}
+
+/// The primary ray through image position (x, y) (pixel units, y down) has the direction
+/// `p00 + x·du + y·dv`, camera-relative.
+pub fn pixel_basis(camera: &crate::scene::Camera, r: &RenderSettings) -> [DVec3; 3] {
+    let (right, up, forward) = camera.basis();
+    let tan_half = (camera.fov.to_radians() * 0.5).tan();
+    let aspect = r.width as f64 / r.height as f64;
+    let p00 = forward - right * (tan_half * aspect) + up * tan_half;
+    let du = right * (2.0 * tan_half * aspect / r.width as f64);
+    let dv = -up * (2.0 * tan_half / r.height as f64);
+    [p00, du, dv]
+}
+
+/// Checks the options against the scene and prepares it: every limit a render has is checked
+/// here, before any allocation for the image or any GPU work.
+pub fn prepare<'a>(scene: &'a Scene, opts: &RenderOptions) -> Result<Prepared<'a>, LimitError> {
+    let settings = opts.overrides.applied(&scene.render);
+    crate::limits::check_image(settings.width, settings.height, settings.samples)?;
+    let n_prims = scene.spheres.len() + scene.polygons.len() + scene.triangles.len();
+    if opts.bvh == BvhChoice::Never && n_prims > BRUTE_FORCE_MAX_PRIMS {
+        return Err(LimitError {
+            what: format!("--bvh never with {n_prims} primitives"),
+            limit: format!(
+                "at most {BRUTE_FORCE_MAX_PRIMS}: brute force tests every primitive for every ray, and drivers such as \
+                 lavapipe stop an invocation after 65535 loop iterations (the picture would be wrong); use --bvh auto"
+            ),
+        });
+    }
+    let eye = scene.camera.position;
+    let spheres: Vec<Sphere> = scene
+        .spheres
+        .iter()
+        .map(|s| Sphere { center: s.center - eye, radius: s.radius, material_ix: s.material_ix, frame: s.rotation.inverse() })
+        .collect();
+    let polygons: Vec<Polygon> = scene
+        .polygons
+        .iter()
+        .map(|p| Polygon {
+            frame: polygon_frame(p, eye),
+            normal: p.normal,
+            u_axis: p.u_axis,
+            v_axis: p.v_axis,
+            material_ix: p.material_ix,
+            uvs: p.triangles.iter().map(|t| t.map(|i| p.uvs[i])).collect(),
+        })
+        .collect();
+    let triangles: Vec<[DVec3; 3]> = scene.triangles.iter().map(|t| t.v.map(|v| v - eye)).collect();
+    let lights: Vec<Light> = scene
+        .lights
+        .iter()
+        .map(|l| Light {
+            kind: match l.kind {
+                LightKind::Point(p) => LightKind::Point(p - eye),
+                LightKind::Directional(d) => LightKind::Directional(-d),
+            },
+            radiance: l.color * l.intensity,
+        })
+        .collect();
+
+    let mut used_materials = vec![false; scene.materials.len()];
+    let material_ixs = scene.spheres.iter().map(|s| s.material_ix);
+    let material_ixs = material_ixs.chain(scene.polygons.iter().map(|p| p.material_ix));
+    for m in material_ixs.chain(scene.triangles.iter().map(|t| t.material_ix)) {
+        used_materials[m] = true;
+    }
+
+    let use_bvh = n_prims > 0
+        && match opts.bvh {
+            BvhChoice::Auto => !triangles.is_empty() || n_prims > BVH_THRESHOLD,
+            BvhChoice::Always => true,
+            BvhChoice::Never => false,
+        };
+    let build_start = Instant::now();
+    let bvh = use_bvh.then(|| bvh::build(&prim_bounds(&spheres, &triangles, scene)));
+    let bvh_build_time = if use_bvh { build_start.elapsed() } else { Duration::ZERO };
+
+    let used =
+        |pred: &dyn Fn(&crate::scene::Material) -> bool| scene.materials.iter().zip(&used_materials).any(|(m, u)| *u && pred(m));
+    let phong = used(&|m| m.kind == MaterialKind::Phong);
+    // Mirrors and glass shade (their highlight) only where they have one.
+    let highlights = used(&|m| m.kind != MaterialKind::Phong && m.ks > 0.0);
+    let lit = !lights.is_empty() && (phong || highlights);
+    let textures = used(&|m| m.kind == MaterialKind::Phong && m.texture_ix.is_some());
+    let features = Features {
+        objects: n_prims > 0,
+        spheres: !spheres.is_empty(),
+        polygons: !polygons.is_empty(),
+        lights: lit,
+        directional: lit && lights.iter().any(|l| matches!(l.kind, LightKind::Directional(_))),
+        textures,
+        bounces: used(&|m| m.kind != MaterialKind::Phong || m.reflect > 0.0),
+        glass: used(&|m| m.kind == MaterialKind::Glass),
+        triangles: !triangles.is_empty(),
+        bvh: use_bvh,
+        aov: opts.aov,
+        polygon_tris: polygons.iter().any(|p| !p.frame.rect),
+    };
+    Ok(Prepared {
+        scene,
+        basis: pixel_basis(&scene.camera, &settings),
+        n_strata: (settings.samples as f64).sqrt().ceil() as u32,
+        settings,
+        spheres,
+        polygons,
+        triangles,
+        lights,
+        used_materials,
+        bvh,
+        bvh_build_time,
+        features,
+    })
+}
+
+/// Bounds of every primitive in prim_ix order (spheres, polygons, triangles), camera-relative.
+fn prim_bounds(spheres: &[Sphere], triangles: &[[DVec3; 3]], scene: &Scene) -> Vec<bvh::Bounds> {
+    let eye = scene.camera.position;
+    let of_points = |pts: &mut dyn Iterator<Item = DVec3>| pts.fold(bvh::Bounds::EMPTY, |b, p| b.grow(p));
+    let spheres = spheres.iter().map(|s| bvh::Bounds { lo: s.center - s.radius, hi: s.center + s.radius });
+    let polys = scene.polygons.iter().map(|p| of_points(&mut p.vertices.iter().map(|v| *v - eye)));
+    let tris = triangles.iter().map(|t| of_points(&mut t.iter().copied()));
+    spheres.chain(polys).chain(tris).collect()
+}
+
+/// The frame of polygon `p` seen from `eye`; 2D positions are measured from `PolygonFrame::origin`.
+pub fn polygon_frame(p: &crate::scene::Polygon, eye: DVec3) -> PolygonFrame {
+    let v0 = p.vertices[0] - eye;
+    let origin = p.normal * p.normal.dot(v0);
+    let shift = DVec2::new(v0.dot(p.u_axis), v0.dot(p.v_axis));
+    let local: Vec<DVec2> = (0..p.vertices.len()).map(|i| p.local(i) + shift).collect();
+    let lo = local.iter().fold(DVec2::splat(f64::INFINITY), |m, v| m.min(*v));
+    let hi = local.iter().fold(DVec2::splat(f64::NEG_INFINITY), |m, v| m.max(*v));
+    let eps = 1e-9 * (hi - lo).max_element();
+    let on_corner = |v: &DVec2| {
+        ((v.x - lo.x).abs() <= eps || (v.x - hi.x).abs() <= eps) && ((v.y - lo.y).abs() <= eps || (v.y - hi.y).abs() <= eps)
+    };
+    PolygonFrame {
+        origin,
+        bbox: [lo.x, lo.y, hi.x, hi.y],
+        // Four vertices on the box's corners of a simple polygon are the four distinct corners.
+        rect: local.len() == 4 && local.iter().all(on_corner),
+        affine_uv: uv_is_affine(p, &local),
+        tri_lines: p.triangles.iter().map(|t| tri_lines(&local, *t)).collect(),
+    }
+}
+
+/// Whether the first triangle's linear uv interpolation reproduces every vertex's uv.
+fn uv_is_affine(p: &crate::scene::Polygon, local: &[DVec2]) -> bool {
+    let [i0, i1, i2] = p.triangles[0];
+    let (a, b, c) = (local[i0], local[i1], local[i2]);
+    let det = (b - a).perp_dot(c - a);
+    let scale = p.uvs.iter().fold(1.0f64, |m, uv| m.max(uv.abs().max_element()));
+    local.iter().zip(&p.uvs).all(|(q, uv)| {
+        let w1 = (q - a).perp_dot(c - a) / det;
+        let w2 = (b - a).perp_dot(q - a) / det;
+        let fit = p.uvs[i0] + (p.uvs[i1] - p.uvs[i0]) * w1 + (p.uvs[i2] - p.uvs[i0]) * w2;
+        (fit - *uv).abs().max_element() <= 1e-9 * scale
+    })
+}
+
+/// Edge lines of triangle `t` (indices into the polygon's 2D vertices `local`): line i is the edge
+/// opposite vertex i, (a, b, c) with a·x + b·y + c > 0 inside, and 1 / L_i(v_i) for barycentrics.
+/// The line of an edge is computed once, from its lower-indexed vertex, and negated exactly where
+/// the triangle runs the edge the other way, so neighbouring triangles share it bit for bit.
+pub fn tri_lines(local: &[DVec2], t: [usize; 3]) -> [[f64; 4]; 3] {
+    let line = |a: usize, b: usize, opposite: usize| -> [f64; 4] {
+        let (lo, hi, sign) = if a < b { (a, b, 1.0) } else { (b, a, -1.0) };
+        let (pa, pb) = (local[lo], local[hi]);
+        let (la, lb) = (-(pb.y - pa.y), pb.x - pa.x);
+        let lc = -(la * pa.x + lb * pa.y);
+        let (la, lb, lc) = (sign * la, sign * lb, sign * lc);
+        let q = local[opposite];
+        [la, lb, lc, 1.0 / (la * q.x + lb * q.y + lc)]
+    };
+    [line(t[1], t[2], t[0]), line(t[2], t[0], t[1]), line(t[0], t[1], t[2])]
+}

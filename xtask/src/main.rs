@@ -1,0 +1,57 @@
+//! `cargo xtask <task>`: gpurt's benchmarks and reports, with every input path given explicitly (defaults relative to the repository, never to the working directory).
+
+mod meshes;
+mod showcase;
+mod sweep;
+mod util;
+mod watch_latency;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "cargo xtask", about = "gpurt's developer tasks: benchmarks and reports")]
+struct Cli {
+    #[command(subcommand)]
+    task: Task,
+}
+
+#[derive(Subcommand)]
+enum Task {
+    /// The showcase's whole-command and trace times (medians), side by side with POV-Ray.
+    Bench(showcase::Args),
+    /// Save-to-image latency of `gpurt watch` (showcase, 320×240).
+    WatchLatency(watch_latency::Args),
+    /// Meshes from 1.3k to 1.3M triangles (and the shared models): BVH build, trace time, Mrays/s,
+    /// beside Embree.
+    Meshes(meshes::Args),
+    /// Samples, depth cap and cut-off on the showcase and three hard cases, time against error
+    /// (writes reports/speed_vs_error.{md,csv,png}).
+    Sweep(sweep::Args),
+}
+
+/// Options every task that runs the gpurt binary shares.
+#[derive(clap::Args, Clone)]
+pub struct Common {
+    /// The gpurt binary to time (default: target/release/gpurt, built first).
+    #[arg(long)]
+    gpurt: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.task {
+        Task::Bench(a) => showcase::run(a),
+        Task::WatchLatency(a) => watch_latency::run(a),
+        Task::Meshes(a) => meshes::run(a),
+        Task::Sweep(a) => sweep::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
