@@ -35,8 +35,13 @@ pub struct SizeMismatch {
 
 /// Per-pixel largest channel difference of the 8-bit encodings.
 pub fn diff8(a: &Image, b: &Image) -> Vec<u8> {
-    let (ea, eb) = (a.to_srgb8(), b.to_srgb8());
-    ea.chunks(3).zip(eb.chunks(3)).map(|(p, q)| p.iter().zip(q).map(|(x, y)| x.abs_diff(*y)).max().unwrap_or(0)).collect()
+    diff_rgb8(&a.to_srgb8(), &b.to_srgb8())
+}
+
+/// Per-pixel largest channel difference of two RGB8 buffers: the one diff of `compare`, the
+/// golden-image tests and `gpurt compare --diff`.
+pub fn diff_rgb8(a: &[u8], b: &[u8]) -> Vec<u8> {
+    a.chunks(3).zip(b.chunks(3)).map(|(p, q)| p.iter().zip(q).map(|(x, y)| x.abs_diff(*y)).max().unwrap_or(0)).collect()
 }
 
 pub fn compare(a: &Image, b: &Image) -> Result<Comparison, SizeMismatch> {

@@ -22,56 +22,8 @@ impl Image {
 
     /// 8-bit sRGB-encoded RGB bytes, what a PNG stores.
     pub fn to_srgb8(&self) -> Vec<u8> {
-        let enc = SrgbEncoder::new();
+        let enc = crate::srgb::Encoder::new();
         self.pixels.iter().flat_map(|p| p.map(|c| enc.encode(c))).collect()
-    }
-}
-
-fn srgb_encode(c: f64) -> f64 {
-    if c <= 0.003_130_8 {
-        12.92 * c
-    } else {
-        1.055 * c.powf(1.0 / 2.4) - 0.055
-    }
-}
-
-/// Linear [0, 1] to an 8-bit sRGB code value, round(255 · srgb(c)); NaN and negatives give 0,
-/// values above 1 give 255.
-pub fn linear_to_srgb8(c: f32) -> u8 {
-    let c = if c.is_nan() { 0.0 } else { f64::from(c).clamp(0.0, 1.0) };
-    (srgb_encode(c) * 255.0).round() as u8
-}
-
-/// `linear_to_srgb8` by binary search over the 255 code-value boundaries (no pow per pixel):
-/// boundary k is the smallest f32 that encodes to k + 1.
-struct SrgbEncoder {
-    boundaries: [f32; 255],
-}
-
-impl SrgbEncoder {
-    fn new() -> Self {
-        let mut boundaries = [0.0f32; 255];
-        for (k, b) in boundaries.iter_mut().enumerate() {
-            // Bisect on f32 bit patterns (monotonic for non-negative floats).
-            let (mut lo, mut hi) = (0u32, 1.0f32.to_bits());
-            while lo < hi {
-                let mid = lo + (hi - lo) / 2;
-                if linear_to_srgb8(f32::from_bits(mid)) as usize > k {
-                    hi = mid;
-                } else {
-                    lo = mid + 1;
-                }
-            }
-            *b = f32::from_bits(lo);
-        }
-        SrgbEncoder { boundaries }
-    }
-
-    fn encode(&self, c: f32) -> u8 {
-        if c.is_nan() {
-            return 0;
-        }
-        self.boundaries.partition_point(|b| *b <= c) as u8
     }
 }
 
@@ -291,7 +243,7 @@ pub fn save_all(outputs: &[(&Image, &Path)]) -> Result<(), OutputError> {
 
 /// Writes a per-pixel difference image: the largest channel difference in 8-bit units, ×8, grey.
 pub fn save_diff(diff: &[u8], width: u32, height: u32, path: &Path) -> Result<(), OutputError> {
-    let grey: Vec<[f32; 3]> = diff.iter().map(|d| [srgb8_to_linear(d.saturating_mul(8)); 3]).collect();
+    let grey: Vec<[f32; 3]> = diff.iter().map(|d| [crate::srgb::decode(d.saturating_mul(8)); 3]).collect();
     save(&Image { width, height, pixels: grey }, path)
 }
 
@@ -308,40 +260,15 @@ pub fn load(path: &Path) -> Result<Image, OutputError> {
     let pixels = if is_exr {
         img.to_rgb32f().pixels().map(|p| p.0).collect()
     } else {
-        img.to_rgb8().pixels().map(|p| p.0.map(srgb8_to_linear)).collect()
+        let lut = crate::srgb::decode_table();
+        img.to_rgb8().pixels().map(|p| p.0.map(|c| lut[c as usize])).collect()
     };
     Ok(Image { width, height, pixels })
-}
-
-pub fn srgb8_to_linear(c: u8) -> f32 {
-    let c = f64::from(c) / 255.0;
-    (if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }) as f32
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn srgb_round_trip() {
-        for c in 0..=255u8 {
-            assert_eq!(linear_to_srgb8(srgb8_to_linear(c)), c);
-        }
-        assert_eq!(linear_to_srgb8(f32::NAN), 0);
-        let enc = SrgbEncoder::new();
-        for i in 0..=100_000u32 {
-            let c = i as f32 / 90_000.0 - 0.05;
-            assert_eq!(enc.encode(c), linear_to_srgb8(c), "{c}");
-        }
-        for b in enc.boundaries {
-            assert_eq!(enc.encode(b), linear_to_srgb8(b));
-            let below = f32::from_bits(b.to_bits() - 1);
-            assert_eq!(enc.encode(below), linear_to_srgb8(below));
-        }
-        assert_eq!(enc.encode(f32::NAN), 0);
-        assert_eq!(enc.encode(f32::INFINITY), 255);
-        assert_eq!(linear_to_srgb8(7.0), 255);
-    }
 
     #[test]
     fn atomic_save_and_bad_paths() {

@@ -1,4 +1,14 @@
 //! gpurt: a Whitted-style ray tracer whose tracing runs in a WGSL compute shader through wgpu.
+//!
+//! Where things go, in the order a render takes them:
+//! - `scene/`: the scene file — `schema` (serde types), `parse` (validation), `assets`, `mesh`/`obj` (OBJ, MTL), `polygon`.
+//! - `limits`: every cap on input sizes; `prepare/`: the one f64 preparation of a scene for a render
+//!   (`RenderOptions`, camera basis, frames, lights, BVH policy, kernel `features`); `bvh`: build and GPU packing.
+//! - `encode/`: prepared scene → the kernel's f32 structs (`types`, mirrored in shaders/common.wgsl) and `bindings`.
+//! - `shader`: WGSL sources and preprocessor; `gpu/`: everything wgpu; `cpu/`: the f64 twin of shaders/, file by file.
+//! - `renderer`: the one render path (GPU or CPU) with its pipeline cache; `output`: what a render returns.
+//! - `image_io`, `srgb`, `compare`: images in and out; `watch`: hot reload. A new material parameter: scene/schema +
+//!   parse, `Material::defaults`, encode/types + common.wgsl, shade.wgsl and its twin cpu/shade.rs.
 
 pub mod bvh;
 pub mod compare;
@@ -12,6 +22,7 @@ pub mod prepare;
 pub mod renderer;
 pub mod scene;
 pub mod shader;
+pub mod srgb;
 pub mod watch;
 
 pub use output::{RenderOutput, RenderStats, AOVS};

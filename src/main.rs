@@ -84,8 +84,8 @@ pub struct Settings {
     /// Samples per pixel (stratified jitter; 1 = pixel centre).
     #[arg(long, alias = "samples", value_parser = clap::value_parser!(u32).range(1..))]
     spp: Option<u32>,
-    /// Reflection/refraction depth cap, 0..=10.
-    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=10))]
+    /// Reflection/refraction depth cap, 0..=10 (gpurt::scene::MAX_DEPTH).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=gpurt::scene::MAX_DEPTH as i64))]
     max_depth: Option<u32>,
     /// Throughput cut-off in [0, 1): secondary rays weighing less are not traced (return the
     /// background); each cut ray changes its pixel by at most weight × the largest radiance.

@@ -128,14 +128,14 @@ fn glass_sphere_with_ior_one_is_invisible() {
     let with_sphere = format!("{IOR_SCENE}\n[[spheres]]\ncenter = [0.0, 1.0, 0.0]\nradius = 1.0\nmaterial = \"glass\"\n");
     let with = render(ctx, &scene_text(&with_sphere));
     assert!(with.stats.n_rays > without.stats.n_rays + 1000, "the sphere must be traced");
-    let (a, b) = (with.image.to_srgb8(), without.image.to_srgb8());
-    let max = a.iter().zip(&b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
-    let over_one = a.chunks(3).zip(b.chunks(3)).filter(|(p, q)| p.iter().zip(*q).any(|(x, y)| x.abs_diff(*y) > 1)).count();
+    let diff = gpurt::compare::diff8(&with.image, &without.image);
+    let max = diff.iter().copied().max().unwrap();
+    let over_one = diff.iter().filter(|d| **d > 1).count();
     // Spawned rays start a few hundred ulps off the surface (the scale-aware offset), which moves
     // the floor point seen through the sphere by ~1e-5 of the distance: visible only where the
     // bilinear checker ramps between two texels, as at most 3/255.
     assert!(max <= 3, "an ior-1 glass sphere changes a pixel by {max}/255");
-    assert!(over_one * 200 <= a.len() / 3, "{over_one} pixels change by more than 1/255");
+    assert!(over_one * 200 <= diff.len(), "{over_one} pixels change by more than 1/255");
 }
 
 const MIRROR_SCENE: &str = r#"

@@ -1,8 +1,9 @@
 //! `[[meshes]]`: OBJ files placed in the scene (scale, then rotate x, y, z, then translate), with
 //! their MTL materials mapped onto gpurt's model.
 
+use super::assets::{decode_texture, Assets};
 use super::obj::{load_obj, MtlMaterial, ObjTriangle};
-use super::parse::{decode_texture, Assets, RawMesh, RawScale};
+use super::schema::{RawMesh, RawScale};
 use super::{Material, MaterialKind, Scene, SceneError, Triangle};
 use crate::limits::{MAX_COORD, MAX_FACTOR};
 use glam::{DMat3, DVec2, DVec3};
@@ -11,30 +12,22 @@ use std::ops::Range;
 /// MTL to gpurt: Kd/map_Kd → colour/texture; Ks, Ns → specular; illum 3 (or Ks stronger than
 /// Kd) → mirror reflection mixed in; d/Tr < 1 → glass with ior Ni.
 fn map_mtl(m: &MtlMaterial, name: String, texture_ix: Option<usize>) -> Material {
-    let mut mat = Material {
+    let (ks, shininess) = (m.ks.max_element().clamp(0.0, 1.0), m.ns.max(0.0));
+    if m.dissolve < 1.0 {
+        // Glass keeps Ks and Ns as its highlight.
+        let ior = if m.ni > 0.0 { m.ni } else { Material::defaults(MaterialKind::Glass).ior };
+        return Material { name, ks, shininess, ior, ..Material::defaults(MaterialKind::Glass) };
+    }
+    let mirror_like = m.illum == 3 || m.ks.max_element() > m.kd.max_element();
+    Material {
         name,
-        kind: MaterialKind::Phong,
         color: m.kd.clamp(DVec3::ZERO, DVec3::ONE),
         texture_ix,
-        ka: 1.0,
-        kd: 0.8,
-        ks: m.ks.max_element().clamp(0.0, 1.0),
-        shininess: m.ns.max(0.0),
-        reflect: 0.0,
-        ior: 1.5,
-    };
-    if m.dissolve < 1.0 {
-        // Glass keeps Ks and Ns as its highlight; it has no ambient or diffuse term.
-        mat.kind = MaterialKind::Glass;
-        mat.color = DVec3::ONE;
-        mat.ka = 0.0;
-        mat.kd = 0.0;
-        mat.ior = if m.ni > 0.0 { m.ni } else { 1.5 };
-        mat.texture_ix = None;
-    } else if m.illum == 3 || m.ks.max_element() > m.kd.max_element() {
-        mat.reflect = m.ks.max_element().clamp(0.0, 1.0);
+        ks,
+        shininess,
+        reflect: if mirror_like { ks } else { 0.0 },
+        ..Material::defaults(MaterialKind::Phong)
     }
-    mat
 }
 
 fn transform(raw: &RawMesh, field: &str, err: &dyn Fn(Range<usize>, String) -> SceneError) -> Result<(DMat3, DVec3), SceneError> {

@@ -1,11 +1,14 @@
 //! The validated scene, in f64 world coordinates: what the parser produces and every renderer reads.
 
+mod assets;
 mod mesh;
 pub mod obj;
 mod parse;
 mod polygon;
+mod schema;
 
-pub use parse::{load_file, parse, showcase, Assets, SHOWCASE_ASSETS, SHOWCASE_TOML};
+pub use assets::{Assets, SHOWCASE_ASSETS, SHOWCASE_TOML};
+pub use parse::{load_file, parse, showcase};
 
 use glam::{DQuat, DVec2, DVec3};
 use std::fmt;
@@ -150,6 +153,27 @@ pub struct Material {
     pub shininess: f64,
     pub reflect: f64,
     pub ior: f64,
+}
+
+impl Material {
+    /// What a material of `kind` has where the scene (or an MTL file) gives no value: the one
+    /// place for material defaults. Mirrors and glass have no ambient or diffuse term, and their
+    /// optional Phong highlight (ks, shininess) defaults to none.
+    pub fn defaults(kind: MaterialKind) -> Material {
+        let phong = kind == MaterialKind::Phong;
+        Material {
+            name: String::new(),
+            kind,
+            color: if kind == MaterialKind::Mirror { DVec3::splat(0.9) } else { DVec3::ONE },
+            texture_ix: None,
+            ka: if phong { 1.0 } else { 0.0 },
+            kd: if phong { 0.8 } else { 0.0 },
+            ks: if phong { 0.5 } else { 0.0 },
+            shininess: 32.0,
+            reflect: 0.0,
+            ior: 1.5,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]

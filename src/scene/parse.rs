@@ -1,151 +1,12 @@
 //! Scene files (TOML) to a validated [`Scene`]: every problem is an error at a line and column.
 
+use super::assets::{load_texture, Assets, SHOWCASE_ASSETS, SHOWCASE_TOML};
 use super::polygon::build_polygon;
+use super::schema::*;
 use super::*;
 use crate::limits::{MAX_COORD, MAX_FACTOR};
-use serde::Deserialize;
-use std::collections::BTreeMap;
 use std::ops::Range;
-use std::path::{Path, PathBuf};
-use toml::Spanned;
-
-type S<T> = Spanned<T>;
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawScene {
-    camera: S<RawCamera>,
-    render: Option<S<RawRender>>,
-    #[serde(default)]
-    lights: Vec<S<RawLight>>,
-    #[serde(default)]
-    textures: BTreeMap<String, S<String>>,
-    #[serde(default)]
-    materials: BTreeMap<String, S<RawMaterial>>,
-    #[serde(default)]
-    spheres: Vec<S<RawSphere>>,
-    #[serde(default)]
-    polygons: Vec<S<RawPolygon>>,
-    #[serde(default)]
-    meshes: Vec<S<RawMesh>>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(super) struct RawMesh {
-    pub file: S<String>,
-    pub material: Option<S<String>>,
-    pub translate: Option<S<[f64; 3]>>,
-    pub rotate: Option<S<[f64; 3]>>,
-    pub scale: Option<S<RawScale>>,
-    pub smooth: Option<bool>,
-}
-
-#[derive(Deserialize)]
-#[serde(untagged)]
-pub(super) enum RawScale {
-    Uniform(f64),
-    PerAxis([f64; 3]),
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawCamera {
-    position: S<[f64; 3]>,
-    look_at: S<[f64; 3]>,
-    up: Option<S<[f64; 3]>>,
-    fov: Option<S<f64>>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawRender {
-    width: Option<S<u32>>,
-    height: Option<S<u32>>,
-    samples: Option<S<u32>>,
-    max_depth: Option<S<u32>>,
-    background: Option<S<[f64; 3]>>,
-    ambient: Option<S<f64>>,
-    cutoff: Option<S<f64>>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawLight {
-    position: Option<S<[f64; 3]>>,
-    direction: Option<S<[f64; 3]>>,
-    color: Option<S<[f64; 3]>>,
-    intensity: Option<S<f64>>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawMaterial {
-    #[serde(rename = "type")]
-    kind: S<String>,
-    color: Option<S<[f64; 3]>>,
-    texture: Option<S<String>>,
-    ka: Option<S<f64>>,
-    kd: Option<S<f64>>,
-    ks: Option<S<f64>>,
-    shininess: Option<S<f64>>,
-    reflect: Option<S<f64>>,
-    ior: Option<S<f64>>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawSphere {
-    center: S<[f64; 3]>,
-    radius: S<f64>,
-    material: S<String>,
-    rotate: Option<S<[f64; 3]>>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawPolygon {
-    vertices: S<Vec<[f64; 3]>>,
-    material: S<String>,
-    uv_scale: Option<S<f64>>,
-    uvs: Option<S<Vec<[f64; 2]>>>,
-}
-
-/// Where a scene's relative paths (textures) are read from.
-#[derive(Debug, Clone)]
-pub enum Assets {
-    /// Relative to this directory (the scene file's).
-    Dir(PathBuf),
-    /// Files compiled into the binary, by relative path.
-    Embedded(&'static [(&'static str, &'static [u8])]),
-}
-
-impl Assets {
-    /// The real path of a relative file, where there is one.
-    pub(super) fn path(&self, rel: &str) -> Option<PathBuf> {
-        match self {
-            Assets::Dir(dir) => Some(dir.join(rel)),
-            Assets::Embedded(_) => None,
-        }
-    }
-
-    fn read(&self, rel: &str) -> Result<Vec<u8>, String> {
-        match self {
-            Assets::Dir(dir) => crate::limits::read_file(&dir.join(rel), crate::limits::MAX_IMAGE_FILE_BYTES),
-            Assets::Embedded(files) => files
-                .iter()
-                .find(|(name, _)| *name == rel)
-                .map(|(_, bytes)| bytes.to_vec())
-                .ok_or_else(|| format!("no embedded file `{rel}`")),
-        }
-    }
-}
-
-pub const SHOWCASE_TOML: &str = include_str!("../../scenes/showcase.toml");
-pub const SHOWCASE_ASSETS: &[(&str, &[u8])] = &[
-    ("textures/checker.png", include_bytes!("../../scenes/textures/checker.png")),
-    ("textures/globe.png", include_bytes!("../../scenes/textures/globe.png")),
-];
+use std::path::Path;
 
 /// The showcase scene, compiled into the binary (what `gpurt render` draws without a file).
 pub fn showcase() -> Result<Scene, SceneError> {
@@ -604,19 +465,16 @@ fn build_material(
         })?),
         None => None,
     };
-    let reflect = ctx.non_negative(&r.reflect, &format!("{field}.reflect"), 0.0)?;
+    let d = Material::defaults(kind);
+    let reflect = ctx.non_negative(&r.reflect, &format!("{field}.reflect"), d.reflect)?;
     if let (Some(s), true) = (&r.reflect, reflect > 1.0) {
         return Err(ctx.err(s.span(), format!("`{field}.reflect` must be in [0, 1], got {reflect}")));
     }
-    let ior = ctx.number(&r.ior, &format!("{field}.ior"), 1.5)?;
+    let ior = ctx.number(&r.ior, &format!("{field}.ior"), d.ior)?;
     if let (Some(s), true) = (&r.ior, ior <= 0.0) {
         return Err(ctx.err(s.span(), format!("`{field}.ior` must be positive, got {ior}")));
     }
-    let default_color = match kind {
-        MaterialKind::Mirror => DVec3::new(0.9, 0.9, 0.9),
-        _ => DVec3::ONE,
-    };
-    let color = ctx.color(&r.color, &format!("{field}.color"), default_color)?;
+    let color = ctx.color(&r.color, &format!("{field}.color"), d.color)?;
     if let (Some(c), true) = (&r.color, kind != MaterialKind::Phong && color.max_element() > 1.0) {
         return Err(ctx.err(
             c.span(),
@@ -632,55 +490,13 @@ fn build_material(
         kind,
         color,
         texture_ix,
-        // Mirrors and glass have no ambient or diffuse term; their optional Phong highlight
-        // (ks, shininess) defaults to none.
-        ka: ctx.non_negative(&r.ka, &format!("{field}.ka"), if kind == MaterialKind::Phong { 1.0 } else { 0.0 })?,
-        kd: ctx.non_negative(&r.kd, &format!("{field}.kd"), if kind == MaterialKind::Phong { 0.8 } else { 0.0 })?,
-        ks: ctx.non_negative(&r.ks, &format!("{field}.ks"), if kind == MaterialKind::Phong { 0.5 } else { 0.0 })?,
-        shininess: ctx.non_negative(&r.shininess, &format!("{field}.shininess"), 32.0)?,
+        ka: ctx.non_negative(&r.ka, &format!("{field}.ka"), d.ka)?,
+        kd: ctx.non_negative(&r.kd, &format!("{field}.kd"), d.kd)?,
+        ks: ctx.non_negative(&r.ks, &format!("{field}.ks"), d.ks)?,
+        shininess: ctx.non_negative(&r.shininess, &format!("{field}.shininess"), d.shininess)?,
         reflect,
         ior,
     })
-}
-
-pub(super) fn srgb_to_linear(c: f32) -> f32 {
-    if c <= 0.04045 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
-    }
-}
-
-fn load_texture(name: &str, rel: &str, assets: &Assets, texels_left: &mut u64) -> Result<Texture, String> {
-    let bytes = assets.read(rel).map_err(|e| format!("texture `{name}`: {e}"))?;
-    decode_texture(name, rel, &bytes, texels_left)
-}
-
-/// Decodes a PNG or JPEG texture to linear RGB, if its size (read from the header first) fits
-/// in `texels_left`, which it then takes from.
-pub(super) fn decode_texture(name: &str, rel: &str, bytes: &[u8], texels_left: &mut u64) -> Result<Texture, String> {
-    let format = image::guess_format(bytes).map_err(|_| format!("texture `{name}`: {rel} is not a PNG or JPEG image"))?;
-    if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Jpeg) {
-        return Err(format!("texture `{name}`: {rel} is {format:?}; textures must be PNG or JPEG"));
-    }
-    let (w, h) = image::ImageReader::with_format(std::io::Cursor::new(bytes), format)
-        .into_dimensions()
-        .map_err(|e| format!("texture `{name}`: cannot decode {rel}: {e}"))?;
-    let texels = w as u64 * h as u64;
-    if texels > *texels_left {
-        return Err(format!(
-            "texture `{name}`: {rel} is {w}×{h}; the scene's textures may hold at most {} texels in all ({} left)",
-            crate::limits::MAX_TEXELS,
-            *texels_left
-        ));
-    }
-    *texels_left -= texels;
-    let img = image::load_from_memory_with_format(bytes, format)
-        .map_err(|e| format!("texture `{name}`: cannot decode {rel}: {e}"))?
-        .to_rgb8();
-    let lut: Vec<f32> = (0..256).map(|i| srgb_to_linear(i as f32 / 255.0)).collect();
-    let texels = img.pixels().map(|p| [lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize]]).collect();
-    Ok(Texture { name: name.to_string(), file: rel.to_string(), width: img.width(), height: img.height(), texels })
 }
 
 #[cfg(test)]

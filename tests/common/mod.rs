@@ -101,17 +101,10 @@ pub fn check_golden(name: &str, image: &Image, tol: Tolerance) {
     let golden = image::open(&golden_path).unwrap().to_rgb8();
     assert_eq!((golden.width(), golden.height()), (image.width, image.height), "{name}: size differs from golden");
     let actual = image.to_srgb8();
-    let mut off = 0usize;
-    let mut max_diff = 0u8;
-    let mut diff = Vec::with_capacity(actual.len());
-    for (a, g) in actual.chunks(3).zip(golden.as_raw().chunks(3)) {
-        let d = a.iter().zip(g).map(|(x, y)| x.abs_diff(*y)).max().unwrap_or(0);
-        max_diff = max_diff.max(d);
-        if d > tol.threshold {
-            off += 1;
-        }
-        diff.extend([d.saturating_mul(8); 3]);
-    }
+    let per_pixel = gpurt::compare::diff_rgb8(&actual, golden.as_raw());
+    let off = per_pixel.iter().filter(|d| **d > tol.threshold).count();
+    let max_diff = per_pixel.iter().copied().max().unwrap_or(0);
+    let diff: Vec<u8> = per_pixel.iter().flat_map(|d| [d.saturating_mul(8); 3]).collect();
     let n = (image.width * image.height) as usize;
     if off as f64 > tol.max_off_fraction * n as f64 {
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("golden-failures");

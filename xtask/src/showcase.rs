@@ -2,6 +2,7 @@
 
 use crate::util::{median, stats_json, which};
 use anyhow::{bail, Context};
+use gpurt::scene::MAX_DEPTH;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -39,7 +40,7 @@ fn run_gpurt(exe: &Path, args: &Args, cutoff: &str, out: &Path) -> anyhow::Resul
     if let Some(scene) = &args.scene {
         cmd.arg(scene);
     }
-    cmd.args(["--quiet", "--stats-json", "--spp", "1", "--max-depth", "10", "--cutoff", cutoff, "--width"])
+    cmd.args(["--quiet", "--stats-json", "--spp", "1", "--max-depth", &MAX_DEPTH.to_string(), "--cutoff", cutoff, "--width"])
         .arg(args.width.to_string())
         .arg("--height")
         .arg(args.height.to_string())
@@ -118,7 +119,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let med = |v: &[Sample], f: fn(&Sample) -> f64| median(v.iter().map(f).collect());
     let scene = args.scene.as_ref().map_or("showcase (embedded)".into(), |p| p.display().to_string());
     println!(
-        "scene: {scene}, {}x{}, 1 spp, depth 10; {} interleaved runs of each command, medians",
+        "scene: {scene}, {}x{}, 1 spp, depth {MAX_DEPTH}; {} interleaved runs of each command, medians",
         args.width, args.height, args.runs
     );
     println!("device: {adapter}");

@@ -2,7 +2,7 @@
 
 use crate::util::median;
 use anyhow::Context;
-use gpurt::scene::DEFAULT_CUTOFF;
+use gpurt::scene::{DEFAULT_CUTOFF, MAX_DEPTH};
 use gpurt::{RenderOptions, Renderer};
 use std::path::{Path, PathBuf};
 
@@ -55,11 +55,11 @@ fn sweep(out_dir: &Path, size: (u32, u32)) -> anyhow::Result<()> {
         (base.render.width, base.render.height) = size;
         let mut converged = base.clone();
         converged.render.samples = 64;
-        converged.render.max_depth = 10;
+        converged.render.max_depth = MAX_DEPTH;
         converged.render.cutoff = 0.0;
         let reference = cpu.render(&converged, &none, &mut |_, _| {})?.image;
         for spp in [1, 4, 16, 64] {
-            for depth in [1, 2, 4, 10] {
+            for depth in [1, 2, 4, MAX_DEPTH] {
                 for cutoff in [0.0, 1e-3, DEFAULT_CUTOFF, 1e-2] {
                     let mut scene = base.clone();
                     scene.render.samples = spp;
@@ -116,7 +116,7 @@ fn sweep(out_dir: &Path, size: (u32, u32)) -> anyhow::Result<()> {
         String::from("scene,spp,max_depth,cutoff,trace_ms,rays,flip_vs_same_f64,flip_vs_converged,rmse_vs_converged,pareto\n");
     let mut md = format!(
         "# Speed against error\n\nDevice: {}. Image {}x{}; trace time = median of 5 GPU renders (3 where one takes over 0.5 s; GPU timestamps); error = FLIP mean of the GPU \
-         image against (a) the f64 reference with the same settings and (b) a converged f64 reference (64 spp, depth 10, no cut-off). \
+         image against (a) the f64 reference with the same settings and (b) a converged f64 reference (64 spp, depth {MAX_DEPTH}, no cut-off). \
          Made by `cargo xtask sweep`. `*` = on the scene's Pareto front (no setting both faster and more accurate).\n\n\
          | scene | spp | depth | cut-off | trace (ms) | rays | FLIP vs same f64 | FLIP vs converged | RMSE vs converged | front |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|:-:|\n",
         gpu.device(),
@@ -144,8 +144,8 @@ fn sweep(out_dir: &Path, size: (u32, u32)) -> anyhow::Result<()> {
         ));
     }
     // The defaults' standing: one line per scene, naming what dominates them if anything does.
-    md.push_str(&format!("\nDefaults (spp 1, depth {}, cut-off 1/255):\n\n", gpurt::scene::MAX_DEPTH));
-    for p in points.iter().filter(|p| p.spp == 1 && p.depth == gpurt::scene::MAX_DEPTH && p.cutoff == DEFAULT_CUTOFF) {
+    md.push_str(&format!("\nDefaults (spp 1, depth {}, cut-off 1/255):\n\n", MAX_DEPTH));
+    for p in points.iter().filter(|p| p.spp == 1 && p.depth == MAX_DEPTH && p.cutoff == DEFAULT_CUTOFF) {
         let better: Vec<String> = points
             .iter()
             .filter(|q| dominates(q, p))

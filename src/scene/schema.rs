@@ -1,0 +1,107 @@
+//! The scene file's schema: serde types that keep every value's span, so validation can name the line and column.
+
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use toml::Spanned;
+
+pub(super) type S<T> = Spanned<T>;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawScene {
+    pub camera: S<RawCamera>,
+    pub render: Option<S<RawRender>>,
+    #[serde(default)]
+    pub lights: Vec<S<RawLight>>,
+    #[serde(default)]
+    pub textures: BTreeMap<String, S<String>>,
+    #[serde(default)]
+    pub materials: BTreeMap<String, S<RawMaterial>>,
+    #[serde(default)]
+    pub spheres: Vec<S<RawSphere>>,
+    #[serde(default)]
+    pub polygons: Vec<S<RawPolygon>>,
+    #[serde(default)]
+    pub meshes: Vec<S<RawMesh>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawMesh {
+    pub file: S<String>,
+    pub material: Option<S<String>>,
+    pub translate: Option<S<[f64; 3]>>,
+    pub rotate: Option<S<[f64; 3]>>,
+    pub scale: Option<S<RawScale>>,
+    pub smooth: Option<bool>,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+pub(super) enum RawScale {
+    Uniform(f64),
+    PerAxis([f64; 3]),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawCamera {
+    pub position: S<[f64; 3]>,
+    pub look_at: S<[f64; 3]>,
+    pub up: Option<S<[f64; 3]>>,
+    pub fov: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawRender {
+    pub width: Option<S<u32>>,
+    pub height: Option<S<u32>>,
+    pub samples: Option<S<u32>>,
+    pub max_depth: Option<S<u32>>,
+    pub background: Option<S<[f64; 3]>>,
+    pub ambient: Option<S<f64>>,
+    pub cutoff: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawLight {
+    pub position: Option<S<[f64; 3]>>,
+    pub direction: Option<S<[f64; 3]>>,
+    pub color: Option<S<[f64; 3]>>,
+    pub intensity: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawMaterial {
+    #[serde(rename = "type")]
+    pub kind: S<String>,
+    pub color: Option<S<[f64; 3]>>,
+    pub texture: Option<S<String>>,
+    pub ka: Option<S<f64>>,
+    pub kd: Option<S<f64>>,
+    pub ks: Option<S<f64>>,
+    pub shininess: Option<S<f64>>,
+    pub reflect: Option<S<f64>>,
+    pub ior: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawSphere {
+    pub center: S<[f64; 3]>,
+    pub radius: S<f64>,
+    pub material: S<String>,
+    pub rotate: Option<S<[f64; 3]>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawPolygon {
+    pub vertices: S<Vec<[f64; 3]>>,
+    pub material: S<String>,
+    pub uv_scale: Option<S<f64>>,
+    pub uvs: Option<S<Vec<[f64; 2]>>>,
+}
