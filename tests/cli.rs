@@ -260,3 +260,25 @@ fn headless_render_prints_no_driver_noise() {
     assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
     assert!(err.lines().all(|l| l.starts_with("wrote ") || l.starts_with("warning: ")), "{err}");
 }
+
+#[test]
+fn bench_times_in_process_and_names_the_xtask_for_moved_modes() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
+    for (flag, task) in
+        [("--sweep", "cargo xtask sweep"), ("--meshes", "cargo xtask meshes"), ("--watch", "cargo xtask watch-latency")]
+    {
+        let o = gpurt(&["bench", flag], dir.path());
+        assert_eq!(o.status.code(), Some(2), "{flag}: {}", stderr(&o));
+        assert!(stderr(&o).contains(task), "{flag}: {}", stderr(&o));
+    }
+    if !gpu_expected() {
+        return;
+    }
+    let o = gpurt(&["bench", "s.toml", "--runs", "2"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8_lossy(&o.stdout);
+    for row in ["first render", "render, median of 2", "trace, median"] {
+        assert!(table.contains(row), "no `{row}` row:\n{table}");
+    }
+}
