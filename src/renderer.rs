@@ -149,7 +149,7 @@ impl Gpu {
         let expanded = expand(&self.shaders, KERNEL, &enc.features.defines())?;
         let (_, bindings) = validate_with_bindings(&expanded)?;
         let ctx = self.context()?;
-        crate::gpu::check_size(ctx, enc.width, enc.height, enc.samples)?;
+        crate::gpu::check_size(ctx, enc.width, enc.height)?;
         let kernel = Arc::new(Kernel::new(ctx, &expanded, &bindings, enc)?);
         let time = kernel.compile_time;
         self.insert(key, kernel.clone());

@@ -16,7 +16,10 @@ use wgpu::util::DeviceExt;
 pub const WORKGROUP_SIZE: [u32; 2] = [8, 8];
 const WORKGROUP_X: u32 = WORKGROUP_SIZE[0];
 const WORKGROUP_Y: u32 = WORKGROUP_SIZE[1];
-/// Pixel-samples per submission: keeps each submission short (GPU watchdogs) and memory bounded.
+/// Pixel-samples per submission: keeps each submission short (GPU watchdogs). A band holds at
+/// most this many pixels, so every dispatch is large (lavapipe's cost per dispatch is set by its
+/// slowest workgroup: a 24-row band of the showcase costs 5× its share of a full-image pass), and
+/// a band's samples go in submissions of as many passes as fit the budget.
 const BAND_BUDGET: u64 = 1 << 20;
 const PIXEL_BYTES: u64 = 16;
 
@@ -29,8 +32,9 @@ pub struct Kernel {
     pub compile_time: Duration,
 }
 
-/// Rows per band for this image on this device.
-fn band_rows(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Result<u32, GpuError> {
+/// Rows per band for this image on this device: at most `BAND_BUDGET` pixels and one storage
+/// binding of framebuffer.
+fn band_rows(ctx: &GpuContext, width: u32, height: u32) -> Result<u32, GpuError> {
     let limits = ctx.limits();
     let row_bytes = width as u64 * PIXEL_BYTES;
     let max_rows_binding =
@@ -43,14 +47,19 @@ fn band_rows(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Result<
             limit: format!("at most {max_width} for this adapter's storage buffers"),
         });
     }
-    let budget_rows = (BAND_BUDGET / (width as u64 * samples as u64)).max(1) as u32;
+    let budget_rows = (BAND_BUDGET / width as u64).max(1) as u32;
     let rows = budget_rows.clamp(WORKGROUP_Y, max_rows_binding.max(WORKGROUP_Y));
     let n_bands = height.div_ceil(rows);
     Ok(height.div_ceil(n_bands).div_ceil(WORKGROUP_Y) * WORKGROUP_Y)
 }
 
+/// Passes per submission for bands of `band_pixels` pixels.
+fn passes_per_submission(band_pixels: u64, samples: u32) -> u32 {
+    (BAND_BUDGET / band_pixels.max(1)).clamp(1, samples.max(1) as u64) as u32
+}
+
 /// Checks that the adapter can render an image of this size (exit code 2 territory).
-pub fn check_size(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Result<(), GpuError> {
+pub fn check_size(ctx: &GpuContext, width: u32, height: u32) -> Result<(), GpuError> {
     let max_groups = ctx.limits().max_compute_workgroups_per_dimension;
     for (field, value, group) in [("width", width, WORKGROUP_X), ("height", height, WORKGROUP_Y)] {
         if value.div_ceil(group) > max_groups {
@@ -61,7 +70,7 @@ pub fn check_size(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Re
     if pixels > 1 << 30 {
         return Err(GpuError::TooLarge { field: "width × height", value: pixels, limit: "at most 2^30 pixels".into() });
     }
-    band_rows(ctx, width, height, samples).map(|_| ())
+    band_rows(ctx, width, height).map(|_| ())
 }
 
 /// Runs `f` inside a validation error scope and returns its error, if any.
@@ -236,12 +245,12 @@ impl Kernel {
         }
     }
 
-    /// Traces the image band by band; `progress(done, total)` is called after each band.
+    /// Traces the image band by band; `progress(done, total)` is called after each submission.
     pub fn render(&self, ctx: &GpuContext, enc: &Encoded, progress: &mut dyn FnMut(u32, u32)) -> Result<RenderOutput, GpuError> {
         let (width, height) = (enc.width, enc.height);
         let start = Instant::now();
-        check_size(ctx, width, height, enc.samples)?;
-        let rows = band_rows(ctx, width, height, enc.samples)?;
+        check_size(ctx, width, height)?;
+        let rows = band_rows(ctx, width, height)?;
         let n_bands = height.div_ceil(rows);
         let device = &ctx.device;
         let limits = ctx.limits();
@@ -312,6 +321,9 @@ impl Kernel {
         let mut aov: Option<Vec<[f32; 4]>> = enc.features.aov.then(|| vec![[0.0; 4]; width as usize * height as usize]);
         let mut stats = RenderStats::default();
         let mut trace_time = Duration::ZERO;
+        let per_submit = passes_per_submission(rows as u64 * width as u64, enc.samples);
+        let total = n_bands * enc.samples.div_ceil(per_submit);
+        let mut done = 0;
         for band in 0..n_bands {
             let y0 = band * rows;
             let band_height = rows.min(height - y0);
@@ -324,35 +336,56 @@ impl Kernel {
                 contents: bytemuck::cast_slice(&per_sample),
                 usage: U::COPY_SRC,
             });
-            let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("band") });
-            encoder.clear_buffer(&status_buf, 0, None);
+            // The band's passes in submissions of `per_submit`, all queued at once (the device
+            // never waits on the host between them) and awaited in turn, each with the timeout.
             let params_size = size_of::<Params>() as u64;
-            for s in 0..enc.samples {
-                encoder.copy_buffer_to_buffer(&params_src, s as u64 * params_size, &params_buf, 0, params_size);
-                let timed = s == 0 || s + 1 == enc.samples;
-                let timestamp_writes = timer.as_ref().filter(|_| timed).map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
-                    query_set: set,
-                    beginning_of_pass_write_index: (s == 0).then_some(0),
-                    end_of_pass_write_index: (s + 1 == enc.samples).then_some(1),
-                });
-                let mut pass =
-                    encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("trace"), timestamp_writes });
-                pass.set_pipeline(&self.pipeline);
-                pass.set_bind_group(0, &bind_group, &[]);
-                pass.dispatch_workgroups(width.div_ceil(WORKGROUP_X), band_height.div_ceil(WORKGROUP_Y), 1);
-            }
             let used_bytes = band_height as u64 * width as u64 * PIXEL_BYTES;
-            encoder.copy_buffer_to_buffer(&frame_buf, 0, &frame_read, 0, used_bytes);
-            if let Some((aov_buf, aov_read)) = &aov_bufs {
-                encoder.copy_buffer_to_buffer(aov_buf, 0, aov_read, 0, used_bytes);
-            }
-            encoder.copy_buffer_to_buffer(&status_buf, 0, &status_read, 0, size_of::<Status>() as u64);
-            if let Some((set, resolve, read)) = &timer {
-                encoder.resolve_query_set(set, 0..2, resolve, 0);
-                encoder.copy_buffer_to_buffer(resolve, 0, read, 0, 16);
-            }
+            let last = enc.samples - 1;
+            let mut submissions = Vec::new();
             let dispatched = Instant::now();
-            let index = ctx.queue.submit([encoder.finish()]);
+            for first in (0..enc.samples).step_by(per_submit as usize) {
+                let end = (first + per_submit).min(enc.samples);
+                let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("band") });
+                if first == 0 {
+                    encoder.clear_buffer(&status_buf, 0, None);
+                }
+                for s in first..end {
+                    encoder.copy_buffer_to_buffer(&params_src, s as u64 * params_size, &params_buf, 0, params_size);
+                    let timed = s == 0 || s == last;
+                    let timestamp_writes = timer.as_ref().filter(|_| timed).map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
+                        query_set: set,
+                        beginning_of_pass_write_index: (s == 0).then_some(0),
+                        end_of_pass_write_index: (s == last).then_some(1),
+                    });
+                    let mut pass =
+                        encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("trace"), timestamp_writes });
+                    pass.set_pipeline(&self.pipeline);
+                    pass.set_bind_group(0, &bind_group, &[]);
+                    pass.dispatch_workgroups(width.div_ceil(WORKGROUP_X), band_height.div_ceil(WORKGROUP_Y), 1);
+                }
+                if end == enc.samples {
+                    encoder.copy_buffer_to_buffer(&frame_buf, 0, &frame_read, 0, used_bytes);
+                    if let Some((aov_buf, aov_read)) = &aov_bufs {
+                        encoder.copy_buffer_to_buffer(aov_buf, 0, aov_read, 0, used_bytes);
+                    }
+                    encoder.copy_buffer_to_buffer(&status_buf, 0, &status_read, 0, size_of::<Status>() as u64);
+                    if let Some((set, resolve, read)) = &timer {
+                        encoder.resolve_query_set(set, 0..2, resolve, 0);
+                        encoder.copy_buffer_to_buffer(resolve, 0, read, 0, 16);
+                    }
+                }
+                submissions.push(ctx.queue.submit([encoder.finish()]));
+            }
+            let timeout = gpu_timeout();
+            for index in submissions {
+                match device.poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: Some(timeout) }) {
+                    Ok(_) => {}
+                    Err(wgpu::PollError::Timeout) => return Err(GpuError::Timeout(timeout)),
+                    Err(e) => return Err(GpuError::Device(e.to_string())),
+                }
+                done += 1;
+                progress(done, total);
+            }
             let mut reads: Vec<(&wgpu::Buffer, u64)> =
                 vec![(&frame_read, used_bytes), (&status_read, size_of::<Status>() as u64)];
             if let Some((_, aov_read)) = &aov_bufs {
@@ -373,13 +406,7 @@ impl Kernel {
                     state
                 })
                 .collect();
-            let timeout = gpu_timeout();
             let waiting = Instant::now();
-            match device.poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: Some(timeout) }) {
-                Ok(_) => {}
-                Err(wgpu::PollError::Timeout) => return Err(GpuError::Timeout(timeout)),
-                Err(e) => return Err(GpuError::Device(e.to_string())),
-            }
             while mapped.iter().any(|m| m.load(Ordering::SeqCst) == 0) {
                 if waiting.elapsed() > timeout {
                     return Err(GpuError::Timeout(timeout));
@@ -434,7 +461,6 @@ impl Kernel {
                 }
                 None => trace_time += wall,
             }
-            progress(band + 1, n_bands);
         }
         Ok(RenderOutput {
             image,
