@@ -221,7 +221,7 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
             let byte = vec3<u32>(255u);
             let t_l = slab(o + vec3<f32>(q & byte) * step, o + vec3<f32>((q >> vec3<u32>(8u)) & byte) * step, ray.origin, inv, flat, best.t);
             let t_r = slab(o + vec3<f32>((q >> vec3<u32>(16u)) & byte) * step, o + vec3<f32>(q >> vec3<u32>(24u)) * step, ray.origin, inv, flat, best.t);
-            // The children's links (twin: child_links in src/encode/bvh.rs).
+            // The children's links (twin: child_links in src/bvh.rs).
             let count_l = (flags >> BVH_COUNT_L_SHIFT) & 7u;
             let count_r = (flags >> BVH_COUNT_R_SHIFT) & 7u;
             let left_leaf = (flags & BVH_LEFT_LEAF) != 0u;

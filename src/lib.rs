@@ -8,7 +8,7 @@
 //! - `shader`: WGSL sources and preprocessor; `gpu/`: everything wgpu; `cpu/`: the f64 twin of shaders/, file by file.
 //! - `renderer`: the one render path (GPU or CPU) with its pipeline cache; `output`: what a render returns.
 //! - `image_io`, `srgb`, `compare`: images in and out; `watch`: hot reload. A new material parameter: scene/schema +
-//!   parse, `Material::defaults`, encode/types + common.wgsl, shade.wgsl and its twin cpu/shade.rs.
+//!   parse, `Material::defaults`, encode/types + encode/mod.rs + common.wgsl, shade.wgsl and its twin cpu/shade.rs.
 
 pub mod bvh;
 pub mod compare;
@@ -45,6 +45,9 @@ pub enum Error {
     Compare(#[from] compare::SizeMismatch),
     #[error(transparent)]
     Limit(#[from] limits::LimitError),
+    /// Watching files failed (not the GPU).
+    #[error("watching files: {0}")]
+    Watch(String),
 }
 
 impl Error {
@@ -62,6 +65,7 @@ impl Error {
                     | image_io::OutputError::Refused { .. }
             ),
             Error::Compare(_) | Error::Limit(_) => true,
+            Error::Watch(_) => false,
         }
     }
 }

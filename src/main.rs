@@ -55,7 +55,7 @@ struct BenchArgs {
     /// Moved: `cargo xtask bench --pov-dir DIR`.
     #[arg(long, hide = true)]
     pov_dir: Option<PathBuf>,
-    /// Moved: `cargo xtask bench` (gpurt bench never runs POV-Ray).
+    /// Accepted for old scripts: gpurt bench never runs POV-Ray (`cargo xtask bench` does).
     #[arg(long, hide = true)]
     no_povray: bool,
 }
@@ -368,7 +368,20 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     let aovs = save_outputs(&out.image, out.aov.as_deref(), &output, &args.aov)?;
     let total = start.elapsed();
     let settings = opts.overrides.applied(&scene.render);
-    if !args.quiet {
+    if !args.quiet && args.cpu {
+        report_aovs(&aovs, args.quiet);
+        eprintln!(
+            "wrote {} ({}x{}, {} spp, depth {}) in {:.0} ms with the f64 CPU reference: {} rays, {} cut at the depth cap",
+            output.display(),
+            settings.width,
+            settings.height,
+            settings.samples,
+            settings.max_depth,
+            total.as_secs_f64() * 1e3,
+            s.n_rays,
+            s.n_depth_cap
+        );
+    } else if !args.quiet {
         if let Some(b) = &out.bvh {
             eprintln!(
                 "BVH: {} nodes over {} primitives ({:.1} MiB), built in {:.0} ms",
@@ -400,6 +413,8 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     if args.stats_json {
         let json = serde_json::json!({
             "total_s": total.as_secs_f64(),
+            "prepare_s": out.prepare_time.as_secs_f64(),
+            "device_s": out.device_time.as_secs_f64(),
             "compile_s": out.compile_time.as_secs_f64(),
             "render_s": out.total_time.as_secs_f64(),
             "trace_s": out.trace_time.as_secs_f64(),
@@ -425,8 +440,10 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
         (args.watch, "--watch", "watch-latency"),
         (args.meshes, "--meshes", "meshes"),
         (args.sweep, "--sweep", "sweep"),
-        (args.pov_dir.is_some() || args.no_povray, "--pov-dir/--no-povray", "bench"),
+        (args.pov_dir.is_some(), "--pov-dir", "bench"),
     ];
+    // `--no-povray` is accepted and changes nothing: gpurt bench never runs POV-Ray.
+    let _ = args.no_povray;
     if let Some((_, flag, task)) = moved.iter().find(|m| m.0) {
         eprintln!("error: `gpurt bench {flag}` moved out of the binary: run `cargo xtask {task}` in a gpurt source checkout");
         std::process::exit(2);

@@ -38,7 +38,8 @@ impl RenderStats {
 pub struct BvhSummary {
     pub n_nodes: usize,
     pub n_prims: usize,
-    /// Bytes the kernel reads (packed nodes and primitive list; the CPU's tree is larger).
+    /// Bytes of the tree the renderer walks (the GPU's packed nodes and primitive list, or the
+    /// CPU reference's exact tree).
     pub bytes: usize,
     pub build_time: Duration,
 }
@@ -51,8 +52,12 @@ pub struct RenderOutput {
     /// Time inside the tracing passes (GPU timestamps), or wall time around dispatch and wait.
     pub trace_time: Duration,
     pub trace_timer: &'static str,
-    /// The whole render call: preparation, pipeline, uploads, every band, readback.
+    /// The render proper: uploads, every band, readback (on the CPU: every row).
     pub total_time: Duration,
+    /// Checks, f64 preparation (BVH build included) and f32 packing, before `total_time`.
+    pub prepare_time: Duration,
+    /// Opening the device, when this render did (the first on a renderer).
+    pub device_time: Duration,
     /// Pipeline creation for this render (zero when the variant was cached).
     pub compile_time: Duration,
     pub n_bands: u32,

@@ -21,7 +21,15 @@ struct Gpu {
     /// Opened at the first render, so shader and scene errors come before any device work.
     ctx: OnceLock<GpuContext>,
     shaders: ShaderSource,
-    kernels: Mutex<Vec<(VariantKey, Arc<Kernel>)>>,
+    cache: Mutex<Cache>,
+}
+
+/// Compiled variants, most recently used last, and how many shader reloads replaced them (a
+/// kernel compiled from older shaders is not inserted).
+#[derive(Default)]
+struct Cache {
+    kernels: Vec<(VariantKey, Arc<Kernel>)>,
+    generation: u64,
 }
 
 enum Engine {
@@ -40,14 +48,7 @@ pub type Progress<'a> = &'a mut dyn FnMut(u32, u32);
 impl Renderer {
     /// The GPU path, on the adapter `GpuContext::new` picks, opened at the first render.
     pub fn gpu(shaders: ShaderSource) -> Renderer {
-        Renderer { engine: Engine::Gpu(Box::new(Gpu { ctx: OnceLock::new(), shaders, kernels: Mutex::new(Vec::new()) })) }
-    }
-
-    /// The GPU path on a device that is already open.
-    pub fn with_context(ctx: GpuContext, shaders: ShaderSource) -> Renderer {
-        let cell = OnceLock::new();
-        let _ = cell.set(ctx);
-        Renderer { engine: Engine::Gpu(Box::new(Gpu { ctx: cell, shaders, kernels: Mutex::new(Vec::new()) })) }
+        Renderer { engine: Engine::Gpu(Box::new(Gpu { ctx: OnceLock::new(), shaders, cache: Mutex::default() })) }
     }
 
     /// The f64 CPU reference (no GPU or driver needed).
@@ -56,10 +57,10 @@ impl Renderer {
     }
 
     /// Opens the device now (a no-op on the CPU path or when open); returns it.
-    pub fn open(&self) -> Result<Option<&GpuContext>, GpuError> {
+    pub fn open(&self) -> Result<Option<&GpuContext>, Error> {
         match &self.engine {
             Engine::Cpu(_) => Ok(None),
-            Engine::Gpu(gpu) => gpu.context().map(Some),
+            Engine::Gpu(gpu) => Ok(gpu.context().map(Some)?),
         }
     }
 
@@ -79,35 +80,39 @@ impl Renderer {
         }
     }
 
-    /// Forgets every compiled variant, so the next render reads the shaders again (hot reload).
-    pub fn reload_shaders(&self) {
-        if let Engine::Gpu(gpu) = &self.engine {
-            if let Ok(mut k) = gpu.kernels.lock() {
-                k.clear();
-            }
-        }
+    /// Hot reload: compiles the variant `scene` needs from the shaders as they are now. Only if
+    /// that succeeds are the cached variants (compiled from the old shaders) replaced by it; on an
+    /// error they stay, so the last good pipeline keeps rendering edits of the scene.
+    pub fn reload_shaders(&self, scene: &Scene, opts: &RenderOptions) -> Result<(), Error> {
+        let Engine::Gpu(gpu) = &self.engine else { return Ok(()) };
+        let enc = encode(&prepare(scene, opts)?);
+        let (key, kernel) = gpu.compile(&enc)?;
+        let mut cache = gpu.lock();
+        cache.generation += 1;
+        cache.kernels = vec![(key, kernel)];
+        Ok(())
     }
 
-    /// Renders `scene` with `opts`: checks every limit, prepares it once in f64, then traces it on
-    /// the GPU (compiling the variant unless cached) or with the CPU reference.
+    /// Renders `scene` with `opts`: checks the scene against the render limits, prepares it once
+    /// in f64, then traces it on the GPU (compiling the variant unless cached; the adapter's own
+    /// limits are checked there) or with the CPU reference.
     pub fn render(&self, scene: &Scene, opts: &RenderOptions, progress: Progress) -> Result<RenderOutput, Error> {
         let start = Instant::now();
         let prep = prepare(scene, opts)?;
-        let mut out = match &self.engine {
+        match &self.engine {
             Engine::Cpu(offsets) => {
                 let mut out = crate::cpu::render(&prep, *offsets);
+                out.prepare_time = start.elapsed() - out.total_time;
                 out.bvh = prep.bvh.as_ref().map(|b| BvhSummary {
                     n_nodes: b.nodes.len(),
                     n_prims: b.prims.len(),
                     bytes: std::mem::size_of_val(b.nodes.as_slice()) + std::mem::size_of_val(b.prims.as_slice()),
                     build_time: prep.bvh_build_time,
                 });
-                out
+                Ok(out)
             }
-            Engine::Gpu(gpu) => gpu.render(&prep, progress)?,
-        };
-        out.total_time = start.elapsed();
-        Ok(out)
+            Engine::Gpu(gpu) => gpu.render(&prep, start, progress),
+        }
     }
 }
 
@@ -121,47 +126,60 @@ impl Gpu {
         Ok(self.ctx.get_or_init(|| opened))
     }
 
-    fn cached(&self, key: &VariantKey) -> Option<Arc<Kernel>> {
-        let mut kernels = self.kernels.lock().ok()?;
-        let i = kernels.iter().position(|(k, _)| k == key)?;
-        let entry = kernels.remove(i);
-        let kernel = entry.1.clone();
-        kernels.push(entry);
-        Some(kernel)
+    /// The cache, also after a panic elsewhere poisoned its lock (the list stays consistent).
+    fn lock(&self) -> std::sync::MutexGuard<'_, Cache> {
+        self.cache.lock().unwrap_or_else(|e| e.into_inner())
     }
 
-    fn insert(&self, key: VariantKey, kernel: Arc<Kernel>) {
-        if let Ok(mut kernels) = self.kernels.lock() {
-            if kernels.len() >= CACHED_KERNELS {
-                kernels.remove(0);
-            }
-            kernels.push((key, kernel));
-        }
+    fn key(enc: &Encoded) -> VariantKey {
+        (enc.features, enc.overrides().into_iter().map(|(n, v)| (n, v.to_bits())).collect())
     }
 
-    /// The compiled variant for `enc`, compiling it (after validating the WGSL, before opening
-    /// the device) when it is not cached; and the time compiling took.
-    fn kernel(&self, enc: &Encoded) -> Result<(Arc<Kernel>, Duration), Error> {
-        let key: VariantKey = (enc.features, enc.overrides().into_iter().map(|(n, v)| (n, v.to_bits())).collect());
-        if let Some(k) = self.cached(&key) {
-            return Ok((k, Duration::ZERO));
-        }
+    /// Validates the variant `enc` needs (before any device is opened: shader errors are input
+    /// errors) and compiles it.
+    fn compile(&self, enc: &Encoded) -> Result<(VariantKey, Arc<Kernel>), Error> {
         let expanded = expand(&self.shaders, KERNEL, &enc.features.defines())?;
         let (_, bindings) = validate_with_bindings(&expanded)?;
         let ctx = self.context()?;
         crate::gpu::check_size(ctx, enc.width, enc.height)?;
-        let kernel = Arc::new(Kernel::new(ctx, &expanded, &bindings, enc)?);
+        Ok((Self::key(enc), Arc::new(Kernel::new(ctx, &expanded, &bindings, enc)?)))
+    }
+
+    /// The compiled variant for `enc`, compiled now unless cached; and the time compiling took.
+    fn kernel(&self, enc: &Encoded) -> Result<(Arc<Kernel>, Duration), Error> {
+        let key = Self::key(enc);
+        let generation = {
+            let mut cache = self.lock();
+            if let Some(i) = cache.kernels.iter().position(|(k, _)| *k == key) {
+                let entry = cache.kernels.remove(i);
+                let kernel = entry.1.clone();
+                cache.kernels.push(entry);
+                return Ok((kernel, Duration::ZERO));
+            }
+            cache.generation
+        };
+        // Compiled without the lock held, so threads compiling other variants run in parallel.
+        let (key, kernel) = self.compile(enc)?;
         let time = kernel.compile_time;
-        self.insert(key, kernel.clone());
+        let mut cache = self.lock();
+        if cache.generation == generation && !cache.kernels.iter().any(|(k, _)| *k == key) {
+            if cache.kernels.len() >= CACHED_KERNELS {
+                cache.kernels.remove(0);
+            }
+            cache.kernels.push((key, kernel.clone()));
+        }
         Ok((kernel, time))
     }
 
-    fn render(&self, prep: &Prepared, progress: Progress) -> Result<RenderOutput, Error> {
+    fn render(&self, prep: &Prepared, start: Instant, progress: Progress) -> Result<RenderOutput, Error> {
         let enc = encode(prep);
+        let prepare_time = start.elapsed();
+        let opened = self.ctx.get().is_some();
         let (kernel, compile_time) = self.kernel(&enc)?;
+        let device_time = if opened { Duration::ZERO } else { start.elapsed() - prepare_time - compile_time };
         let ctx = self.context()?;
         let mut out = kernel.render(ctx, &enc, progress)?;
-        out.compile_time = compile_time;
+        (out.prepare_time, out.device_time, out.compile_time) = (prepare_time, device_time, compile_time);
         out.bvh = prep.bvh.as_ref().map(|_| BvhSummary {
             n_nodes: enc.bvh_nodes.len(),
             n_prims: enc.bvh_prims.len(),

@@ -80,10 +80,14 @@ impl Session<'_> {
         }
         let reload = start.elapsed();
         let Some(scene) = &self.scene else { return Ok(String::new()) };
-        if shader_changed {
-            self.renderer.reload_shaders();
+        let opts = RenderOptions::default();
+        let mut pipeline = Duration::ZERO;
+        if shader_changed && changed.is_some() {
+            let start = Instant::now();
+            self.renderer.reload_shaders(scene, &opts)?;
+            pipeline = start.elapsed();
         }
-        let out = self.renderer.render(scene, &RenderOptions::default(), &mut |_, _| {})?;
+        let out = self.renderer.render(scene, &opts, &mut |_, _| {})?;
         image_io::save(&out.image, &self.opts.output)?;
         let what = match changed {
             None => "initial".to_string(),
@@ -100,7 +104,7 @@ impl Session<'_> {
             "rendered {} ({what}): reload {}, pipeline {}, render {}, total {}{warn}",
             self.opts.output.display(),
             ms(reload),
-            ms(out.compile_time),
+            ms(pipeline + out.compile_time),
             ms(out.total_time),
             ms(start.elapsed())
         ))
@@ -133,9 +137,7 @@ impl Session<'_> {
 /// Returns whether an image was written.
 pub fn run(renderer: &Renderer, opts: WatchOptions, tx: Sender<Message>, rx: Receiver<Message>) -> Result<bool, Error> {
     let shader_dir = match renderer.shaders() {
-        Some(ShaderSource::Dir(d)) => {
-            Some(d.canonicalize().map_err(|e| crate::gpu::GpuError::Device(format!("{}: {e}", d.display())))?)
-        }
+        Some(ShaderSource::Dir(d)) => Some(d.canonicalize().map_err(|e| Error::Watch(format!("{}: {e}", d.display())))?),
         _ => None,
     };
     let scene_path = absolute(&opts.scene);
@@ -149,7 +151,7 @@ pub fn run(renderer: &Renderer, opts: WatchOptions, tx: Sender<Message>, rx: Rec
         };
         let _ = events.send(msg);
     })
-    .map_err(|e| crate::gpu::GpuError::Device(format!("cannot watch files: {e}")))?;
+    .map_err(|e| Error::Watch(format!("cannot watch files: {e}")))?;
 
     let mut watched: Vec<PathBuf> = Vec::new();
     let mut watch_all = |session: &Session, watched: &mut Vec<PathBuf>, afresh: bool| {
@@ -203,7 +205,7 @@ pub fn run(renderer: &Renderer, opts: WatchOptions, tx: Sender<Message>, rx: Rec
                 || s.shader_dir.as_ref().is_some_and(|d| p.starts_with(d) && p.extension().is_some_and(|e| e == "wgsl"))
         };
         while batch.is_empty() {
-            let mut msgs = vec![rx.recv().map_err(|_| crate::gpu::GpuError::Device("watch channel closed".into()))?];
+            let mut msgs = vec![rx.recv().map_err(|_| Error::Watch("the event channel closed".into()))?];
             msgs.extend(rx.try_iter());
             for msg in msgs {
                 match msg {

@@ -64,7 +64,7 @@ fn cut_weight_bounds_the_truncation() {
     let mut scene = scene_file("hard/hall_of_mirrors.toml");
     scene.render.max_depth = 2;
     let (capped, aov) = gpu_with_aov(&scene);
-    scene.render.max_depth = 10;
+    scene.render.max_depth = gpurt::scene::MAX_DEPTH;
     let (deep, _) = gpu_with_aov(&scene);
     // A cut ray returns the background instead of what it would have brought back; radiance in
     // this scene stays below 2, so each pixel moves by at most 2 × its cut weight.

@@ -82,10 +82,10 @@ fn a_light_below_the_floor_adds_nothing() {
 fn hall_of_mirrors_truncation_shrinks_with_the_depth_cap() {
     let Some(ctx) = gpu() else { return };
     let mut scene = scene_file("hard/hall_of_mirrors.toml");
-    scene.render.max_depth = 10;
+    scene.render.max_depth = gpurt::scene::MAX_DEPTH;
     let deep = render(ctx, &scene);
     let mut errors = Vec::new();
-    for cap in 1..=10 {
+    for cap in 1..=gpurt::scene::MAX_DEPTH {
         scene.render.max_depth = cap;
         let out = render(ctx, &scene);
         let mean: f64 = out

@@ -113,6 +113,14 @@ fn watch_rerenders_survives_errors_and_exits_cleanly() {
     assert!(err.contains(&format!("shade.wgsl:{bad_line}:")), "{err}");
     assert_eq!(std::fs::read(&out).unwrap(), brighter, "a broken shader must not touch the image");
 
+    // While the shader is broken, scene edits render with the last good pipeline.
+    replace_in(&scene, "radius = 1", "radius = 0.9");
+    w.expect(true, "scene.toml changed");
+    assert_ne!(std::fs::read(&out).unwrap(), brighter, "the scene edit must render");
+    replace_in(&scene, "radius = 0.9", "radius = 1");
+    w.expect(true, "scene.toml changed");
+    assert_eq!(std::fs::read(&out).unwrap(), brighter);
+
     // Fixing it resumes rendering (back to the unmodified shader: the first image again).
     replace_in(&shade, "var c = 3.0 * * mat.ka * base * params.ambient;", AMBIENT);
     w.expect(true, "shade.wgsl changed");

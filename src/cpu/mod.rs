@@ -65,11 +65,18 @@ mod tests {
             .collect()
     }
 
-    /// Every name a `/// Twin of `a`, `b` and `c` ...` comment of a Rust file gives.
+    /// Every name a `/// Twin of `a`, `b` and `c` ...` comment of a Rust file gives; the comment
+    /// must document a function.
     fn twins(text: &str) -> BTreeSet<String> {
+        let lines: Vec<&str> = text.lines().map(str::trim_start).collect();
         let mut names = BTreeSet::new();
-        for line in text.lines() {
-            let Some(rest) = line.trim_start().strip_prefix("/// Twin of ") else { continue };
+        for (i, line) in lines.iter().enumerate() {
+            let Some(rest) = line.strip_prefix("/// Twin of ") else { continue };
+            let item = lines[i + 1..].iter().find(|l| !l.starts_with("///") && !l.starts_with("#["));
+            assert!(
+                item.is_some_and(|l| l.starts_with("fn ") || l.contains(" fn ")),
+                "`{line}` documents no function (next item: {item:?})"
+            );
             let named = rest.split(['(', ':', '.']).next().unwrap_or_default();
             names.extend(named.split('`').skip(1).step_by(2).map(str::to_string));
         }

@@ -254,6 +254,8 @@ pub fn render(prep: &Prepared, offsets: Offsets) -> RenderOutput {
         trace_time: time,
         trace_timer: "wall clock",
         total_time: time,
+        prepare_time: Duration::ZERO,
+        device_time: Duration::ZERO,
         compile_time: Duration::ZERO,
         n_bands: 1,
         bvh: None,

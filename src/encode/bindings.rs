@@ -55,13 +55,6 @@ pub fn find(name: &str) -> Option<&'static Binding> {
     BINDINGS.iter().find(|b| b.name == name)
 }
 
-/// A binding a kernel variant uses: its table entry and the number the WGSL gives it.
-#[derive(Debug, Clone, Copy)]
-pub struct Bound {
-    pub binding: &'static Binding,
-    pub number: u32,
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -468,6 +468,8 @@ impl Kernel {
             trace_time,
             trace_timer: if timer.is_some() { "GPU timestamps" } else { "wall clock" },
             total_time: start.elapsed(),
+            prepare_time: Duration::ZERO,
+            device_time: Duration::ZERO,
             compile_time: Duration::ZERO,
             n_bands,
             aov,
