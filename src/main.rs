@@ -525,7 +525,7 @@ fn watch(args: WatchArgs) -> anyhow::Result<()> {
         );
     }
     let renderer = Renderer::gpu(shaders);
-    let ctx = renderer.open().map_err(gpurt::Error::from)?;
+    let ctx = renderer.open()?;
     let (tx, rx) = std::sync::mpsc::channel();
     let quit = tx.clone();
     ctrlc::set_handler(move || {
