@@ -173,7 +173,10 @@ struct TextureInfo {
     _pad0: u32,
 }
 
-@group(0) @binding(0) var<uniform> params: Params;
+// A read-only storage buffer, not a uniform: lavapipe inlines uniform values that steer control
+// flow into a new shader variant per distinct value (a compile, or a disk-cache load, per band
+// and per sample pass); storage is never inlined.
+@group(0) @binding(0) var<storage, read> params: Params;
 @group(0) @binding(1) var<storage, read_write> status: Status;
 // rgb: radiance summed over samples; alpha: the bits of the u32 count of rays traced for the pixel.
 @group(0) @binding(2) var<storage, read_write> framebuffer: array<vec4<f32>>;

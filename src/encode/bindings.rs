@@ -33,7 +33,7 @@ const fn binding(name: &'static str, feature: Option<&'static str>, element: &'s
 
 /// Every binding of the kernel.
 pub const BINDINGS: &[Binding] = &[
-    Binding { access: Access::Uniform, scene: false, ..binding("params", None, "Params", size_of::<Params>()) },
+    binding("params", None, "Params", size_of::<Params>()).per_render(),
     Binding { access: Access::ReadWrite, scene: false, ..binding("status", None, "Status", size_of::<Status>()) },
     Binding { access: Access::ReadWrite, scene: false, ..binding("framebuffer", None, "vec4<f32>", 16) },
     Binding { access: Access::ReadWrite, scene: false, ..binding("aov", Some("HAS_AOV"), "vec4<f32>", 16) },
@@ -49,6 +49,13 @@ pub const BINDINGS: &[Binding] = &[
     binding("texture_infos", Some("HAS_TEXTURES"), "TextureInfo", size_of::<TextureInfo>()),
     binding("texels", Some("HAS_TEXTURES"), "vec2<u32>", 8),
 ];
+
+impl Binding {
+    /// A buffer the dispatch makes per render, not from the scene.
+    const fn per_render(self) -> Binding {
+        Binding { scene: false, ..self }
+    }
+}
 
 /// The table's entry for the WGSL variable `name`.
 pub fn find(name: &str) -> Option<&'static Binding> {

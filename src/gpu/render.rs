@@ -208,7 +208,7 @@ impl Kernel {
         let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("warm-up params"),
             contents: bytemuck::bytes_of(&params),
-            usage: U::UNIFORM,
+            usage: U::STORAGE,
         });
         let status = zeroed("warm-up status", size_of::<Status>() as u64, U::STORAGE);
         let frame = zeroed("warm-up framebuffer", 256, U::STORAGE);
@@ -241,7 +241,11 @@ impl Kernel {
         match device.poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: Some(timeout) }) {
             Ok(_) => ctx.take_error(),
             Err(wgpu::PollError::Timeout) => Err(GpuError::Timeout(timeout)),
-            Err(e) => Err(GpuError::Device(e.to_string())),
+            Err(e) => {
+                // A submission the device rejected has its reason in the error log.
+                ctx.take_error()?;
+                Err(GpuError::Device(e.to_string()))
+            }
         }
     }
 
@@ -284,7 +288,7 @@ impl Kernel {
         };
         use wgpu::BufferUsages as U;
         let band_bytes = rows as u64 * width as u64 * PIXEL_BYTES;
-        let params_buf = plain("params", size_of::<Params>() as u64, U::UNIFORM | U::COPY_DST);
+        let params_buf = plain("params", size_of::<Params>() as u64, U::STORAGE | U::COPY_DST);
         let status_buf = plain("status", size_of::<Status>() as u64, U::STORAGE | U::COPY_SRC | U::COPY_DST);
         let frame_buf = plain("framebuffer", band_bytes, U::STORAGE | U::COPY_SRC);
         let frame_read = plain("framebuffer readback", band_bytes, U::MAP_READ | U::COPY_DST);
@@ -377,11 +381,16 @@ impl Kernel {
                 submissions.push(ctx.queue.submit([encoder.finish()]));
             }
             let timeout = gpu_timeout();
+            // A submission the device rejected has its reason in the error log: report that.
+            ctx.take_error()?;
             for index in submissions {
                 match device.poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: Some(timeout) }) {
                     Ok(_) => {}
                     Err(wgpu::PollError::Timeout) => return Err(GpuError::Timeout(timeout)),
-                    Err(e) => return Err(GpuError::Device(e.to_string())),
+                    Err(e) => {
+                        ctx.take_error()?;
+                        return Err(GpuError::Device(e.to_string()));
+                    }
                 }
                 done += 1;
                 progress(done, total);
