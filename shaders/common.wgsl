@@ -30,16 +30,26 @@ const PI: f32 = 3.14159265358979;
 // 2^-18, sixteen times the few f32 roundings (2^-22 relative each) that place a hit point.
 const OFFSET_ERR: f32 = 3.814697265625e-6;
 
-// Scene specialisation: the host sets these per scene and render settings, so loops over
-// primitives and lights have constant trip counts and unused features fold away.
+// Specialisation, decided by measurement (BENCHMARKS.md, "Pipeline constants or uniforms"):
+// without a BVH the primitive loops run over constant counts (unrolled and folded: 10-46% of the
+// trace), so the counts are pipeline constants; through a BVH they only split primitive indices,
+// so they are read from `params` and one more primitive does not recompile the kernel. The
+// light count stays a constant; the render settings are always read from `params` (free), so
+// changing samples, depth or cut-off never recompiles.
+#ifdef HAS_BVH
+var<private> n_spheres: u32;
+var<private> n_polygons: u32;
+var<private> n_triangles: u32;
+#else
 override n_spheres: u32 = 0u;
 override n_polygons: u32 = 0u;
-override n_lights: u32 = 0u;
 override n_triangles: u32 = 0u;
-override max_depth: u32 = 10u;
-override cutoff: f32 = 0.0;
-override n_samples: u32 = 1u;
-override n_strata: u32 = 1u;
+#endif
+override n_lights: u32 = 0u;
+var<private> max_depth: u32;
+var<private> cutoff: f32;
+var<private> n_samples: u32;
+var<private> n_strata: u32;
 
 struct Params {
     p00: vec3<f32>,
@@ -55,7 +65,15 @@ struct Params {
     // The sample this dispatch traces: one dispatch per sample keeps each invocation's work to
     // one ray tree (lavapipe caps the loop iterations of an invocation at 65535).
     sample_ix: u32,
+    n_spheres: u32,
+    n_polygons: u32,
+    n_triangles: u32,
+    max_depth: u32,
+    cutoff: f32,
+    n_samples: u32,
+    n_strata: u32,
     _pad0: u32,
+    _pad1: u32,
 }
 
 struct Status {

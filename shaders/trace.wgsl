@@ -188,6 +188,15 @@ fn is_finite3(c: vec3<f32>) -> bool {
 
 @compute @workgroup_size(8, 8)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+#ifdef HAS_BVH
+    n_spheres = params.n_spheres;
+    n_polygons = params.n_polygons;
+    n_triangles = params.n_triangles;
+#endif
+    max_depth = params.max_depth;
+    cutoff = params.cutoff;
+    n_samples = params.n_samples;
+    n_strata = params.n_strata;
     let x = gid.x;
     let y = params.band_y0 + gid.y;
     // No workgroup barrier anywhere: lavapipe runs barrier-free workgroups without coroutines

@@ -34,18 +34,18 @@ pub struct Encoded {
 }
 
 impl Encoded {
-    /// Pipeline-overridable constants of shaders/common.wgsl.
+    /// Pipeline-overridable constants of shaders/common.wgsl: the light count, and the primitive
+    /// counts where no BVH is traced (see the measurement there).
     pub fn overrides(&self) -> Vec<(&'static str, f64)> {
-        vec![
-            ("n_spheres", self.spheres.len() as f64),
-            ("n_polygons", self.polygons.len() as f64),
-            ("n_lights", self.lights.len() as f64),
-            ("n_triangles", self.triangles.len() as f64),
-            ("max_depth", self.max_depth as f64),
-            ("cutoff", self.cutoff as f64),
-            ("n_samples", self.samples as f64),
-            ("n_strata", self.n_strata as f64),
-        ]
+        let mut constants = vec![("n_lights", self.lights.len() as f64)];
+        if !self.features.bvh {
+            constants.extend([
+                ("n_spheres", self.spheres.len() as f64),
+                ("n_polygons", self.polygons.len() as f64),
+                ("n_triangles", self.triangles.len() as f64),
+            ]);
+        }
+        constants
     }
 
     /// The contents of the scene buffer bound as `name` (see `bindings::BINDINGS`).
@@ -210,7 +210,15 @@ pub fn encode(prep: &Prepared) -> Encoded {
             band_height: r.height,
             inv_samples: 1.0 / r.samples as f32,
             sample_ix: 0,
+            n_spheres: spheres.len() as u32,
+            n_polygons: polygons.len() as u32,
+            n_triangles: triangles.len() as u32,
+            max_depth: r.max_depth,
+            cutoff: r.cutoff as f32,
+            n_samples: r.samples,
+            n_strata: prep.n_strata,
             _pad0: 0,
+            _pad1: 0,
         },
         materials: if features.objects { materials } else { Vec::new() },
         lights: if features.lights { lights } else { Vec::new() },

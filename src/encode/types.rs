@@ -39,7 +39,15 @@ pub struct Params {
     pub band_height: u32,
     pub inv_samples: f32,
     pub sample_ix: u32,
+    pub n_spheres: u32,
+    pub n_polygons: u32,
+    pub n_triangles: u32,
+    pub max_depth: u32,
+    pub cutoff: f32,
+    pub n_samples: u32,
+    pub n_strata: u32,
     pub _pad0: u32,
+    pub _pad1: u32,
 }
 
 #[repr(C)]
@@ -196,7 +204,28 @@ mod tests {
         check!(
             m,
             l,
-            Params { p00, width, du, height, dv, band_y0, background, ambient, band_height, inv_samples, sample_ix, _pad0 }
+            Params {
+                p00,
+                width,
+                du,
+                height,
+                dv,
+                band_y0,
+                background,
+                ambient,
+                band_height,
+                inv_samples,
+                sample_ix,
+                n_spheres,
+                n_polygons,
+                n_triangles,
+                max_depth,
+                cutoff,
+                n_samples,
+                n_strata,
+                _pad0,
+                _pad1
+            }
         );
         check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_cutoff, n_bvh_overflow, n_weight_range });
         check!(m, l, Material { color, kind, ka, kd, ks, shininess, reflect, ior, texture_ix, _pad0 });
