@@ -217,6 +217,10 @@ struct TextureInfo {
 // by the depth cap and the cut-off — an upper bound on the truncation, in units of radiance).
 @group(0) @binding(15) var<storage, read_write> aov: array<vec4<f32>>;
 #endif
+#ifdef HAS_PIXEL_LIST
+// The pixels an adaptive pass traces (y · width + x), in the order the framebuffer holds them.
+@group(0) @binding(16) var<storage, read> pixel_list: array<u32>;
+#endif
 #ifdef HAS_TRIANGLES
 @group(0) @binding(11) var<storage, read> triangles: array<Triangle>;
 @group(0) @binding(12) var<storage, read> tri_shades: array<TriShade>;

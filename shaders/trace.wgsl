@@ -187,7 +187,11 @@ fn is_finite3(c: vec3<f32>) -> bool {
 
 
 @compute @workgroup_size(8, 8)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn main(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(local_invocation_index) lix: u32,
+) {
 #ifdef HAS_BVH
     n_spheres = params.n_spheres;
     n_polygons = params.n_polygons;
@@ -197,18 +201,30 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     cutoff = params.cutoff;
     n_samples = params.n_samples;
     n_strata = params.n_strata;
+#ifdef HAS_PIXEL_LIST
+    // A list of pixels (adaptive sampling): one workgroup per 64 entries, in list order; the band
+    // is `band_height` entries and the framebuffer holds them in the same order.
+    let slot = wid.x * 64u + lix;
+    let listed = pixel_list[min(slot, arrayLength(&pixel_list) - 1u)];
+    let x = listed % params.width;
+    let y = listed / params.width;
+    let in_band = slot < params.band_height;
+    let pixel_ix = slot;
+#else
     let x = gid.x;
     let y = params.band_y0 + gid.y;
+    let in_band = x < params.width && gid.y < params.band_height;
+    let pixel_ix = gid.y * params.width + x;
+#endif
     // No workgroup barrier anywhere: lavapipe runs barrier-free workgroups without coroutines
     // (measured ~6% faster than a workgroup-level reduction of the ray count).
-    if x < params.width && gid.y < params.band_height {
+    if in_band {
         let s = params.sample_ix;
 #ifdef HAS_AOV
         aov_hit = -1.0;
 #endif
         let off = sample_offset(x, y, s);
         let dir = normalize(params.p00 + (f32(x) + off.x) * params.du + (f32(y) + off.y) * params.dv);
-        let pixel_ix = gid.y * params.width + x;
         var color = trace_path(Ray(vec3<f32>(0.0), dir, NO_PRIM, false)) * params.inv_samples;
         // The pixel's ray count rides in alpha (u32 bits, summed by the host in u64): no shared
         // 32-bit counter to overflow on big renders, and no atomic per invocation.

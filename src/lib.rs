@@ -10,6 +10,7 @@
 //! - `image_io`, `srgb`, `compare`: images in and out; `watch`: hot reload. A new material parameter: scene/schema +
 //!   parse, `Material::defaults`, encode/types + encode/mod.rs + common.wgsl, shade.wgsl and its twin cpu/shade.rs.
 
+pub mod adaptive;
 pub mod bvh;
 pub mod compare;
 pub mod cpu;

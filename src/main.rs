@@ -92,6 +92,32 @@ pub struct Settings {
     /// Default: the scene's, else 1/255 (POV-Ray's adc_bailout); 0 traces every ray.
     #[arg(long, value_parser = parse_cutoff)]
     cutoff: Option<f64>,
+    /// Anti-aliasing: `uniform` (--spp samples at every pixel) or `adaptive` (one sample at each
+    /// pixel centre, then --spp-max where a neighbour differs by more than --aa-threshold).
+    /// Default: the scene's (`samples = "adaptive"`), else uniform.
+    #[arg(long, value_enum)]
+    aa: Option<AaArg>,
+    /// Adaptive: the largest channel difference (sRGB, 0..1) between neighbouring pixels that
+    /// sends both to refinement (default 0.1).
+    #[arg(long, value_parser = parse_unit)]
+    aa_threshold: Option<f64>,
+    /// Adaptive: samples of a refined pixel (default 16).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    spp_max: Option<u32>,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum AaArg {
+    Uniform,
+    Adaptive,
+}
+
+fn parse_unit(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
+        Ok(v) => Err(format!("must be in [0, 1], got {v}")),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 impl Settings {
@@ -102,6 +128,9 @@ impl Settings {
             samples: self.spp,
             max_depth: self.max_depth,
             cutoff: self.cutoff,
+            adaptive: self.aa.map(|a| matches!(a, AaArg::Adaptive)),
+            aa_threshold: self.aa_threshold,
+            spp_max: self.spp_max,
         }
     }
 }
@@ -371,11 +400,11 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     if !args.quiet && args.cpu {
         report_aovs(&aovs, args.quiet);
         eprintln!(
-            "wrote {} ({}x{}, {} spp, depth {}) in {:.0} ms with the f64 CPU reference: {} rays, {} cut at the depth cap",
+            "wrote {} ({}x{}, {}, depth {}) in {:.0} ms with the f64 CPU reference: {} rays, {} cut at the depth cap",
             output.display(),
             settings.width,
             settings.height,
-            settings.samples,
+            sampling(&settings, out.n_refined),
             settings.max_depth,
             total.as_secs_f64() * 1e3,
             s.n_rays,
@@ -395,12 +424,12 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         let mrays = s.n_rays as f64 / out.trace_time.as_secs_f64().max(1e-9) / 1e6;
         let cut = if settings.cutoff > 0.0 { format!(", {} below the cut-off", s.n_cutoff) } else { String::new() };
         eprintln!(
-            "wrote {} ({}x{}, {} spp, depth {}) in {:.0} ms: trace {:.1} ms ({}), {} rays ({mrays:.1} Mrays/s), \
+            "wrote {} ({}x{}, {}, depth {}) in {:.0} ms: trace {:.1} ms ({}), {} rays ({mrays:.1} Mrays/s), \
              {} cut at the depth cap{cut}, on {}",
             output.display(),
             settings.width,
             settings.height,
-            settings.samples,
+            sampling(&settings, out.n_refined),
             settings.max_depth,
             total.as_secs_f64() * 1e3,
             out.trace_time.as_secs_f64() * 1e3,
@@ -428,6 +457,7 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
             "bvh_nodes": out.bvh.map_or(0, |b| b.n_nodes),
             "bvh_overflow": s.n_bvh_overflow,
             "weight_range": s.n_weight_range,
+            "refined": out.n_refined,
             "adapter": renderer.device(),
         });
         println!("{json}");
@@ -479,6 +509,19 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
     println!("| trace, median ({}) | {:.1} |", first.trace_timer, trace * 1e3);
     println!("{} rays, {:.1} Mrays/s", first.stats.n_rays, first.stats.n_rays as f64 / trace.max(1e-9) / 1e6);
     Ok(())
+}
+
+/// "4 spp", or "adaptive: 16 spp at 3.1% of pixels".
+fn sampling(r: &gpurt::scene::RenderSettings, n_refined: u64) -> String {
+    match r.adaptive {
+        Some(a) => format!(
+            "adaptive: {} spp at {:.1}% of pixels (threshold {})",
+            a.max_samples,
+            100.0 * n_refined as f64 / (r.width as f64 * r.height as f64),
+            a.threshold
+        ),
+        None => format!("{} spp", r.samples),
+    }
 }
 
 fn report_aovs(paths: &[PathBuf], quiet: bool) {

@@ -62,4 +62,6 @@ pub struct RenderOutput {
     pub compile_time: Duration,
     pub n_bands: u32,
     pub bvh: Option<BvhSummary>,
+    /// Pixels adaptive sampling refined (0 for uniform sampling).
+    pub n_refined: u64,
 }

@@ -3,8 +3,10 @@
 use crate::cpu::Offsets;
 use crate::encode::{encode, Encoded};
 use crate::gpu::{GpuContext, GpuError, Kernel};
+use crate::image_io::Image;
 use crate::output::{BvhSummary, RenderOutput};
-use crate::prepare::{prepare, Features, Prepared, RenderOptions};
+use crate::prepare::{prepare, prepare_pass, Features, Overrides, Prepared, RenderOptions};
+use crate::scene::Adaptive;
 use crate::scene::Scene;
 use crate::shader::{expand, validate_with_bindings, ShaderSource, KERNEL};
 use crate::Error;
@@ -95,13 +97,31 @@ impl Renderer {
 
     /// Renders `scene` with `opts`: checks the scene against the render limits, prepares it once
     /// in f64, then traces it on the GPU (compiling the variant unless cached; the adapter's own
-    /// limits are checked there) or with the CPU reference.
+    /// limits are checked there) or with the CPU reference. Adaptive sampling is two passes of
+    /// one kernel variant: every pixel centre, then the refined pixels (`adaptive::refine`).
     pub fn render(&self, scene: &Scene, opts: &RenderOptions, progress: Progress) -> Result<RenderOutput, Error> {
+        match opts.overrides.applied(&scene.render).adaptive {
+            Some(a) => self.render_adaptive(scene, opts, a, progress),
+            None => self.render_pass(scene, opts, None, progress),
+        }
+    }
+
+    /// One pass: the whole image by rows, or the pixels of `list` (returned in list order).
+    fn render_pass(
+        &self,
+        scene: &Scene,
+        opts: &RenderOptions,
+        list: Option<&[u32]>,
+        progress: Progress,
+    ) -> Result<RenderOutput, Error> {
         let start = Instant::now();
-        let prep = prepare(scene, opts)?;
+        let prep = prepare_pass(scene, opts, list.is_some())?;
         match &self.engine {
             Engine::Cpu(offsets) => {
-                let mut out = crate::cpu::render(&prep, *offsets);
+                let mut out = match list {
+                    Some(l) => crate::cpu::render_list(&prep, *offsets, l),
+                    None => crate::cpu::render(&prep, *offsets),
+                };
                 out.prepare_time = start.elapsed() - out.total_time;
                 out.bvh = prep.bvh.as_ref().map(|b| BvhSummary {
                     n_nodes: b.nodes.len(),
@@ -111,8 +131,53 @@ impl Renderer {
                 });
                 Ok(out)
             }
-            Engine::Gpu(gpu) => gpu.render(&prep, start, progress),
+            Engine::Gpu(gpu) => gpu.render(&prep, list, start, progress),
         }
+    }
+
+    fn render_adaptive(
+        &self,
+        scene: &Scene,
+        opts: &RenderOptions,
+        a: Adaptive,
+        progress: Progress,
+    ) -> Result<RenderOutput, Error> {
+        let settings = opts.overrides.applied(&scene.render);
+        let (width, height) = (settings.width, settings.height);
+        let pass = |samples: u32| RenderOptions {
+            overrides: Overrides { samples: Some(samples), adaptive: Some(false), ..opts.overrides },
+            ..*opts
+        };
+        let order = crate::adaptive::tile_order(width, height);
+        let mut out = self.render_pass(scene, &pass(1), Some(&order), progress)?;
+        let mut image = Image::new(width, height);
+        for (&p, c) in order.iter().zip(&out.image.pixels) {
+            image.pixels[p as usize] = *c;
+        }
+        let refined = crate::adaptive::refine(&image, a.threshold);
+        if !refined.is_empty() && a.max_samples > 1 {
+            let second = self.render_pass(scene, &pass(a.max_samples), Some(&refined), progress)?;
+            for (&p, c) in refined.iter().zip(&second.image.pixels) {
+                image.pixels[p as usize] = *c;
+            }
+            let (s, t) = (&mut out.stats, &second.stats);
+            s.n_rays += t.n_rays;
+            s.n_depth_cap += t.n_depth_cap;
+            s.n_stack_overflow += t.n_stack_overflow;
+            s.n_cutoff += t.n_cutoff;
+            s.n_bvh_overflow += t.n_bvh_overflow;
+            s.n_weight_range += t.n_weight_range;
+            out.trace_time += second.trace_time;
+            out.total_time += second.total_time;
+            out.prepare_time += second.prepare_time;
+            out.compile_time += second.compile_time;
+            out.device_time += second.device_time;
+            out.n_bands += second.n_bands;
+        }
+        out.stats.n_nan = image.pixels.iter().filter(|p| p.iter().any(|c| !c.is_finite())).count() as u64;
+        out.n_refined = refined.len() as u64;
+        out.image = image;
+        Ok(out)
     }
 }
 
@@ -171,14 +236,14 @@ impl Gpu {
         Ok((kernel, time))
     }
 
-    fn render(&self, prep: &Prepared, start: Instant, progress: Progress) -> Result<RenderOutput, Error> {
+    fn render(&self, prep: &Prepared, list: Option<&[u32]>, start: Instant, progress: Progress) -> Result<RenderOutput, Error> {
         let enc = encode(prep);
         let prepare_time = start.elapsed();
         let opened = self.ctx.get().is_some();
         let (kernel, compile_time) = self.kernel(&enc)?;
         let device_time = if opened { Duration::ZERO } else { start.elapsed() - prepare_time - compile_time };
         let ctx = self.context()?;
-        let mut out = kernel.render(ctx, &enc, progress)?;
+        let mut out = kernel.render(ctx, &enc, list, progress)?;
         (out.prepare_time, out.device_time, out.compile_time) = (prepare_time, device_time, compile_time);
         out.bvh = prep.bvh.as_ref().map(|_| BvhSummary {
             n_nodes: enc.bvh_nodes.len(),

@@ -43,6 +43,9 @@ fn bad_flags_and_output_paths_exit_2() {
         (&["render", "s.toml", "--width", "0"][..], "--width"),
         (&["render", "s.toml", "--max-depth", "11"][..], "--max-depth"),
         (&["render", "s.toml", "--spp", "0"][..], "--spp"),
+        (&["render", "s.toml", "--aa", "adaptive", "--aa-threshold", "2"][..], "--aa-threshold"),
+        (&["render", "s.toml", "--aa", "sometimes"][..], "--aa"),
+        (&["render", "s.toml", "--aa", "adaptive", "--aov", "depth", "--cpu"][..], "adaptive sampling"),
         (&["render", "s.toml", "-o", "no/such/dir/out.png"][..], "does not exist"),
         (&["render", "s.toml", "-o", "out.bmp"][..], "unsupported output extension"),
     ] {

@@ -10,7 +10,7 @@ mod intersect;
 mod shade;
 mod trace;
 
-pub use trace::render;
+pub use trace::{render, render_list};
 
 use crate::prepare::Prepared;
 

@@ -259,5 +259,69 @@ pub fn render(prep: &Prepared, offsets: Offsets) -> RenderOutput {
         compile_time: Duration::ZERO,
         n_bands: 1,
         bvh: None,
+        n_refined: 0,
+    }
+}
+
+/// One traced list entry: its place in the list, colour and diagnostic values.
+type Entry = (usize, [f32; 3], [f32; 4]);
+
+/// The reference at the pixels of `list` (y · width + x), in list order as a one-row image: the
+/// twin of a `HAS_PIXEL_LIST` pass.
+pub fn render_list(prep: &Prepared, offsets: Offsets, list: &[u32]) -> RenderOutput {
+    let start = Instant::now();
+    let reference = Reference::new(prep, offsets);
+    let width = prep.settings.width;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).max(1);
+    // Interleaved runs of 64 entries (one tile) spread the expensive tiles over all threads.
+    const RUN: usize = 64;
+    let results: Vec<(Vec<Entry>, Counters)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                let reference = &reference;
+                scope.spawn(move || {
+                    let mut counters = Counters::default();
+                    let mut out = Vec::new();
+                    for run in (t * RUN..list.len()).step_by(threads * RUN) {
+                        for (i, &p) in list.iter().enumerate().skip(run).take(RUN) {
+                            let (c, a) = reference.pixel(p % width, p / width, &mut counters);
+                            out.push((i, [c.x as f32, c.y as f32, c.z as f32], a.map(|v| v as f32)));
+                        }
+                    }
+                    (out, counters)
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    });
+    let mut image = Image::new(list.len() as u32, 1);
+    let mut aov = vec![[0.0f32; 4]; list.len()];
+    let mut stats = RenderStats::default();
+    for (entries, c) in results {
+        for (i, p, a) in entries {
+            image.pixels[i] = p;
+            aov[i] = a;
+        }
+        stats.n_rays += c.n_rays;
+        stats.n_depth_cap += c.n_depth_cap;
+        stats.n_stack_overflow += c.n_stack_overflow;
+        stats.n_cutoff += c.n_cutoff;
+        stats.n_weight_range += c.n_weight_range;
+    }
+    stats.n_nan = image.pixels.iter().filter(|p| !is_finite3(**p)).count() as u64;
+    let time = start.elapsed();
+    RenderOutput {
+        image,
+        stats,
+        aov: prep.features.aov.then_some(aov),
+        trace_time: time,
+        trace_timer: "wall clock",
+        total_time: time,
+        prepare_time: Duration::ZERO,
+        device_time: Duration::ZERO,
+        compile_time: Duration::ZERO,
+        n_bands: 1,
+        bvh: None,
+        n_refined: 0,
     }
 }

@@ -37,6 +37,7 @@ pub const BINDINGS: &[Binding] = &[
     Binding { access: Access::ReadWrite, scene: false, ..binding("status", None, "Status", size_of::<Status>()) },
     Binding { access: Access::ReadWrite, scene: false, ..binding("framebuffer", None, "vec4<f32>", 16) },
     Binding { access: Access::ReadWrite, scene: false, ..binding("aov", Some("HAS_AOV"), "vec4<f32>", 16) },
+    binding("pixel_list", Some("HAS_PIXEL_LIST"), "u32", 4).per_render(),
     binding("materials", Some("HAS_OBJECTS"), "Material", size_of::<Material>()),
     binding("lights", Some("HAS_LIGHTS"), "Light", size_of::<Light>()),
     binding("spheres", Some("HAS_SPHERES"), "Sphere", size_of::<Sphere>()),

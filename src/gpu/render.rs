@@ -213,13 +213,16 @@ impl Kernel {
         let status = zeroed("warm-up status", size_of::<Status>() as u64, U::STORAGE);
         let frame = zeroed("warm-up framebuffer", 256, U::STORAGE);
         let aov = zeroed("warm-up aov", 256, U::STORAGE);
+        let list = zeroed("warm-up pixel list", 256, U::STORAGE);
         let scene: Vec<(u32, wgpu::Buffer)> = self
             .scene_data(enc)
             .into_iter()
             .map(|(binding, label, bytes)| (binding, zeroed(label, (bytes.len() as u64).clamp(4, 4096), U::STORAGE)))
             .collect();
-        let entries =
-            self.entries(&[("params", &params_buf), ("status", &status), ("framebuffer", &frame), ("aov", &aov)], &scene);
+        let entries = self.entries(
+            &[("params", &params_buf), ("status", &status), ("framebuffer", &frame), ("aov", &aov), ("pixel_list", &list)],
+            &scene,
+        );
         let bind_group = scoped(ctx, || {
             device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("warm-up"),
@@ -249,13 +252,29 @@ impl Kernel {
         }
     }
 
-    /// Traces the image band by band; `progress(done, total)` is called after each submission.
-    pub fn render(&self, ctx: &GpuContext, enc: &Encoded, progress: &mut dyn FnMut(u32, u32)) -> Result<RenderOutput, GpuError> {
+    /// Traces the image band by band, or with `list` (a `HAS_PIXEL_LIST` variant) those pixels
+    /// (y · width + x) in chunks, returned in list order as a one-row image; `progress(done,
+    /// total)` is called after each submission.
+    pub fn render(
+        &self,
+        ctx: &GpuContext,
+        enc: &Encoded,
+        list: Option<&[u32]>,
+        progress: &mut dyn FnMut(u32, u32),
+    ) -> Result<RenderOutput, GpuError> {
         let (width, height) = (enc.width, enc.height);
+        if list.is_some() != enc.features.pixel_list {
+            return Err(GpuError::Pipeline("a pixel list needs the HAS_PIXEL_LIST variant, and only it".into()));
+        }
         let start = Instant::now();
         check_size(ctx, width, height)?;
         let rows = band_rows(ctx, width, height)?;
-        let n_bands = height.div_ceil(rows);
+        // A chunk of a list holds as many pixels as a band of rows.
+        let chunk = rows as usize * width as usize;
+        let n_bands = match list {
+            Some(l) => l.len().div_ceil(chunk) as u32,
+            None => height.div_ceil(rows),
+        };
         let device = &ctx.device;
         let limits = ctx.limits();
         let max_binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
@@ -296,12 +315,16 @@ impl Kernel {
             (plain("aov", band_bytes, U::STORAGE | U::COPY_SRC), plain("aov readback", band_bytes, U::MAP_READ | U::COPY_DST))
         });
         let status_read = plain("status readback", size_of::<Status>() as u64, U::MAP_READ | U::COPY_DST);
+        let list_buf = list.map(|l| plain("pixel list", 4 * chunk.min(l.len()).max(1) as u64, U::STORAGE | U::COPY_DST));
 
         let scene_bufs: Vec<(u32, wgpu::Buffer)> =
             self.scene_data(enc).into_iter().map(|(binding, label, bytes)| (binding, storage(label, bytes))).collect();
         let mut per_render = vec![("params", &params_buf), ("status", &status_buf), ("framebuffer", &frame_buf)];
         if let Some((aov_buf, _)) = &aov_bufs {
             per_render.push(("aov", aov_buf));
+        }
+        if let Some(buf) = &list_buf {
+            per_render.push(("pixel_list", buf));
         }
         let entries = self.entries(&per_render, &scene_bufs);
         let bind_group = scoped(ctx, || {
@@ -321,17 +344,38 @@ impl Kernel {
         });
         let period_ns = ctx.queue.get_timestamp_period() as f64;
 
-        let mut image = Image::new(width, height);
-        let mut aov: Option<Vec<[f32; 4]>> = enc.features.aov.then(|| vec![[0.0; 4]; width as usize * height as usize]);
+        let mut image = match list {
+            Some(l) => Image::new(l.len() as u32, 1),
+            None => Image::new(width, height),
+        };
+        let n_out = image.pixels.len();
+        let mut aov: Option<Vec<[f32; 4]>> = enc.features.aov.then(|| vec![[0.0; 4]; n_out]);
         let mut stats = RenderStats::default();
         let mut trace_time = Duration::ZERO;
         let per_submit = passes_per_submission(rows as u64 * width as u64, enc.samples);
         let total = n_bands * enc.samples.div_ceil(per_submit);
         let mut done = 0;
         for band in 0..n_bands {
-            let y0 = band * rows;
-            let band_height = rows.min(height - y0);
-            // One pass per sample, each reading its own parameters, copied into the uniform buffer
+            // The band's rows (y0, count) or list entries (first, count), the pixels it holds
+            // and its dispatch size.
+            let (y0, band_height, first, n_pixels, groups) = match list {
+                Some(l) => {
+                    let first = band as usize * chunk;
+                    let n = chunk.min(l.len() - first);
+                    ctx.queue.write_buffer(
+                        list_buf.as_ref().expect("made with the list"),
+                        0,
+                        bytemuck::cast_slice(&l[first..first + n]),
+                    );
+                    (0, n as u32, first, n, ((n as u32).div_ceil(WORKGROUP_X * WORKGROUP_Y), 1))
+                }
+                None => {
+                    let y0 = band * rows;
+                    let h = rows.min(height - y0);
+                    (y0, h, (y0 * width) as usize, (h * width) as usize, (width.div_ceil(WORKGROUP_X), h.div_ceil(WORKGROUP_Y)))
+                }
+            };
+            // One pass per sample, each reading its own parameters, copied into the params buffer
             // right before it: every invocation traces one sample's ray tree per pass.
             let per_sample: Vec<Params> =
                 (0..enc.samples).map(|s| Params { band_y0: y0, band_height, width, sample_ix: s, ..enc.params }).collect();
@@ -343,7 +387,7 @@ impl Kernel {
             // The band's passes in submissions of `per_submit`, all queued at once (the device
             // never waits on the host between them) and awaited in turn, each with the timeout.
             let params_size = size_of::<Params>() as u64;
-            let used_bytes = band_height as u64 * width as u64 * PIXEL_BYTES;
+            let used_bytes = n_pixels as u64 * PIXEL_BYTES;
             let last = enc.samples - 1;
             let mut submissions = Vec::new();
             let dispatched = Instant::now();
@@ -365,7 +409,7 @@ impl Kernel {
                         encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("trace"), timestamp_writes });
                     pass.set_pipeline(&self.pipeline);
                     pass.set_bind_group(0, &bind_group, &[]);
-                    pass.dispatch_workgroups(width.div_ceil(WORKGROUP_X), band_height.div_ceil(WORKGROUP_Y), 1);
+                    pass.dispatch_workgroups(groups.0, groups.1, 1);
                 }
                 if end == enc.samples {
                     encoder.copy_buffer_to_buffer(&frame_buf, 0, &frame_read, 0, used_bytes);
@@ -433,7 +477,7 @@ impl Kernel {
             {
                 let view = frame_read.slice(..used_bytes).get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))?;
                 let texels: &[[f32; 4]] = bytemuck::cast_slice(&view);
-                let dst = &mut image.pixels[(y0 * width) as usize..((y0 + band_height) * width) as usize];
+                let dst = &mut image.pixels[first..first + n_pixels];
                 for (d, s) in dst.iter_mut().zip(texels) {
                     *d = [s[0], s[1], s[2]];
                     stats.n_rays += s[3].to_bits() as u64;
@@ -444,7 +488,7 @@ impl Kernel {
                 {
                     let view = aov_read.slice(..used_bytes).get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))?;
                     let band: &[[f32; 4]] = bytemuck::cast_slice(&view);
-                    aov[(y0 * width) as usize..((y0 + band_height) * width) as usize].copy_from_slice(band);
+                    aov[first..first + n_pixels].copy_from_slice(band);
                 }
                 aov_read.unmap();
             }
@@ -483,6 +527,7 @@ impl Kernel {
             n_bands,
             aov,
             bvh: None,
+            n_refined: 0,
         })
     }
 }

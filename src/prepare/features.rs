@@ -43,6 +43,8 @@ features! {
     polygon_tris => "HAS_POLYGON_TRIS",
     /// Some light is directional.
     directional => "HAS_DIRECTIONAL",
+    /// The kernel traces a list of pixels (adaptive sampling) instead of rows.
+    pixel_list => "HAS_PIXEL_LIST",
 }
 
 impl Features {

@@ -6,7 +6,7 @@ pub use features::Features;
 
 use crate::bvh::{self, Bvh};
 use crate::limits::LimitError;
-use crate::scene::{LightKind, MaterialKind, RenderSettings, Scene};
+use crate::scene::{Adaptive, LightKind, MaterialKind, RenderSettings, Scene};
 use glam::{DQuat, DVec2, DVec3};
 use std::time::{Duration, Instant};
 
@@ -18,17 +18,28 @@ pub struct Overrides {
     pub samples: Option<u32>,
     pub max_depth: Option<u32>,
     pub cutoff: Option<f64>,
+    /// Some(true): adaptive sampling, Some(false): `samples` everywhere, None: as the scene says
+    /// (a `samples` override alone means uniform sampling).
+    pub adaptive: Option<bool>,
+    pub aa_threshold: Option<f64>,
+    pub spp_max: Option<u32>,
 }
 
 impl Overrides {
     /// The scene's settings with these replaced.
     pub fn applied(&self, r: &RenderSettings) -> RenderSettings {
+        let adaptive = self.adaptive.unwrap_or(r.adaptive.is_some() && self.samples.is_none());
+        let base = r.adaptive.unwrap_or_default();
         RenderSettings {
             width: self.width.unwrap_or(r.width),
             height: self.height.unwrap_or(r.height),
             samples: self.samples.unwrap_or(r.samples),
             max_depth: self.max_depth.unwrap_or(r.max_depth),
             cutoff: self.cutoff.unwrap_or(r.cutoff),
+            adaptive: adaptive.then(|| Adaptive {
+                threshold: self.aa_threshold.unwrap_or(base.threshold),
+                max_samples: self.spp_max.unwrap_or(base.max_samples),
+            }),
             ..r.clone()
         }
     }
@@ -153,11 +164,26 @@ pub fn pixel_basis(camera: &crate::scene::Camera, r: &RenderSettings) -> [DVec3;
     [p00, du, dv]
 }
 
-/// Checks the options against the scene and prepares it: every limit a render has is checked
-/// here, before any allocation for the image or any GPU work.
+/// Checks the options against the scene and prepares it: the render limits are checked here,
+/// before any allocation for the image or any GPU work (the adapter's, at pipeline creation).
 pub fn prepare<'a>(scene: &'a Scene, opts: &RenderOptions) -> Result<Prepared<'a>, LimitError> {
+    prepare_pass(scene, opts, false)
+}
+
+/// `prepare` for one pass of a render; `pixel_list`: the pass traces a list of pixels (the
+/// passes of adaptive sampling).
+pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool) -> Result<Prepared<'a>, LimitError> {
     let settings = opts.overrides.applied(&scene.render);
     crate::limits::check_image(settings.width, settings.height, settings.samples)?;
+    if let Some(a) = settings.adaptive {
+        crate::limits::check_image(settings.width, settings.height, a.max_samples)?;
+        if opts.aov {
+            return Err(LimitError {
+                what: "diagnostic images (--aov) with adaptive sampling".into(),
+                limit: "AOVs are written for uniform sampling only; use --aa uniform".into(),
+            });
+        }
+    }
     let n_prims = scene.spheres.len() + scene.polygons.len() + scene.triangles.len();
     if opts.bvh == BvhChoice::Never && n_prims > BRUTE_FORCE_MAX_PRIMS {
         return Err(LimitError {
@@ -236,6 +262,7 @@ pub fn prepare<'a>(scene: &'a Scene, opts: &RenderOptions) -> Result<Prepared<'a
         bvh: use_bvh,
         aov: opts.aov,
         polygon_tris: polygons.iter().any(|p| !p.frame.rect),
+        pixel_list,
     };
     Ok(Prepared {
         scene,

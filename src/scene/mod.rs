@@ -83,6 +83,24 @@ pub struct RenderSettings {
     /// reflectances along its path) is below this is not traced and returns `background`.
     /// 0 traces every ray the depth cap allows.
     pub cutoff: f64,
+    /// Adaptive sampling instead of `samples` per pixel everywhere (`samples = "adaptive"`).
+    pub adaptive: Option<Adaptive>,
+}
+
+/// Adaptive anti-aliasing: one sample at every pixel centre, then `max_samples` stratified
+/// samples (the pattern of `samples = max_samples`) at every pixel that differs from a
+/// 4-neighbour by more than `threshold` (largest channel, sRGB-encoded, 0..1), and at that
+/// neighbour.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Adaptive {
+    pub threshold: f64,
+    pub max_samples: u32,
+}
+
+impl Default for Adaptive {
+    fn default() -> Self {
+        Adaptive { threshold: 0.1, max_samples: 16 }
+    }
 }
 
 impl Default for RenderSettings {
@@ -95,6 +113,7 @@ impl Default for RenderSettings {
             background: DVec3::new(0.05, 0.05, 0.1),
             ambient: 0.1,
             cutoff: DEFAULT_CUTOFF,
+            adaptive: None,
         }
     }
 }

@@ -208,8 +208,41 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         if let Some(h) = &r.height {
             render.height = positive_int(&ctx, h, "render.height", crate::limits::MAX_DIMENSION)?;
         }
-        if let Some(s) = &r.samples {
-            render.samples = positive_int(&ctx, s, "render.samples", crate::limits::MAX_SAMPLES)?;
+        let adaptive = match &r.samples {
+            Some(s) => match s.get_ref() {
+                RawSamples::Count(n) => {
+                    let count = S::new(s.span(), *n);
+                    render.samples = positive_int(&ctx, &count, "render.samples", crate::limits::MAX_SAMPLES)?;
+                    false
+                }
+                RawSamples::Mode(m) if m == "adaptive" => true,
+                RawSamples::Mode(m) => {
+                    return Err(ctx.err(
+                        s.span(),
+                        format!("`render.samples` must be a count or \"adaptive\", got \"{m}\"{}", hint(m, &["adaptive"])),
+                    ))
+                }
+            },
+            None => false,
+        };
+        for (key, given) in
+            [("aa_threshold", r.aa_threshold.as_ref().map(|s| s.span())), ("spp_max", r.spp_max.as_ref().map(|s| s.span()))]
+        {
+            if let (Some(span), false) = (given, adaptive) {
+                return Err(ctx.err(span, format!("`render.{key}` applies to `samples = \"adaptive\"` only")));
+            }
+        }
+        if adaptive {
+            let d = Adaptive::default();
+            let threshold = ctx.non_negative(&r.aa_threshold, "render.aa_threshold", d.threshold)?;
+            if let (Some(t), true) = (&r.aa_threshold, threshold > 1.0) {
+                return Err(ctx.err(t.span(), format!("`render.aa_threshold` must be in [0, 1], got {threshold}")));
+            }
+            let max_samples = match &r.spp_max {
+                Some(n) => positive_int(&ctx, n, "render.spp_max", crate::limits::MAX_SAMPLES)?,
+                None => d.max_samples,
+            };
+            render.adaptive = Some(Adaptive { threshold, max_samples });
         }
         if let Some(d) = &r.max_depth {
             if *d.get_ref() > MAX_DEPTH {

@@ -57,7 +57,9 @@ pub(super) struct RawCamera {
 pub(super) struct RawRender {
     pub width: Option<S<u32>>,
     pub height: Option<S<u32>>,
-    pub samples: Option<S<u32>>,
+    pub samples: Option<S<RawSamples>>,
+    pub aa_threshold: Option<S<f64>>,
+    pub spp_max: Option<S<u32>>,
     pub max_depth: Option<S<u32>>,
     pub background: Option<S<[f64; 3]>>,
     pub ambient: Option<S<f64>>,
@@ -104,4 +106,32 @@ pub(super) struct RawPolygon {
     pub material: S<String>,
     pub uv_scale: Option<S<f64>>,
     pub uvs: Option<S<Vec<[f64; 2]>>>,
+}
+
+/// `render.samples`: a count, or "adaptive".
+pub(super) enum RawSamples {
+    Count(u32),
+    Mode(String),
+}
+
+impl<'de> Deserialize<'de> for RawSamples {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl serde::de::Visitor<'_> for Visitor {
+            type Value = RawSamples;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a sample count or \"adaptive\"")
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<RawSamples, E> {
+                u32::try_from(v).map(RawSamples::Count).map_err(|_| E::invalid_value(serde::de::Unexpected::Signed(v), &self))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<RawSamples, E> {
+                u32::try_from(v).map(RawSamples::Count).map_err(|_| E::invalid_value(serde::de::Unexpected::Unsigned(v), &self))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<RawSamples, E> {
+                Ok(RawSamples::Mode(v.to_string()))
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
 }
