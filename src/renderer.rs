@@ -100,7 +100,9 @@ impl Renderer {
     /// limits are checked there) or with the CPU reference. Adaptive sampling is two passes of
     /// one kernel variant: every pixel centre, then the refined pixels (`adaptive::refine`).
     pub fn render(&self, scene: &Scene, opts: &RenderOptions, progress: Progress) -> Result<RenderOutput, Error> {
-        match opts.overrides.applied(&scene.render).adaptive {
+        let settings = opts.overrides.applied(&scene.render);
+        crate::prepare::check_settings(&settings, opts)?;
+        match settings.adaptive {
             Some(a) => self.render_adaptive(scene, opts, a, progress),
             None => self.render_pass(scene, opts, None, progress),
         }

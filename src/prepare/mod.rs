@@ -164,16 +164,8 @@ pub fn pixel_basis(camera: &crate::scene::Camera, r: &RenderSettings) -> [DVec3;
     [p00, du, dv]
 }
 
-/// Checks the options against the scene and prepares it: the render limits are checked here,
-/// before any allocation for the image or any GPU work (the adapter's, at pipeline creation).
-pub fn prepare<'a>(scene: &'a Scene, opts: &RenderOptions) -> Result<Prepared<'a>, LimitError> {
-    prepare_pass(scene, opts, false)
-}
-
-/// `prepare` for one pass of a render; `pixel_list`: the pass traces a list of pixels (the
-/// passes of adaptive sampling).
-pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool) -> Result<Prepared<'a>, LimitError> {
-    let settings = opts.overrides.applied(&scene.render);
+/// Checks the render settings (the scene's with the overrides applied) and the options together.
+pub fn check_settings(settings: &RenderSettings, opts: &RenderOptions) -> Result<(), LimitError> {
     crate::limits::check_image(settings.width, settings.height, settings.samples)?;
     if let Some(a) = settings.adaptive {
         crate::limits::check_image(settings.width, settings.height, a.max_samples)?;
@@ -184,6 +176,20 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
             });
         }
     }
+    Ok(())
+}
+
+/// Checks the options against the scene and prepares it: the render limits are checked here,
+/// before any allocation for the image or any GPU work (the adapter's, at pipeline creation).
+pub fn prepare<'a>(scene: &'a Scene, opts: &RenderOptions) -> Result<Prepared<'a>, LimitError> {
+    prepare_pass(scene, opts, false)
+}
+
+/// `prepare` for one pass of a render; `pixel_list`: the pass traces a list of pixels (the
+/// passes of adaptive sampling).
+pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool) -> Result<Prepared<'a>, LimitError> {
+    let settings = opts.overrides.applied(&scene.render);
+    check_settings(&settings, opts)?;
     let n_prims = scene.spheres.len() + scene.polygons.len() + scene.triangles.len();
     if opts.bvh == BvhChoice::Never && n_prims > BRUTE_FORCE_MAX_PRIMS {
         return Err(LimitError {
