@@ -1,7 +1,9 @@
 //! `cargo xtask <task>`: gpurt's benchmarks and reports, with every input path given explicitly (defaults relative to the repository, never to the working directory).
 
+mod front;
 mod meshes;
 mod showcase;
+mod svg;
 mod sweep;
 mod util;
 mod watch_latency;
@@ -29,6 +31,9 @@ enum Task {
     /// Samples, depth cap and cut-off on the showcase and three hard cases, time against error
     /// (writes reports/speed_vs_error.{md,csv,png}).
     Sweep(sweep::Args),
+    /// Quality per second: gpurt's uniform and adaptive sampling against POV-Ray's anti-aliasing,
+    /// wall time against FLIP (writes reports/quality_per_second.{md,csv,svg}).
+    Front(front::Args),
 }
 
 /// Options every task that runs the gpurt binary shares.
@@ -46,6 +51,7 @@ fn main() -> ExitCode {
         Task::WatchLatency(a) => watch_latency::run(a),
         Task::Meshes(a) => meshes::run(a),
         Task::Sweep(a) => sweep::run(a),
+        Task::Front(a) => front::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

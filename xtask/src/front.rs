@@ -1,0 +1,284 @@
+//! `cargo xtask front`: quality per second — every setting's whole-command wall time against its FLIP error, for gpurt (uniform and adaptive sampling) and POV-Ray (no AA, +AM1, +AM2), with each renderer's converged image as its reference; a table, a CSV and an SVG plot in reports/.
+
+use crate::util::median;
+use anyhow::{bail, Context};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    common: crate::Common,
+    /// Runs of each command (the median wall time is reported).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
+    runs: u32,
+    #[arg(long, default_value_t = 640)]
+    width: u32,
+    #[arg(long, default_value_t = 480)]
+    height: u32,
+    /// Samples of gpurt's converged (f64) reference: at least 4× the top sample count swept.
+    #[arg(long, default_value_t = 256)]
+    reference_spp: u32,
+    /// Folder holding showcase.pov (default: ../shared/bench beside the repository); POV-Ray is
+    /// skipped when it or `povray` is missing.
+    #[arg(long)]
+    pov_dir: Option<PathBuf>,
+    /// Where the report goes (default: reports/ in the repository).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// One measured setting.
+struct Point {
+    scene: String,
+    renderer: &'static str,
+    /// The series it belongs to (its front is drawn per series).
+    series: String,
+    setting: String,
+    wall_s: f64,
+    /// FLIP mean against the renderer's own converged image, and against gpurt's (same scene).
+    flip_own: f64,
+    flip_gpurt: f64,
+}
+
+/// gpurt's settings swept: uniform counts, and adaptive (threshold, spp_max).
+const UNIFORM: [u32; 7] = [1, 2, 4, 9, 16, 36, 64];
+const ADAPTIVE: [(f64, u32); 9] =
+    [(0.3, 4), (0.3, 16), (0.3, 64), (0.1, 4), (0.1, 16), (0.1, 64), (0.03, 4), (0.03, 16), (0.03, 64)];
+/// POV-Ray's: no AA, then +AM1/+AM2 at each threshold with +R3.
+const POV: [(&str, &str); 7] = [
+    ("-A", "no AA"),
+    ("+AM1 +A0.3 +R3", "+AM1 +A0.3 +R3"),
+    ("+AM1 +A0.1 +R3", "+AM1 +A0.1 +R3"),
+    ("+AM1 +A0.0 +R3", "+AM1 +A0.0 +R3"),
+    ("+AM2 +A0.3 +R3", "+AM2 +A0.3 +R3"),
+    ("+AM2 +A0.1 +R3", "+AM2 +A0.1 +R3"),
+    ("+AM2 +A0.0 +R3", "+AM2 +A0.0 +R3"),
+];
+const POV_CONVERGED: &str = "+AM1 +A0.0 +R8";
+
+fn flip(reference: &gpurt::image_io::Image, path: &Path) -> anyhow::Result<f64> {
+    let image = gpurt::image_io::load(path)?;
+    Ok(gpurt::compare::compare(reference, &image)?.flip_mean)
+}
+
+/// Median wall time of `runs` runs of `cmd` (after one untimed warm-up run).
+fn timed(cmd: &mut Command, runs: u32, what: &str) -> anyhow::Result<f64> {
+    let mut times = Vec::new();
+    for i in 0..=runs {
+        let start = Instant::now();
+        let out = cmd.output().with_context(|| format!("running {what}"))?;
+        if !out.status.success() {
+            bail!("{what} failed: {}", String::from_utf8_lossy(&out.stderr));
+        }
+        if i > 0 {
+            times.push(start.elapsed().as_secs_f64());
+        }
+    }
+    Ok(median(times))
+}
+
+fn povray(pov_dir: &Path, size: (u32, u32), aa: &str, out: &Path) -> Command {
+    let mut cmd = Command::new("povray");
+    cmd.current_dir(pov_dir)
+        .arg("+Ishowcase.pov")
+        .arg(format!("+O{}", out.display()))
+        .arg(format!("+W{}", size.0))
+        .arg(format!("+H{}", size.1))
+        .args(aa.split_whitespace())
+        // 8-bit sRGB like gpurt's PNG, so both are compared in the same encoding.
+        .args(["+WT2", "-D", "-GA", "+FN8", "File_Gamma=srgb"]);
+    cmd
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let exe = crate::util::gpurt(&args.common)?;
+    let out_dir = args.out.clone().unwrap_or_else(|| crate::util::repo().join("reports"));
+    std::fs::create_dir_all(&out_dir)?;
+    let pov_dir = args.pov_dir.clone().unwrap_or_else(|| crate::util::shared().join("bench"));
+    let pov = pov_dir.join("showcase.pov").is_file() && crate::util::which("povray");
+    if !pov {
+        eprintln!("note: POV-Ray skipped (needs `povray` on PATH and {}/showcase.pov)", pov_dir.display());
+    }
+    let tmp = tempfile::tempdir()?;
+    let size = (args.width, args.height);
+    let hard = crate::util::repo().join("scenes/hard");
+    let scenes: [(&str, Option<PathBuf>); 3] =
+        [("showcase", None), ("glass_grid", Some(hard.join("glass_grid.toml"))), ("hall_of_mirrors", Some(hard.join("hall_of_mirrors.toml")))];
+    let gpurt_cmd = |scene: &Option<PathBuf>, extra: &[String], out: &Path| {
+        let mut cmd = Command::new(&exe);
+        cmd.arg("render");
+        if let Some(s) = scene {
+            cmd.arg(s);
+        }
+        cmd.args(["-q", "--width", &size.0.to_string(), "--height", &size.1.to_string(), "-o"]).arg(out).args(extra);
+        cmd
+    };
+    let mut points = Vec::new();
+    let mut notes = Vec::new();
+    for (name, scene) in &scenes {
+        let reference_path = tmp.path().join(format!("{name}.ref.exr"));
+        let start = Instant::now();
+        // The default cut-off, as every swept setting has: the reference converges the sampling.
+        let extra = ["--cpu".to_string(), "--spp".into(), args.reference_spp.to_string()];
+        let status = gpurt_cmd(scene, &extra, &reference_path).status()?;
+        anyhow::ensure!(status.success(), "{name}: the reference render failed");
+        notes.push(format!(
+            "{name}: gpurt's reference is the f64 CPU renderer at {} spp, default cut-off ({:.0} s)",
+            args.reference_spp,
+            start.elapsed().as_secs_f64()
+        ));
+        let reference = gpurt::image_io::load(&reference_path)?;
+        let out = tmp.path().join("gpurt.png");
+        let mut measure = |series: String, setting: String, extra: Vec<String>| -> anyhow::Result<()> {
+            let wall_s = timed(&mut gpurt_cmd(scene, &extra, &out), args.runs, &format!("gpurt {name} {setting}"))?;
+            let f = flip(&reference, &out)?;
+            eprintln!("{name} gpurt {setting}: {wall_s:.3} s, FLIP {f:.5}");
+            points.push(Point {
+                scene: name.to_string(),
+                renderer: "gpurt",
+                series,
+                setting,
+                wall_s,
+                flip_own: f,
+                flip_gpurt: f,
+            });
+            Ok(())
+        };
+        for spp in UNIFORM {
+            measure("gpurt uniform".into(), format!("{spp} spp"), vec!["--spp".into(), spp.to_string()])?;
+        }
+        for (t, n) in ADAPTIVE {
+            let extra = ["--aa", "adaptive", "--aa-threshold", &t.to_string(), "--spp-max", &n.to_string()];
+            measure("gpurt adaptive".into(), format!("adaptive T {t} max {n}"), extra.iter().map(|s| s.to_string()).collect())?;
+        }
+        if *name == "showcase" && pov {
+            let converged = tmp.path().join("pov_converged.png");
+            let start = Instant::now();
+            let status = povray(&pov_dir, size, POV_CONVERGED, &converged).output()?.status;
+            anyhow::ensure!(status.success(), "POV-Ray's converged render failed");
+            notes.push(format!("showcase: POV-Ray's reference is `{POV_CONVERGED}` ({:.0} s)", start.elapsed().as_secs_f64()));
+            let pov_reference = gpurt::image_io::load(&converged)?;
+            let out = tmp.path().join("pov.png");
+            for (flags, setting) in POV {
+                let wall_s = timed(&mut povray(&pov_dir, size, flags, &out), args.runs, &format!("povray {flags}"))?;
+                let (own, theirs) = (flip(&pov_reference, &out)?, flip(&reference, &out)?);
+                eprintln!("showcase POV-Ray {setting}: {wall_s:.3} s, FLIP {own:.5} (against gpurt's reference {theirs:.5})");
+                let series = if flags.contains("AM2") { "POV-Ray +AM2" } else { "POV-Ray +AM1" };
+                points.push(Point {
+                    scene: "showcase".into(),
+                    renderer: "POV-Ray",
+                    series: series.into(),
+                    setting: setting.into(),
+                    wall_s,
+                    flip_own: own,
+                    flip_gpurt: theirs,
+                });
+            }
+        }
+    }
+    let device = gpurt_device(&exe)?;
+    write_report(&out_dir, &points, &notes, size, args.runs, &device)
+}
+
+fn gpurt_device(exe: &Path) -> anyhow::Result<String> {
+    let json = crate::util::stats_json(
+        Command::new(exe).args(["render", "--width", "8", "--height", "8", "-q", "--stats-json", "-o"]).arg(std::env::temp_dir().join("gpurt-front-device.png")),
+        "gpurt render",
+    )?;
+    Ok(json["adapter"].as_str().unwrap_or("?").to_string())
+}
+
+/// Points no other point of the same scene beats on both time and error ("no AA" and every
+/// adaptive and uniform setting compete within their renderer).
+fn front<'a>(points: &'a [Point], scene: &str, renderer: &str) -> Vec<&'a Point> {
+    let mine: Vec<&Point> = points.iter().filter(|p| p.scene == scene && p.renderer == renderer).collect();
+    let mut f: Vec<&Point> = mine
+        .iter()
+        .filter(|p| !mine.iter().any(|q| q.wall_s <= p.wall_s && q.flip_own <= p.flip_own && (q.wall_s < p.wall_s || q.flip_own < p.flip_own)))
+        .copied()
+        .collect();
+    f.sort_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
+    f
+}
+
+/// The lowest error a renderer's front reaches within `budget` seconds.
+fn best_within(front: &[&Point], budget: f64) -> Option<f64> {
+    front.iter().filter(|p| p.wall_s <= budget).map(|p| p.flip_own).min_by(f64::total_cmp)
+}
+
+fn write_report(out_dir: &Path, points: &[Point], notes: &[String], size: (u32, u32), runs: u32, device: &str) -> anyhow::Result<()> {
+    let mut csv = String::from("scene,renderer,series,setting,wall_s,flip_own_reference,flip_gpurt_reference\n");
+    for p in points {
+        writeln!(csv, "{},{},{},{},{:.4},{:.6},{:.6}", p.scene, p.renderer, p.series, p.setting, p.wall_s, p.flip_own, p.flip_gpurt)?;
+    }
+    let mut md = format!(
+        "# Quality per second\n\nMade by `cargo xtask front`: {}×{}, whole-command wall time (median of {runs} runs after a \
+         warm-up; the Mesa shader cache warm), error = FLIP mean against each renderer's own converged image; for POV-Ray also \
+         against gpurt's (the same scene). gpurt on {device}.\n\n",
+        size.0, size.1
+    );
+    for n in notes {
+        writeln!(md, "- {n}")?;
+    }
+    let scenes: Vec<&str> = {
+        let mut s: Vec<&str> = points.iter().map(|p| p.scene.as_str()).collect();
+        s.dedup();
+        s
+    };
+    for scene in &scenes {
+        writeln!(md, "\n## {scene}\n\n| renderer | setting | wall (s) | FLIP (own reference) | FLIP (gpurt's reference) | front |\n|---|---|---:|---:|---:|:-:|")?;
+        let fronts: Vec<(&str, Vec<&Point>)> = ["gpurt", "POV-Ray"].iter().map(|r| (*r, front(points, scene, r))).collect();
+        for p in points.iter().filter(|p| p.scene == *scene) {
+            let on = fronts.iter().any(|(_, f)| f.iter().any(|q| std::ptr::eq(*q, p)));
+            writeln!(
+                md,
+                "| {} | {} | {:.3} | {:.5} | {:.5} | {} |",
+                p.renderer,
+                p.setting,
+                p.wall_s,
+                p.flip_own,
+                p.flip_gpurt,
+                if on { "*" } else { "" }
+            )?;
+        }
+        writeln!(md, "\nLowest error within a wall-time budget (each renderer's front):\n\n| budget (s) | gpurt uniform | gpurt adaptive | POV-Ray |\n|---:|---:|---:|---:|")?;
+        let series_front = |series: &str| {
+            let sub: Vec<Point> = points
+                .iter()
+                .filter(|p| p.scene == *scene && p.series == series)
+                .map(|p| Point { series: p.series.clone(), setting: p.setting.clone(), scene: p.scene.clone(), ..*p })
+                .collect();
+            sub
+        };
+        let (uni, ada) = (series_front("gpurt uniform"), series_front("gpurt adaptive"));
+        let pov_front = front(points, scene, "POV-Ray");
+        let uni_front = front(&uni, scene, "gpurt");
+        let ada_front = front(&ada, scene, "gpurt");
+        for budget in [0.3, 0.5, 1.0, 2.0, 5.0, 10.0] {
+            let cell = |v: Option<f64>| v.map_or("—".to_string(), |f| format!("{f:.5}"));
+            writeln!(
+                md,
+                "| {budget} | {} | {} | {} |",
+                cell(best_within(&uni_front, budget)),
+                cell(best_within(&ada_front, budget)),
+                cell(best_within(&pov_front, budget))
+            )?;
+        }
+    }
+    md.push_str("\nPlot: `quality_per_second.svg` (log-log; one panel per scene; fronts joined).\n");
+    std::fs::write(out_dir.join("quality_per_second.csv"), csv)?;
+    std::fs::write(out_dir.join("quality_per_second.md"), md)?;
+    std::fs::write(out_dir.join("quality_per_second.svg"), crate::svg::plot(points_for_plot(points), &scenes))?;
+    println!("wrote {}/quality_per_second.{{md,csv,svg}}", out_dir.display());
+    Ok(())
+}
+
+fn points_for_plot(points: &[Point]) -> Vec<crate::svg::Mark> {
+    points
+        .iter()
+        .map(|p| crate::svg::Mark { panel: p.scene.clone(), series: p.series.clone(), x: p.wall_s, y: p.flip_own })
+        .collect()
+}
