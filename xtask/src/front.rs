@@ -105,8 +105,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let tmp = tempfile::tempdir()?;
     let size = (args.width, args.height);
     let hard = crate::util::repo().join("scenes/hard");
-    let scenes: [(&str, Option<PathBuf>); 3] =
-        [("showcase", None), ("glass_grid", Some(hard.join("glass_grid.toml"))), ("hall_of_mirrors", Some(hard.join("hall_of_mirrors.toml")))];
+    let scenes: [(&str, Option<PathBuf>); 3] = [
+        ("showcase", None),
+        ("glass_grid", Some(hard.join("glass_grid.toml"))),
+        ("hall_of_mirrors", Some(hard.join("hall_of_mirrors.toml"))),
+    ];
     let gpurt_cmd = |scene: &Option<PathBuf>, extra: &[String], out: &Path| {
         let mut cmd = Command::new(&exe);
         cmd.arg("render");
@@ -185,7 +188,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 fn gpurt_device(exe: &Path) -> anyhow::Result<String> {
     let json = crate::util::stats_json(
-        Command::new(exe).args(["render", "--width", "8", "--height", "8", "-q", "--stats-json", "-o"]).arg(std::env::temp_dir().join("gpurt-front-device.png")),
+        Command::new(exe)
+            .args(["render", "--width", "8", "--height", "8", "-q", "--stats-json", "-o"])
+            .arg(std::env::temp_dir().join("gpurt-front-device.png")),
         "gpurt render",
     )?;
     Ok(json["adapter"].as_str().unwrap_or("?").to_string())
@@ -197,7 +202,11 @@ fn front<'a>(points: &'a [Point], scene: &str, renderer: &str) -> Vec<&'a Point>
     let mine: Vec<&Point> = points.iter().filter(|p| p.scene == scene && p.renderer == renderer).collect();
     let mut f: Vec<&Point> = mine
         .iter()
-        .filter(|p| !mine.iter().any(|q| q.wall_s <= p.wall_s && q.flip_own <= p.flip_own && (q.wall_s < p.wall_s || q.flip_own < p.flip_own)))
+        .filter(|p| {
+            !mine
+                .iter()
+                .any(|q| q.wall_s <= p.wall_s && q.flip_own <= p.flip_own && (q.wall_s < p.wall_s || q.flip_own < p.flip_own))
+        })
         .copied()
         .collect();
     f.sort_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
@@ -209,10 +218,21 @@ fn best_within(front: &[&Point], budget: f64) -> Option<f64> {
     front.iter().filter(|p| p.wall_s <= budget).map(|p| p.flip_own).min_by(f64::total_cmp)
 }
 
-fn write_report(out_dir: &Path, points: &[Point], notes: &[String], size: (u32, u32), runs: u32, device: &str) -> anyhow::Result<()> {
+fn write_report(
+    out_dir: &Path,
+    points: &[Point],
+    notes: &[String],
+    size: (u32, u32),
+    runs: u32,
+    device: &str,
+) -> anyhow::Result<()> {
     let mut csv = String::from("scene,renderer,series,setting,wall_s,flip_own_reference,flip_gpurt_reference\n");
     for p in points {
-        writeln!(csv, "{},{},{},{},{:.4},{:.6},{:.6}", p.scene, p.renderer, p.series, p.setting, p.wall_s, p.flip_own, p.flip_gpurt)?;
+        writeln!(
+            csv,
+            "{},{},{},{},{:.4},{:.6},{:.6}",
+            p.scene, p.renderer, p.series, p.setting, p.wall_s, p.flip_own, p.flip_gpurt
+        )?;
     }
     let mut md = format!(
         "# Quality per second\n\nMade by `cargo xtask front`: {}×{}, whole-command wall time (median of {runs} runs after a \

@@ -14,7 +14,8 @@ pub struct Mark {
 const COLOURS: [&str; 6] = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b"];
 
 fn decades(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values.filter(|v| *v > 0.0 && v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    let (lo, hi) =
+        values.filter(|v| *v > 0.0 && v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     if !lo.is_finite() {
         return (-1.0, 0.0);
     }
@@ -56,7 +57,12 @@ pub fn plot(marks: Vec<Mark>, panels: &[&str]) -> String {
         let left = k as f64 * (pw + ml + mr) + ml;
         let px = |x: f64| left + (x.log10() - x0) / (x1 - x0) * pw;
         let py = |y: f64| mt + ph - (y.log10() - y0) / (y1 - y0) * ph;
-        let _ = writeln!(s, r#"<text x="{}" y="{}" text-anchor="middle" font-weight="bold">{panel}</text>"#, left + pw / 2.0, mt - 15.0);
+        let _ = writeln!(
+            s,
+            r#"<text x="{}" y="{}" text-anchor="middle" font-weight="bold">{panel}</text>"#,
+            left + pw / 2.0,
+            mt - 15.0
+        );
         let _ = writeln!(s, r#"<rect x="{left}" y="{mt}" width="{pw}" height="{ph}" fill="none" stroke="black"/>"#);
         for e in (x0 as i64)..=(x1 as i64) {
             let x = left + (e as f64 - x0) / (x1 - x0) * pw;
@@ -80,7 +86,12 @@ pub fn plot(marks: Vec<Mark>, panels: &[&str]) -> String {
                 }
             }
         }
-        let _ = writeln!(s, r#"<text x="{}" y="{}" text-anchor="middle">whole-command wall time (s)</text>"#, left + pw / 2.0, mt + ph + 36.0);
+        let _ = writeln!(
+            s,
+            r#"<text x="{}" y="{}" text-anchor="middle">whole-command wall time (s)</text>"#,
+            left + pw / 2.0,
+            mt + ph + 36.0
+        );
         let _ = writeln!(
             s,
             r#"<text transform="translate({},{}) rotate(-90)" text-anchor="middle">FLIP mean vs converged</text>"#,
