@@ -33,6 +33,18 @@ impl RenderStats {
     }
 }
 
+impl std::ops::AddAssign for RenderStats {
+    fn add_assign(&mut self, o: RenderStats) {
+        self.n_nan += o.n_nan;
+        self.n_stack_overflow += o.n_stack_overflow;
+        self.n_depth_cap += o.n_depth_cap;
+        self.n_rays += o.n_rays;
+        self.n_cutoff += o.n_cutoff;
+        self.n_bvh_overflow += o.n_bvh_overflow;
+        self.n_weight_range += o.n_weight_range;
+    }
+}
+
 /// The BVH a render traced through.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BvhSummary {

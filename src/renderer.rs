@@ -162,13 +162,7 @@ impl Renderer {
             for (&p, c) in refined.iter().zip(&second.image.pixels) {
                 image.pixels[p as usize] = *c;
             }
-            let (s, t) = (&mut out.stats, &second.stats);
-            s.n_rays += t.n_rays;
-            s.n_depth_cap += t.n_depth_cap;
-            s.n_stack_overflow += t.n_stack_overflow;
-            s.n_cutoff += t.n_cutoff;
-            s.n_bvh_overflow += t.n_bvh_overflow;
-            s.n_weight_range += t.n_weight_range;
+            out.stats += second.stats;
             out.trace_time += second.trace_time;
             out.total_time += second.total_time;
             out.prepare_time += second.prepare_time;

@@ -199,6 +199,40 @@ impl Reference<'_> {
     }
 }
 
+impl Counters {
+    /// The status counters these per-invocation counts add to.
+    fn stats(&self) -> RenderStats {
+        RenderStats {
+            n_rays: self.n_rays,
+            n_depth_cap: self.n_depth_cap,
+            n_stack_overflow: self.n_stack_overflow,
+            n_cutoff: self.n_cutoff,
+            n_weight_range: self.n_weight_range,
+            ..Default::default()
+        }
+    }
+}
+
+/// A finished CPU render: non-finite pixels counted as the kernel's `main` does.
+fn output(prep: &Prepared, image: Image, aov: Vec<[f32; 4]>, mut stats: RenderStats, start: Instant) -> RenderOutput {
+    stats.n_nan = image.pixels.iter().filter(|p| !is_finite3(**p)).count() as u64;
+    let time = start.elapsed();
+    RenderOutput {
+        image,
+        stats,
+        aov: prep.features.aov.then_some(aov),
+        trace_time: time,
+        trace_timer: "wall clock",
+        total_time: time,
+        prepare_time: Duration::ZERO,
+        device_time: Duration::ZERO,
+        compile_time: Duration::ZERO,
+        n_bands: 1,
+        bvh: None,
+        n_refined: 0,
+    }
+}
+
 /// One finished image row: its y, pixels and diagnostic values.
 type Row = (u32, Vec<[f32; 3]>, Vec<[f32; 4]>);
 
@@ -239,28 +273,9 @@ pub fn render(prep: &Prepared, offsets: Offsets) -> RenderOutput {
             image.pixels[(y * w) as usize..((y + 1) * w) as usize].copy_from_slice(&row);
             aov[(y * w) as usize..((y + 1) * w) as usize].copy_from_slice(&aov_row);
         }
-        stats.n_rays += c.n_rays;
-        stats.n_depth_cap += c.n_depth_cap;
-        stats.n_stack_overflow += c.n_stack_overflow;
-        stats.n_cutoff += c.n_cutoff;
-        stats.n_weight_range += c.n_weight_range;
+        stats += c.stats();
     }
-    stats.n_nan = image.pixels.iter().filter(|p| !is_finite3(**p)).count() as u64;
-    let time = start.elapsed();
-    RenderOutput {
-        image,
-        stats,
-        aov: prep.features.aov.then_some(aov),
-        trace_time: time,
-        trace_timer: "wall clock",
-        total_time: time,
-        prepare_time: Duration::ZERO,
-        device_time: Duration::ZERO,
-        compile_time: Duration::ZERO,
-        n_bands: 1,
-        bvh: None,
-        n_refined: 0,
-    }
+    output(prep, image, aov, stats, start)
 }
 
 /// One traced list entry: its place in the list, colour and diagnostic values.
@@ -302,26 +317,7 @@ pub fn render_list(prep: &Prepared, offsets: Offsets, list: &[u32]) -> RenderOut
             image.pixels[i] = p;
             aov[i] = a;
         }
-        stats.n_rays += c.n_rays;
-        stats.n_depth_cap += c.n_depth_cap;
-        stats.n_stack_overflow += c.n_stack_overflow;
-        stats.n_cutoff += c.n_cutoff;
-        stats.n_weight_range += c.n_weight_range;
+        stats += c.stats();
     }
-    stats.n_nan = image.pixels.iter().filter(|p| !is_finite3(**p)).count() as u64;
-    let time = start.elapsed();
-    RenderOutput {
-        image,
-        stats,
-        aov: prep.features.aov.then_some(aov),
-        trace_time: time,
-        trace_timer: "wall clock",
-        total_time: time,
-        prepare_time: Duration::ZERO,
-        device_time: Duration::ZERO,
-        compile_time: Duration::ZERO,
-        n_bands: 1,
-        bvh: None,
-        n_refined: 0,
-    }
+    output(prep, image, aov, stats, start)
 }
