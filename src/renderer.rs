@@ -100,29 +100,29 @@ impl Renderer {
     /// limits are checked there) or with the CPU reference. Adaptive sampling is two passes of
     /// one kernel variant: every pixel centre, then the refined pixels (`adaptive::refine`).
     pub fn render(&self, scene: &Scene, opts: &RenderOptions, progress: Progress) -> Result<RenderOutput, Error> {
+        let start = Instant::now();
         let settings = opts.overrides.applied(&scene.render);
         crate::prepare::check_settings(&settings, opts)?;
         match settings.adaptive {
             Some(a) => self.render_adaptive(scene, opts, a, progress),
-            None => self.render_pass(scene, opts, None, progress),
+            None => self.render_pass(&prepare_pass(scene, opts, false)?, None, start, progress),
         }
     }
 
-    /// One pass: the whole image by rows, or the pixels of `list` (returned in list order).
+    /// One pass of a prepared scene (prepared since `start`): the whole image by rows, or the
+    /// pixels of `list` (returned in list order).
     fn render_pass(
         &self,
-        scene: &Scene,
-        opts: &RenderOptions,
+        prep: &Prepared,
         list: Option<&[u32]>,
+        start: Instant,
         progress: Progress,
     ) -> Result<RenderOutput, Error> {
-        let start = Instant::now();
-        let prep = prepare_pass(scene, opts, list.is_some())?;
         match &self.engine {
             Engine::Cpu(offsets) => {
                 let mut out = match list {
-                    Some(l) => crate::cpu::render_list(&prep, *offsets, l),
-                    None => crate::cpu::render(&prep, *offsets),
+                    Some(l) => crate::cpu::render_list(prep, *offsets, l),
+                    None => crate::cpu::render(prep, *offsets),
                 };
                 out.prepare_time = start.elapsed() - out.total_time;
                 out.bvh = prep.bvh.as_ref().map(|b| BvhSummary {
@@ -133,10 +133,11 @@ impl Renderer {
                 });
                 Ok(out)
             }
-            Engine::Gpu(gpu) => gpu.render(&prep, list, start, progress),
+            Engine::Gpu(gpu) => gpu.render(prep, list, start, progress),
         }
     }
 
+    /// Both passes share one preparation (frames, lights, BVH): only the sample count differs.
     fn render_adaptive(
         &self,
         scene: &Scene,
@@ -146,19 +147,21 @@ impl Renderer {
     ) -> Result<RenderOutput, Error> {
         let settings = opts.overrides.applied(&scene.render);
         let (width, height) = (settings.width, settings.height);
-        let pass = |samples: u32| RenderOptions {
-            overrides: Overrides { samples: Some(samples), adaptive: Some(false), ..opts.overrides },
-            ..*opts
-        };
+        let start = Instant::now();
+        let centres =
+            RenderOptions { overrides: Overrides { samples: Some(1), adaptive: Some(false), ..opts.overrides }, ..*opts };
+        let mut prep = prepare_pass(scene, &centres, true)?;
         let order = crate::adaptive::tile_order(width, height);
-        let mut out = self.render_pass(scene, &pass(1), Some(&order), progress)?;
+        let mut out = self.render_pass(&prep, Some(&order), start, progress)?;
         let mut image = Image::new(width, height);
         for (&p, c) in order.iter().zip(&out.image.pixels) {
             image.pixels[p as usize] = *c;
         }
         let refined = crate::adaptive::refine(&image, a.threshold);
         if !refined.is_empty() && a.max_samples > 1 {
-            let second = self.render_pass(scene, &pass(a.max_samples), Some(&refined), progress)?;
+            // The pattern of uniform `max_samples` sampling; nothing else prepared depends on the count.
+            prep.settings.samples = a.max_samples;
+            let second = self.render_pass(&prep, Some(&refined), Instant::now(), progress)?;
             for (&p, c) in refined.iter().zip(&second.image.pixels) {
                 image.pixels[p as usize] = *c;
             }

@@ -166,7 +166,7 @@ impl Reference<'_> {
         if self.prep.settings.samples == 1 {
             return DVec2::splat(0.5);
         }
-        let n_strata = self.prep.n_strata;
+        let n_strata = self.prep.n_strata();
         let h = hash_u32(hash_u32(x.wrapping_add(65536u32.wrapping_mul(y))) ^ s);
         let jitter = DVec2::new(unit_float(h), unit_float(hash_u32(h)));
         let cell = DVec2::new((s % n_strata) as f64, (s / n_strata) as f64);

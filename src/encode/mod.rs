@@ -216,7 +216,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
             max_depth: r.max_depth,
             cutoff: r.cutoff as f32,
             n_samples: r.samples,
-            n_strata: prep.n_strata,
+            n_strata: prep.n_strata(),
             _pad0: 0,
             _pad1: 0,
         },
@@ -236,7 +236,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
         samples: r.samples,
         max_depth: r.max_depth,
         cutoff: r.cutoff as f32,
-        n_strata: prep.n_strata,
+        n_strata: prep.n_strata(),
     }
 }
 

@@ -131,8 +131,6 @@ pub struct Prepared<'a> {
     pub settings: RenderSettings,
     /// See `pixel_basis`.
     pub basis: [DVec3; 3],
-    /// Strata per image axis: ceil(sqrt(samples)).
-    pub n_strata: u32,
     pub spheres: Vec<Sphere>,
     pub polygons: Vec<Polygon>,
     /// Mesh triangle corners (normals and uvs are read from the scene).
@@ -147,6 +145,11 @@ pub struct Prepared<'a> {
 }
 
 impl Prepared<'_> {
+    /// Strata per image axis of the sample pattern: ceil(sqrt(samples)).
+    pub fn n_strata(&self) -> u32 {
+        (self.settings.samples as f64).sqrt().ceil() as u32
+    }
+
     pub fn n_prims(&self) -> usize {
         self.spheres.len() + self.polygons.len() + self.triangles.len()
     }
@@ -273,7 +276,6 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
     Ok(Prepared {
         scene,
         basis: pixel_basis(&scene.camera, &settings),
-        n_strata: (settings.samples as f64).sqrt().ceil() as u32,
         settings,
         spheres,
         polygons,

@@ -196,10 +196,9 @@ fn gpurt_device(exe: &Path) -> anyhow::Result<String> {
     Ok(json["adapter"].as_str().unwrap_or("?").to_string())
 }
 
-/// Points no other point of the same scene beats on both time and error ("no AA" and every
-/// adaptive and uniform setting compete within their renderer).
-fn front<'a>(points: &'a [Point], scene: &str, renderer: &str) -> Vec<&'a Point> {
-    let mine: Vec<&Point> = points.iter().filter(|p| p.scene == scene && p.renderer == renderer).collect();
+/// The points `pick` selects that no other selected point beats on both time and error, by time.
+fn front(points: &[Point], pick: impl Fn(&Point) -> bool) -> Vec<&Point> {
+    let mine: Vec<&Point> = points.iter().filter(|p| pick(p)).collect();
     let mut f: Vec<&Point> = mine
         .iter()
         .filter(|p| {
@@ -250,9 +249,11 @@ fn write_report(
     };
     for scene in &scenes {
         writeln!(md, "\n## {scene}\n\n| renderer | setting | wall (s) | FLIP (own reference) | FLIP (gpurt's reference) | front |\n|---|---|---:|---:|---:|:-:|")?;
-        let fronts: Vec<(&str, Vec<&Point>)> = ["gpurt", "POV-Ray"].iter().map(|r| (*r, front(points, scene, r))).collect();
+        // A renderer's front: "no AA" and every adaptive and uniform setting compete.
+        let fronts: Vec<Vec<&Point>> =
+            ["gpurt", "POV-Ray"].iter().map(|r| front(points, |p| p.scene == *scene && p.renderer == *r)).collect();
         for p in points.iter().filter(|p| p.scene == *scene) {
-            let on = fronts.iter().any(|(_, f)| f.iter().any(|q| std::ptr::eq(*q, p)));
+            let on = fronts.iter().any(|f| f.iter().any(|q| std::ptr::eq(*q, p)));
             writeln!(
                 md,
                 "| {} | {} | {:.3} | {:.5} | {:.5} | {} |",
@@ -265,18 +266,9 @@ fn write_report(
             )?;
         }
         writeln!(md, "\nLowest error within a wall-time budget (each renderer's front):\n\n| budget (s) | gpurt uniform | gpurt adaptive | POV-Ray |\n|---:|---:|---:|---:|")?;
-        let series_front = |series: &str| {
-            let sub: Vec<Point> = points
-                .iter()
-                .filter(|p| p.scene == *scene && p.series == series)
-                .map(|p| Point { series: p.series.clone(), setting: p.setting.clone(), scene: p.scene.clone(), ..*p })
-                .collect();
-            sub
-        };
-        let (uni, ada) = (series_front("gpurt uniform"), series_front("gpurt adaptive"));
-        let pov_front = front(points, scene, "POV-Ray");
-        let uni_front = front(&uni, scene, "gpurt");
-        let ada_front = front(&ada, scene, "gpurt");
+        let series = |name: &str| front(points, |p| p.scene == *scene && p.series == name);
+        let (uni_front, ada_front) = (series("gpurt uniform"), series("gpurt adaptive"));
+        let pov_front = &fronts[1];
         for budget in [0.3, 0.5, 1.0, 2.0, 5.0, 10.0] {
             let cell = |v: Option<f64>| v.map_or("—".to_string(), |f| format!("{f:.5}"));
             writeln!(
@@ -284,7 +276,7 @@ fn write_report(
                 "| {budget} | {} | {} | {} |",
                 cell(best_within(&uni_front, budget)),
                 cell(best_within(&ada_front, budget)),
-                cell(best_within(&pov_front, budget))
+                cell(best_within(pov_front, budget))
             )?;
         }
     }
