@@ -72,7 +72,8 @@ struct Params {
     cutoff: f32,
     n_samples: u32,
     n_strata: u32,
-    _pad0: u32,
+    // A primary ray cone's spread angle per unit of |p00 + x·du + y·dv| (Prepared::cone_spread).
+    cone_spread: f32,
     _pad1: u32,
 }
 
@@ -145,7 +146,9 @@ struct PolyTri {
     l2: vec4<f32>,
     uv01: vec4<f32>,
     uv2: vec2<f32>,
-    _pad0: vec2<f32>,
+    // uv per unit of length on the triangle (prepare::uv_scale), for the texture's mip level.
+    uv_scale: f32,
+    _pad0: f32,
 }
 
 // A mesh triangle, camera-relative (the hot part: what intersection reads).
@@ -168,7 +171,9 @@ struct TriShade {
     _pad2: f32,
     uv01: vec4<f32>,
     uv2: vec2<f32>,
-    _pad3: vec2<f32>,
+    // uv per unit of length on the triangle (prepare::uv_scale), for the texture's mip level.
+    uv_scale: f32,
+    _pad3: f32,
 }
 
 // An inner BVH node holding its two children's boxes, quantized to 8 bits per plane on a grid of
@@ -184,11 +189,13 @@ struct BvhNode {
     q: vec4<u32>,
 }
 
+// One mip level of a texture; a texture's levels are consecutive entries from its full size
+// down to 1×1, and each entry holds their count.
 struct TextureInfo {
     offset: u32,
     width: u32,
     height: u32,
-    _pad0: u32,
+    n_levels: u32,
 }
 
 // A read-only storage buffer, not a uniform: lavapipe inlines uniform values that steer control

@@ -74,21 +74,28 @@ fn quat_rotate(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
     return v + q.w * t + cross(q.xyz, t);
 }
 
-// Texture coordinates, computed only for textured materials.
-fn surface_uv(surf: Surface) -> vec2<f32> {
+// Texture coordinates, computed only for textured materials, and (z) uv per unit of length on
+// the surface there, the same in every direction (prepare::uv_scale).
+fn surface_uv(surf: Surface) -> vec3<f32> {
 #ifdef HAS_SPHERES
     if surf.prim_ix < n_spheres {
         let d = quat_rotate(spheres[surf.prim_ix].frame, surf.n);
         // Centre column towards -z, seen unmirrored from outside; the polar angle from atan2, not
         // asin(y): asin is ill-conditioned at the poles, and lavapipe's f32 asin there moved the
         // globe's converging grid lines by a texel.
-        return vec2<f32>(0.5 + atan2(-d.x, -d.z) / (2.0 * PI), 1.0 - atan2(length(d.xz), d.y) / PI);
+        let sin_polar = length(d.xz);
+        let uv = vec2<f32>(0.5 + atan2(-d.x, -d.z) / (2.0 * PI), 1.0 - atan2(sin_polar, d.y) / PI);
+        // u runs 1 / (2π r sin θ) per unit along a parallel, v 1 / (π r) along a meridian; their
+        // geometric mean, with the poles' infinite u stretch capped.
+        let scale = 1.0 / (PI * spheres[surf.prim_ix].radius * sqrt(2.0 * max(sin_polar, 1e-6)));
+        return vec3<f32>(uv, scale);
     }
 #endif
 #ifdef HAS_TRIANGLES
     if surf.prim_ix >= n_spheres + n_polygons {
         let shade = tri_shades[surf.prim_ix - n_spheres - n_polygons];
-        return (1.0 - surf.local.x - surf.local.y) * shade.uv01.xy + surf.local.x * shade.uv01.zw + surf.local.y * shade.uv2;
+        let uv = (1.0 - surf.local.x - surf.local.y) * shade.uv01.xy + surf.local.x * shade.uv01.zw + surf.local.y * shade.uv2;
+        return vec3<f32>(uv, shade.uv_scale);
     }
 #endif
 #ifdef HAS_POLYGONS
@@ -105,9 +112,9 @@ fn surface_uv(surf: Surface) -> vec2<f32> {
     let b0 = (tri.l0.x * surf.local.x + tri.l0.y * surf.local.y + tri.l0.z) * tri.l0.w;
     let b1 = (tri.l1.x * surf.local.x + tri.l1.y * surf.local.y + tri.l1.z) * tri.l1.w;
     let b2 = 1.0 - b0 - b1;
-    return b0 * tri.uv01.xy + b1 * tri.uv01.zw + b2 * tri.uv2;
+    return vec3<f32>(b0 * tri.uv01.xy + b1 * tri.uv01.zw + b2 * tri.uv2, tri.uv_scale);
 #else
-    return vec2<f32>(0.0);
+    return vec3<f32>(0.0);
 #endif
 }
 #endif
@@ -118,10 +125,9 @@ fn texel(info: TextureInfo, x: u32, y: u32) -> vec3<f32> {
     return vec3<f32>(unpack2x16float(packed.x), unpack2x16float(packed.y).x);
 }
 
-// Bilinear lookup with repeat wrapping; (0, 0) is the image's bottom-left corner and v grows
-// upwards (OBJ's convention), while texels are stored from the top row down.
-fn sample_texture(texture_ix: u32, uv: vec2<f32>) -> vec3<f32> {
-    let info = texture_infos[texture_ix];
+// Bilinear lookup in one mip level with repeat wrapping; (0, 0) is the image's bottom-left corner
+// and v grows upwards (OBJ's convention), while texels are stored from the top row down.
+fn sample_level(info: TextureInfo, uv: vec2<f32>) -> vec3<f32> {
     let size = vec2<f32>(f32(info.width), f32(info.height));
     let down = vec2<f32>(uv.x, -uv.y);
     let st = (down - floor(down)) * size - 0.5;
@@ -143,22 +149,52 @@ fn sample_texture(texture_ix: u32, uv: vec2<f32>) -> vec3<f32> {
     let c11 = texel(info, u32(ix1), u32(iy1));
     return mix(mix(c00, c10, w.x), mix(c01, c11, w.x), w.y);
 }
+
+// The texture filtered over a footprint `width` uv units across: trilinear between the two mip
+// levels whose texel sizes bracket it, the full-size level alone where it is magnified.
+fn sample_texture(texture_ix: u32, uv: vec2<f32>, width: f32) -> vec3<f32> {
+    let base = texture_infos[texture_ix];
+    let texels_across = width * sqrt(f32(base.width) * f32(base.height));
+    let lod = clamp(log2(max(texels_across, 1.0)), 0.0, f32(base.n_levels - 1u));
+    let level = u32(lod);
+    let frac = lod - f32(level);
+    let c = sample_level(texture_infos[texture_ix + level], uv);
+    if frac > 0.0 {
+        return mix(c, sample_level(texture_infos[texture_ix + level + 1u], uv), frac);
+    }
+    return c;
+}
 #endif
 
-fn material_color(mat: Material, surf: Surface) -> vec3<f32> {
+// `footprint`: the width of the ray's cone on the surface (world units), for texture filtering.
+fn material_color(mat: Material, surf: Surface, footprint: f32) -> vec3<f32> {
 #ifdef HAS_TEXTURES
     if mat.texture_ix != NO_TEXTURE {
-        return mat.color * sample_texture(mat.texture_ix, surface_uv(surf));
+        let uv = surface_uv(surf);
+        return mat.color * sample_texture(mat.texture_ix, uv.xy, footprint * uv.z);
     }
 #endif
     return mat.color;
 }
 
+// Signed curvature of the surface at a hit as the arriving ray sees it: 1 / r on a sphere seen
+// from outside (convex, a reflected cone spreads), -1 / r from inside, 0 on flat primitives
+// (smooth mesh normals are not counted).
+fn surface_curvature(surf: Surface, front: bool) -> f32 {
+#ifdef HAS_SPHERES
+    if surf.prim_ix < n_spheres {
+        let k = 1.0 / spheres[surf.prim_ix].radius;
+        return select(-k, k, front);
+    }
+#endif
+    return 0.0;
+}
+
 // Ambient plus, for every light on the lit side of n_f (the shading normal facing the viewer;
 // ng_f is the geometric one) and not blocked, diffuse and specular. A directional light's shadow
 // ray runs to infinity. Mirrors and glass come here only for their highlights (ka = kd = 0).
-fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, view: vec3<f32>, prim_ix: u32) -> vec3<f32> {
-    let base = material_color(mat, surf);
+fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, view: vec3<f32>, prim_ix: u32, footprint: f32) -> vec3<f32> {
+    let base = material_color(mat, surf, footprint);
     var c = mat.ka * base * params.ambient;
 #ifdef HAS_LIGHTS
     let shadow_origin = offset_ray(surf.p, ng_f, surf.err);

@@ -9,6 +9,11 @@ struct PendingRay {
     ray: Ray,
     weight: vec3<f32>,
     depth: u32,
+#ifdef HAS_TEXTURES
+    // The ray's cone for texture filtering (Akenine-Möller et al. 2021): its width at the origin
+    // and its spread angle, both signed (a cone focused by a lens passes through width 0).
+    cone: vec2<f32>,
+#endif
 }
 
 // The ray tree is walked depth-first: a hit's first child continues the walk at once, a second
@@ -71,10 +76,17 @@ fn shade_hit(cur: PendingRay, hit: Hit) {
     let ng_f = select(-surf.n, surf.n, front);
     let n_f = select(-surf.ns, surf.ns, front);
     var reflect_weight = vec3<f32>(0.0);
+    var footprint = 0.0;
+#ifdef HAS_TEXTURES
+    // The cone's width at the hit, stretched along the surface by the incidence.
+    let width = cur.cone.x + cur.cone.y * hit.t;
+    footprint = abs(width) / abs(dot(cur.ray.dir, surf.n));
+    let curv = surface_curvature(surf, front);
+#endif
     // One call site for Phong's local term and a mirror's or glass's highlight (their ka, kd and
     // reflect are 0): on lavapipe, a second inlined copy of the light loop costs even unused.
     if mat.kind == MATERIAL_PHONG || mat.ks > 0.0 {
-        let local = shade_phong(mat, surf, n_f, ng_f, -cur.ray.dir, hit.prim_ix);
+        let local = shade_phong(mat, surf, n_f, ng_f, -cur.ray.dir, hit.prim_ix, footprint);
         radiance += cur.weight * ((1.0 - mat.reflect) * local);
     }
     if mat.kind == MATERIAL_PHONG {
@@ -104,25 +116,50 @@ fn shade_hit(cur: PendingRay, hit: Hit) {
             let t_dir = normalize(eta * cur.ray.dir + (eta * c - cos_t) * n_t);
             let tint = select(vec3<f32>(1.0), mat.color, front);
             let refracted = Ray(offset_ray(surf.p, -ng_f, surf.err), t_dir, hit.prim_ix, front);
-            emit(PendingRay(refracted, cur.weight * ((1.0 - f) * tint), cur.depth + 1u));
+            var child: PendingRay;
+            child.ray = refracted;
+            child.weight = cur.weight * ((1.0 - f) * tint);
+            child.depth = cur.depth + 1u;
+#ifdef HAS_TEXTURES
+            // Snell's law turns directions near the ray by m = eta·cos(i)/cos(t) and a tilt of the
+            // normal by 1 - m, so a convex surface entered focuses the cone.
+            let m = eta * c / cos_t;
+            child.cone = vec2<f32>(width, m * cur.cone.y - (1.0 - m) * curv * width);
+#endif
+            emit(child);
         }
         reflect_weight = cur.weight * f;
     }
 #endif
     let r_dir = cur.ray.dir + (2.0 * cos_i) * n_f;
     let reflected = Ray(offset_ray(surf.p, ng_f, surf.err), r_dir, hit.prim_ix, !front);
-    emit(PendingRay(reflected, reflect_weight, cur.depth + 1u));
+    var child: PendingRay;
+    child.ray = reflected;
+    child.weight = reflect_weight;
+    child.depth = cur.depth + 1u;
+#ifdef HAS_TEXTURES
+    // A mirror turns a tilt of the normal into twice that of the ray: curvature spreads the cone.
+    child.cone = vec2<f32>(width, cur.cone.y + 2.0 * curv * width);
+#endif
+    emit(child);
 #endif
 }
 #endif
 
-fn trace_path(primary: Ray) -> vec3<f32> {
+// `spread`: the primary ray cone's spread angle.
+fn trace_path(primary: Ray, spread: f32) -> vec3<f32> {
     radiance = vec3<f32>(0.0);
 #ifdef HAS_BOUNCES
     has_next = false;
     n_stack = 0u;
 #endif
-    var cur = PendingRay(primary, vec3<f32>(1.0), 0u);
+    var cur: PendingRay;
+    cur.ray = primary;
+    cur.weight = vec3<f32>(1.0);
+    cur.depth = 0u;
+#ifdef HAS_TEXTURES
+    cur.cone = vec2<f32>(0.0, spread);
+#endif
     loop {
         n_rays += 1u;
 #ifdef HAS_OBJECTS
@@ -224,8 +261,9 @@ fn main(
         aov_hit = -1.0;
 #endif
         let off = sample_offset(x, y, s);
-        let dir = normalize(params.p00 + (f32(x) + off.x) * params.du + (f32(y) + off.y) * params.dv);
-        var color = trace_path(Ray(vec3<f32>(0.0), dir, NO_PRIM, false)) * params.inv_samples;
+        let through = params.p00 + (f32(x) + off.x) * params.du + (f32(y) + off.y) * params.dv;
+        let primary = Ray(vec3<f32>(0.0), normalize(through), NO_PRIM, false);
+        var color = trace_path(primary, params.cone_spread / length(through)) * params.inv_samples;
         // The pixel's ray count rides in alpha (u32 bits, summed by the host in u64): no shared
         // 32-bit counter to overflow on big renders, and no atomic per invocation.
         var rays = n_rays;

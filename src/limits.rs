@@ -23,7 +23,7 @@ pub const MAX_MESH_BYTES: u64 = 1 << 30;
 pub const MAX_MTL_BYTES: u64 = 16 << 20;
 pub const MAX_IMAGE_FILE_BYTES: u64 = 256 << 20;
 /// Texels of all the textures a scene decodes, from the image headers before any decoding
-/// (8192²: 768 MiB as f32 on the host, 512 MiB as halves on the GPU).
+/// (8192²: 768 MiB as f32 on the host, 512 MiB as halves on the GPU; the mip-maps add a third).
 pub const MAX_TEXELS: u64 = 1 << 26;
 /// Vertices of one `[[polygons]]` entry (validation and ear clipping are quadratic: 10k
 /// vertices take about 0.4 s).

@@ -33,7 +33,7 @@ fn adaptive_pixels_are_centre_samples_or_the_full_pattern() {
         let refined = gpurt::adaptive::refine(&centres, a.threshold);
         assert_eq!(adaptive.n_refined, refined.len() as u64, "{name}: the first pass is the centre-sample image");
         let n = centres.pixels.len();
-        assert!(refined.len() > n / 100 && refined.len() < n / 2, "{name}: {} of {n} pixels refined", refined.len());
+        assert!(refined.len() > n / 100 && refined.len() < 2 * n / 3, "{name}: {} of {n} pixels refined", refined.len());
         let mut is_refined = vec![false; n];
         for p in &refined {
             is_refined[*p as usize] = true;

@@ -3,7 +3,7 @@
 use super::common::{Counters, Hit, Ray, INF};
 use super::intersect::find_tri;
 use super::Reference;
-use crate::scene::{LightKind, MaterialKind};
+use crate::scene::{LightKind, MaterialKind, TextureLevel};
 use glam::{DQuat, DVec2, DVec3};
 
 /// Mirror of the WGSL struct `Surface` (shade.wgsl).
@@ -29,6 +29,11 @@ fn quat_rotate(q: DQuat, v: DVec3) -> DVec3 {
     let u = DVec3::new(q.x, q.y, q.z);
     let t = 2.0 * u.cross(v);
     v + q.w * t + u.cross(t)
+}
+
+/// Twin of `texel` (shade.wgsl), on the decoded f32 texels (the GPU stores halves).
+fn texel(level: &TextureLevel, x: i64, y: i64) -> DVec3 {
+    DVec3::from_array(level.texels[(y * level.width as i64 + x) as usize].map(f64::from))
 }
 
 /// Twin of `fresnel` (shade.wgsl).
@@ -85,17 +90,21 @@ impl Reference<'_> {
     }
 
     /// Twin of `surface_uv` (shade.wgsl).
-    fn surface_uv(&self, surf: &Surface) -> DVec2 {
+    fn surface_uv(&self, surf: &Surface) -> DVec3 {
+        use std::f64::consts::PI;
         if surf.prim_ix < self.n_spheres() {
-            let d = quat_rotate(self.prep.spheres[surf.prim_ix as usize].frame, surf.n);
-            return DVec2::new(
-                0.5 + (-d.x).atan2(-d.z) / (2.0 * std::f64::consts::PI),
-                1.0 - d.x.hypot(d.z).atan2(d.y) / std::f64::consts::PI,
-            );
+            let s = &self.prep.spheres[surf.prim_ix as usize];
+            let d = quat_rotate(s.frame, surf.n);
+            let sin_polar = d.x.hypot(d.z);
+            let uv = DVec2::new(0.5 + (-d.x).atan2(-d.z) / (2.0 * PI), 1.0 - sin_polar.atan2(d.y) / PI);
+            let scale = 1.0 / (PI * s.radius * (2.0 * sin_polar.max(1e-6)).sqrt());
+            return uv.extend(scale);
         }
         if surf.prim_ix >= self.n_flat() {
-            let t = &self.prep.scene.triangles[(surf.prim_ix - self.n_flat()) as usize];
-            return (1.0 - surf.local.x - surf.local.y) * t.uv[0] + surf.local.x * t.uv[1] + surf.local.y * t.uv[2];
+            let tri_ix = (surf.prim_ix - self.n_flat()) as usize;
+            let t = &self.prep.scene.triangles[tri_ix];
+            let uv = (1.0 - surf.local.x - surf.local.y) * t.uv[0] + surf.local.x * t.uv[1] + surf.local.y * t.uv[2];
+            return uv.extend(self.prep.triangle_uv_scales[tri_ix]);
         }
         let poly = &self.prep.polygons[(surf.prim_ix - self.n_spheres()) as usize];
         let tri = if poly.frame.affine_uv { 0 } else { find_tri(poly, surf.local).unwrap_or(0) };
@@ -104,24 +113,17 @@ impl Reference<'_> {
         let b1 = (l[1][0] * surf.local.x + l[1][1] * surf.local.y + l[1][2]) * l[1][3];
         let b2 = 1.0 - b0 - b1;
         let uv = &poly.uvs[tri];
-        b0 * uv[0] + b1 * uv[1] + b2 * uv[2]
+        (b0 * uv[0] + b1 * uv[1] + b2 * uv[2]).extend(poly.uv_scales[tri])
     }
 
-    /// Twin of `texel` (shade.wgsl), on the decoded f32 texels (the GPU stores halves).
-    fn texel(&self, texture_ix: usize, x: i64, y: i64) -> DVec3 {
-        let tex = &self.prep.scene.textures[texture_ix];
-        DVec3::from_array(tex.texels[(y * tex.width as i64 + x) as usize].map(f64::from))
-    }
-
-    /// Twin of `sample_texture` (shade.wgsl).
-    fn sample_texture(&self, texture_ix: usize, uv: DVec2) -> DVec3 {
-        let tex = &self.prep.scene.textures[texture_ix];
-        let size = DVec2::new(tex.width as f64, tex.height as f64);
+    /// Twin of `sample_level` (shade.wgsl).
+    fn sample_level(level: &TextureLevel, uv: DVec2) -> DVec3 {
+        let size = DVec2::new(level.width as f64, level.height as f64);
         let down = DVec2::new(uv.x, -uv.y);
         let st = (down - down.floor()) * size - 0.5;
         let st0 = st.floor();
         let w = st - st0;
-        let (w_i, h_i) = (tex.width as i64, tex.height as i64);
+        let (w_i, h_i) = (level.width as i64, level.height as i64);
         let mut ix0 = st0.x as i64;
         let mut iy0 = st0.y as i64;
         if ix0 < 0 {
@@ -134,25 +136,59 @@ impl Reference<'_> {
         iy0 = iy0.min(h_i - 1);
         let ix1 = if ix0 + 1 >= w_i { 0 } else { ix0 + 1 };
         let iy1 = if iy0 + 1 >= h_i { 0 } else { iy0 + 1 };
-        let texel = |x: i64, y: i64| self.texel(texture_ix, x, y);
+        let texel = |x: i64, y: i64| texel(level, x, y);
         let top = texel(ix0, iy0).lerp(texel(ix1, iy0), w.x);
         let bottom = texel(ix0, iy1).lerp(texel(ix1, iy1), w.x);
         top.lerp(bottom, w.y)
     }
 
+    /// Twin of `sample_texture` (shade.wgsl).
+    fn sample_texture(&self, texture_ix: usize, uv: DVec2, width: f64) -> DVec3 {
+        let levels = &self.prep.scene.textures[texture_ix].levels;
+        let texels_across = width * (levels[0].width as f64 * levels[0].height as f64).sqrt();
+        let lod = texels_across.max(1.0).log2().clamp(0.0, (levels.len() - 1) as f64);
+        let level = lod as usize;
+        let frac = lod - level as f64;
+        let c = Self::sample_level(&levels[level], uv);
+        if frac > 0.0 {
+            return c.lerp(Self::sample_level(&levels[level + 1], uv), frac);
+        }
+        c
+    }
+
     /// Twin of `material_color` (shade.wgsl).
-    fn material_color(&self, surf: &Surface) -> DVec3 {
+    fn material_color(&self, surf: &Surface, footprint: f64) -> DVec3 {
         let mat = &self.prep.scene.materials[surf.material_ix];
         match mat.texture_ix {
-            Some(t) if mat.kind == MaterialKind::Phong => mat.color * self.sample_texture(t, self.surface_uv(surf)),
+            Some(t) if mat.kind == MaterialKind::Phong => {
+                let uv = self.surface_uv(surf);
+                mat.color * self.sample_texture(t, uv.truncate(), footprint * uv.z)
+            }
             _ => mat.color,
         }
     }
 
+    /// Twin of `surface_curvature` (shade.wgsl).
+    pub(super) fn surface_curvature(&self, surf: &Surface, front: bool) -> f64 {
+        if surf.prim_ix < self.n_spheres() {
+            let k = 1.0 / self.prep.spheres[surf.prim_ix as usize].radius;
+            return if front { k } else { -k };
+        }
+        0.0
+    }
+
     /// Twin of `shade_phong` (shade.wgsl).
-    pub(super) fn shade_phong(&self, surf: &Surface, n_f: DVec3, ng_f: DVec3, view: DVec3, counters: &mut Counters) -> DVec3 {
+    pub(super) fn shade_phong(
+        &self,
+        surf: &Surface,
+        n_f: DVec3,
+        ng_f: DVec3,
+        view: DVec3,
+        footprint: f64,
+        counters: &mut Counters,
+    ) -> DVec3 {
         let mat = &self.prep.scene.materials[surf.material_ix];
-        let base = self.material_color(surf);
+        let base = self.material_color(surf, footprint);
         let mut c = mat.ka * base * self.prep.settings.ambient;
         let shadow_origin = offset_ray(surf.p, ng_f, surf.err, self.offset_err);
         for light in &self.prep.lights {

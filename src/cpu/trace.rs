@@ -17,6 +17,7 @@ struct PendingRay {
     ray: Ray,
     weight: DVec3,
     depth: u32,
+    cone: DVec2,
 }
 
 /// The walk's state: trace.wgsl's private `radiance`, `next`/`has_next` and stack.
@@ -85,8 +86,11 @@ impl Reference<'_> {
         let ng_f = if front { surf.n } else { -surf.n };
         let n_f = if front { surf.ns } else { -surf.ns };
         let mut reflect_weight = DVec3::ZERO;
+        let width = cur.cone.x + cur.cone.y * hit.t;
+        let footprint = width.abs() / cur.ray.dir.dot(surf.n).abs();
+        let curv = self.surface_curvature(&surf, front);
         if mat.kind == MaterialKind::Phong || mat.ks > 0.0 {
-            let local = self.shade_phong(&surf, n_f, ng_f, -cur.ray.dir, counters);
+            let local = self.shade_phong(&surf, n_f, ng_f, -cur.ray.dir, footprint, counters);
             tree.radiance += cur.weight * ((1.0 - mat.reflect) * local);
         }
         if mat.kind == MaterialKind::Phong {
@@ -114,11 +118,10 @@ impl Reference<'_> {
                     origin_prim_ix: hit.prim_ix,
                     inward: front,
                 };
-                self.emit(
-                    tree,
-                    PendingRay { ray: refracted, weight: cur.weight * ((1.0 - f) * tint), depth: cur.depth + 1 },
-                    counters,
-                );
+                let m = eta * c / cos_t;
+                let cone = DVec2::new(width, m * cur.cone.y - (1.0 - m) * curv * width);
+                let child = PendingRay { ray: refracted, weight: cur.weight * ((1.0 - f) * tint), depth: cur.depth + 1, cone };
+                self.emit(tree, child, counters);
             }
             reflect_weight = cur.weight * f;
         }
@@ -129,13 +132,14 @@ impl Reference<'_> {
             origin_prim_ix: hit.prim_ix,
             inward: !front,
         };
-        self.emit(tree, PendingRay { ray: reflected, weight: reflect_weight, depth: cur.depth + 1 }, counters);
+        let cone = DVec2::new(width, cur.cone.y + 2.0 * curv * width);
+        self.emit(tree, PendingRay { ray: reflected, weight: reflect_weight, depth: cur.depth + 1, cone }, counters);
     }
 
     /// Twin of `trace_path` (trace.wgsl).
-    fn trace_path(&self, primary: Ray, counters: &mut Counters) -> DVec3 {
+    fn trace_path(&self, primary: Ray, spread: f64, counters: &mut Counters) -> DVec3 {
         let mut tree = Tree { radiance: DVec3::ZERO, next: None, stack: Vec::with_capacity(STACK_SIZE as usize) };
-        let mut cur = PendingRay { ray: primary, weight: DVec3::ONE, depth: 0 };
+        let mut cur = PendingRay { ray: primary, weight: DVec3::ONE, depth: 0, cone: DVec2::new(0.0, spread) };
         loop {
             counters.n_rays += 1;
             let hit = self.closest_hit(&cur.ray);
@@ -185,9 +189,9 @@ impl Reference<'_> {
             (counters.aov_hit, counters.aov_lit, counters.aov_visible, counters.aov_depth, counters.aov_cut) =
                 (-1.0, 0, 0, 0, 0.0);
             let off = self.sample_offset(x, y, s);
-            let dir = (p00 + (x as f64 + off.x) * du + (y as f64 + off.y) * dv).normalize();
-            color +=
-                self.trace_path(Ray { origin: DVec3::ZERO, dir, origin_prim_ix: NO_PRIM, inward: false }, counters) * inv_samples;
+            let through = p00 + (x as f64 + off.x) * du + (y as f64 + off.y) * dv;
+            let primary = Ray { origin: DVec3::ZERO, dir: through.normalize(), origin_prim_ix: NO_PRIM, inward: false };
+            color += self.trace_path(primary, self.prep.cone_spread() / through.length(), counters) * inv_samples;
             let shadow = if counters.aov_lit > 0 { counters.aov_visible as f64 / counters.aov_lit as f64 } else { -1.0 };
             if s == 0 {
                 aov = [counters.aov_hit, shadow, 0.0, 0.0];

@@ -92,11 +92,14 @@ pub fn encode(prep: &Prepared) -> Encoded {
             if texture_slot[t].is_none() {
                 let tex = &scene.textures[t];
                 texture_slot[t] = Some(texture_infos.len() as u32);
-                texture_infos.push(TextureInfo { offset: texels.len() as u32, width: tex.width, height: tex.height, _pad0: 0 });
-                texels.extend(tex.texels.iter().map(|c| {
-                    let [r, g, b] = c.map(f16_bits);
-                    [u32::from(r) | (u32::from(g) << 16), u32::from(b)]
-                }));
+                for level in &tex.levels {
+                    let (width, height, n_levels) = (level.width, level.height, tex.levels.len() as u32);
+                    texture_infos.push(TextureInfo { offset: texels.len() as u32, width, height, n_levels });
+                    texels.extend(level.texels.iter().map(|c| {
+                        let [r, g, b] = c.map(f16_bits);
+                        [u32::from(r) | (u32::from(g) << 16), u32::from(b)]
+                    }));
+                }
             }
         }
     }
@@ -150,7 +153,8 @@ pub fn encode(prep: &Prepared) -> Encoded {
             flags: if frame.rect { POLYGON_RECT } else { 0 } | if frame.affine_uv { POLYGON_AFFINE_UV } else { 0 },
             bbox: frame.bbox.map(|c| c as f32),
         });
-        poly_tris.extend(p.uvs.iter().zip(&frame.tri_lines).map(|(uvs, lines)| encode_tri(uvs, lines)));
+        poly_tris
+            .extend(p.uvs.iter().zip(&frame.tri_lines).zip(&p.uv_scales).map(|((uvs, lines), s)| encode_tri(uvs, lines, *s)));
     }
 
     let triangles: Vec<Triangle> = prep
@@ -169,7 +173,8 @@ pub fn encode(prep: &Prepared) -> Encoded {
     let tri_shades: Vec<TriShade> = scene
         .triangles
         .iter()
-        .map(|t| TriShade {
+        .enumerate()
+        .map(|(i, t)| TriShade {
             n0: f3(t.n[0]),
             _pad0: 0.0,
             n1: f3(t.n[1]),
@@ -178,7 +183,8 @@ pub fn encode(prep: &Prepared) -> Encoded {
             _pad2: 0.0,
             uv01: [t.uv[0].x as f32, t.uv[0].y as f32, t.uv[1].x as f32, t.uv[1].y as f32],
             uv2: [t.uv[2].x as f32, t.uv[2].y as f32],
-            _pad3: [0.0; 2],
+            uv_scale: prep.triangle_uv_scales.get(i).map_or(0.0, |s| *s as f32),
+            _pad3: 0.0,
         })
         .collect();
     let (bvh_nodes, bvh_prims) = match &prep.bvh {
@@ -217,7 +223,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
             cutoff: r.cutoff as f32,
             n_samples: r.samples,
             n_strata: prep.n_strata(),
-            _pad0: 0,
+            cone_spread: prep.cone_spread() as f32,
             _pad1: 0,
         },
         materials: if features.objects { materials } else { Vec::new() },
@@ -240,7 +246,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
     }
 }
 
-fn encode_tri(uvs: &[glam::DVec2; 3], lines: &[[f64; 4]; 3]) -> PolyTri {
+fn encode_tri(uvs: &[glam::DVec2; 3], lines: &[[f64; 4]; 3], uv_scale: f64) -> PolyTri {
     // Negation commutes with rounding, so shared edges stay exact negatives in f32.
     let pack = |l: &[f64; 4]| l.map(|c| c as f32);
     let uv = |i: usize| uvs[i].as_vec2();
@@ -250,7 +256,8 @@ fn encode_tri(uvs: &[glam::DVec2; 3], lines: &[[f64; 4]; 3]) -> PolyTri {
         l2: pack(&lines[2]),
         uv01: [uv(0).x, uv(0).y, uv(1).x, uv(1).y],
         uv2: uv(2).to_array(),
-        _pad0: [0.0; 2],
+        uv_scale: uv_scale as f32,
+        _pad0: 0.0,
     }
 }
 

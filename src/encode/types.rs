@@ -46,7 +46,7 @@ pub struct Params {
     pub cutoff: f32,
     pub n_samples: u32,
     pub n_strata: u32,
-    pub _pad0: u32,
+    pub cone_spread: f32,
     pub _pad1: u32,
 }
 
@@ -121,7 +121,8 @@ pub struct PolyTri {
     pub l2: [f32; 4],
     pub uv01: [f32; 4],
     pub uv2: [f32; 2],
-    pub _pad0: [f32; 2],
+    pub uv_scale: f32,
+    pub _pad0: f32,
 }
 
 #[repr(C)]
@@ -146,7 +147,8 @@ pub struct TriShade {
     pub _pad2: f32,
     pub uv01: [f32; 4],
     pub uv2: [f32; 2],
-    pub _pad3: [f32; 2],
+    pub uv_scale: f32,
+    pub _pad3: f32,
 }
 
 #[repr(C)]
@@ -165,7 +167,7 @@ pub struct TextureInfo {
     pub offset: u32,
     pub width: u32,
     pub height: u32,
-    pub _pad0: u32,
+    pub n_levels: u32,
 }
 
 #[cfg(test)]
@@ -223,7 +225,7 @@ mod tests {
                 cutoff,
                 n_samples,
                 n_strata,
-                _pad0,
+                cone_spread,
                 _pad1
             }
         );
@@ -232,10 +234,10 @@ mod tests {
         check!(m, l, Light { position, kind, radiance, _pad0 });
         check!(m, l, Sphere { center, radius, material_ix, _pad0, _pad1, _pad2, frame });
         check!(m, l, Polygon { origin, material_ix, normal, first_tri_ix, u_axis, n_tris, v_axis, flags, bbox });
-        check!(m, l, PolyTri { l0, l1, l2, uv01, uv2, _pad0 });
-        check!(m, l, TextureInfo { offset, width, height, _pad0 });
+        check!(m, l, PolyTri { l0, l1, l2, uv01, uv2, uv_scale, _pad0 });
+        check!(m, l, TextureInfo { offset, width, height, n_levels });
         check!(m, l, Triangle { v0, material_ix, v1, _pad0, v2, _pad1 });
-        check!(m, l, TriShade { n0, _pad0, n1, _pad1, n2, _pad2, uv01, uv2, _pad3 });
+        check!(m, l, TriShade { n0, _pad0, n1, _pad1, n2, _pad2, uv01, uv2, uv_scale, _pad3 });
         check!(m, l, BvhNode { frame, q });
     }
 

@@ -1,6 +1,6 @@
-//! Files a scene reads besides itself: textures (decoded to linear RGB within the texel budget) from a folder or from the binary.
+//! Files a scene reads besides itself: textures (decoded to linear RGB within the texel budget, mip-mapped) from a folder or from the binary.
 
-use super::Texture;
+use super::{Texture, TextureLevel};
 use std::path::PathBuf;
 
 /// Where a scene's relative paths (textures) are read from.
@@ -68,5 +68,6 @@ pub(super) fn decode_texture(name: &str, rel: &str, bytes: &[u8], texels_left: &
         .to_rgb8();
     let lut = crate::srgb::decode_table();
     let texels = img.pixels().map(|p| [lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize]]).collect();
-    Ok(Texture { name: name.to_string(), file: rel.to_string(), width: img.width(), height: img.height(), texels })
+    let base = TextureLevel { width: img.width(), height: img.height(), texels };
+    Ok(Texture { name: name.to_string(), file: rel.to_string(), levels: super::mip::mip_chain(base) })
 }

@@ -2,6 +2,7 @@
 
 mod assets;
 mod mesh;
+pub mod mip;
 pub mod obj;
 mod parse;
 mod polygon;
@@ -148,6 +149,13 @@ pub struct Texture {
     pub name: String,
     /// The path as the scene file gives it (relative to the scene file).
     pub file: String,
+    /// The mip-map chain, full size first (see `mip::mip_chain`).
+    pub levels: Vec<TextureLevel>,
+}
+
+/// One level of a texture: linear RGB, rows from the top of the image down.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TextureLevel {
     pub width: u32,
     pub height: u32,
     pub texels: Vec<[f32; 3]>,
