@@ -49,6 +49,8 @@ pub enum OutputError {
     Input { path: PathBuf, message: String },
     #[error("{path}: refused as an output: it {why}")]
     Refused { path: PathBuf, why: String },
+    #[error("{path}: {message}")]
+    Tile { path: PathBuf, message: String },
 }
 
 /// Checks an output path before any work is done: a known extension and an existing folder.
@@ -210,17 +212,76 @@ pub fn save(image: &Image, path: &Path) -> Result<(), OutputError> {
 /// only when every one is complete are they renamed into place. A new file gets the usual mode
 /// (0666 less the umask); a replaced one keeps its mode; a symlink's target is replaced.
 pub fn save_all(outputs: &[(&Image, &Path)]) -> Result<(), OutputError> {
+    // Encoded before any file exists: a signal during encoding leaves nothing behind.
+    let encoded = outputs
+        .iter()
+        .map(|(image, path)| Ok((encode(image, check_output_path(path)?, path)?, *path)))
+        .collect::<Result<Vec<_>, OutputError>>()?;
+    write_all(&encoded)
+}
+
+/// PNG text keys of a tile's placement (`TileInfo`).
+const TILE_REGION: &str = "gpurt:region";
+const TILE_IMAGE: &str = "gpurt:image";
+const TILE_STAMP: &str = "gpurt:stamp";
+
+/// Writes a tile: a PNG of the region's pixels with its placement and stamp as text chunks
+/// (`gpurt:region` x0,y0,x1,y1; `gpurt:image` width,height; `gpurt:stamp`), atomically.
+pub fn save_tile(image: &Image, path: &Path, info: &crate::tiles::TileInfo) -> Result<(), OutputError> {
+    if check_output_path(path)? != Format::Png {
+        return Err(OutputError::Tile { path: path.to_path_buf(), message: "tiles are written as PNG (.png)".into() });
+    }
+    let fail = |e: png::EncodingError| OutputError::Tile { path: path.to_path_buf(), message: format!("cannot encode: {e}") };
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, image.width, image.height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.add_text_chunk(TILE_REGION.into(), info.region.to_string()).map_err(fail)?;
+    encoder.add_text_chunk(TILE_IMAGE.into(), format!("{},{}", info.width, info.height)).map_err(fail)?;
+    encoder.add_text_chunk(TILE_STAMP.into(), info.stamp.clone()).map_err(fail)?;
+    let mut writer = encoder.write_header().map_err(fail)?;
+    writer.write_image_data(&image.to_srgb8()).map_err(fail)?;
+    writer.finish().map_err(fail)?;
+    write_all(&[(bytes, path)])
+}
+
+/// Reads a tile written by `save_tile`: its placement and its pixels.
+pub fn load_tile(path: &Path) -> Result<(crate::tiles::TileInfo, Image), OutputError> {
+    let bad = |message: String| OutputError::Tile { path: path.to_path_buf(), message };
+    let bytes = crate::limits::read_file(path, crate::limits::MAX_IMAGE_FILE_BYTES)
+        .map_err(|message| OutputError::Input { path: path.to_path_buf(), message })?;
+    let reader =
+        png::Decoder::new(std::io::Cursor::new(&bytes[..])).read_info().map_err(|e| bad(format!("not a PNG tile: {e}")))?;
+    let text = |key: &str| {
+        reader
+            .info()
+            .uncompressed_latin1_text
+            .iter()
+            .find(|c| c.keyword == key)
+            .map(|c| c.text.clone())
+            .ok_or_else(|| bad(format!("not a gpurt tile (no `{key}`: render it with --tile or --region)")))
+    };
+    let region = crate::tiles::Region::parse(&text(TILE_REGION)?).map_err(|e| bad(format!("{TILE_REGION}: {e}")))?;
+    let size = text(TILE_IMAGE)?;
+    let (width, height) = size
+        .split_once(',')
+        .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
+        .ok_or_else(|| bad(format!("{TILE_IMAGE}: `{size}` is not width,height")))?;
+    let info = crate::tiles::TileInfo { region, width, height, stamp: text(TILE_STAMP)? };
+    drop(reader);
+    Ok((info, load(path)?))
+}
+
+/// Writes encoded files all or none (see `save_all`).
+fn write_all(encoded: &[(Vec<u8>, &Path)]) -> Result<(), OutputError> {
     let mut written: Vec<(PathBuf, PathBuf)> = Vec::new();
     let result = (|| {
-        for (image, path) in outputs {
-            let format = check_output_path(path)?;
+        for (bytes, path) in encoded {
             let target = resolve_output(path);
             let io = |source| OutputError::Io { path: path.to_path_buf(), source };
-            // Encoded before any file exists: a signal during encoding leaves nothing behind.
-            let bytes = encode(image, format, path)?;
             let (tmp, mut file) = create_temp(&output_dir(&target), &target).map_err(io)?;
             written.push((tmp.clone(), target.clone()));
-            file.write_all(&bytes).map_err(io)?;
+            file.write_all(bytes).map_err(io)?;
             if let Ok(old) = std::fs::metadata(&target) {
                 file.set_permissions(old.permissions()).map_err(io)?;
             }

@@ -7,7 +7,7 @@
 //! - `encode/`: prepared scene → the kernel's f32 structs (`types`, mirrored in shaders/common.wgsl) and `bindings`.
 //! - `shader`: WGSL sources and preprocessor; `gpu/`: everything wgpu; `cpu/`: the f64 twin of shaders/, file by file.
 //! - `renderer`: the one render path (GPU or CPU) with its pipeline cache; `output`: what a render returns.
-//! - `image_io`, `srgb`, `compare`: images in and out; `watch`: hot reload. A new material parameter: scene/schema +
+//! - `image_io`, `srgb`, `compare`: images in and out; `tiles`: regions, stamps, assembly; `watch`: hot reload. A new material parameter: scene/schema +
 //!   parse, `Material::defaults`, encode/types + encode/mod.rs + common.wgsl, shade.wgsl and its twin cpu/shade.rs.
 
 pub mod adaptive;
@@ -24,6 +24,7 @@ pub mod renderer;
 pub mod scene;
 pub mod shader;
 pub mod srgb;
+pub mod tiles;
 pub mod watch;
 
 pub use output::{RenderOutput, RenderStats, AOVS};
@@ -46,6 +47,8 @@ pub enum Error {
     Compare(#[from] compare::SizeMismatch),
     #[error(transparent)]
     Limit(#[from] limits::LimitError),
+    #[error(transparent)]
+    Assemble(#[from] tiles::AssembleError),
     /// Watching files failed (not the GPU).
     #[error("watching files: {0}")]
     Watch(String),
@@ -64,8 +67,9 @@ impl Error {
                     | image_io::OutputError::Read { .. }
                     | image_io::OutputError::Input { .. }
                     | image_io::OutputError::Refused { .. }
+                    | image_io::OutputError::Tile { .. }
             ),
-            Error::Compare(_) | Error::Limit(_) => true,
+            Error::Compare(_) | Error::Limit(_) | Error::Assemble(_) => true,
             Error::Watch(_) => false,
         }
     }

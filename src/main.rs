@@ -32,6 +32,18 @@ enum Command {
     /// Compare two images (PNG or EXR): RMSE, PSNR, 99.9th percentile and max error, share of
     /// pixels over 2/255, FLIP mean and 99th percentile.
     Compare(CompareArgs),
+    /// Put tiles (from `render --tile` or `--region`) together into the full image, after
+    /// checking that they come from one scene and settings (their stamps) and cover it exactly once.
+    Assemble(AssembleArgs),
+}
+
+#[derive(clap::Args)]
+struct AssembleArgs {
+    /// The full image (.png or .exr), written atomically.
+    output: PathBuf,
+    /// The tiles, in any order.
+    #[arg(required = true)]
+    tiles: Vec<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -203,6 +215,15 @@ pub struct RenderArgs {
     /// median trace time: the steady state, without per-process start-up (benchmarks).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     repeat: u32,
+    /// Render only this part of the full image: x0,y0,x1,y1, half-open pixel coordinates (row 0
+    /// at the top). The output is a tile: a PNG of these pixels with their place and the render's
+    /// stamp, for `gpurt assemble`. Its pixels equal the same crop of a full render.
+    #[arg(long, value_parser = gpurt::tiles::Region::parse, conflicts_with = "tile")]
+    region: Option<gpurt::tiles::Region>,
+    /// Render tile k of N (k from 0, e.g. `--tile $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`):
+    /// full-width strips, tile k holding rows floor(k·height/N) to floor((k+1)·height/N).
+    #[arg(long, value_parser = gpurt::tiles::parse_tile)]
+    tile: Option<(u32, u32)>,
 }
 
 /// Headless, Mesa's implicit device-selection Vulkan layer connects to Wayland and X11 while
@@ -227,6 +248,7 @@ fn main() -> ExitCode {
         Command::Compare(args) => compare(args),
         Command::Bench(args) => bench(args),
         Command::Watch(args) => watch(args),
+        Command::Assemble(args) => assemble(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -341,6 +363,37 @@ fn warn_status(s: &RenderStats) {
     }
 }
 
+/// The part of the image `--region` or `--tile` asks for (checked against the image size when
+/// the render's settings are).
+fn region(args: &RenderArgs, scene: &gpurt::scene::Scene) -> anyhow::Result<Option<gpurt::tiles::Region>> {
+    let Some((k, n)) = args.tile else { return Ok(args.region) };
+    let settings = args.settings.overrides().applied(&scene.render);
+    let tile = gpurt::tiles::tile(k, n, settings.width, settings.height)
+        .map_err(|limit| gpurt::Error::from(gpurt::limits::LimitError { what: format!("--tile {k}/{n}"), limit }))?;
+    Ok(Some(tile))
+}
+
+fn assemble(args: AssembleArgs) -> anyhow::Result<()> {
+    let start = Instant::now();
+    gpurt::image_io::check_output(&args.output, &args.tiles).map_err(gpurt::Error::from)?;
+    let mut tiles = Vec::with_capacity(args.tiles.len());
+    for path in &args.tiles {
+        let (info, image) = gpurt::image_io::load_tile(path).map_err(gpurt::Error::from)?;
+        tiles.push((path.display().to_string(), info, image));
+    }
+    let image = gpurt::tiles::assemble(&tiles).map_err(gpurt::Error::from)?;
+    gpurt::image_io::save(&image, &args.output).map_err(gpurt::Error::from)?;
+    eprintln!(
+        "wrote {} ({}x{}) from {} tiles in {:.0} ms",
+        args.output.display(),
+        image.width,
+        image.height,
+        tiles.len(),
+        start.elapsed().as_secs_f64() * 1e3
+    );
+    Ok(())
+}
+
 fn render(args: RenderArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let scene = gpurt::load_scene(args.scene.as_deref())?;
@@ -363,7 +416,22 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
             BvhArg::Never => gpurt::BvhChoice::Never,
         },
         aov: !args.aov.is_empty(),
+        region: region(&args, &scene)?,
     };
+    if opts.region.is_some()
+        && gpurt::image_io::check_output_path(&output).map_err(gpurt::Error::from)? != gpurt::image_io::Format::Png
+    {
+        anyhow::bail!(gpurt::Error::from(gpurt::image_io::OutputError::Tile {
+            path: output.clone(),
+            message: "tiles are written as PNG (.png)".into(),
+        }));
+    }
+    if opts.region.is_some() && opts.aov {
+        anyhow::bail!(gpurt::Error::from(gpurt::limits::LimitError {
+            what: "--aov with --region/--tile".into(),
+            limit: "diagnostic images are written for whole renders only".into(),
+        }));
+    }
     exit_cleanly_on_signals();
     let renderer = if args.cpu {
         Renderer::cpu(gpurt::cpu::Offsets::Gpu)
@@ -394,16 +462,32 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     }
     let s = out.stats;
     warn_status(&s);
-    let aovs = save_outputs(&out.image, out.aov.as_deref(), &output, &args.aov)?;
-    let total = start.elapsed();
     let settings = opts.overrides.applied(&scene.render);
+    let aovs = match opts.region {
+        Some(region) => {
+            let engine = match (&args.cpu, &args.shaders) {
+                (true, _) => "f64 reference".to_string(),
+                (false, Some(dir)) => format!("gpu, shaders from {}", dir.display()),
+                (false, None) => "gpu".to_string(),
+            };
+            let stamp = gpurt::tiles::stamp(&scene, &settings, &engine, opts.bvh);
+            let info = gpurt::tiles::TileInfo { region, width: settings.width, height: settings.height, stamp };
+            gpurt::image_io::save_tile(&out.image, &output, &info).map_err(gpurt::Error::from)?;
+            Vec::new()
+        }
+        None => save_outputs(&out.image, out.aov.as_deref(), &output, &args.aov)?,
+    };
+    let total = start.elapsed();
+    let size = match opts.region {
+        Some(r) => format!("region {r} of {}x{}", settings.width, settings.height),
+        None => format!("{}x{}", settings.width, settings.height),
+    };
     if !args.quiet && args.cpu {
         report_aovs(&aovs, args.quiet);
         eprintln!(
-            "wrote {} ({}x{}, {}, depth {}) in {:.0} ms with the f64 CPU reference: {} rays, {} cut at the depth cap",
+            "wrote {} ({}, {}, depth {}) in {:.0} ms with the f64 CPU reference: {} rays, {} cut at the depth cap",
             output.display(),
-            settings.width,
-            settings.height,
+            size,
             sampling(&settings, out.n_refined),
             settings.max_depth,
             total.as_secs_f64() * 1e3,
@@ -424,11 +508,10 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         let mrays = s.n_rays as f64 / out.trace_time.as_secs_f64().max(1e-9) / 1e6;
         let cut = if settings.cutoff > 0.0 { format!(", {} below the cut-off", s.n_cutoff) } else { String::new() };
         eprintln!(
-            "wrote {} ({}x{}, {}, depth {}) in {:.0} ms: trace {:.1} ms ({}), {} rays ({mrays:.1} Mrays/s), \
+            "wrote {} ({}, {}, depth {}) in {:.0} ms: trace {:.1} ms ({}), {} rays ({mrays:.1} Mrays/s), \
              {} cut at the depth cap{cut}, on {}",
             output.display(),
-            settings.width,
-            settings.height,
+            size,
             sampling(&settings, out.n_refined),
             settings.max_depth,
             total.as_secs_f64() * 1e3,

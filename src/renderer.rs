@@ -103,6 +103,14 @@ impl Renderer {
         let start = Instant::now();
         let settings = opts.overrides.applied(&scene.render);
         crate::prepare::check_settings(&settings, opts)?;
+        if let Some(r) = opts.region.filter(|r| *r != crate::tiles::Region::full(settings.width, settings.height)) {
+            // The pixels of the region as a list: the list pass traces each exactly as a full
+            // render does, so the tile equals the same crop of it.
+            let list = r.pixels(settings.width);
+            let mut out = self.render_pass(&prepare_pass(scene, opts, true)?, Some(&list), start, progress)?;
+            (out.image.width, out.image.height) = (r.width(), r.height());
+            return Ok(out);
+        }
         match settings.adaptive {
             Some(a) => self.render_adaptive(scene, opts, a, progress),
             None => self.render_pass(&prepare_pass(scene, opts, false)?, None, start, progress),

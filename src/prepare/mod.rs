@@ -67,6 +67,9 @@ pub struct RenderOptions {
     pub bvh: BvhChoice,
     /// Fill the diagnostic buffers (`output::AOVS`).
     pub aov: bool,
+    /// Render only this part of the image (`--region`, `--tile`); its pixels equal the same
+    /// part of a full render, bit for bit.
+    pub region: Option<crate::tiles::Region>,
 }
 
 /// The most primitives `BvhChoice::Never` (brute force, a debug option) is allowed: every ray
@@ -182,6 +185,15 @@ pub fn pixel_basis(camera: &crate::scene::Camera, r: &RenderSettings) -> [DVec3;
 /// Checks the render settings (the scene's with the overrides applied) and the options together.
 pub fn check_settings(settings: &RenderSettings, opts: &RenderOptions) -> Result<(), LimitError> {
     crate::limits::check_image(settings.width, settings.height, settings.samples)?;
+    if let Some(r) = opts.region {
+        r.check(settings.width, settings.height).map_err(|limit| LimitError { what: "--region/--tile".into(), limit })?;
+        if settings.adaptive.is_some() {
+            return Err(LimitError {
+                what: "a region or tile with adaptive sampling".into(),
+                limit: "refinement looks at neighbours across the tile's border; render tiles with --aa uniform".into(),
+            });
+        }
+    }
     if let Some(a) = settings.adaptive {
         crate::limits::check_image(settings.width, settings.height, a.max_samples)?;
         if opts.aov {

@@ -1,0 +1,256 @@
+//! Rendering in pieces: image regions, the fixed tile layout, the stamp that ties a tile to its scene and settings, and assembling tiles into the full image.
+
+use crate::image_io::Image;
+use crate::scene::{RenderSettings, Scene};
+use sha2::{Digest, Sha256};
+use std::fmt;
+
+/// A rectangle of the full image in pixel coordinates, half-open: columns x0..x1, rows y0..y1
+/// (row 0 at the top).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Region {
+    pub x0: u32,
+    pub y0: u32,
+    pub x1: u32,
+    pub y1: u32,
+}
+
+impl Region {
+    pub fn full(width: u32, height: u32) -> Self {
+        Region { x0: 0, y0: 0, x1: width, y1: height }
+    }
+
+    pub fn width(&self) -> u32 {
+        self.x1 - self.x0
+    }
+
+    pub fn height(&self) -> u32 {
+        self.y1 - self.y0
+    }
+
+    /// `x0,y0,x1,y1` (as `--region` takes it).
+    pub fn parse(text: &str) -> Result<Region, String> {
+        let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+        let bad = || format!("`{text}`: expected x0,y0,x1,y1 (four whole numbers, half-open pixel coordinates)");
+        let [x0, y0, x1, y1] = parts.as_slice() else { return Err(bad()) };
+        let n = |s: &str| s.parse::<u32>().map_err(|_| bad());
+        let r = Region { x0: n(x0)?, y0: n(y0)?, x1: n(x1)?, y1: n(y1)? };
+        if r.x1 <= r.x0 || r.y1 <= r.y0 {
+            return Err(format!("`{text}`: the region is empty (x1 must exceed x0 and y1 must exceed y0)"));
+        }
+        Ok(r)
+    }
+
+    /// Whether the region lies inside a `width × height` image.
+    pub fn check(&self, width: u32, height: u32) -> Result<(), String> {
+        if self.x1 > width || self.y1 > height {
+            return Err(format!("region {self} reaches outside the {width}×{height} image"));
+        }
+        Ok(())
+    }
+
+    /// The region's pixels as indices into the full image, row by row.
+    pub fn pixels(&self, image_width: u32) -> Vec<u32> {
+        (self.y0..self.y1).flat_map(|y| (self.x0..self.x1).map(move |x| y * image_width + x)).collect()
+    }
+}
+
+impl fmt::Display for Region {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{},{},{},{}", self.x0, self.y0, self.x1, self.y1)
+    }
+}
+
+/// `k/N` (as `--tile` takes it): tile k of N, counted from 0 (Slurm's `$SLURM_ARRAY_TASK_ID` of
+/// an array `--array=0-(N-1)`).
+pub fn parse_tile(text: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("`{text}`: expected k/N with 0 <= k < N (tile k of N, counted from 0)");
+    let (k, n) = text.split_once('/').ok_or_else(bad)?;
+    let (k, n) = (k.trim().parse::<u32>().map_err(|_| bad())?, n.trim().parse::<u32>().map_err(|_| bad())?);
+    if n == 0 || k >= n {
+        return Err(bad());
+    }
+    Ok((k, n))
+}
+
+/// Tile k of N of a `width × height` image: full-width strips of rows, tile k holding rows
+/// ⌊k·height/N⌋ up to ⌊(k+1)·height/N⌋, so the N tiles cover the image exactly once and differ in
+/// height by at most one row.
+pub fn tile(k: u32, n: u32, width: u32, height: u32) -> Result<Region, String> {
+    if n > height {
+        return Err(format!("{n} tiles of a {height}-row image: a tile is at least one row (use at most {height})"));
+    }
+    let row = |i: u32| (i as u64 * height as u64 / n as u64) as u32;
+    Ok(Region { x0: 0, y0: row(k), x1: width, y1: row(k + 1) })
+}
+
+/// What a tile file carries besides its pixels: where they go and what made them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TileInfo {
+    pub region: Region,
+    /// The full image's size.
+    pub width: u32,
+    pub height: u32,
+    /// See `stamp`.
+    pub stamp: String,
+}
+
+/// A hex SHA-256 over everything that decides a render's pixels: gpurt's version, the renderer
+/// (`engine`: the GPU kernel or the f64 reference), the scene's content after parsing (camera,
+/// lights, materials, primitives, texture texels, mesh triangles; not file names or paths) and the
+/// render settings after overrides. Tiles and partials from other scenes or settings differ in it.
+pub fn stamp(scene: &Scene, settings: &RenderSettings, engine: &str, bvh: crate::BvhChoice) -> String {
+    let mut h = Sha256::new();
+    let mut text = |t: String| {
+        h.update((t.len() as u64).to_le_bytes());
+        h.update(t.as_bytes());
+    };
+    text(format!("gpurt {}", env!("CARGO_PKG_VERSION")));
+    text(engine.to_string());
+    text(format!("{bvh:?}"));
+    text(format!("{settings:?}"));
+    text(format!("{:?}", scene.camera));
+    text(format!("{:?}", scene.lights));
+    text(format!("{:?}", scene.materials));
+    text(format!("{:?}", scene.spheres));
+    text(format!("{:?}", scene.polygons));
+    for t in &scene.textures {
+        let base = &t.levels[0];
+        h.update(base.width.to_le_bytes());
+        h.update(base.height.to_le_bytes());
+        for texel in &base.texels {
+            for c in texel {
+                h.update(c.to_le_bytes());
+            }
+        }
+    }
+    for t in &scene.triangles {
+        for v in t.v.iter().chain(&t.n) {
+            for c in v.to_array() {
+                h.update(c.to_le_bytes());
+            }
+        }
+        for uv in &t.uv {
+            h.update(uv.x.to_le_bytes());
+            h.update(uv.y.to_le_bytes());
+        }
+        h.update((t.material_ix as u64).to_le_bytes());
+    }
+    hex(&h.finalize())
+}
+
+pub fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Why a set of tiles does not make one image.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum AssembleError {
+    #[error("no tiles given")]
+    NoTiles,
+    #[error("{file}: its stamp or image size differs from {first}'s (another scene, other settings or another gpurt)")]
+    Mismatch { file: String, first: String },
+    #[error("{file}: region {region} reaches outside the {width}×{height} image")]
+    Outside { file: String, region: Region, width: u32, height: u32 },
+    #[error("{file} and {other} overlap (pixel {x},{y})")]
+    Overlap { file: String, other: String, x: u32, y: u32 },
+    #[error("the tiles leave {n_missing} pixels uncovered, the first at {x},{y} (row {y} has {row_missing} missing)")]
+    Missing { n_missing: u64, x: u32, y: u32, row_missing: u32 },
+}
+
+/// Places tiles (each a file name, its placement and its pixels) into the full image, checking
+/// that they share one stamp and size and cover the image exactly once.
+pub fn assemble(tiles: &[(String, TileInfo, Image)]) -> Result<Image, AssembleError> {
+    let (first_name, first, _) = tiles.first().ok_or(AssembleError::NoTiles)?;
+    let (width, height) = (first.width, first.height);
+    // Which tile (by position + 1) wrote each pixel; 0: none yet.
+    let mut owner = vec![0u32; width as usize * height as usize];
+    let mut image = Image::new(width, height);
+    for (ix, (name, info, tile)) in tiles.iter().enumerate() {
+        if info.stamp != first.stamp || (info.width, info.height) != (width, height) {
+            return Err(AssembleError::Mismatch { file: name.clone(), first: first_name.clone() });
+        }
+        let r = info.region;
+        if r.check(width, height).is_err() || (tile.width, tile.height) != (r.width(), r.height()) {
+            return Err(AssembleError::Outside { file: name.clone(), region: r, width, height });
+        }
+        for y in r.y0..r.y1 {
+            for x in r.x0..r.x1 {
+                let p = (y * width + x) as usize;
+                if owner[p] != 0 {
+                    let other = tiles[owner[p] as usize - 1].0.clone();
+                    return Err(AssembleError::Overlap { file: name.clone(), other, x, y });
+                }
+                owner[p] = ix as u32 + 1;
+                image.pixels[p] = tile.pixels[((y - r.y0) * r.width() + (x - r.x0)) as usize];
+            }
+        }
+    }
+    let n_missing = owner.iter().filter(|o| **o == 0).count() as u64;
+    if let Some(p) = owner.iter().position(|o| *o == 0) {
+        let (x, y) = (p as u32 % width, p as u32 / width);
+        let row = &owner[(y * width) as usize..((y + 1) * width) as usize];
+        let row_missing = row.iter().filter(|o| **o == 0).count() as u32;
+        return Err(AssembleError::Missing { n_missing, x, y, row_missing });
+    }
+    Ok(image)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tiles_cover_the_image_exactly_once() {
+        for (n, h) in [(1, 1), (8, 480), (7, 480), (3, 5), (5, 5)] {
+            let mut next_row = 0;
+            for k in 0..n {
+                let t = tile(k, n, 640, h).unwrap();
+                assert_eq!((t.x0, t.x1, t.y0), (0, 640, next_row), "tile {k}/{n} of {h} rows");
+                assert!(t.height() >= h / n && t.height() <= h / n + 1);
+                next_row = t.y1;
+            }
+            assert_eq!(next_row, h);
+        }
+        assert!(tile(0, 6, 640, 5).is_err());
+    }
+
+    #[test]
+    fn regions_and_tiles_parse_or_say_why_not() {
+        assert_eq!(Region::parse("1, 2,30,40"), Ok(Region { x0: 1, y0: 2, x1: 30, y1: 40 }));
+        for bad in ["1,2,3", "1,2,3,x", "5,0,5,1", "0,3,1,2", "-1,0,1,1"] {
+            assert!(Region::parse(bad).is_err(), "{bad}");
+        }
+        assert_eq!(parse_tile("3/8"), Ok((3, 8)));
+        for bad in ["8/8", "1/0", "3", "a/b", "-1/4"] {
+            assert!(parse_tile(bad).is_err(), "{bad}");
+        }
+        assert!(Region::parse("0,0,641,480").unwrap().check(640, 480).is_err());
+        assert_eq!(Region { x0: 1, y0: 1, x1: 3, y1: 2 }.pixels(4), vec![5, 6]);
+    }
+
+    fn piece(name: &str, region: Region, stamp: &str) -> (String, TileInfo, Image) {
+        let mut img = Image::new(region.width(), region.height());
+        for (i, p) in img.pixels.iter_mut().enumerate() {
+            let (x, y) = (region.x0 + i as u32 % region.width(), region.y0 + i as u32 / region.width());
+            *p = [x as f32, y as f32, 0.0];
+        }
+        (name.into(), TileInfo { region, width: 4, height: 3, stamp: stamp.into() }, img)
+    }
+
+    #[test]
+    fn assembly_places_pixels_and_names_gaps_overlaps_and_strangers() {
+        let r = |x0, y0, x1, y1| Region { x0, y0, x1, y1 };
+        let full =
+            assemble(&[piece("a", r(0, 0, 4, 1), "s"), piece("b", r(0, 1, 2, 3), "s"), piece("c", r(2, 1, 4, 3), "s")]).unwrap();
+        for (i, p) in full.pixels.iter().enumerate() {
+            assert_eq!(*p, [(i % 4) as f32, (i / 4) as f32, 0.0]);
+        }
+        let gap = assemble(&[piece("a", r(0, 0, 4, 1), "s"), piece("b", r(0, 1, 2, 3), "s")]);
+        assert_eq!(gap, Err(AssembleError::Missing { n_missing: 4, x: 2, y: 1, row_missing: 2 }));
+        let overlap = assemble(&[piece("a", r(0, 0, 4, 2), "s"), piece("b", r(1, 1, 4, 3), "s")]);
+        assert_eq!(overlap, Err(AssembleError::Overlap { file: "b".into(), other: "a".into(), x: 1, y: 1 }));
+        let stranger = assemble(&[piece("a", r(0, 0, 4, 2), "s"), piece("b", r(0, 2, 4, 3), "t")]);
+        assert_eq!(stranger, Err(AssembleError::Mismatch { file: "b".into(), first: "a".into() }));
+    }
+}

@@ -1,0 +1,126 @@
+//! Rendering in pieces through the command line: tiles and regions assembled into the full image
+//! equal a single render byte for byte (GPU and f64 reference), and assembly refuses gaps,
+//! overlaps and tiles of other scenes or settings with exit 2, leaving no output.
+#![allow(clippy::unwrap_used)] // helpers of a test: a failed unwrap is a failed test
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn gpurt(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gpurt")).args(args).current_dir(dir).output().expect("run gpurt")
+}
+
+fn ok(o: Output, what: &str) {
+    assert!(o.status.success(), "{what}: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn gpu_expected() -> bool {
+    !std::env::var("GPURT_NO_GPU").is_ok_and(|v| v == "1")
+}
+
+fn showcase() -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/showcase.toml").display().to_string()
+}
+
+/// Renders the showcase at 160×120 with 4 spp whole and as `pieces` (each a list of extra
+/// flags), assembles the pieces and checks the bytes.
+fn pieces_equal_the_whole(engine: &[&str], pieces: &[Vec<String>]) {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = showcase();
+    let base = ["render", scene.as_str(), "-q", "--width", "160", "--height", "120", "--spp", "4"];
+    let mut whole: Vec<&str> = base.to_vec();
+    whole.extend(engine);
+    whole.extend(["-o", "whole.png"]);
+    ok(gpurt(&whole, dir.path()), "whole render");
+    let mut names = Vec::new();
+    for (i, flags) in pieces.iter().enumerate() {
+        let name = format!("piece{i}.png");
+        let mut args: Vec<&str> = base.to_vec();
+        args.extend(engine);
+        args.extend(flags.iter().map(String::as_str));
+        args.extend(["-o", name.as_str()]);
+        ok(gpurt(&args, dir.path()), &format!("piece {flags:?}"));
+        names.push(name);
+    }
+    let mut args = vec!["assemble", "full.png"];
+    args.extend(names.iter().map(String::as_str));
+    ok(gpurt(&args, dir.path()), "assemble");
+    let (a, b) = (std::fs::read(dir.path().join("whole.png")).unwrap(), std::fs::read(dir.path().join("full.png")).unwrap());
+    assert!(a == b, "{engine:?}: the assembled image differs from the single render");
+}
+
+#[test]
+fn eight_tiles_assemble_to_the_single_render_byte_for_byte() {
+    let tiles: Vec<Vec<String>> = (0..8).map(|k| vec!["--tile".into(), format!("{k}/8")]).collect();
+    pieces_equal_the_whole(&["--cpu"], &tiles);
+    if gpu_expected() {
+        pieces_equal_the_whole(&[], &tiles);
+    }
+}
+
+#[test]
+fn regions_of_any_shape_assemble_to_the_single_render() {
+    // Four quadrants of unequal size, the lower ones split at an odd column.
+    let regions = ["0,0,100,50", "100,0,160,50", "0,50,37,120", "37,50,160,120"];
+    let pieces: Vec<Vec<String>> = regions.iter().map(|r| vec!["--region".into(), r.to_string()]).collect();
+    if gpu_expected() {
+        pieces_equal_the_whole(&[], &pieces);
+    } else {
+        pieces_equal_the_whole(&["--cpu"], &pieces);
+    }
+}
+
+#[test]
+fn assembly_refuses_gaps_overlaps_and_strangers() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = showcase();
+    let render = |flags: &[&str], out: &str| {
+        let mut args = vec!["render", scene.as_str(), "-q", "--cpu", "--width", "40", "--height", "30"];
+        args.extend(flags);
+        args.extend(["-o", out]);
+        ok(gpurt(&args, dir.path()), out);
+    };
+    render(&["--tile", "0/2"], "t0.png");
+    render(&["--tile", "1/2"], "t1.png");
+    render(&["--region", "0,10,40,30"], "low.png");
+    render(&["--tile", "1/2", "--spp", "4"], "t1_4spp.png");
+    render(&[], "plain.png");
+    for (tiles, needle) in [
+        (&["t0.png"][..], "600 pixels uncovered"),
+        (&["t0.png", "low.png"][..], "overlap"),
+        (&["t0.png", "t1_4spp.png"][..], "stamp"),
+        (&["t0.png", "plain.png"][..], "not a gpurt tile"),
+        (&["t0.png", "nothing.png"][..], "nothing.png"),
+    ] {
+        let mut args = vec!["assemble", "out.png"];
+        args.extend(tiles);
+        let o = gpurt(&args, dir.path());
+        assert_eq!(o.status.code(), Some(2), "{tiles:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{tiles:?}: {}", stderr(&o));
+        assert!(!dir.path().join("out.png").exists(), "{tiles:?}");
+    }
+    // An assembled output may not replace one of its tiles.
+    let o = gpurt(&["assemble", "t0.png", "t0.png", "t1.png"], dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    for (flags, needle) in [
+        (&["--tile", "2/2"][..], "--tile"),
+        (&["--tile", "0/31"][..], "at most 30"),
+        (&["--region", "0,0,41,30"][..], "outside"),
+        (&["--region", "0,0,40"][..], "x0,y0,x1,y1"),
+        (&["--tile", "0/2", "--aa", "adaptive"][..], "adaptive"),
+        (&["--tile", "0/2", "-o", "t.exr"][..], "PNG"),
+    ] {
+        let mut args = vec!["render", scene.as_str(), "-q", "--cpu", "--width", "40", "--height", "30"];
+        args.extend(flags);
+        if !flags.contains(&"-o") {
+            args.extend(["-o", "t.png"]);
+        }
+        let o = gpurt(&args, dir.path());
+        assert_eq!(o.status.code(), Some(2), "{flags:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{flags:?}: {}", stderr(&o));
+    }
+}
