@@ -1,5 +1,6 @@
 //! Framebuffers and image files: linear float images, sRGB PNG and linear EXR, written atomically.
 
+use crate::tiles::{Region, TileInfo};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -184,18 +185,34 @@ fn create_temp(dir: &Path, target: &Path) -> std::io::Result<(PathBuf, std::fs::
     }
 }
 
-fn encode(image: &Image, format: Format, path: &Path) -> Result<Vec<u8>, OutputError> {
-    let encode = |source| OutputError::Encode { path: path.to_path_buf(), source };
+/// Encodes by format; a PNG carries `meta` as text chunks (`gpurt:region` x0,y0,x1,y1;
+/// `gpurt:image` width,height; `gpurt:stamp`), an EXR cannot take it yet.
+fn encode(image: &Image, format: Format, path: &Path, meta: Option<&TileInfo>) -> Result<Vec<u8>, OutputError> {
     let mut bytes = Vec::new();
-    let mut cursor = std::io::Cursor::new(&mut bytes);
     match format {
         Format::Png => {
-            let buf = image::RgbImage::from_raw(image.width, image.height, image.to_srgb8()).expect("buffer matches size");
-            buf.write_to(&mut cursor, image::ImageFormat::Png).map_err(encode)?;
+            let fail =
+                |e: png::EncodingError| OutputError::Tile { path: path.to_path_buf(), message: format!("cannot encode: {e}") };
+            let mut encoder = png::Encoder::new(&mut bytes, image.width, image.height);
+            encoder.set_color(png::ColorType::Rgb);
+            encoder.set_depth(png::BitDepth::Eight);
+            if let Some(info) = meta {
+                encoder.add_text_chunk(TILE_REGION.into(), info.region.to_string()).map_err(fail)?;
+                encoder.add_text_chunk(TILE_IMAGE.into(), format!("{},{}", info.width, info.height)).map_err(fail)?;
+                encoder.add_text_chunk(TILE_STAMP.into(), info.stamp.clone()).map_err(fail)?;
+            }
+            let mut writer = encoder.write_header().map_err(fail)?;
+            writer.write_image_data(&image.to_srgb8()).map_err(fail)?;
+            writer.finish().map_err(fail)?;
         }
         Format::Exr => {
+            if meta.is_some_and(|m| m.region != Region::full(m.width, m.height)) {
+                return Err(OutputError::Tile { path: path.to_path_buf(), message: "tiles are written as PNG (.png)".into() });
+            }
+            let encode = |source| OutputError::Encode { path: path.to_path_buf(), source };
             let flat: Vec<f32> = image.pixels.iter().flatten().copied().collect();
             let buf = image::Rgb32FImage::from_raw(image.width, image.height, flat).expect("buffer matches size");
+            let mut cursor = std::io::Cursor::new(&mut bytes);
             image::DynamicImage::ImageRgb32F(buf).write_to(&mut cursor, image::ImageFormat::OpenExr).map_err(encode)?;
         }
     }
@@ -205,53 +222,35 @@ fn encode(image: &Image, format: Format, path: &Path) -> Result<Vec<u8>, OutputE
 /// Writes the image by extension through a temporary file in the same folder, renamed into place:
 /// readers see the old file or the whole new one, never a partial one.
 pub fn save(image: &Image, path: &Path) -> Result<(), OutputError> {
-    save_all(&[(image, path)])
+    save_all(&[(image, path, None)])
 }
 
 /// Writes several images all or none: each is encoded and written to a temporary file first, and
 /// only when every one is complete are they renamed into place. A new file gets the usual mode
 /// (0666 less the umask); a replaced one keeps its mode; a symlink's target is replaced.
-pub fn save_all(outputs: &[(&Image, &Path)]) -> Result<(), OutputError> {
+/// Each output may carry its placement and stamp (`encode`).
+pub fn save_all(outputs: &[(&Image, &Path, Option<&TileInfo>)]) -> Result<(), OutputError> {
     // Encoded before any file exists: a signal during encoding leaves nothing behind.
     let encoded = outputs
         .iter()
-        .map(|(image, path)| Ok((encode(image, check_output_path(path)?, path)?, *path)))
+        .map(|(image, path, meta)| Ok((encode(image, check_output_path(path)?, path, *meta)?, *path)))
         .collect::<Result<Vec<_>, OutputError>>()?;
     write_all(&encoded)
 }
 
-/// PNG text keys of a tile's placement (`TileInfo`).
+/// PNG text keys of an image's placement and stamp (`TileInfo`).
 const TILE_REGION: &str = "gpurt:region";
 const TILE_IMAGE: &str = "gpurt:image";
 const TILE_STAMP: &str = "gpurt:stamp";
 
-/// Writes a tile: a PNG of the region's pixels with its placement and stamp as text chunks
-/// (`gpurt:region` x0,y0,x1,y1; `gpurt:image` width,height; `gpurt:stamp`), atomically.
-pub fn save_tile(image: &Image, path: &Path, info: &crate::tiles::TileInfo) -> Result<(), OutputError> {
-    if check_output_path(path)? != Format::Png {
-        return Err(OutputError::Tile { path: path.to_path_buf(), message: "tiles are written as PNG (.png)".into() });
-    }
-    let fail = |e: png::EncodingError| OutputError::Tile { path: path.to_path_buf(), message: format!("cannot encode: {e}") };
-    let mut bytes = Vec::new();
-    let mut encoder = png::Encoder::new(&mut bytes, image.width, image.height);
-    encoder.set_color(png::ColorType::Rgb);
-    encoder.set_depth(png::BitDepth::Eight);
-    encoder.add_text_chunk(TILE_REGION.into(), info.region.to_string()).map_err(fail)?;
-    encoder.add_text_chunk(TILE_IMAGE.into(), format!("{},{}", info.width, info.height)).map_err(fail)?;
-    encoder.add_text_chunk(TILE_STAMP.into(), info.stamp.clone()).map_err(fail)?;
-    let mut writer = encoder.write_header().map_err(fail)?;
-    writer.write_image_data(&image.to_srgb8()).map_err(fail)?;
-    writer.finish().map_err(fail)?;
-    write_all(&[(bytes, path)])
-}
-
-/// Reads a tile written by `save_tile`: its placement and its pixels.
-pub fn load_tile(path: &Path) -> Result<(crate::tiles::TileInfo, Image), OutputError> {
+/// The placement and stamp of an image written by a render or an assembly (a PNG's text chunks),
+/// without decoding its pixels.
+pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
     let bad = |message: String| OutputError::Tile { path: path.to_path_buf(), message };
-    let bytes = crate::limits::read_file(path, crate::limits::MAX_IMAGE_FILE_BYTES)
-        .map_err(|message| OutputError::Input { path: path.to_path_buf(), message })?;
-    let reader =
-        png::Decoder::new(std::io::Cursor::new(&bytes[..])).read_info().map_err(|e| bad(format!("not a PNG tile: {e}")))?;
+    let file = std::fs::File::open(path)
+        .map_err(|e| OutputError::Input { path: path.to_path_buf(), message: format!("{}: {e}", path.display()) })?;
+    let decoder = png::Decoder::new(std::io::BufReader::new(file));
+    let reader = decoder.read_info().map_err(|e| bad(format!("not a PNG tile: {e}")))?;
     let text = |key: &str| {
         reader
             .info()
@@ -259,16 +258,20 @@ pub fn load_tile(path: &Path) -> Result<(crate::tiles::TileInfo, Image), OutputE
             .iter()
             .find(|c| c.keyword == key)
             .map(|c| c.text.clone())
-            .ok_or_else(|| bad(format!("not a gpurt tile (no `{key}`: render it with --tile or --region)")))
+            .ok_or_else(|| bad(format!("not a gpurt tile (no `{key}`: render it with gpurt 0.1 or later, as a PNG)")))
     };
-    let region = crate::tiles::Region::parse(&text(TILE_REGION)?).map_err(|e| bad(format!("{TILE_REGION}: {e}")))?;
+    let region = Region::parse(&text(TILE_REGION)?).map_err(|e| bad(format!("{TILE_REGION}: {e}")))?;
     let size = text(TILE_IMAGE)?;
     let (width, height) = size
         .split_once(',')
         .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
         .ok_or_else(|| bad(format!("{TILE_IMAGE}: `{size}` is not width,height")))?;
-    let info = crate::tiles::TileInfo { region, width, height, stamp: text(TILE_STAMP)? };
-    drop(reader);
+    Ok(TileInfo { region, width, height, stamp: text(TILE_STAMP)? })
+}
+
+/// An image with its placement and stamp (`read_tile_info`).
+pub fn load_tile(path: &Path) -> Result<(TileInfo, Image), OutputError> {
+    let info = read_tile_info(path)?;
     Ok((info, load(path)?))
 }
 

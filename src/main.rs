@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 use gpurt::gpu::{describe, GpuContext};
 use gpurt::shader::ShaderSource;
 use gpurt::{RenderOptions, RenderStats, Renderer};
+use sha2::Digest;
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -224,6 +225,34 @@ pub struct RenderArgs {
     /// full-width strips, tile k holding rows floor(k·height/N) to floor((k+1)·height/N).
     #[arg(long, value_parser = gpurt::tiles::parse_tile)]
     tile: Option<(u32, u32)>,
+    /// The GPU to use: its number in `gpurt info`'s list, or part of its name (case-insensitive).
+    /// On a cluster node with one GPU per task: `--adapter $SLURM_LOCALID`.
+    #[arg(long, value_parser = gpurt::gpu::AdapterChoice::parse)]
+    adapter: Option<gpurt::gpu::AdapterChoice>,
+    /// Do nothing when the output already holds this render: a PNG written by gpurt with the same
+    /// stamp (scene content, settings, gpurt version) and region. For re-submitted job arrays.
+    #[arg(long)]
+    skip_existing: bool,
+    /// Progress reports: `human` (a line on a terminal) or `jsonl` (one JSON object per line on
+    /// stdout: started, progress, done with the output's sha256, skipped, error with the exit code).
+    #[arg(long, value_enum, default_value_t = ProgressArg::Human)]
+    progress: ProgressArg,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq, Debug)]
+enum ProgressArg {
+    Human,
+    Jsonl,
+}
+
+/// Whether errors and stops are reported as JSON lines too (`--progress jsonl`).
+static JSONL: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// One `--progress jsonl` line on stdout, flushed at once (a farm's log follows it live).
+fn event(value: serde_json::Value) {
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "{value}");
+    let _ = out.flush();
 }
 
 /// Headless, Mesa's implicit device-selection Vulkan layer connects to Wayland and X11 while
@@ -241,7 +270,19 @@ fn quiet_headless_vulkan_layers() {
 
 fn main() -> ExitCode {
     quiet_headless_vulkan_layers();
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            // A farm reading JSON lines learns of a bad command line too.
+            let argv: Vec<String> = std::env::args().collect();
+            let jsonl =
+                argv.windows(2).any(|w| w[0] == "--progress" && w[1] == "jsonl") || argv.iter().any(|a| a == "--progress=jsonl");
+            if jsonl && e.use_stderr() {
+                event(serde_json::json!({"event": "error", "exit_code": e.exit_code(), "message": e.kind().to_string()}));
+            }
+            e.exit()
+        }
+    };
     let result = match cli.command {
         Command::Render(args) => render(args),
         Command::Info => info(),
@@ -255,7 +296,11 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("error: {e:#}");
             let input = e.downcast_ref::<gpurt::Error>().is_some_and(gpurt::Error::is_input_error);
-            ExitCode::from(if input { 2 } else { 1 })
+            let code = if input { 2 } else { 1 };
+            if JSONL.load(std::sync::atomic::Ordering::SeqCst) {
+                event(serde_json::json!({"event": "error", "exit_code": code, "message": format!("{e:#}")}));
+            }
+            ExitCode::from(code)
         }
     }
 }
@@ -289,6 +334,7 @@ fn save_outputs(
     image: &gpurt::image_io::Image,
     aov: Option<&[[f32; 4]]>,
     output: &std::path::Path,
+    meta: &gpurt::tiles::TileInfo,
     names: &[String],
 ) -> anyhow::Result<Vec<PathBuf>> {
     let (width, height) = (image.width, image.height);
@@ -302,8 +348,9 @@ fn save_outputs(
             .collect(),
         None => Vec::new(),
     };
-    let mut all: Vec<(&gpurt::image_io::Image, &std::path::Path)> = vec![(image, output)];
-    all.extend(aovs.iter().map(|(p, i)| (i, p.as_path())));
+    let mut all: Vec<(&gpurt::image_io::Image, &std::path::Path, Option<&gpurt::tiles::TileInfo>)> =
+        vec![(image, output, Some(meta))];
+    all.extend(aovs.iter().map(|(p, i)| (i, p.as_path(), None)));
     gpurt::image_io::save_all(&all).map_err(gpurt::Error::from)?;
     Ok(aovs.into_iter().map(|(p, _)| p).collect())
 }
@@ -328,6 +375,12 @@ fn exit_cleanly_on_signals() {
             std::thread::spawn(move || {
                 if let Some(sig) = signals.forever().next() {
                     gpurt::image_io::remove_pending_temp_files();
+                    if JSONL.load(std::sync::atomic::Ordering::SeqCst) {
+                        let name = if sig == SIGTERM { "SIGTERM" } else { "SIGINT" };
+                        event(
+                            serde_json::json!({"event": "error", "exit_code": 128 + sig, "message": format!("stopped by {name}")}),
+                        );
+                    }
                     std::process::exit(128 + sig);
                 }
             });
@@ -382,7 +435,10 @@ fn assemble(args: AssembleArgs) -> anyhow::Result<()> {
         tiles.push((path.display().to_string(), info, image));
     }
     let image = gpurt::tiles::assemble(&tiles).map_err(gpurt::Error::from)?;
-    gpurt::image_io::save(&image, &args.output).map_err(gpurt::Error::from)?;
+    // The whole image with the tiles' stamp: the same bytes as a single render's PNG.
+    let first = &tiles[0].1;
+    let meta = gpurt::tiles::TileInfo { region: gpurt::tiles::Region::full(first.width, first.height), ..first.clone() };
+    gpurt::image_io::save_all(&[(&image, &args.output, Some(&meta))]).map_err(gpurt::Error::from)?;
     eprintln!(
         "wrote {} ({}x{}) from {} tiles in {:.0} ms",
         args.output.display(),
@@ -432,6 +488,40 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
             limit: "diagnostic images are written for whole renders only".into(),
         }));
     }
+    let settings = opts.overrides.applied(&scene.render);
+    let engine = match (&args.cpu, &args.shaders) {
+        (true, _) => "f64 reference".to_string(),
+        (false, Some(dir)) => format!("gpu, shaders from {}", dir.display()),
+        (false, None) => "gpu".to_string(),
+    };
+    let meta = gpurt::tiles::TileInfo {
+        region: opts.region.unwrap_or(gpurt::tiles::Region::full(settings.width, settings.height)),
+        width: settings.width,
+        height: settings.height,
+        stamp: gpurt::tiles::stamp(&scene, &settings, &engine, opts.bvh),
+    };
+    let jsonl = args.progress == ProgressArg::Jsonl;
+    JSONL.store(jsonl, std::sync::atomic::Ordering::SeqCst);
+    if args.skip_existing && gpurt::image_io::read_tile_info(&output).is_ok_and(|info| info == meta) {
+        if jsonl {
+            event(
+                serde_json::json!({"event": "skipped", "output": output, "reason": "an output with this stamp and region exists"}),
+            );
+        } else if !args.quiet {
+            eprintln!("skipped {}: it holds this render already (same stamp and region)", output.display());
+        }
+        return Ok(());
+    }
+    if jsonl {
+        let r = meta.region;
+        event(serde_json::json!({
+            "event": "started", "output": output, "region": [r.x0, r.y0, r.x1, r.y1],
+            "width": settings.width, "height": settings.height, "samples": settings.samples, "stamp": meta.stamp,
+        }));
+    }
+    if let Some(choice) = args.adapter.clone() {
+        gpurt::gpu::choose_adapter(choice);
+    }
     exit_cleanly_on_signals();
     let renderer = if args.cpu {
         Renderer::cpu(gpurt::cpu::Offsets::Gpu)
@@ -443,7 +533,9 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     };
     let show_progress = !args.quiet && std::io::stderr().is_terminal();
     let mut progress = |done: u32, total: u32| {
-        if show_progress && total > 1 {
+        if jsonl {
+            event(serde_json::json!({"event": "progress", "done": done, "total": total}));
+        } else if show_progress && total > 1 {
             eprint!("\rrendering: band {done}/{total}");
             if done == total {
                 eprint!("\r\x1b[K");
@@ -462,21 +554,13 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     }
     let s = out.stats;
     warn_status(&s);
-    let settings = opts.overrides.applied(&scene.render);
-    let aovs = match opts.region {
-        Some(region) => {
-            let engine = match (&args.cpu, &args.shaders) {
-                (true, _) => "f64 reference".to_string(),
-                (false, Some(dir)) => format!("gpu, shaders from {}", dir.display()),
-                (false, None) => "gpu".to_string(),
-            };
-            let stamp = gpurt::tiles::stamp(&scene, &settings, &engine, opts.bvh);
-            let info = gpurt::tiles::TileInfo { region, width: settings.width, height: settings.height, stamp };
-            gpurt::image_io::save_tile(&out.image, &output, &info).map_err(gpurt::Error::from)?;
-            Vec::new()
-        }
-        None => save_outputs(&out.image, out.aov.as_deref(), &output, &args.aov)?,
-    };
+    let aovs = save_outputs(&out.image, out.aov.as_deref(), &output, &meta, &args.aov)?;
+    if jsonl {
+        let bytes = std::fs::read(&output)
+            .map_err(|source| gpurt::Error::from(gpurt::image_io::OutputError::Io { path: output.clone(), source }))?;
+        let sha256 = gpurt::tiles::hex(&sha2::Sha256::digest(&bytes));
+        event(serde_json::json!({"event": "done", "output": output, "sha256": sha256, "seconds": start.elapsed().as_secs_f64()}));
+    }
     let total = start.elapsed();
     let size = match opts.region {
         Some(r) => format!("region {r} of {}x{}", settings.width, settings.height),
@@ -695,8 +779,8 @@ fn compare(args: CompareArgs) -> anyhow::Result<()> {
 fn info() -> anyhow::Result<()> {
     let adapters = gpurt::gpu::list_adapters();
     println!("adapters wgpu sees (WGPU_BACKEND={}):", std::env::var("WGPU_BACKEND").unwrap_or_else(|_| "unset".into()));
-    for a in &adapters {
-        println!("  {} — driver {} {}", describe(a), a.driver, a.driver_info);
+    for (i, a) in adapters.iter().enumerate() {
+        println!("  {i}: {} — driver {} {}", describe(a), a.driver, a.driver_info);
     }
     if adapters.is_empty() {
         println!("  none");

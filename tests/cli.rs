@@ -90,6 +90,25 @@ fn unknown_adapter_exits_1_and_lists_adapters() {
         .unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("no adapter matches WGPU_ADAPTER_NAME"), "{}", stderr(&o));
+    for (adapter, needle) in
+        [("99", "no adapter matches --adapter 99"), ("no-such-gpu", "no adapter matches --adapter \"no-such-gpu\"")]
+    {
+        let o = Command::new(env!("CARGO_BIN_EXE_gpurt"))
+            .args(["render", "s.toml", "--adapter", adapter])
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        assert!(stderr(&o).contains(needle) && stderr(&o).contains("0: "), "{}", stderr(&o));
+    }
+    if gpu_expected() {
+        let o = Command::new(env!("CARGO_BIN_EXE_gpurt"))
+            .args(["render", "s.toml", "-q", "--adapter", "0"])
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
 }
 
 #[test]

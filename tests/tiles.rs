@@ -88,12 +88,15 @@ fn assembly_refuses_gaps_overlaps_and_strangers() {
     render(&["--tile", "1/2"], "t1.png");
     render(&["--region", "0,10,40,30"], "low.png");
     render(&["--tile", "1/2", "--spp", "4"], "t1_4spp.png");
-    render(&[], "plain.png");
+    render(&[], "whole.png");
+    let texture = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/textures/checker.png");
+    std::fs::copy(texture, dir.path().join("foreign.png")).unwrap();
     for (tiles, needle) in [
         (&["t0.png"][..], "600 pixels uncovered"),
         (&["t0.png", "low.png"][..], "overlap"),
         (&["t0.png", "t1_4spp.png"][..], "stamp"),
-        (&["t0.png", "plain.png"][..], "not a gpurt tile"),
+        (&["t0.png", "foreign.png"][..], "not a gpurt tile"),
+        (&["whole.png", "t1.png"][..], "overlap"),
         (&["t0.png", "nothing.png"][..], "nothing.png"),
     ] {
         let mut args = vec!["assemble", "out.png"];
@@ -103,7 +106,9 @@ fn assembly_refuses_gaps_overlaps_and_strangers() {
         assert!(stderr(&o).contains(needle), "{tiles:?}: {}", stderr(&o));
         assert!(!dir.path().join("out.png").exists(), "{tiles:?}");
     }
-    // An assembled output may not replace one of its tiles.
+    // A whole render is a tile covering everything; an assembled output may not replace a tile.
+    ok(gpurt(&["assemble", "again.png", "whole.png"], dir.path()), "assemble of one whole image");
+    assert_eq!(std::fs::read(dir.path().join("again.png")).unwrap(), std::fs::read(dir.path().join("whole.png")).unwrap());
     let o = gpurt(&["assemble", "t0.png", "t0.png", "t1.png"], dir.path());
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     for (flags, needle) in [
@@ -122,5 +127,46 @@ fn assembly_refuses_gaps_overlaps_and_strangers() {
         let o = gpurt(&args, dir.path());
         assert_eq!(o.status.code(), Some(2), "{flags:?}: {}", stderr(&o));
         assert!(stderr(&o).contains(needle), "{flags:?}: {}", stderr(&o));
+    }
+}
+
+/// The JSON lines of a `--progress jsonl` run.
+fn events(o: &Output) -> Vec<serde_json::Value> {
+    String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+#[test]
+fn farm_flags_report_json_lines_and_skip_what_is_done() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = showcase();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["render", scene.as_str(), "-q", "--cpu", "--width", "40", "--height", "30", "--progress", "jsonl"];
+        args.extend(extra);
+        gpurt(&args, dir.path())
+    };
+    let o = run(&["--tile", "1/3", "--skip-existing", "-o", "t.png"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ev = events(&o);
+    let kinds: Vec<&str> = ev.iter().map(|e| e["event"].as_str().unwrap()).collect();
+    assert_eq!(kinds.first(), Some(&"started"));
+    assert_eq!(kinds.last(), Some(&"done"));
+    assert_eq!(ev[0]["region"], serde_json::json!([0, 10, 40, 20]));
+    let bytes = std::fs::read(dir.path().join("t.png")).unwrap();
+    use sha2::Digest;
+    assert_eq!(ev.last().unwrap()["sha256"], gpurt::tiles::hex(&sha2::Sha256::digest(&bytes)));
+    // The same tile again is skipped and left alone; other settings render anew.
+    let o = run(&["--tile", "1/3", "--skip-existing", "-o", "t.png"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(events(&o).iter().map(|e| e["event"].as_str().unwrap()).collect::<Vec<_>>(), ["skipped"]);
+    assert_eq!(std::fs::read(dir.path().join("t.png")).unwrap(), bytes);
+    let o = run(&["--tile", "1/3", "--spp", "4", "--skip-existing", "-o", "t.png"]);
+    assert_eq!(events(&o).last().unwrap()["event"], "done", "{}", stderr(&o));
+    assert_ne!(std::fs::read(dir.path().join("t.png")).unwrap(), bytes);
+    // Bad input: exit 2, and the farm hears it too.
+    for bad in [&["--tile", "3/3", "-o", "u.png"][..], &["--region", "0,0,41,30", "-o", "u.png"][..]] {
+        let o = run(bad);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
+        let last = events(&o).pop().unwrap();
+        assert_eq!((last["event"].as_str(), last["exit_code"].as_i64()), (Some("error"), Some(2)), "{bad:?}");
     }
 }

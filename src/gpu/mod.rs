@@ -4,7 +4,7 @@ mod render;
 
 pub use render::{check_size, Kernel};
 
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Duration;
 
 #[derive(Debug, thiserror::Error)]
@@ -14,7 +14,7 @@ pub enum GpuError {
          (Debian/Ubuntu: `apt-get install mesa-vulkan-drivers`) and run with WGPU_BACKEND=vulkan"
     )]
     NoAdapter(String),
-    #[error("no adapter matches WGPU_ADAPTER_NAME={wanted:?}; available: {available}")]
+    #[error("no adapter matches {wanted}; available: {available}")]
     NoMatchingAdapter { wanted: String, available: String },
     #[error("cannot open a device on {adapter}: {message}")]
     RequestDevice { adapter: String, message: String },
@@ -51,16 +51,58 @@ pub fn list_adapters() -> Vec<wgpu::AdapterInfo> {
     pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all())).iter().map(|a| a.get_info()).collect()
 }
 
-/// Picks an adapter the way wgpu's tools do: `WGPU_BACKEND` filters backends, `WGPU_ADAPTER_NAME`
-/// picks by case-insensitive substring, otherwise the default (high-performance first) adapter.
+/// An adapter asked for by the command line (`--adapter`): its place in `list_adapters`'s order
+/// (what `gpurt info` numbers), or a case-insensitive part of its name.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum AdapterChoice {
+    Index(usize),
+    Name(String),
+}
+
+impl AdapterChoice {
+    /// A number is an index, anything else a name.
+    pub fn parse(text: &str) -> Result<AdapterChoice, String> {
+        if text.trim().is_empty() {
+            return Err("an adapter index (see `gpurt info`) or part of its name".into());
+        }
+        Ok(text.trim().parse().map(AdapterChoice::Index).unwrap_or_else(|_| AdapterChoice::Name(text.to_string())))
+    }
+}
+
+static CHOICE: OnceLock<AdapterChoice> = OnceLock::new();
+
+/// Makes every device this process opens use `choice` (before the first one is opened).
+pub fn choose_adapter(choice: AdapterChoice) {
+    let _ = CHOICE.set(choice);
+}
+
+/// Picks an adapter: `--adapter` (`choose_adapter`) first, else the way wgpu's tools do:
+/// `WGPU_BACKEND` filters backends, `WGPU_ADAPTER_NAME` picks by case-insensitive substring,
+/// otherwise the default (high-performance first) adapter.
 fn select_adapter(instance: &wgpu::Instance) -> Result<wgpu::Adapter, GpuError> {
-    if let Ok(wanted) = std::env::var("WGPU_ADAPTER_NAME") {
+    let wanted = match CHOICE.get() {
+        Some(c) => Some(c.clone()),
+        None => std::env::var("WGPU_ADAPTER_NAME").ok().map(AdapterChoice::Name),
+    };
+    if let Some(choice) = wanted {
         let adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
-        let needle = wanted.to_lowercase();
-        let names: Vec<String> = adapters.iter().map(|a| describe(&a.get_info())).collect();
-        return adapters.into_iter().find(|a| a.get_info().name.to_lowercase().contains(&needle)).ok_or_else(|| {
-            GpuError::NoMatchingAdapter { wanted, available: if names.is_empty() { "none".into() } else { names.join(", ") } }
-        });
+        let names: Vec<String> = adapters.iter().enumerate().map(|(i, a)| format!("{i}: {}", describe(&a.get_info()))).collect();
+        let available = if names.is_empty() { "none".into() } else { names.join(", ") };
+        return match choice {
+            AdapterChoice::Index(i) => adapters
+                .into_iter()
+                .nth(i)
+                .ok_or_else(|| GpuError::NoMatchingAdapter { wanted: format!("--adapter {i}"), available }),
+            AdapterChoice::Name(name) => {
+                let needle = name.to_lowercase();
+                let how =
+                    if CHOICE.get().is_some() { format!("--adapter {name:?}") } else { format!("WGPU_ADAPTER_NAME={name:?}") };
+                adapters
+                    .into_iter()
+                    .find(|a| a.get_info().name.to_lowercase().contains(&needle))
+                    .ok_or(GpuError::NoMatchingAdapter { wanted: how, available })
+            }
+        };
     }
     let options = wgpu::RequestAdapterOptions {
         power_preference: wgpu::PowerPreference::from_env().unwrap_or(wgpu::PowerPreference::HighPerformance),
