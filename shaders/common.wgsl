@@ -49,7 +49,8 @@ override n_lights: u32 = 0u;
 var<private> max_depth: u32;
 var<private> cutoff: f32;
 var<private> n_samples: u32;
-var<private> n_strata: u32;
+var<private> n_strata_x: u32;
+var<private> n_strata_y: u32;
 
 struct Params {
     p00: vec3<f32>,
@@ -71,10 +72,11 @@ struct Params {
     max_depth: u32,
     cutoff: f32,
     n_samples: u32,
-    n_strata: u32,
+    // The sample grid's columns and rows (Prepared::strata).
+    n_strata_x: u32,
     // A primary ray cone's spread angle per unit of |p00 + x·du + y·dv| (Prepared::cone_spread).
     cone_spread: f32,
-    _pad1: u32,
+    n_strata_y: u32,
 }
 
 struct Status {

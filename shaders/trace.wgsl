@@ -206,15 +206,16 @@ fn unit_float(h: u32) -> f32 {
     return f32(h >> 8u) * (1.0 / 16777216.0);
 }
 
-// Sample `s` of a pixel: the centre for one sample, else a jittered cell of an n_strata² grid.
+// Sample `s` of a pixel: the centre for one sample, else a jittered cell of the
+// n_strata_x × n_strata_y grid (exactly n_samples cells).
 fn sample_offset(x: u32, y: u32, s: u32) -> vec2<f32> {
     if n_samples == 1u {
         return vec2<f32>(0.5);
     }
     let h = hash_u32(hash_u32(x + 65536u * y) ^ s);
     let jitter = vec2<f32>(unit_float(h), unit_float(hash_u32(h)));
-    let cell = vec2<f32>(f32(s % n_strata), f32(s / n_strata));
-    return (cell + jitter) / f32(n_strata);
+    let cell = vec2<f32>(f32(s % n_strata_x), f32(s / n_strata_x));
+    return (cell + jitter) / vec2<f32>(f32(n_strata_x), f32(n_strata_y));
 }
 
 fn is_finite3(c: vec3<f32>) -> bool {
@@ -237,7 +238,8 @@ fn main(
     max_depth = params.max_depth;
     cutoff = params.cutoff;
     n_samples = params.n_samples;
-    n_strata = params.n_strata;
+    n_strata_x = params.n_strata_x;
+    n_strata_y = params.n_strata_y;
 #ifdef HAS_PIXEL_LIST
     // A list of pixels (adaptive sampling): one workgroup per 64 entries, in list order; the band
     // is `band_height` entries and the framebuffer holds them in the same order.

@@ -170,11 +170,11 @@ impl Reference<'_> {
         if self.prep.settings.samples == 1 {
             return DVec2::splat(0.5);
         }
-        let n_strata = self.prep.n_strata();
+        let (n_x, n_y) = self.prep.strata();
         let h = hash_u32(hash_u32(x.wrapping_add(65536u32.wrapping_mul(y))) ^ s);
         let jitter = DVec2::new(unit_float(h), unit_float(hash_u32(h)));
-        let cell = DVec2::new((s % n_strata) as f64, (s / n_strata) as f64);
-        (cell + jitter) / n_strata as f64
+        let cell = DVec2::new((s % n_x) as f64, (s / n_x) as f64);
+        (cell + jitter) / DVec2::new(n_x as f64, n_y as f64)
     }
 
     /// Twin of `main` (trace.wgsl) for one pixel, over all its per-sample passes: the colour

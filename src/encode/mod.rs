@@ -30,7 +30,6 @@ pub struct Encoded {
     pub samples: u32,
     pub max_depth: u32,
     pub cutoff: f32,
-    pub n_strata: u32,
 }
 
 impl Encoded {
@@ -222,9 +221,9 @@ pub fn encode(prep: &Prepared) -> Encoded {
             max_depth: r.max_depth,
             cutoff: r.cutoff as f32,
             n_samples: r.samples,
-            n_strata: prep.n_strata(),
+            n_strata_x: prep.strata().0,
             cone_spread: prep.cone_spread() as f32,
-            _pad1: 0,
+            n_strata_y: prep.strata().1,
         },
         materials: if features.objects { materials } else { Vec::new() },
         lights: if features.lights { lights } else { Vec::new() },
@@ -242,7 +241,6 @@ pub fn encode(prep: &Prepared) -> Encoded {
         samples: r.samples,
         max_depth: r.max_depth,
         cutoff: r.cutoff as f32,
-        n_strata: prep.n_strata(),
     }
 }
 

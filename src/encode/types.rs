@@ -45,9 +45,9 @@ pub struct Params {
     pub max_depth: u32,
     pub cutoff: f32,
     pub n_samples: u32,
-    pub n_strata: u32,
+    pub n_strata_x: u32,
     pub cone_spread: f32,
-    pub _pad1: u32,
+    pub n_strata_y: u32,
 }
 
 #[repr(C)]
@@ -224,9 +224,9 @@ mod tests {
                 max_depth,
                 cutoff,
                 n_samples,
-                n_strata,
+                n_strata_x,
                 cone_spread,
-                _pad1
+                n_strata_y
             }
         );
         check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_cutoff, n_bvh_overflow, n_weight_range });

@@ -152,22 +152,32 @@ pub struct Prepared<'a> {
 }
 
 impl Prepared<'_> {
-    /// Strata per image axis of the sample pattern: ceil(sqrt(samples)).
-    pub fn n_strata(&self) -> u32 {
-        (self.settings.samples as f64).sqrt().ceil() as u32
+    /// The sample pattern's grid of strata, (columns, rows): exactly `samples` cells, as square as
+    /// the count allows (rows = its largest divisor ≤ √samples: 4 × 4 for 16, 2 × 1 for 2, 7 × 1
+    /// for 7), so every sample has a cell of the pixel's area / samples and the cells tile the
+    /// pixel; a ⌈√n⌉² grid with n < ⌈√n⌉² cells used would leave part of the pixel unsampled.
+    pub fn strata(&self) -> (u32, u32) {
+        strata(self.settings.samples)
     }
 
     /// The spread angle of a primary ray cone per unit of its direction's length `|p00 + x·du + y·dv|`:
-    /// one pixel, or one stratum of the sample grid, but not under an eighth of a pixel (pbrt-v4's
+    /// one pixel, or the side of a square of one stratum's area, but not under an eighth of a pixel (pbrt-v4's
     /// bound for ray differentials), so a converged reference still filters what no sample count
     /// resolves.
     pub fn cone_spread(&self) -> f64 {
-        self.basis[2].length() * (1.0 / self.n_strata() as f64).max(0.125)
+        self.basis[2].length() * (1.0 / (self.settings.samples as f64).sqrt()).max(0.125)
     }
 
     pub fn n_prims(&self) -> usize {
         self.spheres.len() + self.polygons.len() + self.triangles.len()
     }
+}
+
+/// See `Prepared::strata`.
+pub fn strata(samples: u32) -> (u32, u32) {
+    let root = (samples as f64).sqrt() as u32;
+    let rows = (1..=root.max(1)).rev().find(|r| samples % r == 0).unwrap_or(1);
+    (samples / rows, rows)
 }
 
 /// The primary ray through image position (x, y) (pixel units, y down) has the direction
@@ -389,4 +399,26 @@ pub fn tri_lines(local: &[DVec2], t: [usize; 3]) -> [[f64; 4]; 3] {
         [la, lb, lc, 1.0 / (la * q.x + lb * q.y + lc)]
     };
     [line(t[1], t[2], t[0]), line(t[2], t[0], t[1]), line(t[0], t[1], t[2])]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strata_tile_the_pixel_with_exactly_one_cell_per_sample() {
+        assert_eq!(strata(1), (1, 1));
+        assert_eq!(strata(2), (2, 1));
+        assert_eq!(strata(16), (4, 4));
+        assert_eq!(strata(6), (3, 2));
+        assert_eq!(strata(7), (7, 1));
+        assert_eq!(strata(65536), (256, 256));
+        for n in 1..=1024 {
+            let (cols, rows) = strata(n);
+            assert_eq!(cols * rows, n, "{n}");
+            assert!(rows <= cols, "{n}");
+            // As square as n allows: no divisor of n lies between rows and sqrt(n).
+            assert!((rows + 1..=(n as f64).sqrt() as u32).all(|r| n % r != 0), "{n}: {cols}×{rows}");
+        }
+    }
 }
