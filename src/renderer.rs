@@ -9,6 +9,7 @@ use crate::prepare::{prepare, prepare_pass, Features, Overrides, Prepared, Rende
 use crate::scene::Adaptive;
 use crate::scene::Scene;
 use crate::shader::{expand, validate_with_bindings, ShaderSource, KERNEL};
+use crate::tiles::{Pixels, Region};
 use crate::Error;
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
@@ -104,33 +105,38 @@ impl Renderer {
         let settings = opts.overrides.applied(&scene.render);
         crate::prepare::check_settings(&settings, opts)?;
         if let Some(r) = opts.region.filter(|r| *r != crate::tiles::Region::full(settings.width, settings.height)) {
-            // The pixels of the region as a list: the list pass traces each exactly as a full
-            // render does, so the tile equals the same crop of it.
-            let list = r.pixels(settings.width);
-            let mut out = self.render_pass(&prepare_pass(scene, opts, true)?, Some(&list), start, progress)?;
+            // Full-width rows by the row kernel, other shapes as a list of pixels: both trace each
+            // pixel exactly as a full render does, so the tile equals the same crop of it.
+            let mut out = if (r.x0, r.x1) == (0, settings.width) {
+                self.render_pass(&prepare_pass(scene, opts, false)?, Pixels::Rows(r.y0..r.y1), start, progress)?
+            } else {
+                let list = r.pixels(settings.width);
+                self.render_pass(&prepare_pass(scene, opts, true)?, Pixels::List(&list), start, progress)?
+            };
             (out.image.width, out.image.height) = (r.width(), r.height());
             return Ok(out);
         }
         match settings.adaptive {
             Some(a) => self.render_adaptive(scene, opts, a, progress),
-            None => self.render_pass(&prepare_pass(scene, opts, false)?, None, start, progress),
+            None => self.render_pass(&prepare_pass(scene, opts, false)?, Pixels::Rows(0..settings.height), start, progress),
         }
     }
 
-    /// One pass of a prepared scene (prepared since `start`): the whole image by rows, or the
-    /// pixels of `list` (returned in list order).
-    fn render_pass(
-        &self,
-        prep: &Prepared,
-        list: Option<&[u32]>,
-        start: Instant,
-        progress: Progress,
-    ) -> Result<RenderOutput, Error> {
+    /// One pass of a prepared scene (prepared since `start`): rows of the image, or a list of
+    /// pixels (returned in list order as a one-row image).
+    fn render_pass(&self, prep: &Prepared, pixels: Pixels, start: Instant, progress: Progress) -> Result<RenderOutput, Error> {
         match &self.engine {
             Engine::Cpu(offsets) => {
-                let mut out = match list {
-                    Some(l) => crate::cpu::render_list(prep, *offsets, l),
-                    None => crate::cpu::render(prep, *offsets),
+                let mut out = match pixels {
+                    Pixels::List(l) => crate::cpu::render_list(prep, *offsets, l),
+                    Pixels::Rows(rows) if rows != (0..prep.settings.height) => {
+                        let w = prep.settings.width;
+                        let list = Region { x0: 0, y0: rows.start, x1: w, y1: rows.end }.pixels(w);
+                        let mut out = crate::cpu::render_list(prep, *offsets, &list);
+                        (out.image.width, out.image.height) = (w, rows.len() as u32);
+                        out
+                    }
+                    Pixels::Rows(_) => crate::cpu::render(prep, *offsets),
                 };
                 out.prepare_time = start.elapsed() - out.total_time;
                 out.bvh = prep.bvh.as_ref().map(|b| BvhSummary {
@@ -141,7 +147,7 @@ impl Renderer {
                 });
                 Ok(out)
             }
-            Engine::Gpu(gpu) => gpu.render(prep, list, start, progress),
+            Engine::Gpu(gpu) => gpu.render(prep, pixels, start, progress),
         }
     }
 
@@ -160,7 +166,7 @@ impl Renderer {
             RenderOptions { overrides: Overrides { samples: Some(1), adaptive: Some(false), ..opts.overrides }, ..*opts };
         let mut prep = prepare_pass(scene, &centres, true)?;
         let order = crate::adaptive::tile_order(width, height);
-        let mut out = self.render_pass(&prep, Some(&order), start, progress)?;
+        let mut out = self.render_pass(&prep, Pixels::List(&order), start, progress)?;
         let mut image = Image::new(width, height);
         for (&p, c) in order.iter().zip(&out.image.pixels) {
             image.pixels[p as usize] = *c;
@@ -169,7 +175,7 @@ impl Renderer {
         if !refined.is_empty() && a.max_samples > 1 {
             // The pattern of uniform `max_samples` sampling; nothing else prepared depends on the count.
             prep.settings.samples = a.max_samples;
-            let second = self.render_pass(&prep, Some(&refined), Instant::now(), progress)?;
+            let second = self.render_pass(&prep, Pixels::List(&refined), Instant::now(), progress)?;
             for (&p, c) in refined.iter().zip(&second.image.pixels) {
                 image.pixels[p as usize] = *c;
             }
@@ -243,14 +249,14 @@ impl Gpu {
         Ok((kernel, time))
     }
 
-    fn render(&self, prep: &Prepared, list: Option<&[u32]>, start: Instant, progress: Progress) -> Result<RenderOutput, Error> {
+    fn render(&self, prep: &Prepared, pixels: Pixels, start: Instant, progress: Progress) -> Result<RenderOutput, Error> {
         let enc = encode(prep);
         let prepare_time = start.elapsed();
         let opened = self.ctx.get().is_some();
         let (kernel, compile_time) = self.kernel(&enc)?;
         let device_time = if opened { Duration::ZERO } else { start.elapsed() - prepare_time - compile_time };
         let ctx = self.context()?;
-        let mut out = kernel.render(ctx, &enc, list, progress)?;
+        let mut out = kernel.render(ctx, &enc, &pixels, progress)?;
         (out.prepare_time, out.device_time, out.compile_time) = (prepare_time, device_time, compile_time);
         out.bvh = prep.bvh.as_ref().map(|_| BvhSummary {
             n_nodes: enc.bvh_nodes.len(),

@@ -61,6 +61,14 @@ impl fmt::Display for Region {
     }
 }
 
+/// The pixels one render pass traces: rows of the full image (all of them, or a tile's), or a list
+/// of pixels (y · width + x; adaptive sampling, regions narrower than the image).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Pixels<'a> {
+    Rows(std::ops::Range<u32>),
+    List(&'a [u32]),
+}
+
 /// `k/N` (as `--tile` takes it): tile k of N, counted from 0 (Slurm's `$SLURM_ARRAY_TASK_ID` of
 /// an array `--array=0-(N-1)`).
 pub fn parse_tile(text: &str) -> Result<(u32, u32), String> {

@@ -252,17 +252,21 @@ impl Kernel {
         }
     }
 
-    /// Traces the image band by band, or with `list` (a `HAS_PIXEL_LIST` variant) those pixels
-    /// (y · width + x) in chunks, returned in list order as a one-row image; `progress(done,
-    /// total)` is called after each submission.
+    /// Traces rows of the image (`Pixels::Rows`) band by band, or a list of pixels (y · width + x;
+    /// the `HAS_PIXEL_LIST` variant) in chunks, returned in list order as a one-row image;
+    /// `progress(done, total)` is called after each submission.
     pub fn render(
         &self,
         ctx: &GpuContext,
         enc: &Encoded,
-        list: Option<&[u32]>,
+        pixels: &crate::tiles::Pixels,
         progress: &mut dyn FnMut(u32, u32),
     ) -> Result<RenderOutput, GpuError> {
         let (width, height) = (enc.width, enc.height);
+        let (list, row_range) = match pixels {
+            crate::tiles::Pixels::List(l) => (Some(*l), 0..height),
+            crate::tiles::Pixels::Rows(r) => (None, r.start.min(height)..r.end.min(height)),
+        };
         if list.is_some() != enc.features.pixel_list {
             return Err(GpuError::Pipeline("a pixel list needs the HAS_PIXEL_LIST variant, and only it".into()));
         }
@@ -273,7 +277,7 @@ impl Kernel {
         let chunk = rows as usize * width as usize;
         let n_bands = match list {
             Some(l) => l.len().div_ceil(chunk) as u32,
-            None => height.div_ceil(rows),
+            None => row_range.len().div_ceil(rows as usize) as u32,
         };
         let device = &ctx.device;
         let limits = ctx.limits();
@@ -346,7 +350,7 @@ impl Kernel {
 
         let mut image = match list {
             Some(l) => Image::new(l.len() as u32, 1),
-            None => Image::new(width, height),
+            None => Image::new(width, row_range.len() as u32),
         };
         let n_out = image.pixels.len();
         let mut aov: Option<Vec<[f32; 4]>> = enc.features.aov.then(|| vec![[0.0; 4]; n_out]);
@@ -370,9 +374,10 @@ impl Kernel {
                     (0, n as u32, first, n, ((n as u32).div_ceil(WORKGROUP_X * WORKGROUP_Y), 1))
                 }
                 None => {
-                    let y0 = band * rows;
-                    let h = rows.min(height - y0);
-                    (y0, h, (y0 * width) as usize, (h * width) as usize, (width.div_ceil(WORKGROUP_X), h.div_ceil(WORKGROUP_Y)))
+                    let y0 = row_range.start + band * rows;
+                    let h = rows.min(row_range.end - y0);
+                    let first = ((y0 - row_range.start) * width) as usize;
+                    (y0, h, first, (h * width) as usize, (width.div_ceil(WORKGROUP_X), h.div_ceil(WORKGROUP_Y)))
                 }
             };
             // One pass per sample, each reading its own parameters, copied into the params buffer
