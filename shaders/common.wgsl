@@ -77,6 +77,12 @@ struct Params {
     // A primary ray cone's spread angle per unit of |p00 + x·du + y·dv| (Prepared::cone_spread).
     cone_spread: f32,
     n_strata_y: u32,
+    // The passes of this render, samples sample_begin..sample_end of the n_samples pattern (a
+    // partial render traces part of them).
+    sample_begin: u32,
+    sample_end: u32,
+    _pad0: u32,
+    _pad1: u32,
 }
 
 struct Status {

@@ -269,12 +269,12 @@ fn main(
         // The pixel's ray count rides in alpha (u32 bits, summed by the host in u64): no shared
         // 32-bit counter to overflow on big renders, and no atomic per invocation.
         var rays = n_rays;
-        if s > 0u {
+        if s > params.sample_begin {
             let prev = framebuffer[pixel_ix];
             color += prev.xyz;
             rays += bitcast<u32>(prev.w);
         }
-        if s + 1u == n_samples && !is_finite3(color) {
+        if s + 1u == params.sample_end && !is_finite3(color) {
             atomicAdd(&status.n_nan, 1u);
         }
         if n_depth_cap != 0u {
@@ -297,7 +297,7 @@ fn main(
         // Hit and shadow of the first sample; the deepest ray and the mean cut weight of all.
         let shadow_share = select(-1.0, f32(aov_visible) / f32(max(aov_lit, 1u)), aov_lit > 0u);
         var a = vec4<f32>(aov_hit, shadow_share, f32(aov_depth), aov_cut * params.inv_samples);
-        if s > 0u {
+        if s > params.sample_begin {
             let prev = aov[pixel_ix];
             a = vec4<f32>(prev.x, prev.y, max(prev.z, a.z), prev.w + a.w);
         }

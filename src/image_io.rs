@@ -185,36 +185,90 @@ fn create_temp(dir: &Path, target: &Path) -> std::io::Result<(PathBuf, std::fs::
     }
 }
 
+/// Fills row y of an image being encoded (`encode_png_rows`).
+type FillRow<'a> = dyn FnMut(u32, &mut [u8]) -> Result<(), OutputError> + 'a;
+
+/// Encodes a PNG (8-bit sRGB RGB) row by row: `row(y, buf)` fills row y (width × 3 bytes). Every PNG
+/// gpurt writes is encoded here, so an assembled image has the same bytes as a single render.
+fn encode_png_rows<W: Write>(
+    out: W,
+    width: u32,
+    height: u32,
+    meta: Option<&TileInfo>,
+    path: &Path,
+    row: &mut FillRow,
+) -> Result<(), OutputError> {
+    let fail = |e: png::EncodingError| OutputError::Tile { path: path.to_path_buf(), message: format!("cannot encode: {e}") };
+    let mut encoder = png::Encoder::new(out, width, height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    if let Some(info) = meta {
+        encoder.add_text_chunk(TILE_REGION.into(), info.region.to_string()).map_err(fail)?;
+        encoder.add_text_chunk(TILE_IMAGE.into(), format!("{},{}", info.width, info.height)).map_err(fail)?;
+        encoder.add_text_chunk(TILE_STAMP.into(), info.stamp.clone()).map_err(fail)?;
+    }
+    let mut writer = encoder.write_header().map_err(fail)?;
+    let mut stream = writer.stream_writer().map_err(fail)?;
+    let mut buf = vec![0u8; width as usize * 3];
+    for y in 0..height {
+        row(y, &mut buf)?;
+        stream.write_all(&buf).map_err(|e| fail(e.into()))?;
+    }
+    stream.finish().map_err(fail)?;
+    writer.finish().map_err(fail)
+}
+
+/// EXR attribute names of the same (`gpurt:samples`: begin,end,n of a partial).
+const TILE_SAMPLES: &str = "gpurt:samples";
+
+/// An EXR of the region's pixels as its data window inside the full image's display window, with
+/// the placement and stamp as string attributes (and `gpurt:samples` for a partial).
+fn encode_exr(image: &Image, info: &TileInfo, path: &Path, bytes: &mut Vec<u8>) -> Result<(), OutputError> {
+    use exr::prelude::*;
+    let fail = |e: exr::error::Error| OutputError::Tile { path: path.to_path_buf(), message: format!("cannot encode: {e}") };
+    let w = image.width as usize;
+    let pixels = |p: Vec2<usize>| {
+        let c = image.pixels[p.y() * w + p.x()];
+        (c[0], c[1], c[2])
+    };
+    let mut attributes = LayerAttributes::named("rgb");
+    attributes.layer_position = Vec2(info.region.x0 as i32, info.region.y0 as i32);
+    let mut text = |k: &str, v: String| attributes.other.insert(Text::from(k), AttributeValue::Text(Text::from(v.as_str())));
+    text(TILE_REGION, info.region.to_string());
+    text(TILE_IMAGE, format!("{},{}", info.width, info.height));
+    text(TILE_STAMP, info.stamp.clone());
+    if let Some((b, e, n)) = info.samples {
+        text(TILE_SAMPLES, format!("{b},{e},{n}"));
+    }
+    let layer = Layer::new((w, image.height as usize), attributes, Encoding::SMALL_LOSSLESS, SpecificChannels::rgb(pixels));
+    let mut exr_image = exr::image::Image::from_layer(layer);
+    exr_image.attributes.display_window = IntegerBounds::from_dimensions((info.width as usize, info.height as usize));
+    exr_image.write().to_buffered(std::io::Cursor::new(bytes)).map_err(fail)
+}
+
 /// Encodes by format; a PNG carries `meta` as text chunks (`gpurt:region` x0,y0,x1,y1;
-/// `gpurt:image` width,height; `gpurt:stamp`), an EXR cannot take it yet.
+/// `gpurt:image` width,height; `gpurt:stamp`), an EXR as attributes and its data window.
 fn encode(image: &Image, format: Format, path: &Path, meta: Option<&TileInfo>) -> Result<Vec<u8>, OutputError> {
     let mut bytes = Vec::new();
     match format {
         Format::Png => {
-            let fail =
-                |e: png::EncodingError| OutputError::Tile { path: path.to_path_buf(), message: format!("cannot encode: {e}") };
-            let mut encoder = png::Encoder::new(&mut bytes, image.width, image.height);
-            encoder.set_color(png::ColorType::Rgb);
-            encoder.set_depth(png::BitDepth::Eight);
-            if let Some(info) = meta {
-                encoder.add_text_chunk(TILE_REGION.into(), info.region.to_string()).map_err(fail)?;
-                encoder.add_text_chunk(TILE_IMAGE.into(), format!("{},{}", info.width, info.height)).map_err(fail)?;
-                encoder.add_text_chunk(TILE_STAMP.into(), info.stamp.clone()).map_err(fail)?;
-            }
-            let mut writer = encoder.write_header().map_err(fail)?;
-            writer.write_image_data(&image.to_srgb8()).map_err(fail)?;
-            writer.finish().map_err(fail)?;
+            let srgb = image.to_srgb8();
+            let row_bytes = image.width as usize * 3;
+            encode_png_rows(&mut bytes, image.width, image.height, meta, path, &mut |y, row| {
+                row.copy_from_slice(&srgb[y as usize * row_bytes..(y as usize + 1) * row_bytes]);
+                Ok(())
+            })?;
         }
-        Format::Exr => {
-            if meta.is_some_and(|m| m.region != Region::full(m.width, m.height)) {
-                return Err(OutputError::Tile { path: path.to_path_buf(), message: "tiles are written as PNG (.png)".into() });
+        Format::Exr => match meta {
+            Some(info) => encode_exr(image, info, path, &mut bytes)?,
+            None => {
+                let encode = |source| OutputError::Encode { path: path.to_path_buf(), source };
+                let flat: Vec<f32> = image.pixels.iter().flatten().copied().collect();
+                let buf = image::Rgb32FImage::from_raw(image.width, image.height, flat).expect("buffer matches size");
+                let mut cursor = std::io::Cursor::new(&mut bytes);
+                image::DynamicImage::ImageRgb32F(buf).write_to(&mut cursor, image::ImageFormat::OpenExr).map_err(encode)?;
             }
-            let encode = |source| OutputError::Encode { path: path.to_path_buf(), source };
-            let flat: Vec<f32> = image.pixels.iter().flatten().copied().collect();
-            let buf = image::Rgb32FImage::from_raw(image.width, image.height, flat).expect("buffer matches size");
-            let mut cursor = std::io::Cursor::new(&mut bytes);
-            image::DynamicImage::ImageRgb32F(buf).write_to(&mut cursor, image::ImageFormat::OpenExr).map_err(encode)?;
-        }
+        },
     }
     Ok(bytes)
 }
@@ -243,36 +297,151 @@ const TILE_REGION: &str = "gpurt:region";
 const TILE_IMAGE: &str = "gpurt:image";
 const TILE_STAMP: &str = "gpurt:stamp";
 
-/// The placement and stamp of an image written by a render or an assembly (a PNG's text chunks),
-/// without decoding its pixels.
+/// The placement and stamp of an image written by a render, an assembly or a merge (a PNG's text
+/// chunks, an EXR's attributes), without decoding its pixels.
 pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
     let bad = |message: String| OutputError::Tile { path: path.to_path_buf(), message };
-    let file = std::fs::File::open(path)
-        .map_err(|e| OutputError::Input { path: path.to_path_buf(), message: format!("{}: {e}", path.display()) })?;
-    let decoder = png::Decoder::new(std::io::BufReader::new(file));
-    let reader = decoder.read_info().map_err(|e| bad(format!("not a PNG tile: {e}")))?;
+    let open = || {
+        std::fs::File::open(path)
+            .map_err(|e| OutputError::Input { path: path.to_path_buf(), message: format!("{}: {e}", path.display()) })
+    };
+    let mut fields: Vec<(String, String)> = Vec::new();
+    if check_output_path(path).ok() == Some(Format::Exr) {
+        let meta = exr::meta::MetaData::read_from_buffered(std::io::BufReader::new(open()?), false)
+            .map_err(|e| bad(format!("not an EXR tile: {e}")))?;
+        for header in meta.headers.iter().take(1) {
+            for (k, v) in header.own_attributes.other.iter().chain(&header.shared_attributes.other) {
+                if let exr::meta::attribute::AttributeValue::Text(t) = v {
+                    fields.push((k.to_string(), t.to_string()));
+                }
+            }
+        }
+    } else {
+        let reader =
+            png::Decoder::new(std::io::BufReader::new(open()?)).read_info().map_err(|e| bad(format!("not a PNG tile: {e}")))?;
+        fields.extend(reader.info().uncompressed_latin1_text.iter().map(|c| (c.keyword.clone(), c.text.clone())));
+    }
     let text = |key: &str| {
-        reader
-            .info()
-            .uncompressed_latin1_text
+        fields
             .iter()
-            .find(|c| c.keyword == key)
-            .map(|c| c.text.clone())
-            .ok_or_else(|| bad(format!("not a gpurt tile (no `{key}`: render it with gpurt 0.1 or later, as a PNG)")))
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.clone())
+            .ok_or_else(|| bad(format!("not a gpurt tile (no `{key}`: written by gpurt 0.1 or later?)")))
+    };
+    let numbers = |key: &str, n: usize| -> Result<Vec<u32>, OutputError> {
+        let t = text(key)?;
+        let v: Vec<u32> = t.split(',').filter_map(|x| x.trim().parse().ok()).collect();
+        if v.len() == n {
+            Ok(v)
+        } else {
+            Err(bad(format!("{key}: `{t}` is not {n} numbers")))
+        }
     };
     let region = Region::parse(&text(TILE_REGION)?).map_err(|e| bad(format!("{TILE_REGION}: {e}")))?;
-    let size = text(TILE_IMAGE)?;
-    let (width, height) = size
-        .split_once(',')
-        .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
-        .ok_or_else(|| bad(format!("{TILE_IMAGE}: `{size}` is not width,height")))?;
-    Ok(TileInfo { region, width, height, stamp: text(TILE_STAMP)? })
+    let size = numbers(TILE_IMAGE, 2)?;
+    let samples = match fields.iter().any(|(k, _)| k == TILE_SAMPLES) {
+        true => {
+            let v = numbers(TILE_SAMPLES, 3)?;
+            Some((v[0], v[1], v[2]))
+        }
+        false => None,
+    };
+    Ok(TileInfo { region, width: size[0], height: size[1], stamp: text(TILE_STAMP)?, samples })
 }
 
-/// An image with its placement and stamp (`read_tile_info`).
+/// An image with its placement and stamp (`read_tile_info`); an EXR's pixels are its data window.
 pub fn load_tile(path: &Path) -> Result<(TileInfo, Image), OutputError> {
     let info = read_tile_info(path)?;
-    Ok((info, load(path)?))
+    if check_output_path(path).ok() != Some(Format::Exr) {
+        return Ok((info, load(path)?));
+    }
+    use exr::prelude::*;
+    let bad = |message: String| OutputError::Tile { path: path.to_path_buf(), message };
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .rgb_channels(
+            |size, _| (size.width(), vec![[0.0f32; 3]; size.width() * size.height()]),
+            |(w, px): &mut (usize, Vec<[f32; 3]>), p, (r, g, b): (f32, f32, f32)| px[p.y() * *w + p.x()] = [r, g, b],
+        )
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(path)
+        .map_err(|e| bad(format!("cannot decode: {e}")))?;
+    let layer = image.layer_data;
+    let (w, h) = (layer.size.width() as u32, layer.size.height() as u32);
+    if (w, h) != (info.region.width(), info.region.height()) {
+        return Err(bad(format!("is {w}×{h}, not the {}×{} its region says", info.region.width(), info.region.height())));
+    }
+    Ok((info, self::Image { width: w, height: h, pixels: layer.channel_data.pixels.1 }))
+}
+
+/// Assembles PNG tiles (checked by `tiles::check_cover`) into the PNG `out`, streaming: each tile
+/// is decoded row by row while the output rows it crosses are encoded, so memory holds a row of
+/// each tile crossing the current row, not the image. Written through a temporary file renamed
+/// into place; `meta` is the whole image's placement and stamp.
+pub fn assemble_png(out: &Path, tiles: &[(PathBuf, TileInfo)], meta: &TileInfo) -> Result<(), OutputError> {
+    type Reader = png::Reader<std::io::BufReader<std::fs::File>>;
+    let open = |path: &Path, info: &TileInfo| -> Result<Reader, OutputError> {
+        let bad = |message: String| OutputError::Tile { path: path.to_path_buf(), message };
+        let file = std::fs::File::open(path).map_err(|source| OutputError::Io { path: path.to_path_buf(), source })?;
+        let reader =
+            png::Decoder::new(std::io::BufReader::new(file)).read_info().map_err(|e| bad(format!("cannot decode: {e}")))?;
+        let i = reader.info();
+        if (i.width, i.height) != (info.region.width(), info.region.height())
+            || (i.color_type, i.bit_depth) != (png::ColorType::Rgb, png::BitDepth::Eight)
+            || i.interlaced
+        {
+            return Err(bad(format!(
+                "is {}×{} {:?} {:?}, not the {}×{} 8-bit RGB tile its region says",
+                i.width,
+                i.height,
+                i.color_type,
+                i.bit_depth,
+                info.region.width(),
+                info.region.height()
+            )));
+        }
+        Ok(reader)
+    };
+    let mut order: Vec<usize> = (0..tiles.len()).collect();
+    order.sort_by_key(|&i| (tiles[i].1.region.y0, tiles[i].1.region.x0));
+    let mut next = 0;
+    let mut active: Vec<(usize, Reader)> = Vec::new();
+    let target = resolve_output(out);
+    let io = |source| OutputError::Io { path: out.to_path_buf(), source };
+    let (tmp, file) = create_temp(&output_dir(&target), &target).map_err(io)?;
+    let result = (|| {
+        let mut sink = std::io::BufWriter::new(&file);
+        encode_png_rows(&mut sink, meta.width, meta.height, Some(meta), out, &mut |y, row| {
+            active.retain(|(i, _)| tiles[*i].1.region.y1 > y);
+            while next < order.len() && tiles[order[next]].1.region.y0 == y {
+                let (path, info) = &tiles[order[next]];
+                active.push((order[next], open(path, info)?));
+                next += 1;
+            }
+            for (i, reader) in &mut active {
+                let (path, info) = &tiles[*i];
+                let bad = |message: String| OutputError::Tile { path: path.clone(), message };
+                let line =
+                    reader.next_row().map_err(|e| bad(format!("cannot decode: {e}")))?.ok_or_else(|| bad("ends early".into()))?;
+                row[info.region.x0 as usize * 3..info.region.x1 as usize * 3].copy_from_slice(line.data());
+            }
+            Ok(())
+        })?;
+        sink.flush().map_err(io)?;
+        drop(sink);
+        if let Ok(old) = std::fs::metadata(&target) {
+            file.set_permissions(old.permissions()).map_err(io)?;
+        }
+        file.sync_all().map_err(io)?;
+        std::fs::rename(&tmp, &target).map_err(io)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    track(&tmp, false);
+    result
 }
 
 /// Writes encoded files all or none (see `save_all`).

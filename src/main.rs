@@ -36,6 +36,9 @@ enum Command {
     /// Put tiles (from `render --tile` or `--region`) together into the full image, after
     /// checking that they come from one scene and settings (their stamps) and cover it exactly once.
     Assemble(AssembleArgs),
+    /// Add partial renders (`render --sample-range`) of one scene and settings whose sample
+    /// ranges cover the pattern exactly once into the full render.
+    Merge(AssembleArgs),
 }
 
 #[derive(clap::Args)]
@@ -225,6 +228,10 @@ pub struct RenderArgs {
     /// full-width strips, tile k holding rows floor(k·height/N) to floor((k+1)·height/N).
     #[arg(long, value_parser = gpurt::tiles::parse_tile)]
     tile: Option<(u32, u32)>,
+    /// Trace only samples a..b (half-open) of the `--spp` pattern and write their sum over the
+    /// pattern's count, a partial for `gpurt merge` (an .exr output: linear float).
+    #[arg(long, value_parser = parse_sample_range)]
+    sample_range: Option<(u32, u32)>,
     /// The GPU to use: its number in `gpurt info`'s list, or part of its name (case-insensitive).
     /// On a cluster node with one GPU per task: `--adapter $SLURM_LOCALID`.
     #[arg(long, value_parser = gpurt::gpu::AdapterChoice::parse)]
@@ -290,6 +297,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench(args),
         Command::Watch(args) => watch(args),
         Command::Assemble(args) => assemble(args),
+        Command::Merge(args) => merge(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -429,22 +437,86 @@ fn region(args: &RenderArgs, scene: &gpurt::scene::Scene) -> anyhow::Result<Opti
 fn assemble(args: AssembleArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     gpurt::image_io::check_output(&args.output, &args.tiles).map_err(gpurt::Error::from)?;
-    let mut tiles = Vec::with_capacity(args.tiles.len());
+    let mut infos = Vec::with_capacity(args.tiles.len());
     for path in &args.tiles {
-        let (info, image) = gpurt::image_io::load_tile(path).map_err(gpurt::Error::from)?;
-        tiles.push((path.display().to_string(), info, image));
+        infos.push((path.display().to_string(), gpurt::image_io::read_tile_info(path).map_err(gpurt::Error::from)?));
     }
-    let image = gpurt::tiles::assemble(&tiles).map_err(gpurt::Error::from)?;
+    gpurt::tiles::check_cover(&infos).map_err(gpurt::Error::from)?;
     // The whole image with the tiles' stamp: the same bytes as a single render's PNG.
-    let first = &tiles[0].1;
+    let first = &infos[0].1;
     let meta = gpurt::tiles::TileInfo { region: gpurt::tiles::Region::full(first.width, first.height), ..first.clone() };
-    gpurt::image_io::save_all(&[(&image, &args.output, Some(&meta))]).map_err(gpurt::Error::from)?;
+    let png = |p: &std::path::Path| gpurt::image_io::check_output_path(p).ok() == Some(gpurt::image_io::Format::Png);
+    match png(&args.output) && args.tiles.iter().all(|t| png(t)) {
+        true => {
+            let tiles: Vec<(PathBuf, gpurt::tiles::TileInfo)> =
+                args.tiles.iter().cloned().zip(infos.iter().map(|(_, i)| i.clone())).collect();
+            gpurt::image_io::assemble_png(&args.output, &tiles, &meta).map_err(gpurt::Error::from)?;
+        }
+        false => {
+            let mut tiles = Vec::with_capacity(infos.len());
+            for (name, path) in infos.iter().map(|(n, _)| n).zip(&args.tiles) {
+                let (info, image) = gpurt::image_io::load_tile(path).map_err(gpurt::Error::from)?;
+                tiles.push((name.clone(), info, image));
+            }
+            let image = gpurt::tiles::assemble(&tiles).map_err(gpurt::Error::from)?;
+            gpurt::image_io::save_all(&[(&image, &args.output, Some(&meta))]).map_err(gpurt::Error::from)?;
+        }
+    }
     eprintln!(
         "wrote {} ({}x{}) from {} tiles in {:.0} ms",
         args.output.display(),
+        meta.width,
+        meta.height,
+        infos.len(),
+        start.elapsed().as_secs_f64() * 1e3
+    );
+    Ok(())
+}
+
+/// `a..b` (as `--sample-range` takes it).
+fn parse_sample_range(text: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("`{text}`: expected a..b, whole numbers with a < b (samples a to b-1 of the pattern)");
+    let (a, b) = text.split_once("..").ok_or_else(bad)?;
+    let (a, b) = (a.trim().parse::<u32>().map_err(|_| bad())?, b.trim().parse::<u32>().map_err(|_| bad())?);
+    if a >= b {
+        return Err(bad());
+    }
+    Ok((a, b))
+}
+
+fn merge(args: AssembleArgs) -> anyhow::Result<()> {
+    let start = Instant::now();
+    gpurt::image_io::check_output(&args.output, &args.tiles).map_err(gpurt::Error::from)?;
+    let mut infos = Vec::with_capacity(args.tiles.len());
+    for path in &args.tiles {
+        infos.push((path.display().to_string(), gpurt::image_io::read_tile_info(path).map_err(gpurt::Error::from)?));
+    }
+    let order = gpurt::tiles::check_partials(&infos).map_err(gpurt::Error::from)?;
+    // Summed in the order of the samples, f32 like the kernel's own accumulation.
+    let mut sum: Option<gpurt::image_io::Image> = None;
+    for &i in &order {
+        let (_, part) = gpurt::image_io::load_tile(&args.tiles[i]).map_err(gpurt::Error::from)?;
+        match sum.as_mut() {
+            None => sum = Some(part),
+            Some(s) => {
+                for (a, b) in s.pixels.iter_mut().zip(&part.pixels) {
+                    for (x, y) in a.iter_mut().zip(b) {
+                        *x += y;
+                    }
+                }
+            }
+        }
+    }
+    let image = sum.expect("check_partials refuses an empty list");
+    let meta = gpurt::tiles::TileInfo { samples: None, ..infos[0].1.clone() };
+    gpurt::image_io::save_all(&[(&image, &args.output, Some(&meta))]).map_err(gpurt::Error::from)?;
+    eprintln!(
+        "wrote {} ({}x{}, {} samples) from {} partials in {:.0} ms",
+        args.output.display(),
         image.width,
         image.height,
-        tiles.len(),
+        infos[0].1.samples.map_or(0, |s| s.2),
+        infos.len(),
         start.elapsed().as_secs_f64() * 1e3
     );
     Ok(())
@@ -473,13 +545,14 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         },
         aov: !args.aov.is_empty(),
         region: region(&args, &scene)?,
+        sample_range: args.sample_range,
     };
-    if opts.region.is_some()
-        && gpurt::image_io::check_output_path(&output).map_err(gpurt::Error::from)? != gpurt::image_io::Format::Png
+    if opts.sample_range.is_some()
+        && gpurt::image_io::check_output_path(&output).map_err(gpurt::Error::from)? != gpurt::image_io::Format::Exr
     {
         anyhow::bail!(gpurt::Error::from(gpurt::image_io::OutputError::Tile {
             path: output.clone(),
-            message: "tiles are written as PNG (.png)".into(),
+            message: "a partial (--sample-range) holds linear sums: write it as .exr".into(),
         }));
     }
     if opts.region.is_some() && opts.aov {
@@ -499,6 +572,7 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         width: settings.width,
         height: settings.height,
         stamp: gpurt::tiles::stamp(&scene, &settings, &engine, opts.bvh),
+        samples: opts.sample_range.map(|(begin, end)| (begin, end, settings.samples)),
     };
     let jsonl = args.progress == ProgressArg::Jsonl;
     JSONL.store(jsonl, std::sync::atomic::Ordering::SeqCst);

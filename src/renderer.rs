@@ -173,8 +173,9 @@ impl Renderer {
         }
         let refined = crate::adaptive::refine(&image, a.threshold);
         if !refined.is_empty() && a.max_samples > 1 {
-            // The pattern of uniform `max_samples` sampling; nothing else prepared depends on the count.
+            // The pattern of uniform `max_samples` sampling: nothing else prepared depends on the count.
             prep.settings.samples = a.max_samples;
+            prep.sample_range = (0, a.max_samples);
             let second = self.render_pass(&prep, Pixels::List(&refined), Instant::now(), progress)?;
             for (&p, c) in refined.iter().zip(&second.image.pixels) {
                 image.pixels[p as usize] = *c;

@@ -101,6 +101,9 @@ pub struct TileInfo {
     pub height: u32,
     /// See `stamp`.
     pub stamp: String,
+    /// A partial render's samples: begin..end of the pattern's `n` (`--sample-range`), as
+    /// (begin, end, n); None for a render of every sample.
+    pub samples: Option<(u32, u32, u32)>,
 }
 
 /// A hex SHA-256 over everything that decides a render's pixels: gpurt's version, the renderer
@@ -162,46 +165,137 @@ pub enum AssembleError {
     Outside { file: String, region: Region, width: u32, height: u32 },
     #[error("{file} and {other} overlap (pixel {x},{y})")]
     Overlap { file: String, other: String, x: u32, y: u32 },
+    #[error("{file} is a partial render (--sample-range): merge partials with `gpurt merge` first")]
+    Partial { file: String },
+    #[error("{file} is a render of every sample, not a partial (--sample-range)")]
+    NotPartial { file: String },
+    #[error(
+        "{file}: its samples {range} are not the next of the pattern (expected {expected}); the partials must cover 0..{n} once"
+    )]
+    Samples { file: String, range: String, expected: u32, n: u32 },
+    #[error("{file}: region {region} differs from {first}'s; partials to merge cover the same pixels")]
+    RegionMismatch { file: String, first: String, region: Region },
+    #[error("the partials end at sample {end} of {n}: samples {end}..{n} are missing")]
+    SamplesMissing { end: u32, n: u32 },
     #[error("the tiles leave {n_missing} pixels uncovered, the first at {x},{y} (row {y} has {row_missing} missing)")]
     Missing { n_missing: u64, x: u32, y: u32, row_missing: u32 },
 }
 
-/// Places tiles (each a file name, its placement and its pixels) into the full image, checking
-/// that they share one stamp and size and cover the image exactly once.
-pub fn assemble(tiles: &[(String, TileInfo, Image)]) -> Result<Image, AssembleError> {
-    let (first_name, first, _) = tiles.first().ok_or(AssembleError::NoTiles)?;
+/// Checks that tiles (each a file name and its placement) share one stamp and image size and cover
+/// the image exactly once, without a per-pixel map: the rows where the set of tiles crossing a row
+/// changes split the image into bands, and in each band the tiles' column ranges must tile 0..width.
+pub fn check_cover(tiles: &[(String, TileInfo)]) -> Result<(), AssembleError> {
+    let (first_name, first) = tiles.first().ok_or(AssembleError::NoTiles)?;
     let (width, height) = (first.width, first.height);
-    // Which tile (by position + 1) wrote each pixel; 0: none yet.
-    let mut owner = vec![0u32; width as usize * height as usize];
-    let mut image = Image::new(width, height);
-    for (ix, (name, info, tile)) in tiles.iter().enumerate() {
+    for (name, info) in tiles {
         if info.stamp != first.stamp || (info.width, info.height) != (width, height) {
             return Err(AssembleError::Mismatch { file: name.clone(), first: first_name.clone() });
         }
+        if info.samples.is_some() {
+            return Err(AssembleError::Partial { file: name.clone() });
+        }
+        if info.region.check(width, height).is_err() {
+            return Err(AssembleError::Outside { file: name.clone(), region: info.region, width, height });
+        }
+    }
+    let mut cuts: Vec<u32> = tiles.iter().flat_map(|(_, t)| [t.region.y0, t.region.y1]).chain([0, height]).collect();
+    cuts.sort_unstable();
+    cuts.dedup();
+    let mut n_missing = 0u64;
+    let mut first_gap: Option<(u32, u32, u32)> = None;
+    for band in cuts.windows(2) {
+        let (y0, y1) = (band[0], band[1]);
+        let mut spans: Vec<(u32, u32, usize)> = tiles
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, t))| t.region.y0 <= y0 && y1 <= t.region.y1)
+            .map(|(i, (_, t))| (t.region.x0, t.region.x1, i))
+            .collect();
+        // Earlier tiles first among equal starts, so an overlap names the later file.
+        spans.sort_unstable();
+        let mut x = 0;
+        let mut last: Option<usize> = None;
+        // Uncovered columns of the band, and the first of them.
+        let mut gap = 0;
+        let mut gap_x = None;
+        for (x0, x1, i) in spans.into_iter().chain([(width, width, usize::MAX)]) {
+            if x0 < x {
+                let other = last.expect("x > 0 only after a span");
+                let (a, b) = if other < i { (other, i) } else { (i, other) };
+                return Err(AssembleError::Overlap { file: tiles[b].0.clone(), other: tiles[a].0.clone(), x: x0, y: y0 });
+            }
+            if x0 > x {
+                gap_x.get_or_insert(x);
+                gap += x0 - x;
+            }
+            x = x1;
+            last = Some(i);
+        }
+        if let (None, Some(gx)) = (first_gap, gap_x) {
+            first_gap = Some((gx, y0, gap));
+        }
+        n_missing += gap as u64 * (y1 - y0) as u64;
+    }
+    match first_gap {
+        Some((x, y, row_missing)) => Err(AssembleError::Missing { n_missing, x, y, row_missing }),
+        None => Ok(()),
+    }
+}
+
+/// Places tiles (each a file name, its placement and its pixels) into the full image after
+/// `check_cover`; the whole image is held in memory (the streaming PNG assembly is
+/// `image_io::assemble_png`).
+pub fn assemble(tiles: &[(String, TileInfo, Image)]) -> Result<Image, AssembleError> {
+    let infos: Vec<(String, TileInfo)> = tiles.iter().map(|(n, i, _)| (n.clone(), i.clone())).collect();
+    check_cover(&infos)?;
+    let (width, height) = (infos[0].1.width, infos[0].1.height);
+    let mut image = Image::new(width, height);
+    for (name, info, tile) in tiles {
         let r = info.region;
-        if r.check(width, height).is_err() || (tile.width, tile.height) != (r.width(), r.height()) {
+        if (tile.width, tile.height) != (r.width(), r.height()) {
             return Err(AssembleError::Outside { file: name.clone(), region: r, width, height });
         }
         for y in r.y0..r.y1 {
-            for x in r.x0..r.x1 {
-                let p = (y * width + x) as usize;
-                if owner[p] != 0 {
-                    let other = tiles[owner[p] as usize - 1].0.clone();
-                    return Err(AssembleError::Overlap { file: name.clone(), other, x, y });
-                }
-                owner[p] = ix as u32 + 1;
-                image.pixels[p] = tile.pixels[((y - r.y0) * r.width() + (x - r.x0)) as usize];
-            }
+            let src = ((y - r.y0) * r.width()) as usize;
+            let dst = (y * width + r.x0) as usize;
+            image.pixels[dst..dst + r.width() as usize].copy_from_slice(&tile.pixels[src..src + r.width() as usize]);
         }
     }
-    let n_missing = owner.iter().filter(|o| **o == 0).count() as u64;
-    if let Some(p) = owner.iter().position(|o| *o == 0) {
-        let (x, y) = (p as u32 % width, p as u32 / width);
-        let row = &owner[(y * width) as usize..((y + 1) * width) as usize];
-        let row_missing = row.iter().filter(|o| **o == 0).count() as u32;
-        return Err(AssembleError::Missing { n_missing, x, y, row_missing });
-    }
     Ok(image)
+}
+
+/// Checks that partial renders share one stamp and region and that their sample ranges cover the
+/// pattern 0..n exactly once; returns their order by first sample.
+pub fn check_partials(parts: &[(String, TileInfo)]) -> Result<Vec<usize>, AssembleError> {
+    let (first_name, first) = parts.first().ok_or(AssembleError::NoTiles)?;
+    let mut order: Vec<usize> = (0..parts.len()).collect();
+    order.sort_by_key(|&i| parts[i].1.samples.map_or(0, |s| s.0));
+    let mut next = 0;
+    let mut total = 0;
+    for &i in &order {
+        let (name, info) = &parts[i];
+        if info.stamp != first.stamp || (info.width, info.height) != (first.width, first.height) {
+            return Err(AssembleError::Mismatch { file: name.clone(), first: first_name.clone() });
+        }
+        if info.region != first.region {
+            return Err(AssembleError::RegionMismatch { file: name.clone(), first: first_name.clone(), region: info.region });
+        }
+        let (begin, end, n) = info.samples.ok_or_else(|| AssembleError::NotPartial { file: name.clone() })?;
+        total = n;
+        if begin != next {
+            return Err(AssembleError::Samples {
+                file: name.clone(),
+                range: format!("{begin}..{end} of {n}"),
+                expected: next,
+                n,
+            });
+        }
+        next = end;
+    }
+    if next != total {
+        return Err(AssembleError::SamplesMissing { end: next, n: total });
+    }
+    Ok(order)
 }
 
 #[cfg(test)]
@@ -243,7 +337,7 @@ mod tests {
             let (x, y) = (region.x0 + i as u32 % region.width(), region.y0 + i as u32 / region.width());
             *p = [x as f32, y as f32, 0.0];
         }
-        (name.into(), TileInfo { region, width: 4, height: 3, stamp: stamp.into() }, img)
+        (name.into(), TileInfo { region, width: 4, height: 3, stamp: stamp.into(), samples: None }, img)
     }
 
     #[test]

@@ -117,7 +117,6 @@ fn assembly_refuses_gaps_overlaps_and_strangers() {
         (&["--region", "0,0,41,30"][..], "outside"),
         (&["--region", "0,0,40"][..], "x0,y0,x1,y1"),
         (&["--tile", "0/2", "--aa", "adaptive"][..], "adaptive"),
-        (&["--tile", "0/2", "-o", "t.exr"][..], "PNG"),
     ] {
         let mut args = vec!["render", scene.as_str(), "-q", "--cpu", "--width", "40", "--height", "30"];
         args.extend(flags);
@@ -169,4 +168,75 @@ fn farm_flags_report_json_lines_and_skip_what_is_done() {
         let last = events(&o).pop().unwrap();
         assert_eq!((last["event"].as_str(), last["exit_code"].as_i64()), (Some("error"), Some(2)), "{bad:?}");
     }
+}
+
+#[test]
+fn merged_partials_equal_the_single_render_within_rounding() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = showcase();
+    let render = |extra: &[&str], out: &str| {
+        let spp = if extra.contains(&"16") { "16" } else { "9" };
+        let mut args = vec!["render", scene.as_str(), "-q", "--cpu", "--width", "48", "--height", "36", "--spp", spp];
+        args.extend(extra.iter().filter(|a| **a != "16" && **a != "--spp"));
+        args.extend(["-o", out]);
+        gpurt(&args, dir.path())
+    };
+    ok(render(&[], "single.exr"), "single render");
+    for (range, out) in [("0..2", "a.exr"), ("2..7", "b.exr"), ("7..9", "c.exr"), ("2..5", "overlap.exr")] {
+        ok(render(&["--sample-range", range], out), range);
+    }
+    ok(render(&["--sample-range", "0..2", "--spp", "16"], "other.exr"), "a partial of another pattern");
+    ok(render(&["--tile", "0/2", "--sample-range", "0..2"], "tile_part.exr"), "a partial of a tile");
+    ok(gpurt(&["merge", "merged.exr", "c.exr", "a.exr", "b.exr"], dir.path()), "merge");
+    // f32 sums grouped differently from the single render's running sum: equal to rounding.
+    let (single, merged) = (
+        gpurt::image_io::load(&dir.path().join("single.exr")).unwrap(),
+        gpurt::image_io::load(&dir.path().join("merged.exr")).unwrap(),
+    );
+    for (s, m) in single.pixels.iter().zip(&merged.pixels) {
+        for (x, y) in s.iter().zip(m) {
+            assert!((x - y).abs() <= 1e-6 * x.abs().max(1.0), "{s:?} vs {m:?}");
+        }
+    }
+    for (parts, needle) in [
+        (&["a.exr", "c.exr"][..], "expected 2"),
+        (&["a.exr", "b.exr"][..], "samples 7..9 are missing"),
+        (&["a.exr", "b.exr", "overlap.exr", "c.exr"][..], "expected 7"),
+        (&["a.exr", "other.exr"][..], "stamp"),
+        (&["tile_part.exr", "b.exr"][..], "region"),
+        (&["single.exr", "a.exr"][..], "not a partial"),
+    ] {
+        let mut args = vec!["merge", "out.exr"];
+        args.extend(parts);
+        let o = gpurt(&args, dir.path());
+        assert_eq!(o.status.code(), Some(2), "{parts:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{parts:?}: {}", stderr(&o));
+        assert!(!dir.path().join("out.exr").exists());
+    }
+    let o = gpurt(&["assemble", "out.png", "a.exr"], dir.path());
+    assert!(o.status.code() == Some(2) && stderr(&o).contains("gpurt merge"), "{}", stderr(&o));
+    let o = render(&["--sample-range", "0..2"], "partial.png");
+    assert!(o.status.code() == Some(2) && stderr(&o).contains(".exr"), "{}", stderr(&o));
+    let o = render(&["--sample-range", "3..10"], "bad.exr");
+    assert!(o.status.code() == Some(2) && stderr(&o).contains("0..9"), "{}", stderr(&o));
+}
+
+#[test]
+fn exr_tiles_hold_their_data_window_and_assemble_with_png_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = showcase();
+    let render = |extra: &[&str], out: &str| {
+        let mut args = vec!["render", scene.as_str(), "-q", "--cpu", "--width", "40", "--height", "30"];
+        args.extend(extra);
+        args.extend(["-o", out]);
+        ok(gpurt(&args, dir.path()), out);
+    };
+    render(&[], "whole.png");
+    render(&["--region", "0,0,40,12"], "top.exr");
+    render(&["--region", "0,12,17,30"], "left.png");
+    render(&["--region", "17,12,40,30"], "right.exr");
+    let (info, tile) = gpurt::image_io::load_tile(&dir.path().join("right.exr")).unwrap();
+    assert_eq!((info.region.x0, info.region.y0, tile.width, tile.height, info.width), (17, 12, 23, 18, 40));
+    ok(gpurt(&["assemble", "full.png", "right.exr", "top.exr", "left.png"], dir.path()), "assemble");
+    assert_eq!(std::fs::read(dir.path().join("full.png")).unwrap(), std::fs::read(dir.path().join("whole.png")).unwrap());
 }

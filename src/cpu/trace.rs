@@ -185,7 +185,8 @@ impl Reference<'_> {
         let inv_samples = 1.0 / samples as f64;
         let mut color = DVec3::ZERO;
         let mut aov = [0.0; 4];
-        for s in 0..samples {
+        let (begin, end) = self.prep.sample_range;
+        for s in begin..end {
             (counters.aov_hit, counters.aov_lit, counters.aov_visible, counters.aov_depth, counters.aov_cut) =
                 (-1.0, 0, 0, 0, 0.0);
             let off = self.sample_offset(x, y, s);
@@ -193,7 +194,7 @@ impl Reference<'_> {
             let primary = Ray { origin: DVec3::ZERO, dir: through.normalize(), origin_prim_ix: NO_PRIM, inward: false };
             color += self.trace_path(primary, self.prep.cone_spread() / through.length(), counters) * inv_samples;
             let shadow = if counters.aov_lit > 0 { counters.aov_visible as f64 / counters.aov_lit as f64 } else { -1.0 };
-            if s == 0 {
+            if s == begin {
                 aov = [counters.aov_hit, shadow, 0.0, 0.0];
             }
             aov[2] = aov[2].max(counters.aov_depth as f64);

@@ -48,6 +48,10 @@ pub struct Params {
     pub n_strata_x: u32,
     pub cone_spread: f32,
     pub n_strata_y: u32,
+    pub sample_begin: u32,
+    pub sample_end: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
 }
 
 #[repr(C)]
@@ -226,7 +230,11 @@ mod tests {
                 n_samples,
                 n_strata_x,
                 cone_spread,
-                n_strata_y
+                n_strata_y,
+                sample_begin,
+                sample_end,
+                _pad0,
+                _pad1
             }
         );
         check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_cutoff, n_bvh_overflow, n_weight_range });

@@ -356,8 +356,9 @@ impl Kernel {
         let mut aov: Option<Vec<[f32; 4]>> = enc.features.aov.then(|| vec![[0.0; 4]; n_out]);
         let mut stats = RenderStats::default();
         let mut trace_time = Duration::ZERO;
-        let per_submit = passes_per_submission(rows as u64 * width as u64, enc.samples);
-        let total = n_bands * enc.samples.div_ceil(per_submit);
+        let (begin, end) = (enc.params.sample_begin, enc.params.sample_end);
+        let per_submit = passes_per_submission(rows as u64 * width as u64, end - begin);
+        let total = n_bands * (end - begin).div_ceil(per_submit);
         let mut done = 0;
         for band in 0..n_bands {
             // The band's rows (y0, count) or list entries (first, count), the pixels it holds
@@ -383,7 +384,7 @@ impl Kernel {
             // One pass per sample, each reading its own parameters, copied into the params buffer
             // right before it: every invocation traces one sample's ray tree per pass.
             let per_sample: Vec<Params> =
-                (0..enc.samples).map(|s| Params { band_y0: y0, band_height, width, sample_ix: s, ..enc.params }).collect();
+                (begin..end).map(|s| Params { band_y0: y0, band_height, width, sample_ix: s, ..enc.params }).collect();
             let params_src = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("per-sample params"),
                 contents: bytemuck::cast_slice(&per_sample),
@@ -393,21 +394,21 @@ impl Kernel {
             // never waits on the host between them) and awaited in turn, each with the timeout.
             let params_size = size_of::<Params>() as u64;
             let used_bytes = n_pixels as u64 * PIXEL_BYTES;
-            let last = enc.samples - 1;
+            let last = end - 1;
             let mut submissions = Vec::new();
             let dispatched = Instant::now();
-            for first in (0..enc.samples).step_by(per_submit as usize) {
-                let end = (first + per_submit).min(enc.samples);
+            for first in (begin..end).step_by(per_submit as usize) {
+                let stop = (first + per_submit).min(end);
                 let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("band") });
-                if first == 0 {
+                if first == begin {
                     encoder.clear_buffer(&status_buf, 0, None);
                 }
-                for s in first..end {
-                    encoder.copy_buffer_to_buffer(&params_src, s as u64 * params_size, &params_buf, 0, params_size);
-                    let timed = s == 0 || s == last;
+                for s in first..stop {
+                    encoder.copy_buffer_to_buffer(&params_src, (s - begin) as u64 * params_size, &params_buf, 0, params_size);
+                    let timed = s == begin || s == last;
                     let timestamp_writes = timer.as_ref().filter(|_| timed).map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
                         query_set: set,
-                        beginning_of_pass_write_index: (s == 0).then_some(0),
+                        beginning_of_pass_write_index: (s == begin).then_some(0),
                         end_of_pass_write_index: (s == last).then_some(1),
                     });
                     let mut pass =
@@ -416,7 +417,7 @@ impl Kernel {
                     pass.set_bind_group(0, &bind_group, &[]);
                     pass.dispatch_workgroups(groups.0, groups.1, 1);
                 }
-                if end == enc.samples {
+                if stop == end {
                     encoder.copy_buffer_to_buffer(&frame_buf, 0, &frame_read, 0, used_bytes);
                     if let Some((aov_buf, aov_read)) = &aov_bufs {
                         encoder.copy_buffer_to_buffer(aov_buf, 0, aov_read, 0, used_bytes);

@@ -70,6 +70,9 @@ pub struct RenderOptions {
     /// Render only this part of the image (`--region`, `--tile`); its pixels equal the same
     /// part of a full render, bit for bit.
     pub region: Option<crate::tiles::Region>,
+    /// Trace only samples begin..end of the pattern of `samples` (`--sample-range`): the image is
+    /// their sum divided by `samples`, a partial that `gpurt merge` adds to the others.
+    pub sample_range: Option<(u32, u32)>,
 }
 
 /// The most primitives `BvhChoice::Never` (brute force, a debug option) is allowed: every ray
@@ -142,6 +145,8 @@ pub struct Prepared<'a> {
     pub triangles: Vec<[DVec3; 3]>,
     /// Per mesh triangle, `uv_scale` (empty when no texture is sampled).
     pub triangle_uv_scales: Vec<f64>,
+    /// The samples this pass traces, begin..end of `settings.samples` (`RenderOptions::sample_range`).
+    pub sample_range: (u32, u32),
     pub lights: Vec<Light>,
     /// Materials some primitive uses (only their textures are uploaded).
     pub used_materials: Vec<bool>,
@@ -195,6 +200,20 @@ pub fn pixel_basis(camera: &crate::scene::Camera, r: &RenderSettings) -> [DVec3;
 /// Checks the render settings (the scene's with the overrides applied) and the options together.
 pub fn check_settings(settings: &RenderSettings, opts: &RenderOptions) -> Result<(), LimitError> {
     crate::limits::check_image(settings.width, settings.height, settings.samples)?;
+    if let Some((begin, end)) = opts.sample_range {
+        if begin >= end || end > settings.samples {
+            return Err(LimitError {
+                what: format!("--sample-range {begin}..{end}"),
+                limit: format!("must be a non-empty part of 0..{} (the samples of the pattern)", settings.samples),
+            });
+        }
+        if settings.adaptive.is_some() || opts.aov {
+            return Err(LimitError {
+                what: "--sample-range with adaptive sampling or --aov".into(),
+                limit: "partials are uniform sample sums; render them with --aa uniform and without --aov".into(),
+            });
+        }
+    }
     if let Some(r) = opts.region {
         r.check(settings.width, settings.height).map_err(|limit| LimitError { what: "--region/--tile".into(), limit })?;
         if settings.adaptive.is_some() {
@@ -309,6 +328,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         polygon_tris: polygons.iter().any(|p| !p.frame.rect),
         pixel_list,
     };
+    let sample_range = opts.sample_range.unwrap_or((0, settings.samples));
     Ok(Prepared {
         scene,
         basis: pixel_basis(&scene.camera, &settings),
@@ -317,6 +337,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         polygons,
         triangles,
         triangle_uv_scales,
+        sample_range,
         lights,
         used_materials,
         bvh,
