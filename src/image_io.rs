@@ -202,6 +202,10 @@ fn encode_png_rows<W: Write>(
     let mut encoder = png::Encoder::new(out, width, height);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
+    // fdeflate's fast mode with adaptive filters (what the image crate writes by default): the
+    // zlib-like default took 55-70 ms for a 640×480 render here, this a fraction of it.
+    encoder.set_compression(png::Compression::Fast);
+    encoder.set_filter(png::Filter::Adaptive);
     if let Some(info) = meta {
         encoder.add_text_chunk(TILE_REGION.into(), info.region.to_string()).map_err(fail)?;
         encoder.add_text_chunk(TILE_IMAGE.into(), format!("{},{}", info.width, info.height)).map_err(fail)?;

@@ -125,29 +125,51 @@ pub fn stamp(scene: &Scene, settings: &RenderSettings, engine: &str, bvh: crate:
     text(format!("{:?}", scene.materials));
     text(format!("{:?}", scene.spheres));
     text(format!("{:?}", scene.polygons));
+    // Numbers as little-endian bytes, hashed in blocks (one `update` per number cost more than
+    // the render of a small image); texels straight from memory where that is their layout.
+    let mut block = Block { h, bytes: Vec::with_capacity(1 << 16) };
     for t in &scene.textures {
         let base = &t.levels[0];
-        h.update(base.width.to_le_bytes());
-        h.update(base.height.to_le_bytes());
-        for texel in &base.texels {
-            for c in texel {
-                h.update(c.to_le_bytes());
+        block.feed(&base.width.to_le_bytes());
+        block.feed(&base.height.to_le_bytes());
+        if cfg!(target_endian = "little") {
+            block.flush();
+            block.h.update(bytemuck::cast_slice::<[f32; 3], u8>(&base.texels));
+        } else {
+            for c in base.texels.iter().flatten() {
+                block.feed(&c.to_le_bytes());
             }
         }
     }
     for t in &scene.triangles {
-        for v in t.v.iter().chain(&t.n) {
-            for c in v.to_array() {
-                h.update(c.to_le_bytes());
-            }
+        for c in t.v.iter().chain(&t.n).flat_map(|v| v.to_array()).chain(t.uv.iter().flat_map(|uv| [uv.x, uv.y])) {
+            block.feed(&c.to_le_bytes());
         }
-        for uv in &t.uv {
-            h.update(uv.x.to_le_bytes());
-            h.update(uv.y.to_le_bytes());
-        }
-        h.update((t.material_ix as u64).to_le_bytes());
+        block.feed(&(t.material_ix as u64).to_le_bytes());
     }
+    block.flush();
+    let h = block.h;
     hex(&h.finalize())
+}
+
+/// Bytes gathered before they are hashed.
+struct Block {
+    h: Sha256,
+    bytes: Vec<u8>,
+}
+
+impl Block {
+    fn feed(&mut self, bytes: &[u8]) {
+        self.bytes.extend_from_slice(bytes);
+        if self.bytes.len() >= 1 << 16 {
+            self.flush();
+        }
+    }
+
+    fn flush(&mut self) {
+        self.h.update(&self.bytes);
+        self.bytes.clear();
+    }
 }
 
 pub fn hex(bytes: &[u8]) -> String {
