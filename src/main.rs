@@ -35,19 +35,19 @@ enum Command {
     Compare(CompareArgs),
     /// Put tiles (from `render --tile` or `--region`) together into the full image, after
     /// checking that they come from one scene and settings (their stamps) and cover it exactly once.
-    Assemble(AssembleArgs),
+    Assemble(PiecesArgs),
     /// Add partial renders (`render --sample-range`) of one scene and settings whose sample
     /// ranges cover the pattern exactly once into the full render.
-    Merge(AssembleArgs),
+    Merge(PiecesArgs),
 }
 
 #[derive(clap::Args)]
-struct AssembleArgs {
-    /// The full image (.png or .exr), written atomically.
+struct PiecesArgs {
+    /// The result (.png or .exr), written atomically.
     output: PathBuf,
-    /// The tiles, in any order.
+    /// The tiles (assemble) or partials (merge), in any order.
     #[arg(required = true)]
-    tiles: Vec<PathBuf>,
+    pieces: Vec<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -434,27 +434,33 @@ fn region(args: &RenderArgs, scene: &gpurt::scene::Scene) -> anyhow::Result<Opti
     Ok(Some(tile))
 }
 
-fn assemble(args: AssembleArgs) -> anyhow::Result<()> {
-    let start = Instant::now();
-    gpurt::image_io::check_output(&args.output, &args.tiles).map_err(gpurt::Error::from)?;
-    let mut infos = Vec::with_capacity(args.tiles.len());
-    for path in &args.tiles {
+/// The pieces' placements and stamps, read from their headers, after checking the output path.
+fn read_pieces(args: &PiecesArgs) -> anyhow::Result<Vec<(String, gpurt::tiles::TileInfo)>> {
+    gpurt::image_io::check_output(&args.output, &args.pieces).map_err(gpurt::Error::from)?;
+    let mut infos = Vec::with_capacity(args.pieces.len());
+    for path in &args.pieces {
         infos.push((path.display().to_string(), gpurt::image_io::read_tile_info(path).map_err(gpurt::Error::from)?));
     }
+    Ok(infos)
+}
+
+fn assemble(args: PiecesArgs) -> anyhow::Result<()> {
+    let start = Instant::now();
+    let infos = read_pieces(&args)?;
     gpurt::tiles::check_cover(&infos).map_err(gpurt::Error::from)?;
     // The whole image with the tiles' stamp: the same bytes as a single render's PNG.
     let first = &infos[0].1;
     let meta = gpurt::tiles::TileInfo { region: gpurt::tiles::Region::full(first.width, first.height), ..first.clone() };
     let png = |p: &std::path::Path| gpurt::image_io::check_output_path(p).ok() == Some(gpurt::image_io::Format::Png);
-    match png(&args.output) && args.tiles.iter().all(|t| png(t)) {
+    match png(&args.output) && args.pieces.iter().all(|t| png(t)) {
         true => {
             let tiles: Vec<(PathBuf, gpurt::tiles::TileInfo)> =
-                args.tiles.iter().cloned().zip(infos.iter().map(|(_, i)| i.clone())).collect();
+                args.pieces.iter().cloned().zip(infos.iter().map(|(_, i)| i.clone())).collect();
             gpurt::image_io::assemble_png(&args.output, &tiles, &meta).map_err(gpurt::Error::from)?;
         }
         false => {
             let mut tiles = Vec::with_capacity(infos.len());
-            for (name, path) in infos.iter().map(|(n, _)| n).zip(&args.tiles) {
+            for (name, path) in infos.iter().map(|(n, _)| n).zip(&args.pieces) {
                 let (info, image) = gpurt::image_io::load_tile(path).map_err(gpurt::Error::from)?;
                 tiles.push((name.clone(), info, image));
             }
@@ -484,18 +490,14 @@ fn parse_sample_range(text: &str) -> Result<(u32, u32), String> {
     Ok((a, b))
 }
 
-fn merge(args: AssembleArgs) -> anyhow::Result<()> {
+fn merge(args: PiecesArgs) -> anyhow::Result<()> {
     let start = Instant::now();
-    gpurt::image_io::check_output(&args.output, &args.tiles).map_err(gpurt::Error::from)?;
-    let mut infos = Vec::with_capacity(args.tiles.len());
-    for path in &args.tiles {
-        infos.push((path.display().to_string(), gpurt::image_io::read_tile_info(path).map_err(gpurt::Error::from)?));
-    }
+    let infos = read_pieces(&args)?;
     let order = gpurt::tiles::check_partials(&infos).map_err(gpurt::Error::from)?;
     // Summed in the order of the samples, f32 like the kernel's own accumulation.
     let mut sum: Option<gpurt::image_io::Image> = None;
     for &i in &order {
-        let (_, part) = gpurt::image_io::load_tile(&args.tiles[i]).map_err(gpurt::Error::from)?;
+        let (_, part) = gpurt::image_io::load_tile(&args.pieces[i]).map_err(gpurt::Error::from)?;
         match sum.as_mut() {
             None => sum = Some(part),
             Some(s) => {

@@ -26,6 +26,15 @@ fn showcase() -> String {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/showcase.toml").display().to_string()
 }
 
+/// The showcase at 40×30 on the f64 reference with `flags`, into `out`.
+fn small(dir: &Path, flags: &[&str], out: &str) -> Output {
+    let scene = showcase();
+    let mut args = vec!["render", scene.as_str(), "-q", "--cpu", "--width", "40", "--height", "30"];
+    args.extend(flags);
+    args.extend(["-o", out]);
+    gpurt(&args, dir)
+}
+
 /// Renders the showcase at 160×120 with 4 spp whole and as `pieces` (each a list of extra
 /// flags), assembles the pieces and checks the bytes.
 fn pieces_equal_the_whole(engine: &[&str], pieces: &[Vec<String>]) {
@@ -77,13 +86,7 @@ fn regions_of_any_shape_assemble_to_the_single_render() {
 #[test]
 fn assembly_refuses_gaps_overlaps_and_strangers() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = showcase();
-    let render = |flags: &[&str], out: &str| {
-        let mut args = vec!["render", scene.as_str(), "-q", "--cpu", "--width", "40", "--height", "30"];
-        args.extend(flags);
-        args.extend(["-o", out]);
-        ok(gpurt(&args, dir.path()), out);
-    };
+    let render = |flags: &[&str], out: &str| ok(small(dir.path(), flags, out), out);
     render(&["--tile", "0/2"], "t0.png");
     render(&["--tile", "1/2"], "t1.png");
     render(&["--region", "0,10,40,30"], "low.png");
@@ -118,12 +121,7 @@ fn assembly_refuses_gaps_overlaps_and_strangers() {
         (&["--region", "0,0,40"][..], "x0,y0,x1,y1"),
         (&["--tile", "0/2", "--aa", "adaptive"][..], "adaptive"),
     ] {
-        let mut args = vec!["render", scene.as_str(), "-q", "--cpu", "--width", "40", "--height", "30"];
-        args.extend(flags);
-        if !flags.contains(&"-o") {
-            args.extend(["-o", "t.png"]);
-        }
-        let o = gpurt(&args, dir.path());
+        let o = small(dir.path(), flags, "t.png");
         assert_eq!(o.status.code(), Some(2), "{flags:?}: {}", stderr(&o));
         assert!(stderr(&o).contains(needle), "{flags:?}: {}", stderr(&o));
     }
@@ -137,13 +135,12 @@ fn events(o: &Output) -> Vec<serde_json::Value> {
 #[test]
 fn farm_flags_report_json_lines_and_skip_what_is_done() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = showcase();
-    let run = |extra: &[&str]| {
-        let mut args = vec!["render", scene.as_str(), "-q", "--cpu", "--width", "40", "--height", "30", "--progress", "jsonl"];
-        args.extend(extra);
-        gpurt(&args, dir.path())
+    let run = |extra: &[&str], out: &str| {
+        let mut flags = vec!["--progress", "jsonl"];
+        flags.extend(extra);
+        small(dir.path(), &flags, out)
     };
-    let o = run(&["--tile", "1/3", "--skip-existing", "-o", "t.png"]);
+    let o = run(&["--tile", "1/3", "--skip-existing"], "t.png");
     assert!(o.status.success(), "{}", stderr(&o));
     let ev = events(&o);
     let kinds: Vec<&str> = ev.iter().map(|e| e["event"].as_str().unwrap()).collect();
@@ -154,16 +151,16 @@ fn farm_flags_report_json_lines_and_skip_what_is_done() {
     use sha2::Digest;
     assert_eq!(ev.last().unwrap()["sha256"], gpurt::tiles::hex(&sha2::Sha256::digest(&bytes)));
     // The same tile again is skipped and left alone; other settings render anew.
-    let o = run(&["--tile", "1/3", "--skip-existing", "-o", "t.png"]);
+    let o = run(&["--tile", "1/3", "--skip-existing"], "t.png");
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(events(&o).iter().map(|e| e["event"].as_str().unwrap()).collect::<Vec<_>>(), ["skipped"]);
     assert_eq!(std::fs::read(dir.path().join("t.png")).unwrap(), bytes);
-    let o = run(&["--tile", "1/3", "--spp", "4", "--skip-existing", "-o", "t.png"]);
+    let o = run(&["--tile", "1/3", "--spp", "4", "--skip-existing"], "t.png");
     assert_eq!(events(&o).last().unwrap()["event"], "done", "{}", stderr(&o));
     assert_ne!(std::fs::read(dir.path().join("t.png")).unwrap(), bytes);
     // Bad input: exit 2, and the farm hears it too.
-    for bad in [&["--tile", "3/3", "-o", "u.png"][..], &["--region", "0,0,41,30", "-o", "u.png"][..]] {
-        let o = run(bad);
+    for bad in [&["--tile", "3/3"][..], &["--region", "0,0,41,30"][..]] {
+        let o = run(bad, "u.png");
         assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
         let last = events(&o).pop().unwrap();
         assert_eq!((last["event"].as_str(), last["exit_code"].as_i64()), (Some("error"), Some(2)), "{bad:?}");
@@ -224,13 +221,7 @@ fn merged_partials_equal_the_single_render_within_rounding() {
 #[test]
 fn exr_tiles_hold_their_data_window_and_assemble_with_png_ones() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = showcase();
-    let render = |extra: &[&str], out: &str| {
-        let mut args = vec!["render", scene.as_str(), "-q", "--cpu", "--width", "40", "--height", "30"];
-        args.extend(extra);
-        args.extend(["-o", out]);
-        ok(gpurt(&args, dir.path()), out);
-    };
+    let render = |flags: &[&str], out: &str| ok(small(dir.path(), flags, out), out);
     render(&[], "whole.png");
     render(&["--region", "0,0,40,12"], "top.exr");
     render(&["--region", "0,12,17,30"], "left.png");
