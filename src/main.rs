@@ -220,8 +220,8 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     repeat: u32,
     /// Render only this part of the full image: x0,y0,x1,y1, half-open pixel coordinates (row 0
-    /// at the top). The output is a tile: a PNG of these pixels with their place and the render's
-    /// stamp, for `gpurt assemble`. Its pixels equal the same crop of a full render.
+    /// at the top). The output is a tile (PNG, or EXR with its data window) holding its place and
+    /// the render's stamp, for `gpurt assemble`. Its pixels equal the same crop of a full render.
     #[arg(long, value_parser = gpurt::tiles::Region::parse, conflicts_with = "tile")]
     region: Option<gpurt::tiles::Region>,
     /// Render tile k of N (k from 0, e.g. `--tile $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`):
@@ -236,8 +236,8 @@ pub struct RenderArgs {
     /// On a cluster node with one GPU per task: `--adapter $SLURM_LOCALID`.
     #[arg(long, value_parser = gpurt::gpu::AdapterChoice::parse)]
     adapter: Option<gpurt::gpu::AdapterChoice>,
-    /// Do nothing when the output already holds this render: a PNG written by gpurt with the same
-    /// stamp (scene content, settings, gpurt version) and region. For re-submitted job arrays.
+    /// Do nothing when the output already holds this render: a file written by gpurt with the same
+    /// stamp (scene content, settings, gpurt version), region and samples. For re-submitted arrays.
     #[arg(long)]
     skip_existing: bool,
     /// Progress reports: `human` (a line on a terminal) or `jsonl` (one JSON object per line on
