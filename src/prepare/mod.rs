@@ -385,7 +385,8 @@ pub fn uv_scale(v: [DVec3; 3], uv: [DVec2; 3]) -> f64 {
     let area = (v[1] - v[0]).cross(v[2] - v[0]).length();
     let uv_area = (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]).abs();
     if area > 0.0 {
-        (uv_area / area).sqrt()
+        // Capped where a sliver's ratio would overflow f32: any such density is the coarsest level.
+        (uv_area / area).sqrt().min(1e18)
     } else {
         0.0
     }
