@@ -35,19 +35,28 @@ enum Command {
     Compare(CompareArgs),
     /// Put tiles (from `render --tile` or `--region`) together into the full image, after
     /// checking that they come from one scene and settings (their stamps) and cover it exactly once.
-    Assemble(PiecesArgs),
+    Assemble(AssembleArgs),
     /// Add partial renders (`render --sample-range`) of one scene and settings whose sample
     /// ranges cover the pattern exactly once into the full render.
-    Merge(PiecesArgs),
+    Merge(MergeArgs),
 }
 
 #[derive(clap::Args)]
-struct PiecesArgs {
-    /// The result (.png or .exr), written atomically.
+struct AssembleArgs {
+    /// The full image (.png or .exr), written atomically.
     output: PathBuf,
-    /// The tiles (assemble) or partials (merge), in any order.
-    #[arg(required = true)]
-    pieces: Vec<PathBuf>,
+    /// The tiles, in any order.
+    #[arg(required = true, value_name = "TILE")]
+    tiles: Vec<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct MergeArgs {
+    /// The merged render (.png or .exr), written atomically.
+    output: PathBuf,
+    /// The partials, in any order.
+    #[arg(required = true, value_name = "PARTIAL")]
+    partials: Vec<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -435,32 +444,32 @@ fn region(args: &RenderArgs, scene: &gpurt::scene::Scene) -> anyhow::Result<Opti
 }
 
 /// The pieces' placements and stamps, read from their headers, after checking the output path.
-fn read_pieces(args: &PiecesArgs) -> anyhow::Result<Vec<(String, gpurt::tiles::TileInfo)>> {
-    gpurt::image_io::check_output(&args.output, &args.pieces).map_err(gpurt::Error::from)?;
-    let mut infos = Vec::with_capacity(args.pieces.len());
-    for path in &args.pieces {
+fn read_pieces(output: &std::path::Path, pieces: &[PathBuf]) -> anyhow::Result<Vec<(String, gpurt::tiles::TileInfo)>> {
+    gpurt::image_io::check_output(output, pieces).map_err(gpurt::Error::from)?;
+    let mut infos = Vec::with_capacity(pieces.len());
+    for path in pieces {
         infos.push((path.display().to_string(), gpurt::image_io::read_tile_info(path).map_err(gpurt::Error::from)?));
     }
     Ok(infos)
 }
 
-fn assemble(args: PiecesArgs) -> anyhow::Result<()> {
+fn assemble(args: AssembleArgs) -> anyhow::Result<()> {
     let start = Instant::now();
-    let infos = read_pieces(&args)?;
+    let infos = read_pieces(&args.output, &args.tiles)?;
     gpurt::tiles::check_cover(&infos).map_err(gpurt::Error::from)?;
     // The whole image with the tiles' stamp: the same bytes as a single render's PNG.
     let first = &infos[0].1;
     let meta = gpurt::tiles::TileInfo { region: gpurt::tiles::Region::full(first.width, first.height), ..first.clone() };
     let png = |p: &std::path::Path| gpurt::image_io::check_output_path(p).ok() == Some(gpurt::image_io::Format::Png);
-    match png(&args.output) && args.pieces.iter().all(|t| png(t)) {
+    match png(&args.output) && args.tiles.iter().all(|t| png(t)) {
         true => {
             let tiles: Vec<(PathBuf, gpurt::tiles::TileInfo)> =
-                args.pieces.iter().cloned().zip(infos.iter().map(|(_, i)| i.clone())).collect();
+                args.tiles.iter().cloned().zip(infos.iter().map(|(_, i)| i.clone())).collect();
             gpurt::image_io::assemble_png(&args.output, &tiles, &meta).map_err(gpurt::Error::from)?;
         }
         false => {
             let mut tiles = Vec::with_capacity(infos.len());
-            for (name, path) in infos.iter().map(|(n, _)| n).zip(&args.pieces) {
+            for (name, path) in infos.iter().map(|(n, _)| n).zip(&args.tiles) {
                 let (info, image) = gpurt::image_io::load_tile(path).map_err(gpurt::Error::from)?;
                 tiles.push((name.clone(), info, image));
             }
@@ -490,14 +499,14 @@ fn parse_sample_range(text: &str) -> Result<(u32, u32), String> {
     Ok((a, b))
 }
 
-fn merge(args: PiecesArgs) -> anyhow::Result<()> {
+fn merge(args: MergeArgs) -> anyhow::Result<()> {
     let start = Instant::now();
-    let infos = read_pieces(&args)?;
+    let infos = read_pieces(&args.output, &args.partials)?;
     let order = gpurt::tiles::check_partials(&infos).map_err(gpurt::Error::from)?;
     // Summed in the order of the samples, f32 like the kernel's own accumulation.
     let mut sum: Option<gpurt::image_io::Image> = None;
     for &i in &order {
-        let (_, part) = gpurt::image_io::load_tile(&args.pieces[i]).map_err(gpurt::Error::from)?;
+        let (_, part) = gpurt::image_io::load_tile(&args.partials[i]).map_err(gpurt::Error::from)?;
         match sum.as_mut() {
             None => sum = Some(part),
             Some(s) => {
