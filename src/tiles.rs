@@ -1,4 +1,4 @@
-//! Rendering in pieces: image regions, the fixed tile layout, the stamp that ties a tile to its scene and settings, and assembling tiles into the full image.
+//! Rendering in pieces: image regions, the fixed tile layout, the stamp that ties a piece to its scene and settings, assembling tiles into the full image and checking sample partials before they are merged.
 
 use crate::image_io::Image;
 use crate::scene::{RenderSettings, Scene};
