@@ -305,10 +305,10 @@ const TILE_STAMP: &str = "gpurt:stamp";
 /// chunks, an EXR's attributes), without decoding its pixels.
 pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
     let bad = |message: String| OutputError::Tile { path: path.to_path_buf(), message };
-    let open = || {
-        std::fs::File::open(path)
-            .map_err(|e| OutputError::Input { path: path.to_path_buf(), message: format!("{}: {e}", path.display()) })
-    };
+    let input = |message: String| OutputError::Input { path: path.to_path_buf(), message };
+    // Before opening: opening a FIFO for reading blocks until a writer comes.
+    crate::limits::check_regular_file(path).map_err(input)?;
+    let open = || std::fs::File::open(path).map_err(|e| input(format!("{}: {e}", path.display())));
     let mut fields: Vec<(String, String)> = Vec::new();
     if check_output_path(path).ok() == Some(Format::Exr) {
         let meta = exr::meta::MetaData::read_from_buffered(std::io::BufReader::new(open()?), false)
@@ -350,6 +350,9 @@ pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
         }
         false => None,
     };
+    // Sizes from a file are bounded like a render's before anything is allocated for them.
+    crate::limits::check_image(size[0], size[1], 1).map_err(|e| bad(format!("{TILE_IMAGE}: {e}")))?;
+    region.check(size[0], size[1]).map_err(|e| bad(format!("{TILE_REGION}: {e}")))?;
     Ok(TileInfo { region, width: size[0], height: size[1], stamp: text(TILE_STAMP)?, samples })
 }
 
@@ -361,6 +364,15 @@ pub fn load_tile(path: &Path) -> Result<(TileInfo, Image), OutputError> {
     }
     use exr::prelude::*;
     let bad = |message: String| OutputError::Tile { path: path.to_path_buf(), message };
+    // One layer of the region's size, checked in the header before its pixels are allocated.
+    let file = std::fs::File::open(path).map_err(|source| OutputError::Io { path: path.to_path_buf(), source })?;
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::BufReader::new(file), false)
+        .map_err(|e| bad(format!("not an EXR tile: {e}")))?;
+    let sizes: Vec<(usize, usize)> = meta.headers.iter().map(|h| (h.layer_size.width(), h.layer_size.height())).collect();
+    if sizes != [(info.region.width() as usize, info.region.height() as usize)] {
+        let (w, h) = (info.region.width(), info.region.height());
+        return Err(bad(format!("holds layers {sizes:?}, not the one {w}×{h} layer its region says")));
+    }
     let image = read()
         .no_deep_data()
         .largest_resolution_level()

@@ -231,3 +231,33 @@ fn exr_tiles_hold_their_data_window_and_assemble_with_png_ones() {
     ok(gpurt(&["assemble", "full.png", "right.exr", "top.exr", "left.png"], dir.path()), "assemble");
     assert_eq!(std::fs::read(dir.path().join("full.png")).unwrap(), std::fs::read(dir.path().join("whole.png")).unwrap());
 }
+
+#[test]
+fn hostile_pieces_exit_2_without_blocking_or_allocating() {
+    let dir = tempfile::tempdir().unwrap();
+    ok(small(dir.path(), &["--tile", "0/2"], "t0.png"), "t0");
+    // A FIFO among the tiles is refused, never opened (it would block).
+    #[cfg(unix)]
+    {
+        let fifo = dir.path().join("fifo.png");
+        assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+        let o = gpurt(&["assemble", "out.png", "t0.png", "fifo.png"], dir.path());
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains("not a regular file"), "{}", stderr(&o));
+    }
+    // A tile whose header claims an absurd image is refused from the header.
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, 2, 2);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.add_text_chunk("gpurt:region".into(), "0,0,2,2".into()).unwrap();
+    encoder.add_text_chunk("gpurt:image".into(), "4000000000,4000000000".into()).unwrap();
+    encoder.add_text_chunk("gpurt:stamp".into(), "x".into()).unwrap();
+    let mut writer = encoder.write_header().unwrap();
+    writer.write_image_data(&[0; 12]).unwrap();
+    writer.finish().unwrap();
+    std::fs::write(dir.path().join("huge.png"), bytes).unwrap();
+    let o = gpurt(&["assemble", "out.png", "huge.png"], dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("gpurt:image"), "{}", stderr(&o));
+    assert!(!dir.path().join("out.png").exists());
+}
