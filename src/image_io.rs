@@ -359,8 +359,14 @@ pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
 /// An image with its placement and stamp (`read_tile_info`); an EXR's pixels are its data window.
 pub fn load_tile(path: &Path) -> Result<(TileInfo, Image), OutputError> {
     let info = read_tile_info(path)?;
+    let image = load_piece(path, &info)?;
+    Ok((info, image))
+}
+
+/// The pixels of a piece whose placement `read_tile_info` has already read.
+pub fn load_piece(path: &Path, info: &TileInfo) -> Result<Image, OutputError> {
     if check_output_path(path).ok() != Some(Format::Exr) {
-        return Ok((info, load(path)?));
+        return load(path);
     }
     use exr::prelude::*;
     let bad = |message: String| OutputError::Tile { path: path.to_path_buf(), message };
@@ -389,7 +395,7 @@ pub fn load_tile(path: &Path) -> Result<(TileInfo, Image), OutputError> {
     if (w, h) != (info.region.width(), info.region.height()) {
         return Err(bad(format!("is {w}×{h}, not the {}×{} its region says", info.region.width(), info.region.height())));
     }
-    Ok((info, self::Image { width: w, height: h, pixels: layer.channel_data.pixels.1 }))
+    Ok(self::Image { width: w, height: h, pixels: layer.channel_data.pixels.1 })
 }
 
 /// Assembles PNG tiles (checked by `tiles::check_cover`) into the PNG `out`, streaming: each tile

@@ -469,9 +469,9 @@ fn assemble(args: AssembleArgs) -> anyhow::Result<()> {
         }
         false => {
             let mut tiles = Vec::with_capacity(infos.len());
-            for (name, path) in infos.iter().map(|(n, _)| n).zip(&args.tiles) {
-                let (info, image) = gpurt::image_io::load_tile(path).map_err(gpurt::Error::from)?;
-                tiles.push((name.clone(), info, image));
+            for ((name, info), path) in infos.iter().zip(&args.tiles) {
+                let image = gpurt::image_io::load_piece(path, info).map_err(gpurt::Error::from)?;
+                tiles.push((name.clone(), info.clone(), image));
             }
             let image = gpurt::tiles::assemble(&tiles).map_err(gpurt::Error::from)?;
             gpurt::image_io::save_all(&[(&image, &args.output, Some(&meta))]).map_err(gpurt::Error::from)?;
@@ -506,7 +506,7 @@ fn merge(args: MergeArgs) -> anyhow::Result<()> {
     // Summed in the order of the samples, f32 like the kernel's own accumulation.
     let mut sum: Option<gpurt::image_io::Image> = None;
     for &i in &order {
-        let (_, part) = gpurt::image_io::load_tile(&args.partials[i]).map_err(gpurt::Error::from)?;
+        let part = gpurt::image_io::load_piece(&args.partials[i], &infos[i].1).map_err(gpurt::Error::from)?;
         match sum.as_mut() {
             None => sum = Some(part),
             Some(s) => {
