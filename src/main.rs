@@ -460,23 +460,9 @@ fn assemble(args: AssembleArgs) -> anyhow::Result<()> {
     // The whole image with the tiles' stamp: the same bytes as a single render's PNG.
     let first = &infos[0].1;
     let meta = gpurt::tiles::TileInfo { region: gpurt::tiles::Region::full(first.width, first.height), ..first.clone() };
-    let png = |p: &std::path::Path| gpurt::image_io::check_output_path(p).ok() == Some(gpurt::image_io::Format::Png);
-    match png(&args.output) && args.tiles.iter().all(|t| png(t)) {
-        true => {
-            let tiles: Vec<(PathBuf, gpurt::tiles::TileInfo)> =
-                args.tiles.iter().cloned().zip(infos.iter().map(|(_, i)| i.clone())).collect();
-            gpurt::image_io::assemble_png(&args.output, &tiles, &meta).map_err(gpurt::Error::from)?;
-        }
-        false => {
-            let mut tiles = Vec::with_capacity(infos.len());
-            for ((name, info), path) in infos.iter().zip(&args.tiles) {
-                let image = gpurt::image_io::load_piece(path, info).map_err(gpurt::Error::from)?;
-                tiles.push((name.clone(), info.clone(), image));
-            }
-            let image = gpurt::tiles::assemble(&tiles).map_err(gpurt::Error::from)?;
-            gpurt::image_io::save_all(&[(&image, &args.output, Some(&meta))]).map_err(gpurt::Error::from)?;
-        }
-    }
+    let tiles: Vec<(PathBuf, gpurt::tiles::TileInfo)> =
+        args.tiles.iter().cloned().zip(infos.iter().map(|(_, i)| i.clone())).collect();
+    gpurt::image_io::assemble(&args.output, &tiles, &meta).map_err(gpurt::Error::from)?;
     eprintln!(
         "wrote {} ({}x{}) from {} tiles in {:.0} ms",
         args.output.display(),
@@ -503,29 +489,15 @@ fn merge(args: MergeArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let infos = read_pieces(&args.output, &args.partials)?;
     let order = gpurt::tiles::check_partials(&infos).map_err(gpurt::Error::from)?;
-    // Summed in the order of the samples, f32 like the kernel's own accumulation.
-    let mut sum: Option<gpurt::image_io::Image> = None;
-    for &i in &order {
-        let part = gpurt::image_io::load_piece(&args.partials[i], &infos[i].1).map_err(gpurt::Error::from)?;
-        match sum.as_mut() {
-            None => sum = Some(part),
-            Some(s) => {
-                for (a, b) in s.pixels.iter_mut().zip(&part.pixels) {
-                    for (x, y) in a.iter_mut().zip(b) {
-                        *x += y;
-                    }
-                }
-            }
-        }
-    }
-    let image = sum.expect("check_partials refuses an empty list");
+    let parts: Vec<(PathBuf, gpurt::tiles::TileInfo)> =
+        order.iter().map(|&i| (args.partials[i].clone(), infos[i].1.clone())).collect();
     let meta = gpurt::tiles::TileInfo { samples: None, ..infos[0].1.clone() };
-    gpurt::image_io::save_all(&[(&image, &args.output, Some(&meta))]).map_err(gpurt::Error::from)?;
+    gpurt::image_io::merge(&args.output, &parts, &meta).map_err(gpurt::Error::from)?;
     eprintln!(
         "wrote {} ({}x{}, {} samples) from {} partials in {:.0} ms",
         args.output.display(),
-        image.width,
-        image.height,
+        meta.region.width(),
+        meta.region.height(),
         infos[0].1.samples.map_or(0, |s| s.2),
         infos.len(),
         start.elapsed().as_secs_f64() * 1e3

@@ -1,6 +1,5 @@
 //! Rendering in pieces: image regions, the fixed tile layout, the stamp that ties a piece to its scene and settings, assembling tiles into the full image and checking sample partials before they are merged.
 
-use crate::image_io::Image;
 use crate::scene::{RenderSettings, Scene};
 use sha2::{Digest, Sha256};
 use std::fmt;
@@ -264,28 +263,6 @@ pub fn check_cover(tiles: &[(String, TileInfo)]) -> Result<(), AssembleError> {
     }
 }
 
-/// Places tiles (each a file name, its placement and its pixels) into the full image after
-/// `check_cover`; the whole image is held in memory (the streaming PNG assembly is
-/// `image_io::assemble_png`).
-pub fn assemble(tiles: &[(String, TileInfo, Image)]) -> Result<Image, AssembleError> {
-    let infos: Vec<(String, TileInfo)> = tiles.iter().map(|(n, i, _)| (n.clone(), i.clone())).collect();
-    check_cover(&infos)?;
-    let (width, height) = (infos[0].1.width, infos[0].1.height);
-    let mut image = Image::new(width, height);
-    for (name, info, tile) in tiles {
-        let r = info.region;
-        if (tile.width, tile.height) != (r.width(), r.height()) {
-            return Err(AssembleError::Outside { file: name.clone(), region: r, width, height });
-        }
-        for y in r.y0..r.y1 {
-            let src = ((y - r.y0) * r.width()) as usize;
-            let dst = (y * width + r.x0) as usize;
-            image.pixels[dst..dst + r.width() as usize].copy_from_slice(&tile.pixels[src..src + r.width() as usize]);
-        }
-    }
-    Ok(image)
-}
-
 /// Checks that partial renders share one stamp and region and that their sample ranges cover the
 /// pattern 0..n exactly once; returns their order by first sample.
 pub fn check_partials(parts: &[(String, TileInfo)]) -> Result<Vec<usize>, AssembleError> {
@@ -353,28 +330,22 @@ mod tests {
         assert_eq!(Region { x0: 1, y0: 1, x1: 3, y1: 2 }.pixels(4), vec![5, 6]);
     }
 
-    fn piece(name: &str, region: Region, stamp: &str) -> (String, TileInfo, Image) {
-        let mut img = Image::new(region.width(), region.height());
-        for (i, p) in img.pixels.iter_mut().enumerate() {
-            let (x, y) = (region.x0 + i as u32 % region.width(), region.y0 + i as u32 / region.width());
-            *p = [x as f32, y as f32, 0.0];
-        }
-        (name.into(), TileInfo { region, width: 4, height: 3, stamp: stamp.into(), samples: None }, img)
+    fn piece(name: &str, region: Region, stamp: &str) -> (String, TileInfo) {
+        (name.into(), TileInfo { region, width: 4, height: 3, stamp: stamp.into(), samples: None })
     }
 
     #[test]
-    fn assembly_places_pixels_and_names_gaps_overlaps_and_strangers() {
+    fn cover_names_gaps_overlaps_and_strangers() {
         let r = |x0, y0, x1, y1| Region { x0, y0, x1, y1 };
-        let full =
-            assemble(&[piece("a", r(0, 0, 4, 1), "s"), piece("b", r(0, 1, 2, 3), "s"), piece("c", r(2, 1, 4, 3), "s")]).unwrap();
-        for (i, p) in full.pixels.iter().enumerate() {
-            assert_eq!(*p, [(i % 4) as f32, (i / 4) as f32, 0.0]);
-        }
-        let gap = assemble(&[piece("a", r(0, 0, 4, 1), "s"), piece("b", r(0, 1, 2, 3), "s")]);
+        assert_eq!(
+            check_cover(&[piece("a", r(0, 0, 4, 1), "s"), piece("b", r(0, 1, 2, 3), "s"), piece("c", r(2, 1, 4, 3), "s")]),
+            Ok(())
+        );
+        let gap = check_cover(&[piece("a", r(0, 0, 4, 1), "s"), piece("b", r(0, 1, 2, 3), "s")]);
         assert_eq!(gap, Err(AssembleError::Missing { n_missing: 4, x: 2, y: 1, row_missing: 2 }));
-        let overlap = assemble(&[piece("a", r(0, 0, 4, 2), "s"), piece("b", r(1, 1, 4, 3), "s")]);
+        let overlap = check_cover(&[piece("a", r(0, 0, 4, 2), "s"), piece("b", r(1, 1, 4, 3), "s")]);
         assert_eq!(overlap, Err(AssembleError::Overlap { file: "b".into(), other: "a".into(), x: 1, y: 1 }));
-        let stranger = assemble(&[piece("a", r(0, 0, 4, 2), "s"), piece("b", r(0, 2, 4, 3), "t")]);
+        let stranger = check_cover(&[piece("a", r(0, 0, 4, 2), "s"), piece("b", r(0, 2, 4, 3), "t")]);
         assert_eq!(stranger, Err(AssembleError::Mismatch { file: "b".into(), first: "a".into() }));
     }
 }

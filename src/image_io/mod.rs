@@ -1,5 +1,9 @@
 //! Framebuffers and image files: linear float images, sRGB PNG and linear EXR, written atomically.
 
+mod rows;
+
+pub use rows::{Codec, FillRow, PieceRows, Row, RowBuf};
+
 use crate::tiles::{Region, TileInfo};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -185,96 +189,34 @@ fn create_temp(dir: &Path, target: &Path) -> std::io::Result<(PathBuf, std::fs::
     }
 }
 
-/// Fills row y of an image being encoded (`encode_png_rows`).
-type FillRow<'a> = dyn FnMut(u32, &mut [u8]) -> Result<(), OutputError> + 'a;
-
-/// Encodes a PNG (8-bit sRGB RGB) row by row: `row(y, buf)` fills row y (width × 3 bytes). Every PNG
-/// gpurt writes is encoded here, so an assembled image has the same bytes as a single render.
-fn encode_png_rows<W: Write>(
+/// Encodes by format, row by row: a PNG carries `meta` as text chunks (`gpurt:region`
+/// x0,y0,x1,y1; `gpurt:image` width,height; `gpurt:stamp`), an EXR as attributes and its data
+/// window.
+fn encode_rows<W: Write + std::io::Seek>(
     out: W,
+    format: Format,
     width: u32,
     height: u32,
     meta: Option<&TileInfo>,
     path: &Path,
-    row: &mut FillRow,
+    fill: &mut FillRow,
 ) -> Result<(), OutputError> {
-    let fail = |e: png::EncodingError| OutputError::Tile { path: path.to_path_buf(), message: format!("cannot encode: {e}") };
-    let mut encoder = png::Encoder::new(out, width, height);
-    encoder.set_color(png::ColorType::Rgb);
-    encoder.set_depth(png::BitDepth::Eight);
-    // fdeflate's fast mode with adaptive filters (what the image crate writes by default): the
-    // zlib-like default took 55-70 ms for a 640×480 render here, this a fraction of it.
-    encoder.set_compression(png::Compression::Fast);
-    encoder.set_filter(png::Filter::Adaptive);
-    if let Some(info) = meta {
-        encoder.add_text_chunk(TILE_REGION.into(), info.region.to_string()).map_err(fail)?;
-        encoder.add_text_chunk(TILE_IMAGE.into(), format!("{},{}", info.width, info.height)).map_err(fail)?;
-        encoder.add_text_chunk(TILE_STAMP.into(), info.stamp.clone()).map_err(fail)?;
-    }
-    let mut writer = encoder.write_header().map_err(fail)?;
-    let mut stream = writer.stream_writer().map_err(fail)?;
-    let mut buf = vec![0u8; width as usize * 3];
-    for y in 0..height {
-        row(y, &mut buf)?;
-        stream.write_all(&buf).map_err(|e| fail(e.into()))?;
-    }
-    stream.finish().map_err(fail)?;
-    writer.finish().map_err(fail)
-}
-
-/// EXR attribute names of the same (`gpurt:samples`: begin,end,n of a partial).
-const TILE_SAMPLES: &str = "gpurt:samples";
-
-/// An EXR of the region's pixels as its data window inside the full image's display window, with
-/// the placement and stamp as string attributes (and `gpurt:samples` for a partial).
-fn encode_exr(image: &Image, info: &TileInfo, path: &Path, bytes: &mut Vec<u8>) -> Result<(), OutputError> {
-    use exr::prelude::*;
-    let fail = |e: exr::error::Error| OutputError::Tile { path: path.to_path_buf(), message: format!("cannot encode: {e}") };
-    let w = image.width as usize;
-    let pixels = |p: Vec2<usize>| {
-        let c = image.pixels[p.y() * w + p.x()];
-        (c[0], c[1], c[2])
-    };
-    let mut attributes = LayerAttributes::named("rgb");
-    attributes.layer_position = Vec2(info.region.x0 as i32, info.region.y0 as i32);
-    let mut text = |k: &str, v: String| attributes.other.insert(Text::from(k), AttributeValue::Text(Text::from(v.as_str())));
-    text(TILE_REGION, info.region.to_string());
-    text(TILE_IMAGE, format!("{},{}", info.width, info.height));
-    text(TILE_STAMP, info.stamp.clone());
-    if let Some((b, e, n)) = info.samples {
-        text(TILE_SAMPLES, format!("{b},{e},{n}"));
-    }
-    let layer = Layer::new((w, image.height as usize), attributes, Encoding::SMALL_LOSSLESS, SpecificChannels::rgb(pixels));
-    let mut exr_image = exr::image::Image::from_layer(layer);
-    exr_image.attributes.display_window = IntegerBounds::from_dimensions((info.width as usize, info.height as usize));
-    exr_image.write().to_buffered(std::io::Cursor::new(bytes)).map_err(fail)
-}
-
-/// Encodes by format; a PNG carries `meta` as text chunks (`gpurt:region` x0,y0,x1,y1;
-/// `gpurt:image` width,height; `gpurt:stamp`), an EXR as attributes and its data window.
-fn encode(image: &Image, format: Format, path: &Path, meta: Option<&TileInfo>) -> Result<Vec<u8>, OutputError> {
-    let mut bytes = Vec::new();
     match format {
-        Format::Png => {
-            let srgb = image.to_srgb8();
-            let row_bytes = image.width as usize * 3;
-            encode_png_rows(&mut bytes, image.width, image.height, meta, path, &mut |y, row| {
-                row.copy_from_slice(&srgb[y as usize * row_bytes..(y as usize + 1) * row_bytes]);
-                Ok(())
-            })?;
-        }
-        Format::Exr => match meta {
-            Some(info) => encode_exr(image, info, path, &mut bytes)?,
-            None => {
-                let encode = |source| OutputError::Encode { path: path.to_path_buf(), source };
-                let flat: Vec<f32> = image.pixels.iter().flatten().copied().collect();
-                let buf = image::Rgb32FImage::from_raw(image.width, image.height, flat).expect("buffer matches size");
-                let mut cursor = std::io::Cursor::new(&mut bytes);
-                image::DynamicImage::ImageRgb32F(buf).write_to(&mut cursor, image::ImageFormat::OpenExr).map_err(encode)?;
-            }
-        },
+        Format::Png => rows::encode_png_rows(out, width, height, meta, path, fill),
+        Format::Exr => rows::encode_exr_rows(out, width, height, meta, path, fill),
     }
-    Ok(bytes)
+}
+
+fn encode(image: &Image, format: Format, path: &Path, meta: Option<&TileInfo>) -> Result<Vec<u8>, OutputError> {
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    let codec = Codec::default();
+    let w = image.width as usize;
+    encode_rows(&mut bytes, format, image.width, image.height, meta, path, &mut |y, buf| {
+        let row = &image.pixels[y as usize * w..(y as usize + 1) * w];
+        codec.put(buf, 0, Row::Linear(bytemuck::cast_slice(row)));
+        Ok(())
+    })?;
+    Ok(bytes.into_inner())
 }
 
 /// Writes the image by extension through a temporary file in the same folder, renamed into place:
@@ -296,10 +238,13 @@ pub fn save_all(outputs: &[(&Image, &Path, Option<&TileInfo>)]) -> Result<(), Ou
     write_all(&encoded)
 }
 
-/// PNG text keys of an image's placement and stamp (`TileInfo`).
+/// PNG text keys of an image's placement and stamp (`TileInfo`); an EXR holds its placement in
+/// its data and display windows, and the stamp under the same key.
 const TILE_REGION: &str = "gpurt:region";
 const TILE_IMAGE: &str = "gpurt:image";
 const TILE_STAMP: &str = "gpurt:stamp";
+/// An EXR attribute of a partial: begin,end,n of its samples.
+const TILE_SAMPLES: &str = "gpurt:samples";
 
 /// The placement and stamp of an image written by a render, an assembly or a merge (a PNG's text
 /// chunks, an EXR's attributes), without decoding its pixels.
@@ -318,6 +263,15 @@ pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
                 if let exr::meta::attribute::AttributeValue::Text(t) = v {
                     fields.push((k.to_string(), t.to_string()));
                 }
+            }
+            // An EXR's placement is its data window inside its display window.
+            let (position, size) = (header.own_attributes.layer_position, header.layer_size);
+            let display = header.shared_attributes.display_window;
+            let window = |x: i64, y: i64, w: usize, h: usize| format!("{x},{y},{},{}", x + w as i64, y + h as i64);
+            fields.retain(|(k, _)| k != TILE_REGION && k != TILE_IMAGE);
+            fields.push((TILE_REGION.into(), window(position.x().into(), position.y().into(), size.width(), size.height())));
+            if display.position == exr::math::Vec2(0, 0) {
+                fields.push((TILE_IMAGE.into(), format!("{},{}", display.size.width(), display.size.height())));
             }
         }
     } else {
@@ -359,98 +313,27 @@ pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
 /// An image with its placement and stamp (`read_tile_info`); an EXR's pixels are its data window.
 pub fn load_tile(path: &Path) -> Result<(TileInfo, Image), OutputError> {
     let info = read_tile_info(path)?;
-    let image = load_piece(path, &info)?;
+    let mut rows = PieceRows::open(path, &info)?;
+    let codec = Codec::default();
+    let mut image = Image::new(info.region.width(), info.region.height());
+    let mut line = Vec::new();
+    for row in image.pixels.chunks_exact_mut(info.region.width() as usize) {
+        codec.linear(rows.next_row()?, &mut line);
+        row.copy_from_slice(bytemuck::cast_slice(&line));
+    }
     Ok((info, image))
 }
 
-/// The pixels of a piece whose placement `read_tile_info` has already read.
-pub fn load_piece(path: &Path, info: &TileInfo) -> Result<Image, OutputError> {
-    if check_output_path(path).ok() != Some(Format::Exr) {
-        return load(path);
-    }
-    use exr::prelude::*;
-    let bad = |message: String| OutputError::Tile { path: path.to_path_buf(), message };
-    // One layer of the region's size, checked in the header before its pixels are allocated.
-    let file = std::fs::File::open(path).map_err(|source| OutputError::Io { path: path.to_path_buf(), source })?;
-    let meta = exr::meta::MetaData::read_from_buffered(std::io::BufReader::new(file), false)
-        .map_err(|e| bad(format!("not an EXR tile: {e}")))?;
-    let sizes: Vec<(usize, usize)> = meta.headers.iter().map(|h| (h.layer_size.width(), h.layer_size.height())).collect();
-    if sizes != [(info.region.width() as usize, info.region.height() as usize)] {
-        let (w, h) = (info.region.width(), info.region.height());
-        return Err(bad(format!("holds layers {sizes:?}, not the one {w}×{h} layer its region says")));
-    }
-    let image = read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .rgb_channels(
-            |size, _| (size.width(), vec![[0.0f32; 3]; size.width() * size.height()]),
-            |(w, px): &mut (usize, Vec<[f32; 3]>), p, (r, g, b): (f32, f32, f32)| px[p.y() * *w + p.x()] = [r, g, b],
-        )
-        .first_valid_layer()
-        .all_attributes()
-        .from_file(path)
-        .map_err(|e| bad(format!("cannot decode: {e}")))?;
-    let layer = image.layer_data;
-    let (w, h) = (layer.size.width() as u32, layer.size.height() as u32);
-    if (w, h) != (info.region.width(), info.region.height()) {
-        return Err(bad(format!("is {w}×{h}, not the {}×{} its region says", info.region.width(), info.region.height())));
-    }
-    Ok(self::Image { width: w, height: h, pixels: layer.channel_data.pixels.1 })
-}
-
-/// Assembles PNG tiles (checked by `tiles::check_cover`) into the PNG `out`, streaming: each tile
-/// is decoded row by row while the output rows it crosses are encoded, so memory holds a row of
-/// each tile crossing the current row, not the image. Written through a temporary file renamed
-/// into place; `meta` is the whole image's placement and stamp.
-pub fn assemble_png(out: &Path, tiles: &[(PathBuf, TileInfo)], meta: &TileInfo) -> Result<(), OutputError> {
-    type Reader = png::Reader<std::io::BufReader<std::fs::File>>;
-    let open = |path: &Path, info: &TileInfo| -> Result<Reader, OutputError> {
-        let bad = |message: String| OutputError::Tile { path: path.to_path_buf(), message };
-        let file = std::fs::File::open(path).map_err(|source| OutputError::Io { path: path.to_path_buf(), source })?;
-        let reader =
-            png::Decoder::new(std::io::BufReader::new(file)).read_info().map_err(|e| bad(format!("cannot decode: {e}")))?;
-        let i = reader.info();
-        if (i.width, i.height) != (info.region.width(), info.region.height())
-            || (i.color_type, i.bit_depth) != (png::ColorType::Rgb, png::BitDepth::Eight)
-            || i.interlaced
-        {
-            return Err(bad(format!(
-                "is {}×{} {:?} {:?}, not the {}×{} 8-bit RGB tile its region says",
-                i.width,
-                i.height,
-                i.color_type,
-                i.bit_depth,
-                info.region.width(),
-                info.region.height()
-            )));
-        }
-        Ok(reader)
-    };
-    let mut order: Vec<usize> = (0..tiles.len()).collect();
-    order.sort_by_key(|&i| (tiles[i].1.region.y0, tiles[i].1.region.x0));
-    let mut next = 0;
-    let mut active: Vec<(usize, Reader)> = Vec::new();
+/// Writes an image of `width`×`height` row by row (`fill`), PNG or EXR by the extension, through a
+/// temporary file renamed into place: memory holds a block of rows, never the image.
+pub fn write_rows(out: &Path, width: u32, height: u32, meta: Option<&TileInfo>, fill: &mut FillRow) -> Result<(), OutputError> {
+    let format = check_output_path(out)?;
     let target = resolve_output(out);
     let io = |source| OutputError::Io { path: out.to_path_buf(), source };
     let (tmp, file) = create_temp(&output_dir(&target), &target).map_err(io)?;
     let result = (|| {
         let mut sink = std::io::BufWriter::new(&file);
-        encode_png_rows(&mut sink, meta.width, meta.height, Some(meta), out, &mut |y, row| {
-            active.retain(|(i, _)| tiles[*i].1.region.y1 > y);
-            while next < order.len() && tiles[order[next]].1.region.y0 == y {
-                let (path, info) = &tiles[order[next]];
-                active.push((order[next], open(path, info)?));
-                next += 1;
-            }
-            for (i, reader) in &mut active {
-                let (path, info) = &tiles[*i];
-                let bad = |message: String| OutputError::Tile { path: path.clone(), message };
-                let line =
-                    reader.next_row().map_err(|e| bad(format!("cannot decode: {e}")))?.ok_or_else(|| bad("ends early".into()))?;
-                row[info.region.x0 as usize * 3..info.region.x1 as usize * 3].copy_from_slice(line.data());
-            }
-            Ok(())
-        })?;
+        encode_rows(&mut sink, format, width, height, meta, out, fill)?;
         sink.flush().map_err(io)?;
         drop(sink);
         if let Ok(old) = std::fs::metadata(&target) {
@@ -464,6 +347,50 @@ pub fn assemble_png(out: &Path, tiles: &[(PathBuf, TileInfo)], meta: &TileInfo) 
     }
     track(&tmp, false);
     result
+}
+
+/// Assembles tiles (checked by `tiles::check_cover`) into `out`, streaming: each tile is read row
+/// by row while the output rows it crosses are encoded, so memory holds a row (an EXR: a block of
+/// rows) of each tile crossing the current row. PNG tiles into a PNG are copied byte for byte;
+/// between encodings rows convert as whole images do. `meta` is the whole image's placement and
+/// stamp.
+pub fn assemble(out: &Path, tiles: &[(PathBuf, TileInfo)], meta: &TileInfo) -> Result<(), OutputError> {
+    let mut order: Vec<usize> = (0..tiles.len()).collect();
+    order.sort_by_key(|&i| (tiles[i].1.region.y0, tiles[i].1.region.x0));
+    let mut next = 0;
+    let mut active: Vec<(usize, PieceRows)> = Vec::new();
+    let codec = Codec::default();
+    write_rows(out, meta.width, meta.height, Some(meta), &mut |y, buf| {
+        active.retain(|(i, _)| tiles[*i].1.region.y1 > y);
+        while next < order.len() && tiles[order[next]].1.region.y0 == y {
+            let (path, info) = &tiles[order[next]];
+            active.push((order[next], PieceRows::open(path, info)?));
+            next += 1;
+        }
+        for (i, rows) in &mut active {
+            codec.put(buf, tiles[*i].1.region.x0 as usize, rows.next_row()?);
+        }
+        Ok(())
+    })
+}
+
+/// Merges partials (in the order `tiles::check_partials` gives) into `out`, row by row: each row is
+/// the f32 sum of the partials' rows in sample order, as the kernel accumulates.
+pub fn merge(out: &Path, parts: &[(PathBuf, TileInfo)], meta: &TileInfo) -> Result<(), OutputError> {
+    let mut readers = parts.iter().map(|(path, info)| PieceRows::open(path, info)).collect::<Result<Vec<_>, _>>()?;
+    let codec = Codec::default();
+    let (mut sum, mut part) = (Vec::new(), Vec::new());
+    write_rows(out, meta.region.width(), meta.region.height(), Some(meta), &mut |_, buf| {
+        for (k, rows) in readers.iter_mut().enumerate() {
+            codec.linear(rows.next_row()?, &mut part);
+            match k {
+                0 => std::mem::swap(&mut sum, &mut part),
+                _ => sum.iter_mut().zip(&part).for_each(|(a, b)| *a += b),
+            }
+        }
+        codec.put(buf, 0, Row::Linear(&sum));
+        Ok(())
+    })
 }
 
 /// Writes encoded files all or none (see `save_all`).
@@ -544,5 +471,118 @@ mod tests {
             .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".tmp"))
             .count();
         assert_eq!(leftovers, 0);
+    }
+
+    fn gradient(width: u32, height: u32) -> Image {
+        let mut img = Image::new(width, height);
+        for (i, p) in img.pixels.iter_mut().enumerate() {
+            let (x, y) = (i as u32 % width, i as u32 / width);
+            *p = [x as f32 / width as f32, y as f32 / height as f32, ((x * 7 + y * 13) % 17) as f32 * 0.37];
+        }
+        img
+    }
+
+    fn crop(img: &Image, r: Region) -> Image {
+        let pixels = (r.y0..r.y1).flat_map(|y| (r.x0..r.x1).map(move |x| img.get(x, y))).collect();
+        Image { width: r.width(), height: r.height(), pixels }
+    }
+
+    /// Streamed assembly across encodings and block boundaries (EXR blocks are 16 rows; these tiles
+    /// cut them) gives the bytes of the whole image written at once.
+    #[test]
+    fn streamed_assembly_equals_the_whole_image_in_every_encoding() {
+        let dir = tempfile::tempdir().unwrap();
+        let (w, h) = (37, 41);
+        let img = gradient(w, h);
+        let info = |region| TileInfo { region, width: w, height: h, stamp: "s".into(), samples: None };
+        let regions = [
+            Region { x0: 0, y0: 0, x1: 37, y1: 7 },
+            Region { x0: 0, y0: 7, x1: 20, y1: 41 },
+            Region { x0: 20, y0: 7, x1: 37, y1: 30 },
+            Region { x0: 20, y0: 30, x1: 37, y1: 41 },
+        ];
+        for out_ext in ["png", "exr"] {
+            let whole = dir.path().join(format!("whole.{out_ext}"));
+            save_all(&[(&img, &whole, Some(&info(Region::full(w, h))))]).unwrap();
+            for tile_ext in ["png", "exr"] {
+                let tiles: Vec<(PathBuf, TileInfo)> = regions
+                    .iter()
+                    .enumerate()
+                    .map(|(k, r)| {
+                        let path = dir.path().join(format!("t{k}.{tile_ext}"));
+                        save_all(&[(&crop(&img, *r), &path, Some(&info(*r)))]).unwrap();
+                        let info = read_tile_info(&path).unwrap();
+                        (path, info)
+                    })
+                    .collect();
+                let out = dir.path().join(format!("out.{out_ext}"));
+                assemble(&out, &tiles, &info(Region::full(w, h))).unwrap();
+                let same = std::fs::read(&out).unwrap() == std::fs::read(&whole).unwrap();
+                // A PNG tile holds 8-bit values: into an EXR they come back decoded, not as rendered.
+                if (tile_ext, out_ext) == ("png", "exr") {
+                    let back = load(&out).unwrap();
+                    let expected = load(&dir.path().join("whole.png")).unwrap();
+                    assert_eq!(back, expected);
+                } else {
+                    assert!(same, "{tile_ext} tiles into {out_ext}");
+                }
+            }
+        }
+        let (loaded_info, loaded) = load_tile(&dir.path().join("t2.exr")).unwrap();
+        assert_eq!((loaded_info.region, loaded), (regions[2], crop(&img, regions[2])));
+    }
+
+    /// Merged rows are the f32 sums of the partials in sample order, whatever order they are given.
+    #[test]
+    fn streamed_merge_sums_partials_in_sample_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let region = Region { x0: 3, y0: 2, x1: 40, y1: 35 };
+        let parts: Vec<Image> = (0..3)
+            .map(|k| {
+                let mut p = gradient(region.width(), region.height());
+                p.pixels.iter_mut().for_each(|c| *c = c.map(|v| v * (k as f32 + 0.1) / 3.0));
+                p
+            })
+            .collect();
+        let info = |samples| TileInfo { region, width: 50, height: 40, stamp: "s".into(), samples };
+        let files: Vec<(PathBuf, TileInfo)> = parts
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let path = dir.path().join(format!("p{k}.exr"));
+                let meta = info(Some((k as u32 * 2, k as u32 * 2 + 2, 6)));
+                save_all(&[(p, &path, Some(&meta))]).unwrap();
+                (path, meta)
+            })
+            .collect();
+        let out = dir.path().join("merged.exr");
+        merge(&out, &files, &info(None)).unwrap();
+        let (merged_info, merged) = load_tile(&out).unwrap();
+        assert_eq!((merged_info.region, merged_info.samples), (region, None));
+        for (i, m) in merged.pixels.iter().enumerate() {
+            let mut sum = parts[0].pixels[i];
+            for p in &parts[1..] {
+                for c in 0..3 {
+                    sum[c] += p.pixels[i][c];
+                }
+            }
+            assert_eq!(*m, sum);
+        }
+    }
+
+    /// A tiled or half-float EXR is refused by its header, with what it holds.
+    #[test]
+    fn pieces_in_layouts_gpurt_does_not_write_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("foreign.exr");
+        let img = gradient(8, 8);
+        let flat: Vec<f32> = img.pixels.iter().flatten().copied().collect();
+        let buf = image::Rgb32FImage::from_raw(8, 8, flat).unwrap();
+        image::DynamicImage::ImageRgb32F(buf).save(&path).unwrap();
+        let info = TileInfo { region: Region::full(8, 8), width: 8, height: 8, stamp: "s".into(), samples: None };
+        match PieceRows::open(&path, &info) {
+            Err(OutputError::Tile { message, .. }) => assert!(message.contains("not the scan lines of f32"), "{message}"),
+            other => panic!("{:?}", other.err()),
+        }
     }
 }
