@@ -562,9 +562,7 @@ mod tests {
         for (i, m) in merged.pixels.iter().enumerate() {
             let mut sum = parts[0].pixels[i];
             for p in &parts[1..] {
-                for c in 0..3 {
-                    sum[c] += p.pixels[i][c];
-                }
+                sum.iter_mut().zip(p.pixels[i]).for_each(|(s, v)| *s += v);
             }
             assert_eq!(*m, sum);
         }
