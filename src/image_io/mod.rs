@@ -583,4 +583,44 @@ mod tests {
             other => panic!("{:?}", other.err()),
         }
     }
+
+    /// Blocks out of top-to-bottom order, and a truncated piece, fail with the file's name.
+    #[test]
+    fn exr_pieces_out_of_order_or_cut_short_fail_cleanly() {
+        use exr::prelude::*;
+        let dir = tempfile::tempdir().unwrap();
+        let img = gradient(9, 40);
+        let info = TileInfo { region: Region::full(9, 40), width: 9, height: 40, stamp: "s".into(), samples: None };
+        let reversed = dir.path().join("reversed.exr");
+        let encoding = Encoding { compression: Compression::ZIP16, blocks: Blocks::ScanLines, line_order: LineOrder::Decreasing };
+        let pixels = |p: Vec2<usize>| {
+            let c = img.get(p.x() as u32, p.y() as u32);
+            (c[0], c[1], c[2])
+        };
+        let layer = Layer::new((9, 40), LayerAttributes::named("rgb"), encoding, SpecificChannels::rgb(pixels));
+        exr::image::Image::from_layer(layer).write().to_file(&reversed).unwrap();
+        let read_all = |path: &Path| -> std::result::Result<(), OutputError> {
+            let mut rows = PieceRows::open(path, &info)?;
+            for _ in 0..40 {
+                rows.next_row()?;
+            }
+            Ok(())
+        };
+        match read_all(&reversed) {
+            Err(OutputError::Tile { path, message }) => {
+                assert_eq!(path, reversed);
+                assert!(message.contains("not top to bottom"), "{message}");
+            }
+            other => panic!("{other:?}"),
+        }
+        let cut = dir.path().join("cut.exr");
+        save_all(&[(&img, &cut, Some(&info))]).unwrap();
+        let bytes = std::fs::read(&cut).unwrap();
+        std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+        assert!(matches!(read_all(&cut), Err(OutputError::Tile { path, .. }) if path == cut));
+        let out = dir.path().join("out.exr");
+        assert!(assemble(&out, &[(cut.clone(), info.clone())], &info).is_err());
+        assert!(!out.exists());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2, "no temporary file left");
+    }
 }
