@@ -106,11 +106,21 @@ pub fn polygon(data: &[u8]) {
     assert!(encoded_is_finite(&encode(&prepare(&scene, &RenderOptions::default()).expect("within the limits"))));
 }
 
-/// Image bytes as a PNG, JPEG or EXR file for `gpurt compare`: decoded or refused, no panic.
+/// Image bytes as a PNG, JPEG or EXR file for `gpurt compare`, and as a tile or partial for
+/// `gpurt assemble` and `merge` (header, then rows): decoded or refused, no panic.
 pub fn image(data: &[u8]) {
     for name in ["fuzz.png", "fuzz.exr", "fuzz.jpg"] {
         let path = scratch(name);
         std::fs::write(&path, data).expect("write the input");
         let _ = gpurt::image_io::load(&path);
+        if let Ok(info) = gpurt::image_io::read_tile_info(&path) {
+            if let Ok(mut rows) = gpurt::image_io::PieceRows::open(&path, &info) {
+                for _ in 0..info.region.height() {
+                    if rows.next_row().is_err() {
+                        break;
+                    }
+                }
+            }
+        }
     }
 }

@@ -37,4 +37,6 @@ fn fuzz_regressions_and_seeds_keep_their_contracts() {
     assert!(replay(&root.join("scenes/models"), checks::obj) >= 5);
     assert!(replay(&root.join("scenes/textures"), checks::image) >= 2);
     assert!(replay(&root.join("tests/golden"), checks::image) >= 9);
+    // gpurt's own tiles and partials, so the fuzzer starts inside the tile reader.
+    assert!(replay(&root.join("fuzz/seeds/image"), checks::image) >= 3);
 }
