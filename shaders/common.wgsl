@@ -1,7 +1,9 @@
 // common.wgsl — GPU data layout, shared constants and bindings; every struct has a Rust mirror in src/encode/types.rs.
 
 const MAX_DEPTH: u32 = 10u;
-const STACK_SIZE: u32 = 11u;
+const STACK_SIZE: u32 = 10u;
+const WORKGROUP_SIZE: u32 = 64u;
+const PRIM_IX_BITS: u32 = 27u;
 const MATERIAL_PHONG: u32 = 0u;
 const MATERIAL_MIRROR: u32 = 1u;
 const MATERIAL_GLASS: u32 = 2u;

@@ -18,7 +18,9 @@ struct PendingRay {
 
 // The ray tree is walked depth-first: a hit's first child continues the walk at once, a second
 // child (glass splitting into reflection and refraction) waits on the stack. Pushes happen only
-// at branch points of the current path, so depth <= MAX_DEPTH bounds the stack by STACK_SIZE.
+// at branch points of the current path, each of a child one deeper than the ray it leaves, and
+// pops take the deepest first: the stack holds at most one ray per depth 1..=MAX_DEPTH, so
+// STACK_SIZE = MAX_DEPTH entries suffice.
 // The walk's state lives in separate private variables, not one struct: only the stack is
 // indexed dynamically, so the compiler can keep everything else in registers.
 var<private> radiance: vec3<f32>;
@@ -26,7 +28,56 @@ var<private> radiance: vec3<f32>;
 var<private> has_next: bool;
 var<private> next: PendingRay;
 var<private> n_stack: u32;
+#ifdef HAS_WORKGROUP_STACK
+// On a CPU adapter (lavapipe) a private array indexed at run time becomes a ladder over all its
+// entries at every access, which was a third to half of the kernel's compile time; workgroup
+// memory is addressed instead (BENCHMARKS.md, "Where a cold compile goes"). Each invocation owns
+// STACK_SIZE entries of three vec4s: the ray's origin, direction and weight, the cone in their w,
+// and in the first w the origin's primitive (27 bits), depth (4) and side (1) packed.
+var<workgroup> stack: array<vec4<f32>, WORKGROUP_SIZE * STACK_SIZE * 3u>;
+var<private> stack_base: u32;
+
+fn stack_store(i: u32, r: PendingRay) {
+    let b = stack_base + i * 3u;
+    let prim = min(r.ray.origin_prim_ix, (1u << PRIM_IX_BITS) - 1u);
+    let tag = prim | (r.depth << PRIM_IX_BITS) | select(0u, 0x80000000u, r.ray.inward);
+#ifdef HAS_TEXTURES
+    let cone = r.cone;
+#else
+    let cone = vec2<f32>(0.0);
+#endif
+    stack[b] = vec4<f32>(r.ray.origin, bitcast<f32>(tag));
+    stack[b + 1u] = vec4<f32>(r.ray.dir, cone.x);
+    stack[b + 2u] = vec4<f32>(r.weight, cone.y);
+}
+
+fn stack_load(i: u32) -> PendingRay {
+    let b = stack_base + i * 3u;
+    let v0 = stack[b];
+    let v1 = stack[b + 1u];
+    let v2 = stack[b + 2u];
+    let tag = bitcast<u32>(v0.w);
+    let prim = tag & ((1u << PRIM_IX_BITS) - 1u);
+    var r: PendingRay;
+    r.ray = Ray(v0.xyz, v1.xyz, select(prim, NO_PRIM, prim == (1u << PRIM_IX_BITS) - 1u), tag >= 0x80000000u);
+    r.weight = v2.xyz;
+    r.depth = (tag >> PRIM_IX_BITS) & 15u;
+#ifdef HAS_TEXTURES
+    r.cone = vec2<f32>(v1.w, v2.w);
+#endif
+    return r;
+}
+#else
 var<private> stack: array<PendingRay, STACK_SIZE>;
+
+fn stack_store(i: u32, r: PendingRay) {
+    stack[i] = r;
+}
+
+fn stack_load(i: u32) -> PendingRay {
+    return stack[i];
+}
+#endif
 
 fn emit(child: PendingRay) {
     // Weights are products of factors in [0, 1]: anything else is energy created (or NaN).
@@ -62,7 +113,7 @@ fn emit(child: PendingRay) {
         n_stack_overflow += 1u;
         return;
     }
-    stack[n_stack] = child;
+    stack_store(n_stack, child);
     n_stack += 1u;
 }
 #endif
@@ -187,7 +238,7 @@ fn trace_path(primary: Ray, spread: f32) -> vec3<f32> {
         }
         if n_stack > 0u {
             n_stack -= 1u;
-            cur = stack[n_stack];
+            cur = stack_load(n_stack);
             continue;
         }
 #endif
@@ -258,6 +309,9 @@ fn main(
     // No workgroup barrier anywhere: lavapipe runs barrier-free workgroups without coroutines
     // (measured ~6% faster than a workgroup-level reduction of the ray count).
     if in_band {
+#ifdef HAS_WORKGROUP_STACK
+        stack_base = lix * STACK_SIZE * 3u;
+#endif
         let s = params.sample_ix;
 #ifdef HAS_AOV
         aov_hit = -1.0;

@@ -217,10 +217,15 @@ impl Gpu {
     /// Validates the variant `enc` needs (before any device is opened: shader errors are input
     /// errors) and compiles it.
     fn compile(&self, enc: &Encoded) -> Result<(VariantKey, Arc<Kernel>), Error> {
-        let expanded = expand(&self.shaders, KERNEL, &enc.features.defines())?;
-        let (_, bindings) = validate_with_bindings(&expanded)?;
+        let mut expanded = expand(&self.shaders, KERNEL, &enc.features.defines())?;
+        let (_, mut bindings) = validate_with_bindings(&expanded)?;
         let ctx = self.context()?;
         crate::gpu::check_size(ctx, enc.width, enc.height)?;
+        if enc.features.bounces && crate::gpu::workgroup_stack(ctx) {
+            let features = crate::prepare::Features { workgroup_stack: true, ..enc.features };
+            expanded = expand(&self.shaders, KERNEL, &features.defines())?;
+            bindings = validate_with_bindings(&expanded)?.1;
+        }
         Ok((Self::key(enc), Arc::new(Kernel::new(ctx, &expanded, &bindings, enc)?)))
     }
 

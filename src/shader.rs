@@ -299,13 +299,27 @@ mod tests {
 
     #[test]
     fn every_feature_combination_validates() {
-        for mask in 0u32..(1 << FEATURES.len()) {
-            let set = crate::prepare::Features::from_mask(mask).defines();
-            let expanded = expand(&ShaderSource::Embedded, KERNEL, &set).expect("expand");
-            if let Err(e) = validate(&expanded) {
-                panic!("variant {set:?} fails validation:\n{e}");
+        // The workgroup stack only exists with bounces; the masks are split over the cores.
+        let masks: Vec<u32> = (0u32..(1 << FEATURES.len()))
+            .filter(|&m| {
+                let f = crate::prepare::Features::from_mask(m);
+                f.bounces || !f.workgroup_stack
+            })
+            .collect();
+        let n_threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        std::thread::scope(|scope| {
+            for chunk in masks.chunks(masks.len().div_ceil(n_threads)) {
+                scope.spawn(move || {
+                    for &mask in chunk {
+                        let set = crate::prepare::Features::from_mask(mask).defines();
+                        let expanded = expand(&ShaderSource::Embedded, KERNEL, &set).expect("expand");
+                        if let Err(e) = validate(&expanded) {
+                            panic!("variant {set:?} fails validation:\n{e}");
+                        }
+                    }
+                });
             }
-        }
+        });
     }
 
     #[test]

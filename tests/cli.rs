@@ -305,3 +305,47 @@ fn bench_times_in_process_and_names_the_xtask_for_moved_modes() {
         assert!(table.contains(row), "no `{row}` row:\n{table}");
     }
 }
+
+/// The ray stack in workgroup memory (lavapipe's default) and in a private array give the same
+/// bytes on the deepest trees (cut-off 0, depth 10: every branch of glass is traced), and neither
+/// overflows its MAX_DEPTH entries.
+#[test]
+fn both_ray_stacks_give_the_same_bytes_without_overflow() {
+    if !gpu_expected() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let scenes = ["glass.toml", "showcase.toml", "hard/glass_grid.toml", "hard/nested_glass.toml", "hard/hall_of_mirrors.toml"];
+    for scene in scenes {
+        let path = repo().join("scenes").join(scene);
+        let mut outputs = Vec::new();
+        for stack in ["private", "workgroup"] {
+            let out = dir.path().join(format!("{stack}.exr"));
+            let o = Command::new(env!("CARGO_BIN_EXE_gpurt"))
+                .args([
+                    "render",
+                    "-q",
+                    "--width",
+                    "96",
+                    "--height",
+                    "72",
+                    "--cutoff",
+                    "0",
+                    "--max-depth",
+                    "10",
+                    "--stats-json",
+                    "-o",
+                ])
+                .arg(&out)
+                .arg(&path)
+                .env("GPURT_RAY_STACK", stack)
+                .output()
+                .unwrap();
+            assert!(o.status.success(), "{scene} {stack}: {}", stderr(&o));
+            let stats = String::from_utf8_lossy(&o.stdout).to_string();
+            assert!(stats.contains("\"stack_overflow\":0,"), "{scene} {stack}: {stats}");
+            outputs.push(std::fs::read(&out).unwrap());
+        }
+        assert!(outputs[0] == outputs[1], "{scene}: the two ray stacks differ");
+    }
+}

@@ -27,6 +27,19 @@ struct Tree {
     stack: Vec<PendingRay>,
 }
 
+impl Tree {
+    /// Twin of `stack_store` (trace.wgsl): the WGSL stores entry `n_stack` in a private array or
+    /// in the invocation's share of workgroup memory, packed losslessly; here it is pushed.
+    fn stack_store(&mut self, child: PendingRay) {
+        self.stack.push(child);
+    }
+
+    /// Twin of `stack_load` (trace.wgsl): the deepest pending ray.
+    fn stack_load(&mut self) -> Option<PendingRay> {
+        self.stack.pop()
+    }
+}
+
 /// Twin of `hash_u32` (trace.wgsl).
 fn hash_u32(x: u32) -> u32 {
     let h = x.wrapping_mul(747796405).wrapping_add(2891336453);
@@ -75,7 +88,7 @@ impl Reference<'_> {
             counters.n_stack_overflow += 1;
             return;
         }
-        tree.stack.push(child);
+        tree.stack_store(child);
     }
 
     /// Twin of `shade_hit` (trace.wgsl).
@@ -157,7 +170,7 @@ impl Reference<'_> {
                 cur = n;
                 continue;
             }
-            match tree.stack.pop() {
+            match tree.stack_load() {
                 Some(p) => cur = p,
                 None => break,
             }

@@ -3,7 +3,15 @@
 use bytemuck::{Pod, Zeroable};
 
 pub const MAX_DEPTH: u32 = crate::scene::MAX_DEPTH;
-pub const STACK_SIZE: u32 = MAX_DEPTH + 1;
+/// Pending rays the walk of one ray tree can hold: at most one per depth 1..=MAX_DEPTH (see
+/// shaders/trace.wgsl).
+pub const STACK_SIZE: u32 = MAX_DEPTH;
+/// Invocations per workgroup (`@workgroup_size(8, 8)`).
+pub const WORKGROUP_SIZE: u32 = 64;
+/// Workgroup memory of the ray stack kept there (`HAS_WORKGROUP_STACK`): three vec4s per entry.
+pub const WORKGROUP_STACK_BYTES: u32 = WORKGROUP_SIZE * STACK_SIZE * 48;
+/// Primitive indices fit 27 bits: BVH leaves and the workgroup ray stack pack them.
+pub const PRIM_IX_BITS: u32 = 27;
 pub const MATERIAL_PHONG: u32 = 0;
 pub const MATERIAL_MIRROR: u32 = 1;
 pub const MATERIAL_GLASS: u32 = 2;
@@ -265,6 +273,8 @@ mod tests {
         };
         assert_eq!(value("MAX_DEPTH"), MAX_DEPTH);
         assert_eq!(value("STACK_SIZE"), STACK_SIZE);
+        assert_eq!(value("WORKGROUP_SIZE"), WORKGROUP_SIZE);
+        assert_eq!(value("PRIM_IX_BITS"), PRIM_IX_BITS);
         assert_eq!(value("MATERIAL_PHONG"), MATERIAL_PHONG);
         assert_eq!(value("MATERIAL_MIRROR"), MATERIAL_MIRROR);
         assert_eq!(value("MATERIAL_GLASS"), MATERIAL_GLASS);

@@ -2,7 +2,7 @@
 
 mod render;
 
-pub use render::{check_size, Kernel};
+pub use render::{check_size, workgroup_stack, Kernel};
 
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Duration;
@@ -131,6 +131,7 @@ impl GpuContext {
             max_storage_buffer_binding_size: adapter_limits.max_storage_buffer_binding_size,
             max_buffer_size: adapter_limits.max_buffer_size,
             max_storage_buffers_per_shader_stage: adapter_limits.max_storage_buffers_per_shader_stage,
+            max_compute_workgroup_storage_size: adapter_limits.max_compute_workgroup_storage_size,
             ..wgpu::Limits::default()
         };
         let desc = wgpu::DeviceDescriptor {

@@ -58,6 +58,20 @@ fn passes_per_submission(band_pixels: u64, samples: u32) -> u32 {
     (BAND_BUDGET / band_pixels.max(1)).clamp(1, samples.max(1) as u64) as u32
 }
 
+/// Whether the ray stack goes to workgroup memory (`HAS_WORKGROUP_STACK`) on this device: on CPU
+/// adapters, where a private array indexed at run time compiles to ladders (measured on lavapipe,
+/// BENCHMARKS.md); elsewhere not until measured, since 30 KiB per workgroup limits a GPU's
+/// occupancy. GPURT_RAY_STACK=private or =workgroup overrides the choice (where the device has
+/// the room), for comparing the two.
+pub fn workgroup_stack(ctx: &GpuContext) -> bool {
+    let fits = ctx.limits().max_compute_workgroup_storage_size >= crate::encode::WORKGROUP_STACK_BYTES;
+    match std::env::var("GPURT_RAY_STACK").as_deref() {
+        Ok("private") => false,
+        Ok("workgroup") => fits,
+        _ => fits && ctx.info.device_type == wgpu::DeviceType::Cpu,
+    }
+}
+
 /// Checks that the adapter can render an image of this size (exit code 2 territory).
 pub fn check_size(ctx: &GpuContext, width: u32, height: u32) -> Result<(), GpuError> {
     let max_groups = ctx.limits().max_compute_workgroups_per_dimension;
@@ -182,7 +196,9 @@ impl Kernel {
                 entry_point: Some("main"),
                 compilation_options: wgpu::PipelineCompilationOptions {
                     constants: &overrides,
-                    zero_initialize_workgroup_memory: true,
+                    // Nothing reads workgroup memory it has not written (the ray stack pops only
+                    // what the same invocation pushed), so zeroing 30 KiB per workgroup is waste.
+                    zero_initialize_workgroup_memory: false,
                 },
                 cache: None,
             });

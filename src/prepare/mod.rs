@@ -256,6 +256,13 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
             ),
         });
     }
+    let max_prims = (1usize << crate::encode::PRIM_IX_BITS) - 1;
+    if n_prims > max_prims {
+        return Err(LimitError {
+            what: format!("{n_prims} primitives"),
+            limit: format!("at most {max_prims}: the kernel packs a primitive index in {} bits", crate::encode::PRIM_IX_BITS),
+        });
+    }
     let eye = scene.camera.position;
     let spheres: Vec<Sphere> = scene
         .spheres
@@ -327,6 +334,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         aov: opts.aov,
         polygon_tris: polygons.iter().any(|p| !p.frame.rect),
         pixel_list,
+        workgroup_stack: false,
     };
     let sample_range = opts.sample_range.unwrap_or((0, settings.samples));
     Ok(Prepared {
