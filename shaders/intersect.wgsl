@@ -203,12 +203,22 @@ fn slab(lo: vec3<f32>, hi: vec3<f32>, origin: vec3<f32>, inv: vec3<f32>, flat: v
 // ("while-while", Aila & Laine 2009): a ray descends inner nodes until it stands on a leaf, and
 // the leaves are tested after, so lanes of one SIMD batch run the leaf code together instead of
 // alternating inner and leaf work every iteration. The stack holds child links.
+#ifdef HAS_WORKGROUP_BVH_STACK
+// Workgroup memory on CPU adapters, like the ray stack (see trace.wgsl): each invocation owns
+// BVH_STACK_SIZE links from `bvh_stack_base`, 16 KiB per workgroup.
+var<workgroup> bvh_stack: array<u32, WORKGROUP_SIZE * BVH_STACK_SIZE>;
+var<private> bvh_stack_base: u32;
+#endif
+
 fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
     var best = Hit(t_max, NO_PRIM, vec2<f32>(0.0));
     let inv = safe_inv(ray.dir);
     let flat = ray.dir == vec3<f32>(0.0);
     let sh = ray_shear(ray.dir);
-    var stack: array<u32, BVH_STACK_SIZE>;
+#ifndef HAS_WORKGROUP_BVH_STACK
+    var bvh_stack: array<u32, BVH_STACK_SIZE>;
+    let bvh_stack_base = 0u;
+#endif
     var n_stack = 0u;
     var link = 0u;
     loop {
@@ -238,7 +248,7 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
                 link = select(link_r, link_l, left_first);
                 if t_l < INF && t_r < INF {
                     if n_stack < BVH_STACK_SIZE {
-                        stack[n_stack] = select(link_l, link_r, left_first);
+                        bvh_stack[bvh_stack_base + n_stack] = select(link_l, link_r, left_first);
                         n_stack += 1u;
                     } else {
                         n_bvh_overflow += 1u;
@@ -249,7 +259,7 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
                     return best;
                 }
                 n_stack -= 1u;
-                link = stack[n_stack];
+                link = bvh_stack[bvh_stack_base + n_stack];
             }
         }
         let first = link & BVH_LEAF_FIRST_MASK;
@@ -264,7 +274,7 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
             break;
         }
         n_stack -= 1u;
-        link = stack[n_stack];
+        link = bvh_stack[bvh_stack_base + n_stack];
     }
     return best;
 }

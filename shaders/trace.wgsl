@@ -309,8 +309,15 @@ fn main(
     // No workgroup barrier anywhere: lavapipe runs barrier-free workgroups without coroutines
     // (measured ~6% faster than a workgroup-level reduction of the ray count).
     if in_band {
+#ifdef HAS_BOUNCES
 #ifdef HAS_WORKGROUP_STACK
         stack_base = lix * STACK_SIZE * 3u;
+#endif
+#endif
+#ifdef HAS_BVH
+#ifdef HAS_WORKGROUP_BVH_STACK
+        bvh_stack_base = lix * BVH_STACK_SIZE;
+#endif
 #endif
         let s = params.sample_ix;
 #ifdef HAS_AOV

@@ -221,8 +221,8 @@ impl Gpu {
         let (_, mut bindings) = validate_with_bindings(&expanded)?;
         let ctx = self.context()?;
         crate::gpu::check_size(ctx, enc.width, enc.height)?;
-        if enc.features.bounces && crate::gpu::workgroup_stack(ctx) {
-            let features = crate::prepare::Features { workgroup_stack: true, ..enc.features };
+        let features = crate::gpu::workgroup_stacks(ctx, enc.features);
+        if features != enc.features {
             expanded = expand(&self.shaders, KERNEL, &features.defines())?;
             bindings = validate_with_bindings(&expanded)?.1;
         }

@@ -306,16 +306,23 @@ fn bench_times_in_process_and_names_the_xtask_for_moved_modes() {
     }
 }
 
-/// The ray stack in workgroup memory (lavapipe's default) and in a private array give the same
-/// bytes on the deepest trees (cut-off 0, depth 10: every branch of glass is traced), and neither
-/// overflows its MAX_DEPTH entries.
+/// The ray and BVH stacks in workgroup memory (lavapipe's default) and in private arrays give the
+/// same bytes on the deepest trees (cut-off 0, depth 10: every branch of glass is traced; the mesh
+/// scene through its BVH), and no stack overflows (the ray stack holds MAX_DEPTH entries).
 #[test]
 fn both_ray_stacks_give_the_same_bytes_without_overflow() {
     if !gpu_expected() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let scenes = ["glass.toml", "showcase.toml", "hard/glass_grid.toml", "hard/nested_glass.toml", "hard/hall_of_mirrors.toml"];
+    let scenes = [
+        "glass.toml",
+        "showcase.toml",
+        "meshes.toml",
+        "hard/glass_grid.toml",
+        "hard/nested_glass.toml",
+        "hard/hall_of_mirrors.toml",
+    ];
     for scene in scenes {
         let path = repo().join("scenes").join(scene);
         let mut outputs = Vec::new();
@@ -343,7 +350,7 @@ fn both_ray_stacks_give_the_same_bytes_without_overflow() {
                 .unwrap();
             assert!(o.status.success(), "{scene} {stack}: {}", stderr(&o));
             let stats = String::from_utf8_lossy(&o.stdout).to_string();
-            assert!(stats.contains("\"stack_overflow\":0,"), "{scene} {stack}: {stats}");
+            assert!(stats.contains("\"stack_overflow\":0,") && stats.contains("\"bvh_overflow\":0,"), "{scene} {stack}: {stats}");
             outputs.push(std::fs::read(&out).unwrap());
         }
         assert!(outputs[0] == outputs[1], "{scene}: the two ray stacks differ");

@@ -10,6 +10,8 @@ pub const STACK_SIZE: u32 = MAX_DEPTH;
 pub const WORKGROUP_SIZE: u32 = 64;
 /// Workgroup memory of the ray stack kept there (`HAS_WORKGROUP_STACK`): three vec4s per entry.
 pub const WORKGROUP_STACK_BYTES: u32 = WORKGROUP_SIZE * STACK_SIZE * 48;
+/// Workgroup memory of the BVH stack kept there (`HAS_WORKGROUP_BVH_STACK`): one link per entry.
+pub const WORKGROUP_BVH_STACK_BYTES: u32 = WORKGROUP_SIZE * BVH_STACK_SIZE * 4;
 /// Primitive indices fit 27 bits: BVH leaves and the workgroup ray stack pack them.
 pub const PRIM_IX_BITS: u32 = 27;
 pub const MATERIAL_PHONG: u32 = 0;

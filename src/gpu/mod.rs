@@ -2,7 +2,7 @@
 
 mod render;
 
-pub use render::{check_size, workgroup_stack, Kernel};
+pub use render::{check_size, workgroup_stacks, Kernel};
 
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Duration;

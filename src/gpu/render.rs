@@ -6,6 +6,7 @@ use crate::encode::types::BVH_LEAF_FIRST_MASK;
 use crate::encode::{Encoded, Params, Status};
 use crate::image_io::Image;
 use crate::output::{RenderOutput, RenderStats};
+use crate::prepare::Features;
 use crate::shader::Expanded;
 use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::Arc;
@@ -58,18 +59,27 @@ fn passes_per_submission(band_pixels: u64, samples: u32) -> u32 {
     (BAND_BUDGET / band_pixels.max(1)).clamp(1, samples.max(1) as u64) as u32
 }
 
-/// Whether the ray stack goes to workgroup memory (`HAS_WORKGROUP_STACK`) on this device: on CPU
-/// adapters, where a private array indexed at run time compiles to ladders (measured on lavapipe,
-/// BENCHMARKS.md); elsewhere not until measured, since 30 KiB per workgroup limits a GPU's
-/// occupancy. GPURT_RAY_STACK=private or =workgroup overrides the choice (where the device has
-/// the room), for comparing the two.
-pub fn workgroup_stack(ctx: &GpuContext) -> bool {
-    let fits = ctx.limits().max_compute_workgroup_storage_size >= crate::encode::WORKGROUP_STACK_BYTES;
-    match std::env::var("GPURT_RAY_STACK").as_deref() {
+/// `features` with the stacks that go to workgroup memory on this device (`HAS_WORKGROUP_STACK`,
+/// `HAS_WORKGROUP_BVH_STACK`): on CPU adapters, where a private array indexed at run time
+/// compiles to ladders (measured on lavapipe, BENCHMARKS.md); elsewhere not until measured, since
+/// workgroup memory limits a GPU's occupancy. The BVH stack goes first (on the mesh scene it is
+/// the larger part of the compile), the ray stack where room is left (lavapipe's 32 KiB hold
+/// one of the two). GPURT_RAY_STACK=private or =workgroup overrides the choice (as far as the
+/// device has room), for comparing.
+pub fn workgroup_stacks(ctx: &GpuContext, features: Features) -> Features {
+    let wanted = match std::env::var("GPURT_RAY_STACK").as_deref() {
         Ok("private") => false,
-        Ok("workgroup") => fits,
-        _ => fits && ctx.info.device_type == wgpu::DeviceType::Cpu,
+        Ok("workgroup") => true,
+        _ => ctx.info.device_type == wgpu::DeviceType::Cpu,
+    };
+    let mut room = if wanted { ctx.limits().max_compute_workgroup_storage_size } else { 0 };
+    let mut out = features;
+    if features.bvh && room >= crate::encode::WORKGROUP_BVH_STACK_BYTES {
+        out.workgroup_bvh_stack = true;
+        room -= crate::encode::WORKGROUP_BVH_STACK_BYTES;
     }
+    out.workgroup_stack = features.bounces && room >= crate::encode::WORKGROUP_STACK_BYTES;
+    out
 }
 
 /// Checks that the adapter can render an image of this size (exit code 2 territory).

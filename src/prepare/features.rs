@@ -48,6 +48,8 @@ features! {
     /// The ray stack lives in workgroup memory: chosen by the GPU module for the device (CPU
     /// adapters, where it compiles faster), never by the scene.
     workgroup_stack => "HAS_WORKGROUP_STACK",
+    /// The BVH traversal stack lives in workgroup memory (chosen like `workgroup_stack`).
+    workgroup_bvh_stack => "HAS_WORKGROUP_BVH_STACK",
 }
 
 impl Features {

@@ -335,6 +335,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         polygon_tris: polygons.iter().any(|p| !p.frame.rect),
         pixel_list,
         workgroup_stack: false,
+        workgroup_bvh_stack: false,
     };
     let sample_range = opts.sample_range.unwrap_or((0, settings.samples));
     Ok(Prepared {
