@@ -206,8 +206,8 @@ impl Kernel {
                 entry_point: Some("main"),
                 compilation_options: wgpu::PipelineCompilationOptions {
                     constants: &overrides,
-                    // Nothing reads workgroup memory it has not written (the ray stack pops only
-                    // what the same invocation pushed), so zeroing 30 KiB per workgroup is waste.
+                    // Nothing reads workgroup memory it has not written (the stacks pop only what
+                    // the same invocation pushed), so zeroing up to 30 KiB per workgroup is waste.
                     zero_initialize_workgroup_memory: false,
                 },
                 cache: None,
