@@ -32,13 +32,14 @@ const PI: f32 = 3.14159265358979;
 // 2^-18, sixteen times the few f32 roundings (2^-22 relative each) that place a hit point.
 const OFFSET_ERR: f32 = 3.814697265625e-6;
 
-// Specialisation, decided by measurement (BENCHMARKS.md, "Pipeline constants or uniforms"):
-// without a BVH the primitive loops run over constant counts (unrolled and folded: 10-46% of the
-// trace), so the counts are pipeline constants; through a BVH they only split primitive indices,
-// so they are read from `params` and one more primitive does not recompile the kernel. The
-// light count stays a constant; the render settings are always read from `params` (free), so
-// changing samples, depth or cut-off never recompiles.
-#ifdef HAS_BVH
+// Specialisation, decided by measurement (BENCHMARKS.md, "Pipeline constants or uniforms" and
+// "Constant or uniform counts, by the render's size"): without a BVH the primitive loops can run
+// over constant counts (unrolled and folded: 10-46% of the trace, but a longer compile), which the
+// host chooses for renders large enough to repay it; otherwise, and always through a BVH (where
+// the counts only split primitive indices), they are read from `params`, and one more primitive
+// does not recompile the kernel. The light count stays a constant; the render settings are
+// always read from `params` (free), so changing samples, depth or cut-off never recompiles.
+#ifdef HAS_UNIFORM_COUNTS
 var<private> n_spheres: u32;
 var<private> n_polygons: u32;
 var<private> n_triangles: u32;

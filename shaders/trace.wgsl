@@ -281,7 +281,7 @@ fn main(
     @builtin(workgroup_id) wid: vec3<u32>,
     @builtin(local_invocation_index) lix: u32,
 ) {
-#ifdef HAS_BVH
+#ifdef HAS_UNIFORM_COUNTS
     n_spheres = params.n_spheres;
     n_polygons = params.n_polygons;
     n_triangles = params.n_triangles;

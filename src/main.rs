@@ -179,6 +179,13 @@ struct WatchArgs {
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
+enum CountsArg {
+    Auto,
+    Constant,
+    Uniform,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
 enum BvhArg {
     Auto,
     Always,
@@ -218,6 +225,12 @@ pub struct RenderArgs {
     /// or `never` (test every primitive: a debug option).
     #[arg(long, value_enum, default_value_t = BvhArg::Auto)]
     bvh: BvhArg,
+    /// Primitive counts in a kernel without a BVH: `constant` (pipeline constants: loops unrolled,
+    /// a faster trace, a longer compile for every scene edit), `uniform` (read at run time: one
+    /// kernel for all scenes with the same features), or `auto` (constant from 3·2^20
+    /// pixel-samples). The same pixels either way.
+    #[arg(long, value_enum, default_value_t = CountsArg::Auto)]
+    counts: CountsArg,
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
@@ -525,6 +538,11 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
             BvhArg::Auto => gpurt::BvhChoice::Auto,
             BvhArg::Always => gpurt::BvhChoice::Always,
             BvhArg::Never => gpurt::BvhChoice::Never,
+        },
+        counts: match args.counts {
+            CountsArg::Auto => gpurt::CountsChoice::Auto,
+            CountsArg::Constant => gpurt::CountsChoice::Constant,
+            CountsArg::Uniform => gpurt::CountsChoice::Uniform,
         },
         aov: !args.aov.is_empty(),
         region: region(&args, &scene)?,

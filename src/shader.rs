@@ -299,11 +299,12 @@ mod tests {
 
     #[test]
     fn every_feature_combination_validates() {
-        // The workgroup stacks exist only with bounces and a BVH; the masks are split over the cores.
+        // Every combination the host can produce: the workgroup stacks exist only with bounces and
+        // a BVH, constant counts only without a BVH. The masks are split over the cores.
         let masks: Vec<u32> = (0u32..(1 << FEATURES.len()))
             .filter(|&m| {
                 let f = crate::prepare::Features::from_mask(m);
-                (f.bounces || !f.workgroup_stack) && (f.bvh || !f.workgroup_bvh_stack)
+                (f.bounces || !f.workgroup_stack) && (f.bvh || !f.workgroup_bvh_stack) && (f.uniform_counts || !f.bvh)
             })
             .collect();
         let n_threads = std::thread::available_parallelism().map_or(1, |n| n.get());

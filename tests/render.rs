@@ -309,3 +309,17 @@ fn highlights_on_mirrors_and_glass_add_only_the_phong_peak() {
     let most = gain.iter().copied().fold(0.0, f32::max);
     assert!(most as f64 <= peak * 1.0001, "a highlight adds {most}, more than ks × radiance = {peak}");
 }
+
+/// Constant and uniform primitive counts (`--counts`) give the same pixels, bit for bit, on every
+/// committed scene: the choice by the render's size changes the speed, never the picture.
+#[test]
+fn constant_and_uniform_counts_give_the_same_pixels() {
+    let Some(ctx) = gpu() else { return };
+    for name in scene_names("scenes") {
+        let scene = scene_file(&format!("{name}.toml"));
+        let run = |counts| common::render_with(ctx, &scene, &gpurt::RenderOptions { counts, ..Default::default() });
+        let (constant, uniform) = (run(gpurt::CountsChoice::Constant), run(gpurt::CountsChoice::Uniform));
+        let bits = |o: &gpurt::RenderOutput| o.image.pixels.iter().flatten().map(|c| c.to_bits()).collect::<Vec<u32>>();
+        assert!(bits(&constant) == bits(&uniform), "{name}: the two kernels differ");
+    }
+}

@@ -37,7 +37,7 @@ impl Encoded {
     /// counts where no BVH is traced (see the measurement there).
     pub fn overrides(&self) -> Vec<(&'static str, f64)> {
         let mut constants = vec![("n_lights", self.lights.len() as f64)];
-        if !self.features.bvh {
+        if !self.features.uniform_counts {
             constants.extend([
                 ("n_spheres", self.spheres.len() as f64),
                 ("n_polygons", self.polygons.len() as f64),

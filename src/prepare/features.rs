@@ -45,6 +45,9 @@ features! {
     directional => "HAS_DIRECTIONAL",
     /// The kernel traces a list of pixels (adaptive sampling) instead of rows.
     pixel_list => "HAS_PIXEL_LIST",
+    /// The primitive counts are read from `params` instead of being pipeline constants: always
+    /// with a BVH, and for renders too small for specialising to pay (`prepare::SPECIALISE_MIN`).
+    uniform_counts => "HAS_UNIFORM_COUNTS",
     /// The ray stack lives in workgroup memory: chosen by the GPU module for the device (CPU
     /// adapters, where it compiles faster), never by the scene.
     workgroup_stack => "HAS_WORKGROUP_STACK",

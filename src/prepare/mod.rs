@@ -59,12 +59,23 @@ pub enum BvhChoice {
     Never,
 }
 
+/// Whether a kernel without a BVH gets the primitive counts as pipeline constants: `Auto` for
+/// renders of at least `SPECIALISE_MIN` pixel-samples (with a BVH they are always uniforms).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CountsChoice {
+    #[default]
+    Auto,
+    Constant,
+    Uniform,
+}
+
 /// Everything a caller may choose about one render besides the scene: one value for the command
 /// line, watch, the benchmarks and the tests, on the GPU and the CPU path alike.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RenderOptions {
     pub overrides: Overrides,
     pub bvh: BvhChoice,
+    pub counts: CountsChoice,
     /// Fill the diagnostic buffers (`output::AOVS`).
     pub aov: bool,
     /// Render only this part of the image (`--region`, `--tile`); its pixels equal the same
@@ -78,6 +89,26 @@ pub struct RenderOptions {
 /// The most primitives `BvhChoice::Never` (brute force, a debug option) is allowed: every ray
 /// tests every primitive, and lavapipe stops an invocation after 65535 loop iterations.
 pub const BRUTE_FORCE_MAX_PRIMS: usize = 4096;
+
+/// Pixel-samples (full image × samples per pixel) from which a kernel without a BVH gets its
+/// primitive counts as pipeline constants. Constants unroll the primitive loops: the showcase
+/// traces ~30% faster but compiles ~0.7 s longer cold, and every scene edit compiles anew; below
+/// this much work the uniform-count kernel finishes first, and one kernel serves every scene with
+/// the same features (BENCHMARKS.md, "Constant or uniform counts, by the render's size").
+/// Decided from the full image's settings, so the tiles and partials of one render use one
+/// kernel; both kernels give the same bytes (tested).
+pub const SPECIALISE_MIN: u64 = 3 << 20;
+
+/// Whether the primitive counts are read from `params` (`Features::uniform_counts`).
+fn uniform_counts(settings: &RenderSettings, counts: CountsChoice, bvh: bool) -> bool {
+    let work = settings.width as u64 * settings.height as u64 * settings.samples.max(1) as u64;
+    match counts {
+        _ if bvh => true,
+        CountsChoice::Constant => false,
+        CountsChoice::Uniform => true,
+        CountsChoice::Auto => work < SPECIALISE_MIN,
+    }
+}
 
 /// The number of primitives above which `BvhChoice::Auto` builds a BVH.
 pub const BVH_THRESHOLD: usize = 32;
@@ -334,6 +365,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         aov: opts.aov,
         polygon_tris: polygons.iter().any(|p| !p.frame.rect),
         pixel_list,
+        uniform_counts: uniform_counts(&settings, opts.counts, use_bvh),
         workgroup_stack: false,
         workgroup_bvh_stack: false,
     };
