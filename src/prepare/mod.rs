@@ -469,6 +469,35 @@ mod tests {
     use super::*;
 
     #[test]
+    fn counts_are_constant_only_for_renders_large_enough_and_never_with_a_bvh() {
+        let scene = crate::scene::showcase().expect("the showcase parses");
+        let at = |samples: u32, counts: CountsChoice, bvh: BvhChoice| {
+            let opts = RenderOptions {
+                overrides: Overrides { samples: Some(samples), ..Default::default() },
+                counts,
+                bvh,
+                ..Default::default()
+            };
+            prepare(&scene, &opts).expect("within the limits").features.uniform_counts
+        };
+        let (w, h) = (scene.render.width as u64, scene.render.height as u64);
+        let break_even = SPECIALISE_MIN.div_ceil(w * h) as u32;
+        assert!(at(break_even - 1, CountsChoice::Auto, BvhChoice::Auto));
+        assert!(!at(break_even, CountsChoice::Auto, BvhChoice::Auto));
+        assert!(!at(1, CountsChoice::Constant, BvhChoice::Auto));
+        assert!(at(64, CountsChoice::Uniform, BvhChoice::Auto));
+        assert!(at(64, CountsChoice::Constant, BvhChoice::Always), "through a BVH the counts are uniforms");
+        // A region or a sample range renders part of the same image: the same kernel.
+        let part = RenderOptions {
+            overrides: Overrides { samples: Some(break_even), ..Default::default() },
+            region: Some(crate::tiles::Region { x0: 0, y0: 0, x1: 8, y1: 8 }),
+            sample_range: Some((0, 1)),
+            ..Default::default()
+        };
+        assert!(!prepare(&scene, &part).expect("within the limits").features.uniform_counts);
+    }
+
+    #[test]
     fn strata_tile_the_pixel_with_exactly_one_cell_per_sample() {
         assert_eq!(strata(1), (1, 1));
         assert_eq!(strata(2), (2, 1));
