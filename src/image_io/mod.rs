@@ -46,8 +46,6 @@ pub enum OutputError {
     MissingDir { path: PathBuf, dir: PathBuf },
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
-    #[error("{path}: cannot encode image: {source}")]
-    Encode { path: PathBuf, source: image::ImageError },
     #[error("{path}: cannot read image: {source}")]
     Read { path: PathBuf, source: image::ImageError },
     #[error("{message}")]
@@ -190,8 +188,8 @@ fn create_temp(dir: &Path, target: &Path) -> std::io::Result<(PathBuf, std::fs::
 }
 
 /// Encodes by format, row by row: a PNG carries `meta` as text chunks (`gpurt:region`
-/// x0,y0,x1,y1; `gpurt:image` width,height; `gpurt:stamp`), an EXR as attributes and its data
-/// window.
+/// x0,y0,x1,y1; `gpurt:image` width,height; `gpurt:stamp`), an EXR as its data and display
+/// windows and the stamp attribute.
 fn encode_rows<W: Write + std::io::Seek>(
     out: W,
     format: Format,
@@ -336,10 +334,7 @@ pub fn write_rows(out: &Path, width: u32, height: u32, meta: Option<&TileInfo>, 
         encode_rows(&mut sink, format, width, height, meta, out, fill)?;
         sink.flush().map_err(io)?;
         drop(sink);
-        if let Ok(old) = std::fs::metadata(&target) {
-            file.set_permissions(old.permissions()).map_err(io)?;
-        }
-        file.sync_all().map_err(io)?;
+        seal(&file, &target).map_err(io)?;
         std::fs::rename(&tmp, &target).map_err(io)
     })();
     if result.is_err() {
@@ -393,6 +388,15 @@ pub fn merge(out: &Path, parts: &[(PathBuf, TileInfo)], meta: &TileInfo) -> Resu
     })
 }
 
+/// Readies a written temporary file for its rename onto `target`: the mode of the file it replaces
+/// (if any), and its bytes on disk.
+fn seal(file: &std::fs::File, target: &Path) -> std::io::Result<()> {
+    if let Ok(old) = std::fs::metadata(target) {
+        file.set_permissions(old.permissions())?;
+    }
+    file.sync_all()
+}
+
 /// Writes encoded files all or none (see `save_all`).
 fn write_all(encoded: &[(Vec<u8>, &Path)]) -> Result<(), OutputError> {
     let mut written: Vec<(PathBuf, PathBuf)> = Vec::new();
@@ -403,10 +407,7 @@ fn write_all(encoded: &[(Vec<u8>, &Path)]) -> Result<(), OutputError> {
             let (tmp, mut file) = create_temp(&output_dir(&target), &target).map_err(io)?;
             written.push((tmp.clone(), target.clone()));
             file.write_all(bytes).map_err(io)?;
-            if let Ok(old) = std::fs::metadata(&target) {
-                file.set_permissions(old.permissions()).map_err(io)?;
-            }
-            file.sync_all().map_err(io)?;
+            seal(&file, &target).map_err(io)?;
         }
         for (tmp, target) in &written {
             std::fs::rename(tmp, target).map_err(|source| OutputError::Io { path: target.clone(), source })?;
