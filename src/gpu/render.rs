@@ -2,7 +2,6 @@
 
 use super::{gpu_timeout, GpuContext, GpuError};
 use crate::encode::bindings::{Access, Binding};
-use crate::encode::types::BVH_LEAF_FIRST_MASK;
 use crate::encode::{Encoded, Params, Status};
 use crate::image_io::Image;
 use crate::output::{RenderOutput, RenderStats};
@@ -308,13 +307,6 @@ impl Kernel {
         let device = &ctx.device;
         let limits = ctx.limits();
         let max_binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
-        if enc.features.bvh && enc.bvh_prims.len() as u64 > BVH_LEAF_FIRST_MASK as u64 + 1 {
-            return Err(GpuError::TooLarge {
-                field: "BVH primitives",
-                value: enc.bvh_prims.len() as u64,
-                limit: format!("at most {} (the range of a BVH leaf link)", BVH_LEAF_FIRST_MASK as u64 + 1),
-            });
-        }
         // Every buffer the kernel binds, from the same list the bind group is built from.
         for (_, field, bytes) in self.scene_data(enc) {
             if bytes.len() as u64 > max_binding {
