@@ -84,7 +84,12 @@ struct Params {
     // partial render traces part of them).
     sample_begin: u32,
     sample_end: u32,
-    _pad0: u32,
+    // Invocations per listed pixel (HAS_PIXEL_LIST): 1 traces sample_ix of each entry, n > 1
+    // traces samples sample_ix..sample_ix + n of each entry on n neighbouring invocations, one
+    // sample value each, which the host sums (adaptive refinement: the subsamples of one pixel
+    // take the same paths, so a SIMD group stays coherent where a run of scattered edge pixels
+    // would not).
+    n_lanes: u32,
     _pad1: u32,
 }
 

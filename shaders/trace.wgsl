@@ -292,15 +292,18 @@ fn main(
     n_strata_x = params.n_strata_x;
     n_strata_y = params.n_strata_y;
 #ifdef HAS_PIXEL_LIST
-    // A list of pixels (adaptive sampling): one workgroup per 64 entries, in list order; the band
-    // is `band_height` entries and the framebuffer holds them in the same order.
+    // A list of pixels (adaptive sampling, narrow regions): n_lanes consecutive slots per entry,
+    // in list order, 64 slots per workgroup; the band is `band_height` slots and the framebuffer
+    // holds them in the same order.
     let slot = wid.x * 64u + lix;
-    let listed = pixel_list[min(slot, arrayLength(&pixel_list) - 1u)];
+    let lane = slot % params.n_lanes;
+    let listed = pixel_list[min(slot / params.n_lanes, arrayLength(&pixel_list) - 1u)];
     let x = listed % params.width;
     let y = listed / params.width;
     let in_band = slot < params.band_height;
     let pixel_ix = slot;
 #else
+    let lane = 0u;
     let x = gid.x;
     let y = params.band_y0 + gid.y;
     let in_band = x < params.width && gid.y < params.band_height;
@@ -319,7 +322,9 @@ fn main(
         bvh_stack_base = lix * BVH_STACK_SIZE;
 #endif
 #endif
-        let s = params.sample_ix;
+        let s = params.sample_ix + lane;
+        // The first pass of a pixel writes its slot, later passes add to it.
+        let first_pass = params.sample_ix == params.sample_begin;
 #ifdef HAS_AOV
         aov_hit = -1.0;
 #endif
@@ -330,12 +335,12 @@ fn main(
         // The pixel's ray count rides in alpha (u32 bits, summed by the host in u64): no shared
         // 32-bit counter to overflow on big renders, and no atomic per invocation.
         var rays = n_rays;
-        if s > params.sample_begin {
+        if !first_pass {
             let prev = framebuffer[pixel_ix];
             color += prev.xyz;
             rays += bitcast<u32>(prev.w);
         }
-        if s + 1u == params.sample_end && !is_finite3(color) {
+        if params.sample_ix + params.n_lanes == params.sample_end && !is_finite3(color) {
             atomicAdd(&status.n_nan, 1u);
         }
         if n_depth_cap != 0u {
@@ -358,7 +363,7 @@ fn main(
         // Hit and shadow of the first sample; the deepest ray and the mean cut weight of all.
         let shadow_share = select(-1.0, f32(aov_visible) / f32(max(aov_lit, 1u)), aov_lit > 0u);
         var a = vec4<f32>(aov_hit, shadow_share, f32(aov_depth), aov_cut * params.inv_samples);
-        if s > params.sample_begin {
+        if !first_pass {
             let prev = aov[pixel_ix];
             a = vec4<f32>(prev.x, prev.y, max(prev.z, a.z), prev.w + a.w);
         }

@@ -128,7 +128,7 @@ impl Renderer {
         match &self.engine {
             Engine::Cpu(offsets) => {
                 let mut out = match pixels {
-                    Pixels::List(l) => crate::cpu::render_list(prep, *offsets, l),
+                    Pixels::List(l) | Pixels::Samples(l) => crate::cpu::render_list(prep, *offsets, l),
                     Pixels::Rows(rows) if rows != (0..prep.settings.height) => {
                         let w = prep.settings.width;
                         let list = Region { x0: 0, y0: rows.start, x1: w, y1: rows.end }.pixels(w);
@@ -176,7 +176,7 @@ impl Renderer {
             // The pattern of uniform `max_samples` sampling: nothing else prepared depends on the count.
             prep.settings.samples = a.max_samples;
             prep.sample_range = (0, a.max_samples);
-            let second = self.render_pass(&prep, Pixels::List(&refined), Instant::now(), progress)?;
+            let second = self.render_pass(&prep, Pixels::Samples(&refined), Instant::now(), progress)?;
             for (&p, c) in refined.iter().zip(&second.image.pixels) {
                 image.pixels[p as usize] = *c;
             }

@@ -61,11 +61,16 @@ impl fmt::Display for Region {
 }
 
 /// The pixels one render pass traces: rows of the full image (all of them, or a tile's), or a list
-/// of pixels (y · width + x; adaptive sampling, regions narrower than the image).
+/// of pixels (y · width + x; adaptive sampling, regions narrower than the image), either a pass
+/// per sample (`List`, the sums of a row render) or every sample of a pixel at once on
+/// neighbouring invocations (`Samples`, adaptive refinement; the sum of the same sample values in
+/// the same order, so equal to `List`'s to within a rounding where the compiler fuses a multiply
+/// into an add).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Pixels<'a> {
     Rows(std::ops::Range<u32>),
     List(&'a [u32]),
+    Samples(&'a [u32]),
 }
 
 /// `k/N` (as `--tile` takes it): tile k of N, counted from 0 (Slurm's `$SLURM_ARRAY_TASK_ID` of

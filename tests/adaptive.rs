@@ -21,34 +21,64 @@ fn opts(adaptive: bool, samples: Option<u32>, a: Adaptive) -> RenderOptions {
     }
 }
 
+/// Renders `name` adaptively at `size` and checks every pixel against the centre-sample image
+/// and the uniform `max_samples` image; returns the number of refined pixels.
+fn check_pixels(name: &str, size: (u32, u32), a: Adaptive) -> usize {
+    let Some(ctx) = gpu() else { return 0 };
+    let scene = scene_file(name);
+    let sized = |mut o: RenderOptions| {
+        (o.overrides.width, o.overrides.height) = (Some(size.0), Some(size.1));
+        o
+    };
+    let adaptive = common::render_with(ctx, &scene, &sized(opts(true, None, a)));
+    let centres = common::render_with(ctx, &scene, &sized(opts(false, Some(1), a))).image;
+    let full = common::render_with(ctx, &scene, &sized(opts(false, Some(a.max_samples), a)));
+    let refined = gpurt::adaptive::refine(&centres, a.threshold);
+    assert_eq!(adaptive.n_refined, refined.len() as u64, "{name}: the first pass is the centre-sample image");
+    let n = centres.pixels.len();
+    let mut is_refined = vec![false; n];
+    for p in &refined {
+        is_refined[*p as usize] = true;
+    }
+    for (i, p) in adaptive.image.pixels.iter().enumerate() {
+        if is_refined[i] {
+            // The same sample values summed in the same order, by the host instead of the
+            // kernel: equal unless the device fuses the kernel's multiply and add (a few ulps).
+            let close = p.iter().zip(&full.image.pixels[i]).all(|(a, b)| (a - b).abs() <= 1e-5 * b.abs().max(1e-3));
+            assert!(close, "{name}: refined pixel {i}: {p:?}, uniform {:?}", full.image.pixels[i]);
+        } else {
+            assert_eq!(*p, centres.pixels[i], "{name}: pixel {i} is its centre sample");
+        }
+    }
+    let again = common::render_with(ctx, &scene, &sized(opts(true, None, a)));
+    assert!(
+        adaptive.image.pixels.iter().zip(&again.image.pixels).all(|(p, q)| p.map(f32::to_bits) == q.map(f32::to_bits)),
+        "{name}: two adaptive renders differ"
+    );
+    assert!(
+        (adaptive.stats.n_rays as f64) < 0.8 * full.stats.n_rays as f64 || refined.len() > n / 2,
+        "{name}: adaptive traced {} rays, uniform {}",
+        adaptive.stats.n_rays,
+        full.stats.n_rays
+    );
+    refined.len()
+}
+
 #[test]
 fn adaptive_pixels_are_centre_samples_or_the_full_pattern() {
-    let Some(ctx) = gpu() else { return };
     let a = Adaptive { threshold: 0.05, max_samples: 9 };
     for name in ["showcase.toml", "meshes.toml"] {
-        let scene = scene_file(name);
-        let adaptive = common::render_with(ctx, &scene, &opts(true, None, a));
-        let centres = common::render_with(ctx, &scene, &opts(false, Some(1), a)).image;
-        let full = common::render_with(ctx, &scene, &opts(false, Some(a.max_samples), a)).image;
-        let refined = gpurt::adaptive::refine(&centres, a.threshold);
-        assert_eq!(adaptive.n_refined, refined.len() as u64, "{name}: the first pass is the centre-sample image");
-        let n = centres.pixels.len();
-        assert!(refined.len() > n / 100 && refined.len() < 2 * n / 3, "{name}: {} of {n} pixels refined", refined.len());
-        let mut is_refined = vec![false; n];
-        for p in &refined {
-            is_refined[*p as usize] = true;
-        }
-        for (i, p) in adaptive.image.pixels.iter().enumerate() {
-            let expected = if is_refined[i] { full.pixels[i] } else { centres.pixels[i] };
-            assert_eq!(*p, expected, "{name}: pixel {i} (refined: {})", is_refined[i]);
-        }
-        let (uniform_rays, adaptive_rays) =
-            (common::render_with(ctx, &scene, &opts(false, Some(a.max_samples), a)).stats.n_rays, adaptive.stats.n_rays);
-        assert!(
-            (adaptive_rays as f64) < 0.8 * uniform_rays as f64,
-            "{name}: adaptive traced {adaptive_rays} rays, uniform {uniform_rays}"
-        );
+        let (n, refined) = (160 * 120, check_pixels(name, (160, 120), a));
+        assert!(gpu().is_none() || (refined > n / 100 && refined < 2 * n / 3), "{name}: {refined} of {n} pixels refined");
     }
+}
+
+#[test]
+fn refinement_spread_over_several_chunks_is_the_full_pattern() {
+    // 4096 samples per refined pixel: a chunk holds 2^20 / 4096 = 256 pixels, so the refined
+    // pixels of this image go to the device in several chunks.
+    let refined = check_pixels("showcase.toml", (32, 24), Adaptive { threshold: 0.0, max_samples: 4096 });
+    assert!(gpu().is_none() || refined > 256, "{refined} pixels refined: one chunk");
 }
 
 #[test]

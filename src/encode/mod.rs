@@ -226,7 +226,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
             n_strata_y: prep.strata().1,
             sample_begin: prep.sample_range.0,
             sample_end: prep.sample_range.1,
-            _pad0: 0,
+            n_lanes: 1,
             _pad1: 0,
         },
         materials: if features.objects { materials } else { Vec::new() },

@@ -62,7 +62,7 @@ pub struct Params {
     pub n_strata_y: u32,
     pub sample_begin: u32,
     pub sample_end: u32,
-    pub _pad0: u32,
+    pub n_lanes: u32,
     pub _pad1: u32,
 }
 
@@ -245,7 +245,7 @@ mod tests {
                 n_strata_y,
                 sample_begin,
                 sample_end,
-                _pad0,
+                n_lanes,
                 _pad1
             }
         );

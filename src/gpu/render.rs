@@ -278,8 +278,10 @@ impl Kernel {
     }
 
     /// Traces rows of the image (`Pixels::Rows`) band by band, or a list of pixels (y · width + x;
-    /// the `HAS_PIXEL_LIST` variant) in chunks, returned in list order as a one-row image;
-    /// `progress(done, total)` is called after each submission.
+    /// the `HAS_PIXEL_LIST` variant) in chunks, returned in list order as a one-row image: a pass
+    /// per sample (`Pixels::List`), or one pass of an invocation per pixel-sample whose values the
+    /// host sums in sample order (`Pixels::Samples`); `progress(done, total)` is called after each
+    /// submission.
     pub fn render(
         &self,
         ctx: &GpuContext,
@@ -288,18 +290,28 @@ impl Kernel {
         progress: &mut dyn FnMut(u32, u32),
     ) -> Result<RenderOutput, GpuError> {
         let (width, height) = (enc.width, enc.height);
-        let (list, row_range) = match pixels {
-            crate::tiles::Pixels::List(l) => (Some(*l), 0..height),
-            crate::tiles::Pixels::Rows(r) => (None, r.start.min(height)..r.end.min(height)),
+        let (begin, end) = (enc.params.sample_begin, enc.params.sample_end);
+        // Invocations per listed pixel, and the passes of every band: one per sample, or one.
+        let (list, lanes, row_range) = match pixels {
+            crate::tiles::Pixels::List(l) => (Some(*l), 1, 0..height),
+            crate::tiles::Pixels::Samples(l) => (Some(*l), (end - begin).max(1), 0..height),
+            crate::tiles::Pixels::Rows(r) => (None, 1, r.start.min(height)..r.end.min(height)),
         };
+        let pass_starts: Vec<u32> = if lanes > 1 { vec![begin] } else { (begin..end).collect() };
         if list.is_some() != enc.features.pixel_list {
             return Err(GpuError::Pipeline("a pixel list needs the HAS_PIXEL_LIST variant, and only it".into()));
+        }
+        if lanes > 1 && enc.features.aov {
+            return Err(GpuError::Pipeline("diagnostic images need a pass per sample".into()));
         }
         let start = Instant::now();
         check_size(ctx, width, height)?;
         let rows = band_rows(ctx, width, height)?;
-        // A chunk of a list holds as many pixels as a band of rows.
-        let chunk = rows as usize * width as usize;
+        // A chunk of a list holds as many pixel-samples per pass as a band of rows holds pixels
+        // (one pixel's samples at least).
+        let band_slots = rows as usize * width as usize;
+        let chunk = (band_slots / lanes as usize).max(1);
+        let slots = band_slots.max(lanes as usize);
         let n_bands = match list {
             Some(l) => l.len().div_ceil(chunk) as u32,
             None => row_range.len().div_ceil(rows as usize) as u32,
@@ -328,7 +340,7 @@ impl Kernel {
             device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
         };
         use wgpu::BufferUsages as U;
-        let band_bytes = rows as u64 * width as u64 * PIXEL_BYTES;
+        let band_bytes = slots as u64 * PIXEL_BYTES;
         let params_buf = plain("params", size_of::<Params>() as u64, U::STORAGE | U::COPY_DST);
         let status_buf = plain("status", size_of::<Status>() as u64, U::STORAGE | U::COPY_SRC | U::COPY_DST);
         let frame_buf = plain("framebuffer", band_bytes, U::STORAGE | U::COPY_SRC);
@@ -374,9 +386,9 @@ impl Kernel {
         let mut aov: Option<Vec<[f32; 4]>> = enc.features.aov.then(|| vec![[0.0; 4]; n_out]);
         let mut stats = RenderStats::default();
         let mut trace_time = Duration::ZERO;
-        let (begin, end) = (enc.params.sample_begin, enc.params.sample_end);
-        let per_submit = passes_per_submission(rows as u64 * width as u64, end - begin);
-        let total = n_bands * (end - begin).div_ceil(per_submit);
+        let n_passes = pass_starts.len() as u32;
+        let per_submit = passes_per_submission(slots as u64, n_passes);
+        let total = n_bands * n_passes.div_ceil(per_submit);
         let mut done = 0;
         for band in 0..n_bands {
             // The band's rows (y0, count) or list entries (first, count), the pixels it holds
@@ -390,7 +402,8 @@ impl Kernel {
                         0,
                         bytemuck::cast_slice(&l[first..first + n]),
                     );
-                    (0, n as u32, first, n, ((n as u32).div_ceil(WORKGROUP_X * WORKGROUP_Y), 1))
+                    let n_slots = n as u32 * lanes;
+                    (0, n_slots, first, n, (n_slots.div_ceil(WORKGROUP_X * WORKGROUP_Y), 1))
                 }
                 None => {
                     let y0 = row_range.start + band * rows;
@@ -399,10 +412,12 @@ impl Kernel {
                     (y0, h, first, (h * width) as usize, (width.div_ceil(WORKGROUP_X), h.div_ceil(WORKGROUP_Y)))
                 }
             };
-            // One pass per sample, each reading its own parameters, copied into the params buffer
-            // right before it: every invocation traces one sample's ray tree per pass.
-            let per_sample: Vec<Params> =
-                (begin..end).map(|s| Params { band_y0: y0, band_height, width, sample_ix: s, ..enc.params }).collect();
+            // One pass per sample (or one in all), each reading its own parameters, copied into the
+            // params buffer right before it: every invocation traces one sample's ray tree per pass.
+            let per_sample: Vec<Params> = pass_starts
+                .iter()
+                .map(|&s| Params { band_y0: y0, band_height, width, sample_ix: s, n_lanes: lanes, ..enc.params })
+                .collect();
             let params_src = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("per-sample params"),
                 contents: bytemuck::cast_slice(&per_sample),
@@ -411,23 +426,23 @@ impl Kernel {
             // The band's passes in submissions of `per_submit`, all queued at once (the device
             // never waits on the host between them) and awaited in turn, each with the timeout.
             let params_size = size_of::<Params>() as u64;
-            let used_bytes = n_pixels as u64 * PIXEL_BYTES;
-            let last = end - 1;
+            let used_bytes = n_pixels as u64 * lanes as u64 * PIXEL_BYTES;
+            let last = n_passes - 1;
             let mut submissions = Vec::new();
             let dispatched = Instant::now();
-            for first in (begin..end).step_by(per_submit as usize) {
-                let stop = (first + per_submit).min(end);
+            for first in (0..n_passes).step_by(per_submit as usize) {
+                let stop = (first + per_submit).min(n_passes);
                 let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("band") });
-                if first == begin {
+                if first == 0 {
                     encoder.clear_buffer(&status_buf, 0, None);
                 }
-                for s in first..stop {
-                    encoder.copy_buffer_to_buffer(&params_src, (s - begin) as u64 * params_size, &params_buf, 0, params_size);
-                    let timed = s == begin || s == last;
+                for p in first..stop {
+                    encoder.copy_buffer_to_buffer(&params_src, p as u64 * params_size, &params_buf, 0, params_size);
+                    let timed = p == 0 || p == last;
                     let timestamp_writes = timer.as_ref().filter(|_| timed).map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
                         query_set: set,
-                        beginning_of_pass_write_index: (s == begin).then_some(0),
-                        end_of_pass_write_index: (s == last).then_some(1),
+                        beginning_of_pass_write_index: (p == 0).then_some(0),
+                        end_of_pass_write_index: (p == last).then_some(1),
                     });
                     let mut pass =
                         encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("trace"), timestamp_writes });
@@ -435,7 +450,7 @@ impl Kernel {
                     pass.set_bind_group(0, &bind_group, &[]);
                     pass.dispatch_workgroups(groups.0, groups.1, 1);
                 }
-                if stop == end {
+                if stop == n_passes {
                     encoder.copy_buffer_to_buffer(&frame_buf, 0, &frame_read, 0, used_bytes);
                     if let Some((aov_buf, aov_read)) = &aov_bufs {
                         encoder.copy_buffer_to_buffer(aov_buf, 0, aov_read, 0, used_bytes);
@@ -502,9 +517,15 @@ impl Kernel {
                 let view = frame_read.slice(..used_bytes).get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))?;
                 let texels: &[[f32; 4]] = bytemuck::cast_slice(&view);
                 let dst = &mut image.pixels[first..first + n_pixels];
-                for (d, s) in dst.iter_mut().zip(texels) {
-                    *d = [s[0], s[1], s[2]];
-                    stats.n_rays += s[3].to_bits() as u64;
+                // A pixel's samples in order, summed as the passes of a list or row render sum them.
+                for (d, samples) in dst.iter_mut().zip(texels.chunks_exact(lanes as usize)) {
+                    let mut sum = [samples[0][0], samples[0][1], samples[0][2]];
+                    stats.n_rays += samples[0][3].to_bits() as u64;
+                    for s in &samples[1..] {
+                        sum = [sum[0] + s[0], sum[1] + s[1], sum[2] + s[2]];
+                        stats.n_rays += s[3].to_bits() as u64;
+                    }
+                    *d = sum;
                 }
             }
             frame_read.unmap();
@@ -519,7 +540,10 @@ impl Kernel {
             {
                 let view = status_read.slice(..).get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))?;
                 let s: Status = bytemuck::pod_read_unaligned(&view);
-                stats.n_nan += s.n_nan as u64;
+                // With lanes the kernel counts non-finite sample values; the pixels are counted below.
+                if lanes == 1 {
+                    stats.n_nan += s.n_nan as u64;
+                }
                 stats.n_stack_overflow += s.n_stack_overflow as u64;
                 stats.n_depth_cap += s.n_depth_cap as u64;
                 stats.n_cutoff += s.n_cutoff as u64;
@@ -538,6 +562,9 @@ impl Kernel {
                 }
                 None => trace_time += wall,
             }
+        }
+        if lanes > 1 {
+            stats.n_nan = image.pixels.iter().filter(|p| p.iter().any(|c| !c.is_finite())).count() as u64;
         }
         Ok(RenderOutput {
             image,
