@@ -129,6 +129,10 @@ pub struct Settings {
     /// Adaptive: samples of a refined pixel (default 16).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     spp_max: Option<u32>,
+    /// Adaptive: samples of the first pass at every pixel, below --spp-max (default 1, the
+    /// centre). More find the edges and texture detail one centre sample misses.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    spp_min: Option<u32>,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -156,6 +160,7 @@ impl Settings {
             adaptive: self.aa.map(|a| matches!(a, AaArg::Adaptive)),
             aa_threshold: self.aa_threshold,
             spp_max: self.spp_max,
+            spp_min: self.spp_min,
         }
     }
 }
@@ -757,9 +762,10 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
 fn sampling(r: &gpurt::scene::RenderSettings, n_refined: u64) -> String {
     match r.adaptive {
         Some(a) => format!(
-            "adaptive: {} spp at {:.1}% of pixels (threshold {})",
+            "adaptive: {} spp at {:.1}% of pixels, {} elsewhere (threshold {})",
             a.max_samples,
             100.0 * n_refined as f64 / (r.width as f64 * r.height as f64),
+            a.min_samples,
             a.threshold
         ),
         None => format!("{} spp", r.samples),

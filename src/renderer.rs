@@ -99,7 +99,7 @@ impl Renderer {
     /// Renders `scene` with `opts`: checks the scene against the render limits, prepares it once
     /// in f64, then traces it on the GPU (compiling the variant unless cached; the adapter's own
     /// limits are checked there) or with the CPU reference. Adaptive sampling is two passes of
-    /// one kernel variant: every pixel centre, then the refined pixels (`adaptive::refine`).
+    /// one kernel variant: every pixel at `min_samples` (its centre for 1), then the refined pixels (`adaptive::refine`).
     pub fn render(&self, scene: &Scene, opts: &RenderOptions, progress: Progress) -> Result<RenderOutput, Error> {
         let start = Instant::now();
         let settings = opts.overrides.applied(&scene.render);
@@ -162,11 +162,14 @@ impl Renderer {
         let settings = opts.overrides.applied(&scene.render);
         let (width, height) = (settings.width, settings.height);
         let start = Instant::now();
-        let centres =
-            RenderOptions { overrides: Overrides { samples: Some(1), adaptive: Some(false), ..opts.overrides }, ..*opts };
-        let mut prep = prepare_pass(scene, &centres, true)?;
+        let first = RenderOptions {
+            overrides: Overrides { samples: Some(a.min_samples), adaptive: Some(false), ..opts.overrides },
+            ..*opts
+        };
+        let mut prep = prepare_pass(scene, &first, true)?;
         let order = crate::adaptive::tile_order(width, height);
-        let mut out = self.render_pass(&prep, Pixels::List(&order), start, progress)?;
+        let pixels = if a.min_samples > 1 { Pixels::Samples(&order) } else { Pixels::List(&order) };
+        let mut out = self.render_pass(&prep, pixels, start, progress)?;
         let mut image = Image::new(width, height);
         for (&p, c) in order.iter().zip(&out.image.pixels) {
             image.pixels[p as usize] = *c;

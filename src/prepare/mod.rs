@@ -23,6 +23,7 @@ pub struct Overrides {
     pub adaptive: Option<bool>,
     pub aa_threshold: Option<f64>,
     pub spp_max: Option<u32>,
+    pub spp_min: Option<u32>,
 }
 
 impl Overrides {
@@ -39,6 +40,7 @@ impl Overrides {
             adaptive: adaptive.then(|| Adaptive {
                 threshold: self.aa_threshold.unwrap_or(base.threshold),
                 max_samples: self.spp_max.unwrap_or(base.max_samples),
+                min_samples: self.spp_min.unwrap_or(base.min_samples),
             }),
             ..r.clone()
         }
@@ -256,6 +258,12 @@ pub fn check_settings(settings: &RenderSettings, opts: &RenderOptions) -> Result
     }
     if let Some(a) = settings.adaptive {
         crate::limits::check_image(settings.width, settings.height, a.max_samples)?;
+        if a.min_samples >= a.max_samples {
+            return Err(LimitError {
+                what: format!("--spp-min {} with --spp-max {}", a.min_samples, a.max_samples),
+                limit: "the first pass's samples must be fewer than a refined pixel's".into(),
+            });
+        }
         if opts.aov {
             return Err(LimitError {
                 what: "diagnostic images (--aov) with adaptive sampling".into(),

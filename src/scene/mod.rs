@@ -88,19 +88,21 @@ pub struct RenderSettings {
     pub adaptive: Option<Adaptive>,
 }
 
-/// Adaptive anti-aliasing: one sample at every pixel centre, then `max_samples` stratified
-/// samples (the pattern of `samples = max_samples`) at every pixel that differs from a
-/// 4-neighbour by more than `threshold` (largest channel, sRGB-encoded, 0..1), and at that
-/// neighbour.
+/// Adaptive anti-aliasing: `min_samples` at every pixel (the pattern of `samples =
+/// min_samples`; 1 is the pixel centre), then `max_samples` stratified samples (the pattern of
+/// `samples = max_samples`) at every pixel whose first-pass colour differs from a 4-neighbour's
+/// by more than `threshold` (largest channel, sRGB-encoded, 0..1), and at that neighbour.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Adaptive {
     pub threshold: f64,
     pub max_samples: u32,
+    /// Below `max_samples`.
+    pub min_samples: u32,
 }
 
 impl Default for Adaptive {
     fn default() -> Self {
-        Adaptive { threshold: 0.1, max_samples: 16 }
+        Adaptive { threshold: 0.1, max_samples: 16, min_samples: 1 }
     }
 }
 

@@ -225,9 +225,11 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
             },
             None => false,
         };
-        for (key, given) in
-            [("aa_threshold", r.aa_threshold.as_ref().map(|s| s.span())), ("spp_max", r.spp_max.as_ref().map(|s| s.span()))]
-        {
+        for (key, given) in [
+            ("aa_threshold", r.aa_threshold.as_ref().map(|s| s.span())),
+            ("spp_max", r.spp_max.as_ref().map(|s| s.span())),
+            ("spp_min", r.spp_min.as_ref().map(|s| s.span())),
+        ] {
             if let (Some(span), false) = (given, adaptive) {
                 return Err(ctx.err(span, format!("`render.{key}` applies to `samples = \"adaptive\"` only")));
             }
@@ -242,7 +244,18 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
                 Some(n) => positive_int(&ctx, n, "render.spp_max", crate::limits::MAX_SAMPLES)?,
                 None => d.max_samples,
             };
-            render.adaptive = Some(Adaptive { threshold, max_samples });
+            let min_samples = match &r.spp_min {
+                Some(n) => positive_int(&ctx, n, "render.spp_min", crate::limits::MAX_SAMPLES)?,
+                None => d.min_samples,
+            };
+            if min_samples >= max_samples {
+                // Set in the file (the defaults are 1 and 16), so one of the two has a span.
+                let span = r.spp_min.as_ref().or(r.spp_max.as_ref()).map_or(0..0, |s| s.span());
+                return Err(
+                    ctx.err(span, format!("`render.spp_min` ({min_samples}) must be below `render.spp_max` ({max_samples})"))
+                );
+            }
+            render.adaptive = Some(Adaptive { threshold, max_samples, min_samples });
         }
         if let Some(d) = &r.max_depth {
             if *d.get_ref() > MAX_DEPTH {

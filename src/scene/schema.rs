@@ -60,6 +60,7 @@ pub(super) struct RawRender {
     pub samples: Option<S<RawSamples>>,
     pub aa_threshold: Option<S<f64>>,
     pub spp_max: Option<S<u32>>,
+    pub spp_min: Option<S<u32>>,
     pub max_depth: Option<S<u32>>,
     pub background: Option<S<[f64; 3]>>,
     pub ambient: Option<S<f64>>,

@@ -19,7 +19,7 @@ pub struct Args {
     #[arg(long, default_value_t = 480)]
     height: u32,
     /// Samples of gpurt's converged (f64) reference: at least 4× the top sample count swept.
-    #[arg(long, default_value_t = 256)]
+    #[arg(long, default_value_t = 1024)]
     reference_spp: u32,
     /// Folder holding showcase.pov (default: ../shared/bench beside the repository); POV-Ray is
     /// skipped when it or `povray` is missing.
@@ -43,10 +43,10 @@ struct Point {
     flip_gpurt: f64,
 }
 
-/// gpurt's settings swept: uniform counts, and adaptive (threshold, spp_max).
-const UNIFORM: [u32; 7] = [1, 2, 4, 9, 16, 36, 64];
-const ADAPTIVE: [(f64, u32); 9] =
-    [(0.3, 4), (0.3, 16), (0.3, 64), (0.1, 4), (0.1, 16), (0.1, 64), (0.03, 4), (0.03, 16), (0.03, 64)];
+/// gpurt's settings swept: uniform counts, and adaptive chains (spp_min, threshold) over spp_max.
+const UNIFORM: [u32; 9] = [1, 2, 4, 9, 16, 36, 64, 144, 256];
+const ADAPTIVE_CHAINS: [(u32, f64); 7] = [(1, 0.3), (1, 0.1), (1, 0.03), (1, 0.01), (4, 0.1), (4, 0.03), (4, 0.01)];
+const SPP_MAX: [u32; 4] = [4, 16, 64, 256];
 /// POV-Ray's: no AA, then +AM1/+AM2 at each threshold with +R3.
 const POV: [(&str, &str); 7] = [
     ("-A", "no AA"),
@@ -58,26 +58,23 @@ const POV: [(&str, &str); 7] = [
     ("+AM2 +A0.0 +R3", "+AM2 +A0.0 +R3"),
 ];
 const POV_CONVERGED: &str = "+AM1 +A0.0 +R8";
+/// The budgets of the report's table; a chain of ever dearer settings stops after one whose
+/// warm-up took longer than twice the largest.
+const BUDGETS: [f64; 6] = [0.3, 0.5, 1.0, 2.0, 5.0, 10.0];
+const CHAIN_CAP_S: f64 = 20.0;
 
 fn flip(reference: &gpurt::image_io::Image, path: &Path) -> anyhow::Result<f64> {
     let image = gpurt::image_io::load(path)?;
     Ok(gpurt::compare::compare(reference, &image)?.flip_mean)
 }
 
-/// Median wall time of `runs` runs of `cmd` (after one untimed warm-up run).
-fn timed(cmd: &mut Command, runs: u32, what: &str) -> anyhow::Result<f64> {
-    let mut times = Vec::new();
-    for i in 0..=runs {
-        let start = Instant::now();
-        let out = cmd.output().with_context(|| format!("running {what}"))?;
-        if !out.status.success() {
-            bail!("{what} failed: {}", String::from_utf8_lossy(&out.stderr));
-        }
-        if i > 0 {
-            times.push(start.elapsed().as_secs_f64());
-        }
+fn run_ok(cmd: &mut Command, what: &str) -> anyhow::Result<f64> {
+    let start = Instant::now();
+    let out = cmd.output().with_context(|| format!("running {what}"))?;
+    if !out.status.success() {
+        bail!("{what} failed: {}", String::from_utf8_lossy(&out.stderr));
     }
-    Ok(median(times))
+    Ok(start.elapsed().as_secs_f64())
 }
 
 fn povray(pov_dir: &Path, size: (u32, u32), aa: &str, out: &Path) -> Command {
@@ -88,15 +85,32 @@ fn povray(pov_dir: &Path, size: (u32, u32), aa: &str, out: &Path) -> Command {
         .arg(format!("+W{}", size.0))
         .arg(format!("+H{}", size.1))
         .args(aa.split_whitespace())
-        // 8-bit sRGB like gpurt's PNG, so both are compared in the same encoding.
+        // Two threads as gpurt has, no display, no alpha, 8-bit PNG in sRGB (gpurt's encoding).
         .args(["+WT2", "-D", "-GA", "+FN8", "File_Gamma=srgb"]);
     cmd
+}
+
+/// One setting of one renderer, run as a whole command.
+struct Setting {
+    renderer: &'static str,
+    series: String,
+    label: String,
+    /// Settings of one chain grow dearer in order; the chain stops past CHAIN_CAP_S.
+    chain: String,
+    cmd: Command,
+    out: PathBuf,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let exe = crate::util::gpurt(&args.common)?;
     let out_dir = args.out.clone().unwrap_or_else(|| crate::util::repo().join("reports"));
     std::fs::create_dir_all(&out_dir)?;
+    let top = UNIFORM.iter().chain(&SPP_MAX).copied().max().unwrap_or(1);
+    anyhow::ensure!(
+        args.reference_spp >= 4 * top,
+        "--reference-spp {} is below 4× the top sample count swept ({top})",
+        args.reference_spp
+    );
     let pov_dir = args.pov_dir.clone().unwrap_or_else(|| crate::util::shared().join("bench"));
     let pov = pov_dir.join("showcase.pov").is_file() && crate::util::which("povray");
     if !pov {
@@ -134,28 +148,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             start.elapsed().as_secs_f64()
         ));
         let reference = gpurt::image_io::load(&reference_path)?;
-        let out = tmp.path().join("gpurt.png");
-        let mut measure = |series: String, setting: String, extra: Vec<String>| -> anyhow::Result<()> {
-            let wall_s = timed(&mut gpurt_cmd(scene, &extra, &out), args.runs, &format!("gpurt {name} {setting}"))?;
-            let f = flip(&reference, &out)?;
-            eprintln!("{name} gpurt {setting}: {wall_s:.3} s, FLIP {f:.5}");
-            points.push(Point {
-                scene: name.to_string(),
-                renderer: "gpurt",
-                series,
-                setting,
-                wall_s,
-                flip_own: f,
-                flip_gpurt: f,
-            });
-            Ok(())
+        let mut pov_reference = None;
+        let mut settings = Vec::new();
+        let mut add = |renderer, series: &str, label: String, chain: &str, make: &dyn Fn(&Path) -> Command| {
+            let out = tmp.path().join(format!("{name}-{}.png", settings.len()));
+            let cmd = make(&out);
+            settings.push(Setting { renderer, series: series.into(), label, chain: chain.into(), cmd, out });
         };
         for spp in UNIFORM {
-            measure("gpurt uniform".into(), format!("{spp} spp"), vec!["--spp".into(), spp.to_string()])?;
+            let extra = vec!["--spp".to_string(), spp.to_string()];
+            add("gpurt", "gpurt uniform", format!("{spp} spp"), "uniform", &|out| gpurt_cmd(scene, &extra, out));
         }
-        for (t, n) in ADAPTIVE {
-            let extra = ["--aa", "adaptive", "--aa-threshold", &t.to_string(), "--spp-max", &n.to_string()];
-            measure("gpurt adaptive".into(), format!("adaptive T {t} max {n}"), extra.iter().map(|s| s.to_string()).collect())?;
+        for (min, t) in ADAPTIVE_CHAINS {
+            for n in SPP_MAX.into_iter().filter(|&n| n > min) {
+                let extra: Vec<String> =
+                    ["--aa", "adaptive", "--aa-threshold", &t.to_string(), "--spp-max", &n.to_string(), "--spp-min", &min.to_string()]
+                        .iter()
+                        .map(|s| s.to_string())
+                        .collect();
+                let label = format!("adaptive min {min} T {t} max {n}");
+                add("gpurt", "gpurt adaptive", label, &format!("{min} {t}"), &|out| gpurt_cmd(scene, &extra, out));
+            }
         }
         if *name == "showcase" && pov {
             let converged = tmp.path().join("pov_converged.png");
@@ -163,23 +176,52 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let status = povray(&pov_dir, size, POV_CONVERGED, &converged).output()?.status;
             anyhow::ensure!(status.success(), "POV-Ray's converged render failed");
             notes.push(format!("showcase: POV-Ray's reference is `{POV_CONVERGED}` ({:.0} s)", start.elapsed().as_secs_f64()));
-            let pov_reference = gpurt::image_io::load(&converged)?;
-            let out = tmp.path().join("pov.png");
+            pov_reference = Some(gpurt::image_io::load(&converged)?);
             for (flags, setting) in POV {
-                let wall_s = timed(&mut povray(&pov_dir, size, flags, &out), args.runs, &format!("povray {flags}"))?;
-                let (own, theirs) = (flip(&pov_reference, &out)?, flip(&reference, &out)?);
-                eprintln!("showcase POV-Ray {setting}: {wall_s:.3} s, FLIP {own:.5} (against gpurt's reference {theirs:.5})");
                 let series = if flags.contains("AM2") { "POV-Ray +AM2" } else { "POV-Ray +AM1" };
-                points.push(Point {
-                    scene: "showcase".into(),
-                    renderer: "POV-Ray",
-                    series: series.into(),
-                    setting: setting.into(),
-                    wall_s,
-                    flip_own: own,
-                    flip_gpurt: theirs,
-                });
+                add("POV-Ray", series, setting.into(), flags, &|out| povray(&pov_dir, size, flags, out));
             }
+        }
+        // A warm-up round (which also makes each setting's image; renders are deterministic),
+        // then the timed rounds, every setting once per round, so drift of the machine's speed
+        // over the run falls on all settings alike.
+        let mut stopped = std::collections::HashSet::new();
+        let mut kept = Vec::new();
+        for (i, s) in settings.iter_mut().enumerate() {
+            if stopped.contains(&s.chain) {
+                continue;
+            }
+            let t = run_ok(&mut s.cmd, &format!("{} {name} {}", s.renderer, s.label))?;
+            if t > CHAIN_CAP_S {
+                stopped.insert(s.chain.clone());
+            }
+            kept.push(i);
+        }
+        let mut times: Vec<Vec<f64>> = vec![Vec::new(); settings.len()];
+        for _ in 0..args.runs {
+            for &i in &kept {
+                let s = &mut settings[i];
+                times[i].push(run_ok(&mut s.cmd, &format!("{} {name} {}", s.renderer, s.label))?);
+            }
+        }
+        for &i in &kept {
+            let s = &settings[i];
+            let wall_s = median(std::mem::take(&mut times[i]));
+            let theirs = flip(&reference, &s.out)?;
+            let own = match (&pov_reference, s.renderer) {
+                (Some(r), "POV-Ray") => flip(r, &s.out)?,
+                _ => theirs,
+            };
+            eprintln!("{name} {} {}: {wall_s:.3} s, FLIP {own:.5} (against gpurt's reference {theirs:.5})", s.renderer, s.label);
+            points.push(Point {
+                scene: name.to_string(),
+                renderer: s.renderer,
+                series: s.series.clone(),
+                setting: s.label.clone(),
+                wall_s,
+                flip_own: own,
+                flip_gpurt: theirs,
+            });
         }
     }
     let device = gpurt_device(&exe)?;
@@ -235,7 +277,8 @@ fn write_report(
     }
     let mut md = format!(
         "# Quality per second\n\nMade by `cargo xtask front`: {}×{}, whole-command wall time (median of {runs} runs after a \
-         warm-up; the Mesa shader cache warm), error = FLIP mean against each renderer's own converged image; for POV-Ray also \
+         warm-up, every setting once per round; the Mesa shader cache warm; a chain of dearer settings stops after one \
+         over {CHAIN_CAP_S} s), error = FLIP mean against each renderer's own converged image; for POV-Ray also \
          against gpurt's (the same scene). gpurt on {device}.\n\n",
         size.0, size.1
     );
@@ -269,7 +312,7 @@ fn write_report(
         let series = |name: &str| front(points, |p| p.scene == *scene && p.series == name);
         let (uni_front, ada_front) = (series("gpurt uniform"), series("gpurt adaptive"));
         let pov_front = &fronts[1];
-        for budget in [0.3, 0.5, 1.0, 2.0, 5.0, 10.0] {
+        for budget in BUDGETS {
             let cell = |v: Option<f64>| v.map_or("—".to_string(), |f| format!("{f:.5}"));
             writeln!(
                 md,
