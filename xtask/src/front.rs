@@ -18,7 +18,8 @@ pub struct Args {
     width: u32,
     #[arg(long, default_value_t = 480)]
     height: u32,
-    /// Samples of gpurt's converged (f64) reference: at least 4× the top sample count swept.
+    /// Samples of gpurt's converged (f64) reference, raised per scene to 4× the top sample count
+    /// its sweep reached.
     #[arg(long, default_value_t = 1024)]
     reference_spp: u32,
     /// Folder holding showcase.pov (default: ../shared/bench beside the repository); POV-Ray is
@@ -45,8 +46,10 @@ struct Point {
 
 /// gpurt's settings swept: uniform counts, and adaptive chains (spp_min, threshold) over spp_max.
 const UNIFORM: [u32; 9] = [1, 2, 4, 9, 16, 36, 64, 144, 256];
-const ADAPTIVE_CHAINS: [(u32, f64); 7] = [(1, 0.3), (1, 0.1), (1, 0.03), (1, 0.01), (4, 0.1), (4, 0.03), (4, 0.01)];
-const SPP_MAX: [u32; 4] = [4, 16, 64, 256];
+const ADAPTIVE_CHAINS: [(u32, f64); 5] = [(1, 0.3), (1, 0.1), (1, 0.03), (4, 0.1), (4, 0.01)];
+/// The counts of the uniform sweep from 4 up, so both fronts have points as dense, and beyond
+/// (a cheap scene refines few pixels, so its chains reach the counts uniform sampling cannot).
+const SPP_MAX: [u32; 8] = [4, 9, 16, 36, 64, 144, 256, 1024];
 /// POV-Ray's: no AA, then +AM1/+AM2 at each threshold with +R3.
 const POV: [(&str, &str); 7] = [
     ("-A", "no AA"),
@@ -58,8 +61,8 @@ const POV: [(&str, &str); 7] = [
     ("+AM2 +A0.0 +R3", "+AM2 +A0.0 +R3"),
 ];
 const POV_CONVERGED: &str = "+AM1 +A0.0 +R8";
-/// The budgets of the report's table; a chain of ever dearer settings stops after one whose
-/// warm-up took longer than twice the largest.
+/// The budgets of the report's table; a chain of ever dearer settings stops at one whose warm-up
+/// took longer than twice the largest (that one is left out).
 const BUDGETS: [f64; 6] = [0.3, 0.5, 1.0, 2.0, 5.0, 10.0];
 const CHAIN_CAP_S: f64 = 20.0;
 
@@ -97,6 +100,8 @@ struct Setting {
     label: String,
     /// Settings of one chain grow dearer in order; the chain stops past CHAIN_CAP_S.
     chain: String,
+    /// gpurt's largest samples per pixel (0 for POV-Ray).
+    spp: u32,
     cmd: Command,
     out: PathBuf,
 }
@@ -105,12 +110,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let exe = crate::util::gpurt(&args.common)?;
     let out_dir = args.out.clone().unwrap_or_else(|| crate::util::repo().join("reports"));
     std::fs::create_dir_all(&out_dir)?;
-    let top = UNIFORM.iter().chain(&SPP_MAX).copied().max().unwrap_or(1);
-    anyhow::ensure!(
-        args.reference_spp >= 4 * top,
-        "--reference-spp {} is below 4× the top sample count swept ({top})",
-        args.reference_spp
-    );
     let pov_dir = args.pov_dir.clone().unwrap_or_else(|| crate::util::shared().join("bench"));
     let pov = pov_dir.join("showcase.pov").is_file() && crate::util::which("povray");
     if !pov {
@@ -136,38 +135,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut points = Vec::new();
     let mut notes = Vec::new();
     for (name, scene) in &scenes {
-        let reference_path = tmp.path().join(format!("{name}.ref.exr"));
-        let start = Instant::now();
-        // The default cut-off, as every swept setting has: the reference converges the sampling.
-        let extra = ["--cpu".to_string(), "--spp".into(), args.reference_spp.to_string()];
-        let status = gpurt_cmd(scene, &extra, &reference_path).status()?;
-        anyhow::ensure!(status.success(), "{name}: the reference render failed");
-        notes.push(format!(
-            "{name}: gpurt's reference is the f64 CPU renderer at {} spp, default cut-off ({:.0} s)",
-            args.reference_spp,
-            start.elapsed().as_secs_f64()
-        ));
-        let reference = gpurt::image_io::load(&reference_path)?;
         let mut pov_reference = None;
         let mut settings = Vec::new();
-        let mut add = |renderer, series: &str, label: String, chain: &str, make: &dyn Fn(&Path) -> Command| {
+        let mut add = |renderer, series: &str, label: String, chain: &str, spp, make: &dyn Fn(&Path) -> Command| {
             let out = tmp.path().join(format!("{name}-{}.png", settings.len()));
             let cmd = make(&out);
-            settings.push(Setting { renderer, series: series.into(), label, chain: chain.into(), cmd, out });
+            settings.push(Setting { renderer, series: series.into(), label, chain: chain.into(), spp, cmd, out });
         };
         for spp in UNIFORM {
             let extra = vec!["--spp".to_string(), spp.to_string()];
-            add("gpurt", "gpurt uniform", format!("{spp} spp"), "uniform", &|out| gpurt_cmd(scene, &extra, out));
+            add("gpurt", "gpurt uniform", format!("{spp} spp"), "uniform", spp, &|out| gpurt_cmd(scene, &extra, out));
         }
         for (min, t) in ADAPTIVE_CHAINS {
             for n in SPP_MAX.into_iter().filter(|&n| n > min) {
-                let extra: Vec<String> =
-                    ["--aa", "adaptive", "--aa-threshold", &t.to_string(), "--spp-max", &n.to_string(), "--spp-min", &min.to_string()]
-                        .iter()
-                        .map(|s| s.to_string())
-                        .collect();
+                let extra: Vec<String> = [
+                    "--aa",
+                    "adaptive",
+                    "--aa-threshold",
+                    &t.to_string(),
+                    "--spp-max",
+                    &n.to_string(),
+                    "--spp-min",
+                    &min.to_string(),
+                ]
+                .iter()
+                .map(|s| s.to_string())
+                .collect();
                 let label = format!("adaptive min {min} T {t} max {n}");
-                add("gpurt", "gpurt adaptive", label, &format!("{min} {t}"), &|out| gpurt_cmd(scene, &extra, out));
+                add("gpurt", "gpurt adaptive", label, &format!("{min} {t}"), n, &|out| gpurt_cmd(scene, &extra, out));
             }
         }
         if *name == "showcase" && pov {
@@ -179,7 +174,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             pov_reference = Some(gpurt::image_io::load(&converged)?);
             for (flags, setting) in POV {
                 let series = if flags.contains("AM2") { "POV-Ray +AM2" } else { "POV-Ray +AM1" };
-                add("POV-Ray", series, setting.into(), flags, &|out| povray(&pov_dir, size, flags, out));
+                add("POV-Ray", series, setting.into(), flags, 0, &|out| povray(&pov_dir, size, flags, out));
             }
         }
         // A warm-up round (which also makes each setting's image; renders are deterministic),
@@ -193,9 +188,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
             let t = run_ok(&mut s.cmd, &format!("{} {name} {}", s.renderer, s.label))?;
             if t > CHAIN_CAP_S {
+                eprintln!("{name} {} {}: {t:.1} s, past the cap: its chain stops", s.renderer, s.label);
                 stopped.insert(s.chain.clone());
+            } else {
+                kept.push(i);
             }
-            kept.push(i);
         }
         let mut times: Vec<Vec<f64>> = vec![Vec::new(); settings.len()];
         for _ in 0..args.runs {
@@ -204,6 +201,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 times[i].push(run_ok(&mut s.cmd, &format!("{} {name} {}", s.renderer, s.label))?);
             }
         }
+        // The reference last, at 4× the top sample count reached (and at least --reference-spp),
+        // with the default cut-off as every swept setting has: it converges the sampling.
+        let top = kept.iter().map(|&i| settings[i].spp).max().unwrap_or(1);
+        let reference_spp = args.reference_spp.max(4 * top);
+        let reference_path = tmp.path().join(format!("{name}.ref.exr"));
+        let start = Instant::now();
+        let extra = ["--cpu".to_string(), "--spp".into(), reference_spp.to_string()];
+        let status = gpurt_cmd(scene, &extra, &reference_path).status()?;
+        anyhow::ensure!(status.success(), "{name}: the reference render failed");
+        notes.push(format!(
+            "{name}: gpurt's reference is the f64 CPU renderer at {reference_spp} spp, default cut-off ({:.0} s)",
+            start.elapsed().as_secs_f64()
+        ));
+        let reference = gpurt::image_io::load(&reference_path)?;
         for &i in &kept {
             let s = &settings[i];
             let wall_s = median(std::mem::take(&mut times[i]));
@@ -277,7 +288,7 @@ fn write_report(
     }
     let mut md = format!(
         "# Quality per second\n\nMade by `cargo xtask front`: {}×{}, whole-command wall time (median of {runs} runs after a \
-         warm-up, every setting once per round; the Mesa shader cache warm; a chain of dearer settings stops after one \
+         warm-up, every setting once per round; the Mesa shader cache warm; a chain of dearer settings stops at one \
          over {CHAIN_CAP_S} s), error = FLIP mean against each renderer's own converged image; for POV-Ray also \
          against gpurt's (the same scene). gpurt on {device}.\n\n",
         size.0, size.1
