@@ -29,6 +29,11 @@ pub struct Args {
     /// Where the report goes (default: reports/ in the repository).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Measure nothing: write the report again from the CSV (and the reference notes) of an
+    /// earlier run in the output folder, for a change of the report's tables. --width,
+    /// --height and --runs must be those of that run.
+    #[arg(long)]
+    rewrite: bool,
 }
 
 /// One measured setting.
@@ -110,13 +115,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let exe = crate::util::gpurt(&args.common)?;
     let out_dir = args.out.clone().unwrap_or_else(|| crate::util::repo().join("reports"));
     std::fs::create_dir_all(&out_dir)?;
+    let size = (args.width, args.height);
+    if args.rewrite {
+        let (points, notes) = read_report(&out_dir)?;
+        return write_report(&out_dir, &points, &notes, size, args.runs, &gpurt_device(&exe)?);
+    }
     let pov_dir = args.pov_dir.clone().unwrap_or_else(|| crate::util::shared().join("bench"));
     let pov = pov_dir.join("showcase.pov").is_file() && crate::util::which("povray");
     if !pov {
         eprintln!("note: POV-Ray skipped (needs `povray` on PATH and {}/showcase.pov)", pov_dir.display());
     }
     let tmp = tempfile::tempdir()?;
-    let size = (args.width, args.height);
     let hard = crate::util::repo().join("scenes/hard");
     let scenes: [(&str, Option<PathBuf>); 3] = [
         ("showcase", None),
@@ -239,6 +248,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     write_report(&out_dir, &points, &notes, size, args.runs, &device)
 }
 
+/// The points of an earlier report's CSV, and the reference notes of its Markdown.
+fn read_report(dir: &Path) -> anyhow::Result<(Vec<Point>, Vec<String>)> {
+    let csv = std::fs::read_to_string(dir.join("quality_per_second.csv"))?;
+    let mut points = Vec::new();
+    for line in csv.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let [scene, renderer, series, setting, wall_s, own, theirs] = f[..] else { bail!("bad CSV line: {line}") };
+        points.push(Point {
+            scene: scene.into(),
+            renderer: if renderer == "POV-Ray" { "POV-Ray" } else { "gpurt" },
+            series: series.into(),
+            setting: setting.into(),
+            wall_s: wall_s.parse()?,
+            flip_own: own.parse()?,
+            flip_gpurt: theirs.parse()?,
+        });
+    }
+    let md = std::fs::read_to_string(dir.join("quality_per_second.md"))?;
+    let notes = md.lines().take_while(|l| !l.starts_with("## ")).filter_map(|l| l.strip_prefix("- ")).map(String::from).collect();
+    Ok((points, notes))
+}
+
 fn gpurt_device(exe: &Path) -> anyhow::Result<String> {
     let json = crate::util::stats_json(
         Command::new(exe)
@@ -268,6 +299,20 @@ fn front(points: &[Point], pick: impl Fn(&Point) -> bool) -> Vec<&Point> {
 /// The lowest error a renderer's front reaches within `budget` seconds.
 fn best_within(front: &[&Point], budget: f64) -> Option<f64> {
     front.iter().filter(|p| p.wall_s <= budget).map(|p| p.flip_own).min_by(f64::total_cmp)
+}
+
+/// A front's error at exactly `budget` seconds, on the straight line (log-log, as plotted)
+/// between the front's points on either side; None outside the front's time range. Read beside
+/// `best_within`, it keeps the spacing of the swept settings out of the comparison.
+fn along(front: &[&Point], budget: f64) -> Option<f64> {
+    let after = front.iter().position(|p| p.wall_s >= budget)?;
+    let b = front[after];
+    if after == 0 {
+        return (b.wall_s == budget).then_some(b.flip_own);
+    }
+    let a = front[after - 1];
+    let f = (budget / a.wall_s).ln() / (b.wall_s / a.wall_s).ln();
+    Some((a.flip_own.ln() + f * (b.flip_own / a.flip_own).ln()).exp())
 }
 
 fn write_report(
@@ -323,14 +368,28 @@ fn write_report(
         let series = |name: &str| front(points, |p| p.scene == *scene && p.series == name);
         let (uni_front, ada_front) = (series("gpurt uniform"), series("gpurt adaptive"));
         let pov_front = &fronts[1];
+        let cell = |v: Option<f64>| v.map_or("—".to_string(), |f| format!("{f:.5}"));
         for budget in BUDGETS {
-            let cell = |v: Option<f64>| v.map_or("—".to_string(), |f| format!("{f:.5}"));
             writeln!(
                 md,
                 "| {budget} | {} | {} | {} |",
                 cell(best_within(&uni_front, budget)),
                 cell(best_within(&ada_front, budget)),
                 cell(best_within(pov_front, budget))
+            )?;
+        }
+        writeln!(
+            md,
+            "\nEach front's error at the budget itself, on its line between the settings either side (log-log, as \
+             plotted; — outside its range):\n\n| budget (s) | gpurt uniform | gpurt adaptive | POV-Ray |\n|---:|---:|---:|---:|"
+        )?;
+        for budget in BUDGETS {
+            writeln!(
+                md,
+                "| {budget} | {} | {} | {} |",
+                cell(along(&uni_front, budget)),
+                cell(along(&ada_front, budget)),
+                cell(along(pov_front, budget))
             )?;
         }
     }
