@@ -118,7 +118,8 @@ pub struct Settings {
     #[arg(long, value_parser = parse_cutoff)]
     cutoff: Option<f64>,
     /// Anti-aliasing: `uniform` (--spp samples at every pixel) or `adaptive` (one sample at each
-    /// pixel centre, then --spp-max where a neighbour differs by more than --aa-threshold).
+    /// pixel centre, or --spp-min, then --spp-max where a neighbour differs by more than
+    /// --aa-threshold).
     /// Default: the scene's (`samples = "adaptive"`), else uniform.
     #[arg(long, value_enum)]
     aa: Option<AaArg>,

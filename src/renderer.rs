@@ -99,7 +99,8 @@ impl Renderer {
     /// Renders `scene` with `opts`: checks the scene against the render limits, prepares it once
     /// in f64, then traces it on the GPU (compiling the variant unless cached; the adapter's own
     /// limits are checked there) or with the CPU reference. Adaptive sampling is two passes of
-    /// one kernel variant: every pixel at `min_samples` (its centre for 1), then the refined pixels (`adaptive::refine`).
+    /// one kernel variant: every pixel at `min_samples` (its centre for 1), then the refined
+    /// pixels (`adaptive::refine`).
     pub fn render(&self, scene: &Scene, opts: &RenderOptions, progress: Progress) -> Result<RenderOutput, Error> {
         let start = Instant::now();
         let settings = opts.overrides.applied(&scene.render);
