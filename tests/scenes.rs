@@ -106,6 +106,15 @@ fn unknown_keys_suggest_the_closest() {
 }
 
 #[test]
+fn a_table_in_the_wrong_shape_says_which_to_write() {
+    let camera = "[camera]\nposition = [0.0, 1.0, -5.0]\nlook_at = [0.0, 0.0, 0.0]\n";
+    let text = format!("{camera}[[materials]]\nname = \"red\"\ntype = \"phong\"\n");
+    check(&text, "write `[materials.NAME]` for each", line_of(&text, "[[materials]]"));
+    let text = format!("{camera}[lights]\nposition = [0.0, 5.0, 0.0]\n");
+    check(&text, "write `[[lights]]` for each entry", line_of(&text, "[lights]"));
+}
+
+#[test]
 fn missing_and_mistyped_values() {
     check_extra("[[spheres]]\ncenter = [0, 0, 0]\nmaterial = \"m\"\n", "[[spheres]]", "missing field `radius`");
     check("[render]\nwidth = 4\n", "missing field `camera`", 1);

@@ -139,6 +139,24 @@ fn field_at(text: &str, offset: usize) -> Option<String> {
     Some(format!("{name}[{}].{key}", index.saturating_sub(1)))
 }
 
+/// serde names only the type for a table written in the other shape (`[[materials]]` for the
+/// table of named materials, `[lights]` for the list of lights): say which shape to write.
+fn table_shape(text: &str, offset: usize, message: &str) -> Option<String> {
+    let offset = offset.min(text.len());
+    let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[line_start..].lines().next().unwrap_or("").trim();
+    let name = table_name(line)?;
+    if line.starts_with("[[") && message.contains("expected a map") {
+        return Some(format!(
+            "`[[{name}]]` starts a list, but `{name}` is a table of named entries: write `[{name}.NAME]` for each"
+        ));
+    }
+    if line.starts_with('[') && !line.starts_with("[[") && message.contains("expected a sequence") {
+        return Some(format!("`[{name}]` starts one table, but `{name}` is a list: write `[[{name}]]` for each entry"));
+    }
+    None
+}
+
 fn hint(word: &str, candidates: &[&str]) -> String {
     match closest(word, candidates.iter().copied()) {
         Some(c) => format!("; did you mean `{c}`?"),
@@ -166,8 +184,9 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         let span = e.span().unwrap_or(0..0);
         let message = explain_toml_error(e.message());
         // serde names the type it wanted, not the field: name the field too.
-        let message = match field_at(text, span.start) {
-            Some(field) if message.starts_with("invalid ") => format!("`{field}`: {message}"),
+        let message = match (field_at(text, span.start), table_shape(text, span.start, &message)) {
+            (_, Some(shape)) => shape,
+            (Some(field), None) if message.starts_with("invalid ") => format!("`{field}`: {message}"),
             _ => message,
         };
         ctx.err(span, message)
