@@ -119,12 +119,17 @@ fn table_name(line: &str) -> Option<&str> {
     line.trim().trim_start_matches('[').split(']').next().map(str::trim)
 }
 
+/// The start of the line holding byte `offset` of `text`, and that line.
+fn line_at(text: &str, offset: usize) -> (usize, &str) {
+    let offset = offset.min(text.len());
+    let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    (line_start, text[line_start..].lines().next().unwrap_or(""))
+}
+
 /// The dotted path of the key whose value holds byte `offset` of a scene text
 /// (`spheres[2].radius`), from the line's key and the table header above it.
 fn field_at(text: &str, offset: usize) -> Option<String> {
-    let offset = offset.min(text.len());
-    let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
-    let line = text[line_start..].lines().next().unwrap_or("");
+    let (line_start, line) = line_at(text, offset);
     let key = line.split_once('=')?.0.trim().trim_matches('"').to_string();
     if key.is_empty() || key.starts_with('[') {
         return None;
@@ -142,9 +147,7 @@ fn field_at(text: &str, offset: usize) -> Option<String> {
 /// serde names only the type for a table written in the other shape (`[[materials]]` for the
 /// table of named materials, `[lights]` for the list of lights): say which shape to write.
 fn table_shape(text: &str, offset: usize, message: &str) -> Option<String> {
-    let offset = offset.min(text.len());
-    let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
-    let line = text[line_start..].lines().next().unwrap_or("").trim();
+    let line = line_at(text, offset).1.trim();
     let name = table_name(line)?;
     if line.starts_with("[[") && message.contains("expected a map") {
         return Some(format!(
