@@ -169,8 +169,8 @@ impl Renderer {
         };
         let mut prep = prepare_pass(scene, &first, true)?;
         let order = crate::adaptive::tile_order(width, height);
-        let pixels = if a.min_samples > 1 { Pixels::Samples(&order) } else { Pixels::List(&order) };
-        let mut out = self.render_pass(&prep, pixels, start, progress)?;
+        // One sample is one lane and one pass: the centre-sample list render, exactly.
+        let mut out = self.render_pass(&prep, Pixels::Samples(&order), start, progress)?;
         let mut image = Image::new(width, height);
         for (&p, c) in order.iter().zip(&out.image.pixels) {
             image.pixels[p as usize] = *c;
