@@ -364,33 +364,25 @@ fn write_report(
                 if on { "*" } else { "" }
             )?;
         }
-        writeln!(md, "\nLowest error within a wall-time budget (each renderer's front):\n\n| budget (s) | gpurt uniform | gpurt adaptive | POV-Ray |\n|---:|---:|---:|---:|")?;
         let series = |name: &str| front(points, |p| p.scene == *scene && p.series == name);
         let (uni_front, ada_front) = (series("gpurt uniform"), series("gpurt adaptive"));
         let pov_front = &fronts[1];
         let cell = |v: Option<f64>| v.map_or("—".to_string(), |f| format!("{f:.5}"));
-        for budget in BUDGETS {
-            writeln!(
-                md,
-                "| {budget} | {} | {} | {} |",
-                cell(best_within(&uni_front, budget)),
-                cell(best_within(&ada_front, budget)),
-                cell(best_within(pov_front, budget))
-            )?;
-        }
-        writeln!(
-            md,
-            "\nEach front's error at the budget itself, on its line between the settings either side (log-log, as \
-             plotted; — outside its range):\n\n| budget (s) | gpurt uniform | gpurt adaptive | POV-Ray |\n|---:|---:|---:|---:|"
-        )?;
-        for budget in BUDGETS {
-            writeln!(
-                md,
-                "| {budget} | {} | {} | {} |",
-                cell(along(&uni_front, budget)),
-                cell(along(&ada_front, budget)),
-                cell(along(pov_front, budget))
-            )?;
+        type Reading = fn(&[&Point], f64) -> Option<f64>;
+        let readings: [(&str, Reading); 2] = [
+            ("Lowest error within a wall-time budget (each renderer's front):", best_within),
+            (
+                "Each front's error at the budget itself, on its line between the settings either side (log-log, as \
+                 plotted; — outside its range):",
+                along,
+            ),
+        ];
+        for (heading, read) in readings {
+            writeln!(md, "\n{heading}\n\n| budget (s) | gpurt uniform | gpurt adaptive | POV-Ray |\n|---:|---:|---:|---:|")?;
+            for budget in BUDGETS {
+                let [u, a, p] = [&uni_front, &ada_front, pov_front].map(|f| cell(read(f, budget)));
+                writeln!(md, "| {budget} | {u} | {a} | {p} |")?;
+            }
         }
     }
     md.push_str("\nPlot: `quality_per_second.svg` (log-log; one panel per scene; fronts joined).\n");
