@@ -526,6 +526,33 @@ fn merge(args: MergeArgs) -> anyhow::Result<()> {
 
 fn render(args: RenderArgs) -> anyhow::Result<()> {
     let start = Instant::now();
+    if let Some(choice) = args.adapter.clone() {
+        gpurt::gpu::choose_adapter(choice);
+    }
+    let renderer = if args.cpu {
+        Renderer::cpu(gpurt::cpu::Offsets::Gpu)
+    } else {
+        Renderer::gpu(match &args.shaders {
+            Some(dir) => ShaderSource::Dir(dir.clone()),
+            None => ShaderSource::Embedded,
+        })
+    };
+    // The device opens (instance, adapter, device: about 0.1 s on lavapipe) while the scene loads
+    // (textures decoded, mip maps built, the stamp hashed): neither needs the other. The scope
+    // joins the opener on every path, errors included, so the process never exits while a driver
+    // is still loading on another thread.
+    std::thread::scope(|s| {
+        if !args.cpu {
+            s.spawn(|| {
+                // A failure here comes again, and is reported, where the render opens the device.
+                let _ = renderer.open();
+            });
+        }
+        render_with(&args, &renderer, start)
+    })
+}
+
+fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow::Result<()> {
     let scene = gpurt::load_scene(args.scene.as_deref())?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
@@ -537,7 +564,7 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         }
     }
     let output = args.output.clone().unwrap_or_else(|| default_output(args.scene.as_deref()));
-    check_outputs(&args, &scene, &output)?;
+    check_outputs(args, &scene, &output)?;
     let opts = RenderOptions {
         overrides: args.settings.overrides(),
         bvh: match args.bvh {
@@ -551,7 +578,7 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
             CountsArg::Uniform => gpurt::CountsChoice::Uniform,
         },
         aov: !args.aov.is_empty(),
-        region: region(&args, &scene)?,
+        region: region(args, &scene)?,
         sample_range: args.sample_range,
     };
     if opts.sample_range.is_some()
@@ -600,18 +627,7 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
             "width": settings.width, "height": settings.height, "samples": settings.samples, "stamp": meta.stamp,
         }));
     }
-    if let Some(choice) = args.adapter.clone() {
-        gpurt::gpu::choose_adapter(choice);
-    }
     exit_cleanly_on_signals();
-    let renderer = if args.cpu {
-        Renderer::cpu(gpurt::cpu::Offsets::Gpu)
-    } else {
-        Renderer::gpu(match &args.shaders {
-            Some(dir) => ShaderSource::Dir(dir.clone()),
-            None => ShaderSource::Embedded,
-        })
-    };
     let show_progress = !args.quiet && std::io::stderr().is_terminal();
     let mut progress = |done: u32, total: u32| {
         if jsonl {

@@ -68,7 +68,8 @@ pub struct RenderOutput {
     pub total_time: Duration,
     /// Checks, f64 preparation (BVH build included) and f32 packing, before `total_time`.
     pub prepare_time: Duration,
-    /// Opening the device, when this render did (the first on a renderer).
+    /// Opening the device, or waiting for `Renderer::open` on another thread to open it, when
+    /// this render did (the first on a renderer).
     pub device_time: Duration,
     /// Pipeline creation for this render (zero when the variant was cached).
     pub compile_time: Duration,

@@ -21,8 +21,11 @@ type VariantKey = (Features, Vec<(&'static str, u64)>);
 const CACHED_KERNELS: usize = 16;
 
 struct Gpu {
-    /// Opened at the first render, so shader and scene errors come before any device work.
+    /// Opened by `Renderer::open` or at the first render (after the shaders are validated, so
+    /// shader errors come first either way).
     ctx: OnceLock<GpuContext>,
+    /// Held while a device opens: a second caller waits for that device instead of opening one.
+    opening: Mutex<()>,
     shaders: ShaderSource,
     cache: Mutex<Cache>,
 }
@@ -51,7 +54,14 @@ pub type Progress<'a> = &'a mut dyn FnMut(u32, u32);
 impl Renderer {
     /// The GPU path, on the adapter `GpuContext::new` picks, opened at the first render.
     pub fn gpu(shaders: ShaderSource) -> Renderer {
-        Renderer { engine: Engine::Gpu(Box::new(Gpu { ctx: OnceLock::new(), shaders, cache: Mutex::default() })) }
+        Renderer {
+            engine: Engine::Gpu(Box::new(Gpu {
+                ctx: OnceLock::new(),
+                opening: Mutex::default(),
+                shaders,
+                cache: Mutex::default(),
+            })),
+        }
     }
 
     /// The f64 CPU reference (no GPU or driver needed).
@@ -59,7 +69,8 @@ impl Renderer {
         Renderer { engine: Engine::Cpu(offsets) }
     }
 
-    /// Opens the device now (a no-op on the CPU path or when open); returns it.
+    /// Opens the device now (a no-op on the CPU path or when open); returns it. Safe to call from
+    /// another thread while this one loads a scene: a render waits for that device.
     pub fn open(&self) -> Result<Option<&GpuContext>, Error> {
         match &self.engine {
             Engine::Cpu(_) => Ok(None),
@@ -204,8 +215,11 @@ impl Gpu {
         if let Some(ctx) = self.ctx.get() {
             return Ok(ctx);
         }
+        let _opening = self.opening.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(ctx) = self.ctx.get() {
+            return Ok(ctx);
+        }
         let opened = GpuContext::new()?;
-        // Another thread may have opened one meanwhile: keep the first.
         Ok(self.ctx.get_or_init(|| opened))
     }
 
