@@ -540,9 +540,9 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     // The device opens (instance, adapter, device: about 0.1 s on lavapipe) while the scene loads
     // (textures decoded, mip maps built, the stamp hashed): neither needs the other. The scope
     // joins the opener on every path, errors included, so the process never exits while a driver
-    // is still loading on another thread.
+    // is still loading on another thread. A re-submitted tile that may be skipped opens none.
     std::thread::scope(|s| {
-        if !args.cpu {
+        if !args.cpu && !args.skip_existing {
             s.spawn(|| {
                 // A failure here comes again, and is reported, where the render opens the device.
                 let _ = renderer.open();
