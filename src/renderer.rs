@@ -52,7 +52,7 @@ pub struct Renderer {
 pub type Progress<'a> = &'a mut dyn FnMut(u32, u32);
 
 impl Renderer {
-    /// The GPU path, on the adapter `GpuContext::new` picks, opened at the first render.
+    /// The GPU path, on the adapter `GpuContext::new` picks, opened by `open` or at the first render.
     pub fn gpu(shaders: ShaderSource) -> Renderer {
         Renderer {
             engine: Engine::Gpu(Box::new(Gpu {

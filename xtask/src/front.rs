@@ -50,9 +50,9 @@ struct Point {
 }
 
 /// gpurt's settings swept: uniform counts, and adaptive chains (spp_min, threshold) over spp_max.
+const UNIFORM: [u32; 9] = [1, 2, 4, 9, 16, 36, 64, 144, 256];
 /// Threshold 0 refines wherever neighbours' 8-bit codes differ at all: on hall_of_mirrors the
 /// error left after T 0.01 sits in pixels whose first samples agree within 0.01.
-const UNIFORM: [u32; 9] = [1, 2, 4, 9, 16, 36, 64, 144, 256];
 const ADAPTIVE_CHAINS: [(u32, f64); 6] = [(1, 0.3), (1, 0.1), (1, 0.03), (4, 0.1), (4, 0.01), (4, 0.0)];
 /// The counts of the uniform sweep from 4 up, so both fronts have points as dense, and beyond
 /// (a cheap scene refines few pixels, so its chains reach the counts uniform sampling cannot).
