@@ -34,6 +34,17 @@ pub struct Args {
     /// --height and --runs must be those of that run.
     #[arg(long)]
     rewrite: bool,
+    /// Keep gpurt's f64 references in this folder (`<scene>.ref.exr`) and reuse one whose stamp
+    /// says it is this render (scene, size, samples, gpurt version): a reference made on one
+    /// machine serves a run on another (`tools/gpu-report`).
+    #[arg(long)]
+    references: Option<PathBuf>,
+    /// The scenes to sweep, of showcase, glass_grid and hall_of_mirrors (default: all three).
+    #[arg(long, value_delimiter = ',')]
+    scenes: Vec<String>,
+    /// A chain of dearer settings stops at the first whose warm-up takes longer than this.
+    #[arg(long, default_value_t = 20.0)]
+    chain_cap_s: f64,
 }
 
 /// One measured setting.
@@ -68,10 +79,10 @@ const POV: [(&str, &str); 7] = [
     ("+AM2 +A0.0 +R3", "+AM2 +A0.0 +R3"),
 ];
 const POV_CONVERGED: &str = "+AM1 +A0.0 +R8";
-/// The budgets of the report's table; a chain of ever dearer settings stops at one whose warm-up
-/// took longer than twice the largest (that one is left out).
+/// The budgets of the report's table; by default a chain of ever dearer settings stops at one
+/// whose warm-up took longer than twice the largest (that one is left out).
 const BUDGETS: [f64; 6] = [0.3, 0.5, 1.0, 2.0, 5.0, 10.0];
-const CHAIN_CAP_S: f64 = 20.0;
+const SCENES: [&str; 3] = ["showcase", "glass_grid", "hall_of_mirrors"];
 
 fn flip(reference: &gpurt::image_io::Image, path: &Path) -> anyhow::Result<f64> {
     let image = gpurt::image_io::load(path)?;
@@ -120,8 +131,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let size = (args.width, args.height);
     if args.rewrite {
         let (points, notes) = read_report(&out_dir)?;
-        return write_report(&out_dir, &points, &notes, size, args.runs, &gpurt_device(&exe)?);
+        return write_report(&out_dir, &points, &notes, size, &args, &gpurt_device(&exe)?);
     }
+    if let Some(bad) = args.scenes.iter().find(|s| !SCENES.contains(&s.as_str())) {
+        bail!("--scenes: no scene `{bad}` (the front sweeps {})", SCENES.join(", "));
+    }
+    if let Some(dir) = &args.references {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let device = gpurt_device(&exe)?;
     let pov_dir = args.pov_dir.clone().unwrap_or_else(|| crate::util::shared().join("bench"));
     let pov = pov_dir.join("showcase.pov").is_file() && crate::util::which("povray");
     if !pov {
@@ -129,11 +147,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let tmp = tempfile::tempdir()?;
     let hard = crate::util::repo().join("scenes/hard");
-    let scenes: [(&str, Option<PathBuf>); 3] = [
-        ("showcase", None),
-        ("glass_grid", Some(hard.join("glass_grid.toml"))),
-        ("hall_of_mirrors", Some(hard.join("hall_of_mirrors.toml"))),
-    ];
+    let scenes: Vec<(&str, Option<PathBuf>)> = SCENES
+        .into_iter()
+        .filter(|s| args.scenes.is_empty() || args.scenes.iter().any(|a| a == s))
+        .map(|s| (s, (s != "showcase").then(|| hard.join(format!("{s}.toml")))))
+        .collect();
     let gpurt_cmd = |scene: &Option<PathBuf>, extra: &[String], out: &Path| {
         let mut cmd = Command::new(&exe);
         cmd.arg("render");
@@ -198,7 +216,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 continue;
             }
             let t = run_ok(&mut s.cmd, &format!("{} {name} {}", s.renderer, s.label))?;
-            if t > CHAIN_CAP_S {
+            if t > args.chain_cap_s {
                 eprintln!("{name} {} {}: {t:.1} s, past the cap: its chain stops", s.renderer, s.label);
                 stopped.insert(s.chain.clone());
             } else {
@@ -216,14 +234,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // with the default cut-off as every swept setting has: it converges the sampling.
         let top = kept.iter().map(|&i| settings[i].spp).max().unwrap_or(1);
         let reference_spp = args.reference_spp.max(4 * top);
-        let reference_path = tmp.path().join(format!("{name}.ref.exr"));
+        let reference_path = args.references.as_deref().unwrap_or(tmp.path()).join(format!("{name}.ref.exr"));
         let start = Instant::now();
-        let extra = ["--cpu".to_string(), "--spp".into(), reference_spp.to_string()];
-        let status = gpurt_cmd(scene, &extra, &reference_path).status()?;
-        anyhow::ensure!(status.success(), "{name}: the reference render failed");
+        let extra = ["--cpu", "--spp", &reference_spp.to_string(), "--skip-existing", "--progress", "jsonl"].map(String::from);
+        let made = gpurt_cmd(scene, &extra, &reference_path).output()?;
+        anyhow::ensure!(made.status.success(), "{name}: the reference render failed: {}", String::from_utf8_lossy(&made.stderr));
+        let reused = String::from_utf8_lossy(&made.stdout).contains(r#""event":"skipped""#);
         notes.push(format!(
-            "{name}: gpurt's reference is the f64 CPU renderer at {reference_spp} spp, default cut-off ({:.0} s)",
-            start.elapsed().as_secs_f64()
+            "{name}: gpurt's reference is the f64 CPU renderer at {reference_spp} spp, default cut-off ({})",
+            if reused {
+                format!("kept from an earlier run in {}", reference_path.display())
+            } else {
+                format!("{:.0} s", start.elapsed().as_secs_f64())
+            }
         ));
         let reference = gpurt::image_io::load(&reference_path)?;
         for &i in &kept {
@@ -245,9 +268,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 flip_gpurt: theirs,
             });
         }
+        // After every scene, so a run stopped by a time limit keeps the scenes it finished.
+        write_report(&out_dir, &points, &notes, size, &args, &device)?;
     }
-    let device = gpurt_device(&exe)?;
-    write_report(&out_dir, &points, &notes, size, args.runs, &device)
+    Ok(())
 }
 
 /// The points of an earlier report's CSV, and the reference notes of its Markdown.
@@ -322,9 +346,10 @@ fn write_report(
     points: &[Point],
     notes: &[String],
     size: (u32, u32),
-    runs: u32,
+    args: &Args,
     device: &str,
 ) -> anyhow::Result<()> {
+    let (runs, cap) = (args.runs, args.chain_cap_s);
     let mut csv = String::from("scene,renderer,series,setting,wall_s,flip_own_reference,flip_gpurt_reference\n");
     for p in points {
         writeln!(
@@ -335,8 +360,8 @@ fn write_report(
     }
     let mut md = format!(
         "# Quality per second\n\nMade by `cargo xtask front`: {}×{}, whole-command wall time (median of {runs} runs after a \
-         warm-up, every setting once per round; the Mesa shader cache warm; a chain of dearer settings stops at one \
-         over {CHAIN_CAP_S} s), error = FLIP mean against each renderer's own converged image; for POV-Ray also \
+         warm-up, every setting once per round; the driver's shader cache warm; a chain of dearer settings stops at one \
+         over {cap} s), error = FLIP mean against each renderer's own converged image; for POV-Ray also \
          against gpurt's (the same scene). gpurt on {device}.\n\n",
         size.0, size.1
     );

@@ -2,6 +2,7 @@
 
 mod front;
 mod meshes;
+mod scaling;
 mod showcase;
 mod svg;
 mod sweep;
@@ -34,6 +35,9 @@ enum Task {
     /// Quality per second: gpurt's uniform and adaptive sampling against POV-Ray's anti-aliasing,
     /// wall time against FLIP (writes reports/quality_per_second.{md,csv,svg}).
     Front(front::Args),
+    /// Samples that scale (trace per sample count against N × one sample, showcase and meshes)
+    /// and the first render, driver shader cache cold and warm, beside POV-Ray's whole command.
+    Scaling(scaling::Args),
 }
 
 /// Options every task that runs the gpurt binary shares.
@@ -52,6 +56,7 @@ fn main() -> ExitCode {
         Task::Meshes(a) => meshes::run(a),
         Task::Sweep(a) => sweep::run(a),
         Task::Front(a) => front::run(a),
+        Task::Scaling(a) => scaling::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -4,9 +4,16 @@ use anyhow::{bail, Context};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// The repository root (the workspace this xtask belongs to).
+/// The repository root: the checkout whose `target/` holds this binary (so a built xtask copied
+/// with its checkout to another machine, as `tools/gpu-report` does, reads that copy's scenes),
+/// else the workspace it was built in.
 pub fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
+    let is_root = |d: &Path| d.join("Cargo.toml").is_file() && d.join("scenes").is_dir();
+    let exe = std::env::current_exe().ok();
+    exe.as_deref()
+        .and_then(|e| e.ancestors().skip(1).find(|d| is_root(d)))
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default())
 }
 
 /// `../shared` beside the repository: benchmark inputs that are not part of the project.
