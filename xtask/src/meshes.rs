@@ -163,13 +163,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let (lit_ms, bare_ms) = (med(&lit, |t| t.trace_ms), med(&bare, |t| t.trace_ms));
         let (lit_rays, bare_rays) = (lit[0].rays, bare[0].rays);
         let bare_rate = bare_rays / bare_ms / 1e3;
-        let embree_rate = if has_embree { median(embree_rates) } else { f64::NAN };
+        let embree = if has_embree {
+            let rate = median(embree_rates);
+            format!("{rate:.2} | {:.1}", rate / bare_rate)
+        } else {
+            "— | —".to_string()
+        };
         println!(
-            "| {name} | {tris} | {:.0} | {} | {lit_ms:.1} | {lit_rays} | {:.2} | {bare_ms:.1} | {bare_rate:.2} | {embree_rate:.2} | {:.1} |",
+            "| {name} | {tris} | {:.0} | {} | {lit_ms:.1} | {lit_rays} | {:.2} | {bare_ms:.1} | {bare_rate:.2} | {embree} |",
             med(&lit, |t| t.build_ms),
             lit[0].nodes,
             lit_rays / lit_ms / 1e3,
-            embree_rate / bare_rate
         );
     }
     Ok(())
