@@ -659,6 +659,7 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
         event(serde_json::json!({"event": "done", "output": output, "sha256": sha256, "seconds": start.elapsed().as_secs_f64()}));
     }
     let total = start.elapsed();
+    let n_pixels = u64::from(out.image.width) * u64::from(out.image.height);
     let size = match opts.region {
         Some(r) => format!("region {r} of {}x{}", settings.width, settings.height),
         None => format!("{}x{}", settings.width, settings.height),
@@ -669,7 +670,7 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
             "wrote {} ({}, {}, depth {}) in {:.0} ms with the f64 CPU reference: {} rays, {} cut at the depth cap",
             output.display(),
             size,
-            sampling(&settings, out.n_refined),
+            sampling(&settings, out.n_refined, n_pixels),
             settings.max_depth,
             total.as_secs_f64() * 1e3,
             s.n_rays,
@@ -693,7 +694,7 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
              {} cut at the depth cap{cut}, on {}",
             output.display(),
             size,
-            sampling(&settings, out.n_refined),
+            sampling(&settings, out.n_refined, n_pixels),
             settings.max_depth,
             total.as_secs_f64() * 1e3,
             out.trace_time.as_secs_f64() * 1e3,
@@ -775,13 +776,13 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// "4 spp", or "adaptive: 16 spp at 3.1% of pixels".
-fn sampling(r: &gpurt::scene::RenderSettings, n_refined: u64) -> String {
+/// "4 spp", or "adaptive: 16 spp at 3.1% of pixels" (of the `n_pixels` rendered: a tile's own).
+fn sampling(r: &gpurt::scene::RenderSettings, n_refined: u64, n_pixels: u64) -> String {
     match r.adaptive {
         Some(a) => format!(
             "adaptive: {} spp at {:.1}% of pixels, {} elsewhere (threshold {})",
             a.max_samples,
-            100.0 * n_refined as f64 / (r.width as f64 * r.height as f64),
+            100.0 * n_refined as f64 / n_pixels.max(1) as f64,
             a.min_samples,
             a.threshold
         ),

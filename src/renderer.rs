@@ -116,7 +116,11 @@ impl Renderer {
         let start = Instant::now();
         let settings = opts.overrides.applied(&scene.render);
         crate::prepare::check_settings(&settings, opts)?;
-        if let Some(r) = opts.region.filter(|r| *r != crate::tiles::Region::full(settings.width, settings.height)) {
+        let region = opts.region.filter(|r| *r != crate::tiles::Region::full(settings.width, settings.height));
+        if let (Some(a), Some(r)) = (settings.adaptive, region) {
+            return self.render_adaptive(scene, opts, a, r, progress);
+        }
+        if let Some(r) = region {
             // Full-width rows by the row kernel, other shapes as a list of pixels: both trace each
             // pixel exactly as a full render does, so the tile equals the same crop of it.
             let mut out = if (r.x0, r.x1) == (0, settings.width) {
@@ -129,7 +133,7 @@ impl Renderer {
             return Ok(out);
         }
         match settings.adaptive {
-            Some(a) => self.render_adaptive(scene, opts, a, progress),
+            Some(a) => self.render_adaptive(scene, opts, a, Region::full(settings.width, settings.height), progress),
             None => self.render_pass(&prepare_pass(scene, opts, false)?, Pixels::Rows(0..settings.height), start, progress),
         }
     }
@@ -164,34 +168,51 @@ impl Renderer {
     }
 
     /// Both passes share one preparation (frames, lights, BVH): only the sample count differs.
+    /// A region (a tile) gets the first pass one pixel beyond its border, where the image goes
+    /// on: a pixel's refinement depends on its four neighbours' first samples only, so the tile
+    /// refines exactly the pixels the whole render does, and equals its crop.
     fn render_adaptive(
         &self,
         scene: &Scene,
         opts: &RenderOptions,
         a: Adaptive,
+        region: Region,
         progress: Progress,
     ) -> Result<RenderOutput, Error> {
         let settings = opts.overrides.applied(&scene.render);
-        let (width, height) = (settings.width, settings.height);
         let start = Instant::now();
         let first = RenderOptions {
             overrides: Overrides { samples: Some(a.min_samples), adaptive: Some(false), ..opts.overrides },
             ..*opts
         };
         let mut prep = prepare_pass(scene, &first, true)?;
-        let order = crate::adaptive::tile_order(width, height);
+        let apron = Region {
+            x0: region.x0.saturating_sub(1),
+            y0: region.y0.saturating_sub(1),
+            x1: (region.x1 + 1).min(settings.width),
+            y1: (region.y1 + 1).min(settings.height),
+        };
+        let (aw, ah) = (apron.width(), apron.height());
+        let to_image = |p: u32| (apron.y0 + p / aw) * settings.width + apron.x0 + p % aw;
+        let order = crate::adaptive::tile_order(aw, ah);
+        let listed: Vec<u32> = order.iter().map(|&p| to_image(p)).collect();
         // One sample is one lane and one pass: the centre-sample list render, exactly.
-        let mut out = self.render_pass(&prep, Pixels::Samples(&order), start, progress)?;
-        let mut image = Image::new(width, height);
+        let mut out = self.render_pass(&prep, Pixels::Samples(&listed), start, progress)?;
+        let mut image = Image::new(aw, ah);
         for (&p, c) in order.iter().zip(&out.image.pixels) {
             image.pixels[p as usize] = *c;
         }
-        let refined = crate::adaptive::refine(&image, a.threshold);
+        let inside = |p: u32| {
+            let (x, y) = (apron.x0 + p % aw, apron.y0 + p / aw);
+            (region.x0..region.x1).contains(&x) && (region.y0..region.y1).contains(&y)
+        };
+        let refined: Vec<u32> = crate::adaptive::refine(&image, a.threshold).into_iter().filter(|&p| inside(p)).collect();
         if !refined.is_empty() && a.max_samples > 1 {
+            let listed: Vec<u32> = refined.iter().map(|&p| to_image(p)).collect();
             // The pattern of uniform `max_samples` sampling: nothing else prepared depends on the count.
             prep.settings.samples = a.max_samples;
             prep.sample_range = (0, a.max_samples);
-            let second = self.render_pass(&prep, Pixels::Samples(&refined), Instant::now(), progress)?;
+            let second = self.render_pass(&prep, Pixels::Samples(&listed), Instant::now(), progress)?;
             for (&p, c) in refined.iter().zip(&second.image.pixels) {
                 image.pixels[p as usize] = *c;
             }
@@ -202,6 +223,14 @@ impl Renderer {
             out.compile_time += second.compile_time;
             out.device_time += second.device_time;
             out.n_bands += second.n_bands;
+        }
+        if apron != region {
+            let mut tile = Image::new(region.width(), region.height());
+            for (y, row) in tile.pixels.chunks_mut(region.width() as usize).enumerate() {
+                let from = (region.y0 - apron.y0 + y as u32) * aw + region.x0 - apron.x0;
+                row.copy_from_slice(&image.pixels[from as usize..][..row.len()]);
+            }
+            image = tile;
         }
         out.stats.n_nan = image.pixels.iter().filter(|p| p.iter().any(|c| !c.is_finite())).count() as u64;
         out.n_refined = refined.len() as u64;

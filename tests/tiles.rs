@@ -38,9 +38,15 @@ fn small(dir: &Path, flags: &[&str], out: &str) -> Output {
 /// Renders the showcase at 160×120 with 4 spp whole and as `pieces` (each a list of extra
 /// flags), assembles the pieces and checks the bytes.
 fn pieces_equal_the_whole(engine: &[&str], pieces: &[Vec<String>]) {
+    pieces_equal_the_whole_with(&["--spp", "4"], engine, pieces);
+}
+
+/// `pieces_equal_the_whole` with these sampling flags.
+fn pieces_equal_the_whole_with(sampling: &[&str], engine: &[&str], pieces: &[Vec<String>]) {
     let dir = tempfile::tempdir().unwrap();
     let scene = showcase();
-    let base = ["render", scene.as_str(), "-q", "--width", "160", "--height", "120", "--spp", "4"];
+    let mut base = vec!["render", scene.as_str(), "-q", "--width", "160", "--height", "120"];
+    base.extend(sampling);
     let mut whole: Vec<&str> = base.to_vec();
     whole.extend(engine);
     whole.extend(["-o", "whole.png"]);
@@ -59,7 +65,24 @@ fn pieces_equal_the_whole(engine: &[&str], pieces: &[Vec<String>]) {
     args.extend(names.iter().map(String::as_str));
     ok(gpurt(&args, dir.path()), "assemble");
     let (a, b) = (std::fs::read(dir.path().join("whole.png")).unwrap(), std::fs::read(dir.path().join("full.png")).unwrap());
-    assert!(a == b, "{engine:?}: the assembled image differs from the single render");
+    assert!(a == b, "{engine:?} {sampling:?}: the assembled image differs from the single render");
+}
+
+#[test]
+fn adaptive_tiles_and_regions_assemble_to_the_single_adaptive_render() {
+    // Refinement looks at neighbours: tiles and odd regions must find the edges across their
+    // borders as the whole render does (threshold 0.05 refines a good share of the showcase).
+    let adaptive = ["--aa", "adaptive", "--aa-threshold", "0.05", "--spp-max", "9", "--spp-min", "4"];
+    let centres = ["--aa", "adaptive", "--aa-threshold", "0.05", "--spp-max", "4"];
+    let tiles: Vec<Vec<String>> = (0..5).map(|k| vec!["--tile".into(), format!("{k}/5")]).collect();
+    let regions = ["0,0,100,50", "100,0,160,50", "0,50,37,120", "37,50,160,120"];
+    let regions: Vec<Vec<String>> = regions.iter().map(|r| vec!["--region".into(), r.to_string()]).collect();
+    pieces_equal_the_whole_with(&adaptive, &["--cpu"], &tiles);
+    pieces_equal_the_whole_with(&centres, &["--cpu"], &regions);
+    if gpu_expected() {
+        pieces_equal_the_whole_with(&adaptive, &[], &regions);
+        pieces_equal_the_whole_with(&centres, &[], &tiles);
+    }
 }
 
 #[test]
@@ -119,7 +142,7 @@ fn assembly_refuses_gaps_overlaps_and_strangers() {
         (&["--tile", "0/31"][..], "at most 30"),
         (&["--region", "0,0,41,30"][..], "outside"),
         (&["--region", "0,0,40"][..], "x0,y0,x1,y1"),
-        (&["--tile", "0/2", "--aa", "adaptive"][..], "adaptive"),
+        (&["--tile", "0/2", "--aov", "depth"][..], "--aov"),
     ] {
         let o = small(dir.path(), flags, "t.png");
         assert_eq!(o.status.code(), Some(2), "{flags:?}: {}", stderr(&o));

@@ -249,12 +249,6 @@ pub fn check_settings(settings: &RenderSettings, opts: &RenderOptions) -> Result
     }
     if let Some(r) = opts.region {
         r.check(settings.width, settings.height).map_err(|limit| LimitError { what: "--region/--tile".into(), limit })?;
-        if settings.adaptive.is_some() {
-            return Err(LimitError {
-                what: "a region or tile with adaptive sampling".into(),
-                limit: "refinement looks at neighbours across the tile's border; render tiles with --aa uniform".into(),
-            });
-        }
     }
     if let Some(a) = settings.adaptive {
         crate::limits::check_image(settings.width, settings.height, a.max_samples)?;
