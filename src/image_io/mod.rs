@@ -434,9 +434,31 @@ pub fn save_diff(diff: &[u8], width: u32, height: u32, path: &Path) -> Result<()
 pub fn load(path: &Path) -> Result<Image, OutputError> {
     let bytes = crate::limits::read_file(path, crate::limits::MAX_IMAGE_FILE_BYTES)
         .map_err(|message| OutputError::Input { path: path.to_path_buf(), message })?;
-    let format = image::ImageFormat::from_path(path).or_else(|_| image::guess_format(&bytes));
-    let img = format
-        .and_then(|f| image::load_from_memory_with_format(&bytes, f))
+    let format = image::ImageFormat::from_path(path)
+        .or_else(|_| image::guess_format(&bytes))
+        .map_err(|source| OutputError::Read { path: path.to_path_buf(), source })?;
+    // The sizes from the header first: a decoder sizes its buffers by them, so a hostile header
+    // must not reach it. An EXR is checked by every layer's data window, which its decoder
+    // inflates blocks by: a 2 KB file whose data window ends before it starts (its width wraps
+    // to 117 million) made it ask for 22 GB and abort (found by the fuzz smoke).
+    let too_big = |e: crate::limits::LimitError| OutputError::Input {
+        path: path.to_path_buf(),
+        message: format!("{}: {e}", path.display()),
+    };
+    let (w, h) = image::ImageReader::with_format(std::io::Cursor::new(&bytes), format)
+        .into_dimensions()
+        .map_err(|source| OutputError::Read { path: path.to_path_buf(), source })?;
+    crate::limits::check_image(w, h, 1).map_err(too_big)?;
+    if format == image::ImageFormat::OpenExr {
+        let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(&bytes), false)
+            .map_err(|e| OutputError::Input { path: path.to_path_buf(), message: format!("not an EXR image: {e}") })?;
+        for header in &meta.headers {
+            let size = header.layer_size;
+            let side = |v: usize| u32::try_from(v).unwrap_or(u32::MAX);
+            crate::limits::check_image(side(size.width()), side(size.height()), 1).map_err(too_big)?;
+        }
+    }
+    let img = image::load_from_memory_with_format(&bytes, format)
         .map_err(|source| OutputError::Read { path: path.to_path_buf(), source })?;
     let is_exr = matches!(check_output_path(path), Ok(Format::Exr));
     let (width, height) = (img.width(), img.height());
@@ -452,6 +474,19 @@ pub fn load(path: &Path) -> Result<Image, OutputError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_exr_whose_data_window_wraps_is_refused_before_decoding() {
+        // The fuzz smoke's input: a data window from x 0 to -117440489 (a width that wraps).
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/regressions/image/exr-data-window-wraps");
+        let dir = tempfile::tempdir().unwrap();
+        let exr = dir.path().join("wraps.exr");
+        std::fs::copy(path, &exr).unwrap();
+        match load(&exr) {
+            Err(OutputError::Input { message, .. }) => assert!(message.contains("width 117440490"), "{message}"),
+            other => panic!("expected the size to be refused, got {other:?}"),
+        }
+    }
 
     #[test]
     fn atomic_save_and_bad_paths() {
