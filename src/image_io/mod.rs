@@ -445,18 +445,18 @@ pub fn load(path: &Path) -> Result<Image, OutputError> {
         path: path.to_path_buf(),
         message: format!("{}: {e}", path.display()),
     };
-    let (w, h) = image::ImageReader::with_format(std::io::Cursor::new(&bytes), format)
-        .into_dimensions()
-        .map_err(|source| OutputError::Read { path: path.to_path_buf(), source })?;
-    crate::limits::check_image(w, h, 1).map_err(too_big)?;
     if format == image::ImageFormat::OpenExr {
         let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(&bytes), false)
             .map_err(|e| OutputError::Input { path: path.to_path_buf(), message: format!("not an EXR image: {e}") })?;
-        for header in &meta.headers {
-            let size = header.layer_size;
-            let side = |v: usize| u32::try_from(v).unwrap_or(u32::MAX);
+        let side = |v: usize| u32::try_from(v).unwrap_or(u32::MAX);
+        for size in meta.headers.iter().map(|h| h.layer_size) {
             crate::limits::check_image(side(size.width()), side(size.height()), 1).map_err(too_big)?;
         }
+    } else {
+        let (w, h) = image::ImageReader::with_format(std::io::Cursor::new(&bytes), format)
+            .into_dimensions()
+            .map_err(|source| OutputError::Read { path: path.to_path_buf(), source })?;
+        crate::limits::check_image(w, h, 1).map_err(too_big)?;
     }
     let img = image::load_from_memory_with_format(&bytes, format)
         .map_err(|source| OutputError::Read { path: path.to_path_buf(), source })?;
