@@ -153,6 +153,33 @@ fn obj_errors_name_the_obj_file_and_line() {
     }
 }
 
+/// Glass needs a closed surface: a tetrahedron missing a face is reported (naming the OBJ line of
+/// a vertex on the gap), a closed one is not, also when a corner is repeated as a separate vertex
+/// (a UV seam) or when only a phong mesh is open.
+#[test]
+fn glass_on_an_open_mesh_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, text: &str| std::fs::write(dir.path().join(name), text).unwrap();
+    let v = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n";
+    write("closed.obj", &format!("{v}f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"));
+    write("open.obj", &format!("{v}f 1 3 2\nf 1 2 4\nf 1 4 3\n"));
+    write("seam.obj", &format!("{v}v 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 5 3\nf 2 3 4\n"));
+    let warnings = |file: &str, material: &str| {
+        let text = format!(
+            "[camera]\nposition = [0, 0, -3]\nlook_at = [0, 0, 0]\n[materials.m]\ntype = \"{material}\"\n\
+             [[meshes]]\nfile = \"{file}\"\nmaterial = \"m\"\n"
+        );
+        let scene = gpurt::scene::parse(&text, "scene.toml", &gpurt::scene::Assets::Dir(dir.path().to_path_buf())).unwrap();
+        scene.warnings.into_iter().filter(|w| w.contains("open surface")).collect::<Vec<_>>()
+    };
+    let open = warnings("open.obj", "glass");
+    assert_eq!(open.len(), 1, "{open:?}");
+    assert!(open[0].contains("open.obj:2: glass on an open surface: 3 edges of the mesh's 3 glass triangles"), "{}", open[0]);
+    assert!(warnings("closed.obj", "glass").is_empty());
+    assert!(warnings("seam.obj", "glass").is_empty());
+    assert!(warnings("open.obj", "phong").is_empty());
+}
+
 #[test]
 fn mesh_materials_transforms_and_normals() {
     let scene = common::scene_file("meshes.toml");

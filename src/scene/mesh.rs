@@ -30,6 +30,42 @@ fn map_mtl(m: &MtlMaterial, name: String, texture_ix: Option<usize>) -> Material
     }
 }
 
+/// Glass refracts by the side each hit is seen from, so it needs a closed surface: through a gap a
+/// ray leaves the glass without meeting its second interface (a teapot's lid gap, a scan's holes).
+/// Counts the edges of the mesh's glass triangles that bound only one of them, welding corners by
+/// their placed positions (a UV seam that repeats a position is not a gap).
+fn open_glass_warning(
+    triangles: &[ObjTriangle],
+    is_glass: impl Fn(&ObjTriangle) -> bool,
+    positions: &[DVec3],
+    path: &std::path::Path,
+    position_lines: &[u32],
+) -> Option<String> {
+    let mut weld: std::collections::HashMap<[u64; 3], usize> = std::collections::HashMap::new();
+    let mut welded = Vec::with_capacity(positions.len());
+    for (i, p) in positions.iter().enumerate() {
+        welded.push(*weld.entry(p.to_array().map(|c| (c + 0.0).to_bits())).or_insert(i));
+    }
+    let mut edges: Vec<(usize, usize)> = Vec::new();
+    for t in triangles.iter().filter(|t| is_glass(t)) {
+        let c = t.position.map(|i| welded[i]);
+        edges.extend((0..3).map(|k| (c[k].min(c[(k + 1) % 3]), c[k].max(c[(k + 1) % 3]))));
+    }
+    let n_glass = edges.len() / 3;
+    edges.sort_unstable();
+    // Sorted, an edge used once differs from both neighbours.
+    let once = |i: usize| (i == 0 || edges[i - 1] != edges[i]) && edges.get(i + 1) != Some(&edges[i]);
+    let open: Vec<(usize, usize)> = (0..edges.len()).filter(|&i| once(i)).map(|i| edges[i]).collect();
+    let first = open.first()?;
+    Some(format!(
+        "{}:{}: glass on an open surface: {} edges of the mesh's {n_glass} glass triangles bound only one of them \
+         (this vertex ends one); a ray that leaves through such a gap never meets the glass's second interface",
+        path.display(),
+        position_lines[first.0],
+        open.len(),
+    ))
+}
+
 fn transform(raw: &RawMesh, field: &str, err: &dyn Fn(Range<usize>, String) -> SceneError) -> Result<(DMat3, DVec3), SceneError> {
     let finite3 = |v: &toml::Spanned<[f64; 3]>, what: &str| -> Result<DVec3, SceneError> {
         if v.get_ref().iter().any(|c| !c.is_finite() || c.abs() > MAX_COORD) {
@@ -124,6 +160,8 @@ pub(super) fn add_mesh(
         None
     };
 
+    let material_of = |t: &ObjTriangle| material_override.or_else(|| t.material.map(|m| mtl_ix[m])).or(default_ix).unwrap_or(0);
+
     let positions: Vec<DVec3> = obj.positions.iter().map(|p| linear * *p + translate).collect();
     // Placed vertices within ±MAX_COORD, so f32 can trace them (and the BVH encoder's boxes stay finite).
     if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite() || p.abs().max_element() > MAX_COORD) {
@@ -167,7 +205,7 @@ pub(super) fn add_mesh(
         } else {
             t.position.map(|i| computed[i].try_normalize().unwrap_or(ng))
         };
-        let material_ix = material_override.or_else(|| t.material.map(|m| mtl_ix[m])).or(default_ix).unwrap_or(0);
+        let material_ix = material_of(t);
         let uv = match t.uv {
             [Some(a), Some(b), Some(c)] => [obj.uvs[a], obj.uvs[b], obj.uvs[c]],
             _ => {
@@ -183,6 +221,10 @@ pub(super) fn add_mesh(
     scene.meshes.push(super::MeshInfo { file: file.clone(), n_triangles: placed.len(), lo, hi });
     if degenerate > 0 {
         scene.warnings.push(format!("{file}: skipped {degenerate} degenerate (zero-area) triangles"));
+    }
+    let is_glass = |t: &ObjTriangle| scene.materials[material_of(t)].kind == MaterialKind::Glass;
+    if let Some(w) = open_glass_warning(&triangles, is_glass, &positions, &path, &obj.position_lines) {
+        scene.warnings.push(w);
     }
     if unmapped > 0 {
         scene
