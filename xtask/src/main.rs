@@ -1,6 +1,7 @@
 //! `cargo xtask <task>`: gpurt's benchmarks and reports, with every input path given explicitly (defaults relative to the repository, never to the working directory).
 
 mod front;
+mod loads;
 mod meshes;
 mod scaling;
 mod showcase;
@@ -38,6 +39,9 @@ enum Task {
     /// Samples that scale (trace per sample count against N × one sample, showcase and meshes)
     /// and the first render, driver shader cache cold and warm, beside POV-Ray's whole command.
     Scaling(scaling::Args),
+    /// Dependent random loads from a storage buffer against a texture, on the adapter gpurt
+    /// picks: whether a BVH in textures would pay there.
+    Loads(loads::Args),
 }
 
 /// Options every task that runs the gpurt binary shares.
@@ -57,6 +61,7 @@ fn main() -> ExitCode {
         Task::Sweep(a) => sweep::run(a),
         Task::Front(a) => front::run(a),
         Task::Scaling(a) => scaling::run(a),
+        Task::Loads(a) => loads::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
