@@ -11,7 +11,7 @@ pub struct Args {
     /// Timed dispatches per kernel and round (after one untimed, which compiles).
     #[arg(long, default_value_t = 11, value_parser = clap::value_parser!(u32).range(1..))]
     dispatches: u32,
-    /// Table sizes in vec4 entries (even, at most 2^26).
+    /// Table sizes in vec4 entries (even, at most 2^25 and what the device's limits hold).
     #[arg(long, value_delimiter = ',', default_value = "65536,1048576")]
     entries: Vec<u32>,
     /// Steps of the chase per invocation; without it, 48 doubled until one dispatch of the
@@ -123,8 +123,11 @@ struct Tables {
 }
 
 fn tables(ctx: &gpurt::gpu::GpuContext, n: u32) -> anyhow::Result<Tables> {
-    if n < 2 || !n.is_multiple_of(2) || n > 1 << 26 {
-        return Err(anyhow!("--entries {n}: must be even, 2..=2^26"));
+    let limits = ctx.limits();
+    let fits =
+        (n as u64) * 16 <= limits.max_storage_buffer_binding_size && n.div_ceil(TEXTURE_WIDTH) <= limits.max_texture_dimension_2d;
+    if n < 2 || !n.is_multiple_of(2) || n > 1 << 25 || !fits {
+        return Err(anyhow!("--entries {n}: must be even, 2..=2^25, and fit this device's buffer and texture limits"));
     }
     let data = table(n);
     let buffer = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
