@@ -41,28 +41,31 @@ fn open_glass_warning(
     path: &std::path::Path,
     position_lines: &[u32],
 ) -> Option<String> {
+    let glass: Vec<&ObjTriangle> = triangles.iter().filter(|t| is_glass(t)).collect();
+    if glass.is_empty() {
+        return None;
+    }
+    // Welded by the bits of the placed position (+ 0.0 turns -0 into 0, so the two weld).
     let mut weld: std::collections::HashMap<[u64; 3], usize> = std::collections::HashMap::new();
-    let mut welded = Vec::with_capacity(positions.len());
-    for (i, p) in positions.iter().enumerate() {
-        welded.push(*weld.entry(p.to_array().map(|c| (c + 0.0).to_bits())).or_insert(i));
-    }
-    let mut edges: Vec<(usize, usize)> = Vec::new();
-    for t in triangles.iter().filter(|t| is_glass(t)) {
-        let c = t.position.map(|i| welded[i]);
-        edges.extend((0..3).map(|k| (c[k].min(c[(k + 1) % 3]), c[k].max(c[(k + 1) % 3]))));
-    }
-    let n_glass = edges.len() / 3;
+    let welded: Vec<usize> =
+        positions.iter().enumerate().map(|(i, p)| *weld.entry(p.to_array().map(|c| (c + 0.0).to_bits())).or_insert(i)).collect();
+    let mut edges: Vec<(usize, usize)> = glass
+        .iter()
+        .flat_map(|t| {
+            let c = t.position.map(|i| welded[i]);
+            (0..3).map(move |k| (c[k].min(c[(k + 1) % 3]), c[k].max(c[(k + 1) % 3])))
+        })
+        .collect();
     edges.sort_unstable();
-    // Sorted, an edge used once differs from both neighbours.
-    let once = |i: usize| (i == 0 || edges[i - 1] != edges[i]) && edges.get(i + 1) != Some(&edges[i]);
-    let open: Vec<(usize, usize)> = (0..edges.len()).filter(|&i| once(i)).map(|i| edges[i]).collect();
+    let open: Vec<(usize, usize)> = edges.chunk_by(|a, b| a == b).filter(|run| run.len() == 1).map(|run| run[0]).collect();
     let first = open.first()?;
     Some(format!(
-        "{}:{}: glass on an open surface: {} edges of the mesh's {n_glass} glass triangles bound only one of them \
+        "{}:{}: glass on an open surface: {} edges of the mesh's {} glass triangles bound only one of them \
          (this vertex ends one); a ray that leaves through such a gap never meets the glass's second interface",
         path.display(),
         position_lines[first.0],
         open.len(),
+        glass.len(),
     ))
 }
 
