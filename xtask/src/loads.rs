@@ -110,8 +110,7 @@ fn median_ms(
             times.push(start.elapsed().as_secs_f64() * 1e3);
         }
     }
-    times.sort_by(f64::total_cmp);
-    Ok(times[times.len() / 2])
+    Ok(crate::util::median(times))
 }
 
 /// The table in both forms, and the buffer the invocations write their sums to.
@@ -227,10 +226,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     println!();
     println!("| entries | round | storage buffer (ms) | texture (ms) | buffer / texture |");
     println!("|---:|---:|---:|---:|---:|");
-    for (k, &n) in args.entries.iter().enumerate() {
-        let t = if k == 0 { None } else { Some(tables(&ctx, n)?) };
-        let t = t.as_ref().unwrap_or(&first);
-        let (from_buffer, from_texture) = kernels(&ctx, t, steps);
+    // The first table, made for the calibration, is timed first.
+    let mut made = Some(first);
+    for &n in &args.entries {
+        let t = match made.take() {
+            Some(t) => t,
+            None => tables(&ctx, n)?,
+        };
+        let (from_buffer, from_texture) = kernels(&ctx, &t, steps);
         for round in 1..=args.rounds {
             let b = median_ms(&ctx, &from_buffer.0, &from_buffer.1, args.dispatches)?;
             let x = median_ms(&ctx, &from_texture.0, &from_texture.1, args.dispatches)?;
