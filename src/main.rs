@@ -30,6 +30,10 @@ enum Command {
     Bench(BenchArgs),
     /// Render, then re-render whenever the shaders, the scene or a texture it uses changes.
     Watch(WatchArgs),
+    /// Compile the kernels that renders of these scenes (or the built-in showcase) would use,
+    /// filling the driver's shader cache and gpurt's pipeline cache, and say where both live
+    /// (for a CI job that keeps them between runs).
+    Warm(WarmArgs),
     /// Compare two images (PNG or EXR): RMSE, PSNR, 99.9th percentile and max error, share of
     /// pixels over 2/255, FLIP mean and 99th percentile.
     Compare(CompareArgs),
@@ -184,6 +188,14 @@ struct WatchArgs {
     settings: Settings,
 }
 
+#[derive(clap::Args)]
+struct WarmArgs {
+    /// Scene files (TOML); none: the built-in showcase.
+    scenes: Vec<PathBuf>,
+    #[command(flatten)]
+    settings: Settings,
+}
+
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum CountsArg {
     Auto,
@@ -303,8 +315,21 @@ fn quiet_headless_vulkan_layers() {
     }
 }
 
+/// lavapipe (llvmpipe) reads `LP_NATIVE_VECTOR_WIDTH` when it loads. On AVX2 it defaults to 256
+/// bits (8 lanes); since Mesa 24.1 every storage-buffer load at a per-lane address is unrolled
+/// per lane, so 4 lanes compile the kernel in about half the time (showcase, Mesa 25.0.7: 2.3 s
+/// → 1.2 s cold) and trace it as fast (BENCHMARKS.md, "Today's lavapipe"). A user's own value
+/// stands; other drivers ignore the variable.
+fn narrow_lavapipe_vectors() {
+    if std::env::var_os("LP_NATIVE_VECTOR_WIDTH").is_none() {
+        // Before any thread exists: nothing else reads the environment concurrently.
+        std::env::set_var("LP_NATIVE_VECTOR_WIDTH", "128");
+    }
+}
+
 fn main() -> ExitCode {
     quiet_headless_vulkan_layers();
+    narrow_lavapipe_vectors();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
@@ -324,6 +349,7 @@ fn main() -> ExitCode {
         Command::Compare(args) => compare(args),
         Command::Bench(args) => bench(args),
         Command::Watch(args) => watch(args),
+        Command::Warm(args) => warm(args),
         Command::Assemble(args) => assemble(args),
         Command::Merge(args) => merge(args),
     };
@@ -651,6 +677,9 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
     }
     let s = out.stats;
     warn_status(&s);
+    for note in out.kernel.iter().flat_map(|k| &k.notes) {
+        eprintln!("note: {note}");
+    }
     let aovs = save_outputs(&out.image, out.aov.as_deref(), &output, &meta, &args.aov)?;
     if jsonl {
         let bytes = std::fs::read(&output)
@@ -724,6 +753,10 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
             "weight_range": s.n_weight_range,
             "refined": out.n_refined,
             "adapter": renderer.device(),
+            "counts": out.kernel.as_ref().map(|k| k.counts),
+            "driver_class": out.kernel.as_ref().map(|k| k.driver),
+            "pipeline_cache": out.kernel.as_ref().map(|k| k.pipeline_cache),
+            "lavapipe_vector_bits": std::env::var("LP_NATIVE_VECTOR_WIDTH").ok(),
         });
         println!("{json}");
     }
@@ -875,6 +908,47 @@ fn compare(args: CompareArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn warm(args: WarmArgs) -> anyhow::Result<()> {
+    let renderer = Renderer::gpu(ShaderSource::Embedded);
+    let opts = RenderOptions { overrides: args.settings.overrides(), ..Default::default() };
+    let scenes: Vec<Option<&std::path::Path>> =
+        if args.scenes.is_empty() { vec![None] } else { args.scenes.iter().map(|p| Some(p.as_path())).collect() };
+    for path in scenes {
+        let scene = gpurt::load_scene(path)?;
+        let name = path.map_or("the built-in showcase".into(), |p| p.display().to_string());
+        if let Some((report, time)) = renderer.warm(&scene, &opts)? {
+            for note in &report.notes {
+                eprintln!("note: {note}");
+            }
+            let how =
+                if time.is_zero() { "compiled already in this run".to_string() } else { format!("{:.2} s", time.as_secs_f64()) };
+            println!("{name}: {how} ({} counts, pipeline cache {})", report.counts, report.pipeline_cache);
+        }
+    }
+    println!("on {}", renderer.device());
+    match gpurt::gpu::pipeline_cache::dir() {
+        Some(dir) => println!("gpurt's pipeline cache: {}", dir.display()),
+        None => println!("gpurt's pipeline cache: off"),
+    }
+    if let Some(dir) = mesa_shader_cache_dir() {
+        println!("Mesa's shader cache (lavapipe keeps its compiled kernels there): {}", dir.display());
+    }
+    Ok(())
+}
+
+/// Where Mesa keeps its shader cache (what lavapipe's compiled kernels are kept in), unless
+/// `MESA_SHADER_CACHE_DISABLE` turns it off.
+fn mesa_shader_cache_dir() -> Option<PathBuf> {
+    let nonempty = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty()).map(PathBuf::from);
+    if std::env::var("MESA_SHADER_CACHE_DISABLE").is_ok_and(|v| v == "true" || v == "1") {
+        return None;
+    }
+    let base = nonempty("MESA_SHADER_CACHE_DIR")
+        .or_else(|| nonempty("XDG_CACHE_HOME"))
+        .or_else(|| nonempty("HOME").map(|h| h.join(".cache")))?;
+    Some(base.join("mesa_shader_cache"))
+}
+
 fn info() -> anyhow::Result<()> {
     let adapters = gpurt::gpu::list_adapters();
     println!("adapters wgpu sees (WGPU_BACKEND={}):", std::env::var("WGPU_BACKEND").unwrap_or_else(|_| "unset".into()));
@@ -893,5 +967,17 @@ fn info() -> anyhow::Result<()> {
     println!("  max storage buffers per stage: {}", l.max_storage_buffers_per_shader_stage);
     println!("  max workgroups per dimension: {}", l.max_compute_workgroups_per_dimension);
     println!("  max invocations per workgroup: {}", l.max_compute_invocations_per_workgroup);
+    let features = ctx.adapter.features();
+    println!("  pipeline cache: {}", if ctx.pipeline_cache { "yes" } else { "no" });
+    println!("  ray queries: {}", if features.contains(wgpu::Features::EXPERIMENTAL_RAY_QUERY) { "yes" } else { "no" });
+    let class = gpurt::gpu::tuning::DriverClass::of(&ctx.info);
+    println!("  defaults chosen for: {}", class.name());
+    if class == gpurt::gpu::tuning::DriverClass::OldLavapipe {
+        println!(
+            "note: this lavapipe ({}) is old and slow: Mesa 25 traces 4-7x faster. Debian 12: \
+             `apt-get install -t bookworm-backports mesa-vulkan-drivers`; Debian 13 and Ubuntu 24.04 ship it (README.md)",
+            ctx.info.driver_info
+        );
+    }
     Ok(())
 }

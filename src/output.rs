@@ -56,6 +56,20 @@ pub struct BvhSummary {
     pub build_time: Duration,
 }
 
+/// How the GPU path ran a render: the choices made for its driver and what the caches did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct KernelReport {
+    /// "constant" or "uniform" primitive counts (`Features::uniform_counts`).
+    pub counts: &'static str,
+    /// The driver class the defaults were chosen for (`gpu::tuning::DriverClass::name`).
+    pub driver: &'static str,
+    /// gpurt's pipeline cache file: "hit", "miss", "off", "unsupported", or "memory" when the
+    /// renderer had compiled the variant already.
+    pub pipeline_cache: &'static str,
+    /// Cache files that could not be used or written (the render went on without them).
+    pub notes: Vec<String>,
+}
+
 pub struct RenderOutput {
     pub image: Image,
     pub stats: RenderStats,
@@ -77,4 +91,6 @@ pub struct RenderOutput {
     pub bvh: Option<BvhSummary>,
     /// Pixels adaptive sampling refined (0 for uniform sampling).
     pub n_refined: u64,
+    /// The GPU path's choices and caches (None on the CPU).
+    pub kernel: Option<KernelReport>,
 }

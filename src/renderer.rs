@@ -99,12 +99,32 @@ impl Renderer {
     /// error they stay, so the last good pipeline keeps rendering edits of the scene.
     pub fn reload_shaders(&self, scene: &Scene, opts: &RenderOptions) -> Result<(), Error> {
         let Engine::Gpu(gpu) = &self.engine else { return Ok(()) };
-        let enc = encode(&prepare(scene, opts)?);
+        let prep = prepare(scene, opts)?;
+        let enc = gpu.tuned(encode(&prep), &prep)?;
         let (key, kernel) = gpu.compile(&enc)?;
         let mut cache = gpu.lock();
         cache.generation += 1;
         cache.kernels = vec![(key, kernel)];
         Ok(())
+    }
+
+    /// Compiles the kernel variant a render of `scene` with `opts` would use, unless this
+    /// renderer has it (what `gpurt warm` does, to fill the driver's and gpurt's caches): its
+    /// report and the time compiling took. The CPU path has nothing to compile (None).
+    pub fn warm(&self, scene: &Scene, opts: &RenderOptions) -> Result<Option<(crate::output::KernelReport, Duration)>, Error> {
+        let Engine::Gpu(gpu) = &self.engine else { return Ok(None) };
+        let settings = opts.overrides.applied(&scene.render);
+        crate::prepare::check_settings(&settings, opts)?;
+        let full = crate::tiles::Region::full(settings.width, settings.height);
+        let region = opts.region.filter(|r| *r != full);
+        let prep = match settings.adaptive {
+            Some(a) => prepare_pass(scene, &first_pass(opts, a), true)?,
+            None => prepare_pass(scene, opts, region.is_some_and(|r| (r.x0, r.x1) != (0, settings.width)))?,
+        };
+        let enc = gpu.tuned(encode(&prep), &prep)?;
+        let (kernel, time) = gpu.kernel(&enc)?;
+        let fresh = time > Duration::ZERO;
+        Ok(Some((gpu.report(&enc, &kernel, fresh)?, time)))
     }
 
     /// Renders `scene` with `opts`: checks the scene against the render limits, prepares it once
@@ -181,11 +201,7 @@ impl Renderer {
     ) -> Result<RenderOutput, Error> {
         let settings = opts.overrides.applied(&scene.render);
         let start = Instant::now();
-        let first = RenderOptions {
-            overrides: Overrides { samples: Some(a.min_samples), adaptive: Some(false), ..opts.overrides },
-            ..*opts
-        };
-        let mut prep = prepare_pass(scene, &first, true)?;
+        let mut prep = prepare_pass(scene, &first_pass(opts, a), true)?;
         let apron = Region {
             x0: region.x0.saturating_sub(1),
             y0: region.y0.saturating_sub(1),
@@ -239,6 +255,11 @@ impl Renderer {
     }
 }
 
+/// The options of an adaptive render's first pass: every pixel at `min_samples`.
+fn first_pass(opts: &RenderOptions, a: Adaptive) -> RenderOptions {
+    RenderOptions { overrides: Overrides { samples: Some(a.min_samples), adaptive: Some(false), ..opts.overrides }, ..*opts }
+}
+
 impl Gpu {
     fn context(&self) -> Result<&GpuContext, GpuError> {
         if let Some(ctx) = self.ctx.get() {
@@ -261,12 +282,27 @@ impl Gpu {
         (enc.features, enc.overrides().into_iter().map(|(n, v)| (n, v.to_bits())).collect())
     }
 
-    /// Validates the variant `enc` needs (before any device is opened: shader errors are input
-    /// errors) and compiles it.
+    /// The device, opened now unless it is; where it cannot be opened, a shader error in the
+    /// variant `enc` needs comes first (shader errors are input errors).
+    fn context_for(&self, enc: &Encoded) -> Result<&GpuContext, Error> {
+        self.context().or_else(|e| {
+            validate_with_bindings(&expand(&self.shaders, KERNEL, &enc.features.defines())?)?;
+            Err(e.into())
+        })
+    }
+
+    /// `enc` with the choices made for this device's driver (`gpu::tuning`).
+    fn tuned(&self, mut enc: Encoded, prep: &Prepared) -> Result<Encoded, Error> {
+        let class = crate::gpu::tuning::DriverClass::of(&self.context_for(&enc)?.info);
+        enc.features.uniform_counts = crate::gpu::tuning::uniform_counts(class, prep.counts, prep.work, enc.features.bvh);
+        Ok(enc)
+    }
+
+    /// Validates the variant `enc` needs and compiles it.
     fn compile(&self, enc: &Encoded) -> Result<(VariantKey, Arc<Kernel>), Error> {
         let mut expanded = expand(&self.shaders, KERNEL, &enc.features.defines())?;
         let (_, mut bindings) = validate_with_bindings(&expanded)?;
-        let ctx = self.context()?;
+        let ctx = self.context_for(enc)?;
         crate::gpu::check_size(ctx, enc.width, enc.height)?;
         let features = crate::gpu::workgroup_stacks(ctx, enc.features);
         if features != enc.features {
@@ -276,7 +312,8 @@ impl Gpu {
         Ok((Self::key(enc), Arc::new(Kernel::new(ctx, &expanded, &bindings, enc)?)))
     }
 
-    /// The compiled variant for `enc`, compiled now unless cached; and the time compiling took.
+    /// The compiled variant for `enc`, compiled now unless cached; and the time compiling took
+    /// (zero when cached).
     fn kernel(&self, enc: &Encoded) -> Result<(Arc<Kernel>, Duration), Error> {
         let key = Self::key(enc);
         let generation = {
@@ -302,15 +339,27 @@ impl Gpu {
         Ok((kernel, time))
     }
 
+    /// What `kernel` (compiled now when `fresh`) was chosen and cached as.
+    fn report(&self, enc: &Encoded, kernel: &Kernel, fresh: bool) -> Result<crate::output::KernelReport, Error> {
+        Ok(crate::output::KernelReport {
+            counts: if enc.features.uniform_counts { "uniform" } else { "constant" },
+            driver: crate::gpu::tuning::DriverClass::of(&self.context()?.info).name(),
+            pipeline_cache: if fresh { kernel.cache.name() } else { "memory" },
+            notes: if fresh { kernel.notes.clone() } else { Vec::new() },
+        })
+    }
+
     fn render(&self, prep: &Prepared, pixels: Pixels, start: Instant, progress: Progress) -> Result<RenderOutput, Error> {
         let enc = encode(prep);
         let prepare_time = start.elapsed();
         let opened = self.ctx.get().is_some();
+        let enc = self.tuned(enc, prep)?;
+        let device_time = if opened { Duration::ZERO } else { start.elapsed() - prepare_time };
         let (kernel, compile_time) = self.kernel(&enc)?;
-        let device_time = if opened { Duration::ZERO } else { start.elapsed() - prepare_time - compile_time };
         let ctx = self.context()?;
         let mut out = kernel.render(ctx, &enc, &pixels, progress)?;
         (out.prepare_time, out.device_time, out.compile_time) = (prepare_time, device_time, compile_time);
+        out.kernel = Some(self.report(&enc, &kernel, compile_time > Duration::ZERO)?);
         out.bvh = prep.bvh.as_ref().map(|_| BvhSummary {
             n_nodes: enc.bvh_nodes.len(),
             n_prims: enc.bvh_prims.len(),

@@ -248,6 +248,7 @@ fn output(prep: &Prepared, image: Image, aov: Vec<[f32; 4]>, mut stats: RenderSt
         n_bands: 1,
         bvh: None,
         n_refined: 0,
+        kernel: None,
     }
 }
 

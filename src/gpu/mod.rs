@@ -1,8 +1,10 @@
 //! Everything wgpu: adapter selection, the device, the tracing pipeline and tiled dispatch.
 
+pub mod pipeline_cache;
 mod render;
+pub mod tuning;
 
-pub use render::{check_size, workgroup_stacks, Kernel};
+pub use render::{check_size, workgroup_stacks, CacheState, Kernel};
 
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Duration;
@@ -37,6 +39,8 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub timestamps: bool,
+    /// The device can create pipeline caches (`gpu::pipeline_cache`).
+    pub pipeline_cache: bool,
     /// Errors the device reported outside an error scope (e.g. device loss), newest last.
     errors: Arc<Mutex<Vec<String>>>,
 }
@@ -125,6 +129,10 @@ impl GpuContext {
         let adapter = select_adapter(&instance)?;
         let info = adapter.get_info();
         let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let pipeline_cache = adapter.features().contains(wgpu::Features::PIPELINE_CACHE);
+        let mut required_features = wgpu::Features::empty();
+        required_features.set(wgpu::Features::TIMESTAMP_QUERY, timestamps);
+        required_features.set(wgpu::Features::PIPELINE_CACHE, pipeline_cache);
         // WebGPU defaults (so every adapter behaves alike), but all the buffer room the adapter has.
         let adapter_limits = adapter.limits();
         let limits = wgpu::Limits {
@@ -134,12 +142,8 @@ impl GpuContext {
             max_compute_workgroup_storage_size: adapter_limits.max_compute_workgroup_storage_size,
             ..wgpu::Limits::default()
         };
-        let desc = wgpu::DeviceDescriptor {
-            label: Some("gpurt"),
-            required_features: if timestamps { wgpu::Features::TIMESTAMP_QUERY } else { wgpu::Features::empty() },
-            required_limits: limits,
-            ..Default::default()
-        };
+        let desc =
+            wgpu::DeviceDescriptor { label: Some("gpurt"), required_features, required_limits: limits, ..Default::default() };
         let (device, queue) = pollster::block_on(adapter.request_device(&desc))
             .map_err(|e| GpuError::RequestDevice { adapter: describe(&info), message: e.to_string() })?;
         let errors = Arc::new(Mutex::new(Vec::new()));
@@ -149,7 +153,7 @@ impl GpuContext {
                 list.push(e.to_string());
             }
         }));
-        Ok(GpuContext { adapter, device, queue, info, timestamps, errors })
+        Ok(GpuContext { adapter, device, queue, info, timestamps, pipeline_cache, errors })
     }
 
     /// Fails with the first error the device reported since the last call.

@@ -7,6 +7,7 @@ use crate::image_io::Image;
 use crate::output::{RenderOutput, RenderStats};
 use crate::prepare::Features;
 use crate::shader::Expanded;
+use sha2::Digest;
 use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -30,6 +31,66 @@ pub struct Kernel {
     /// The bindings the kernel variant uses, with the numbers its WGSL gives them.
     bindings: Vec<(&'static Binding, u32)>,
     pub compile_time: Duration,
+    /// What the pipeline cache file did for this compile.
+    pub cache: CacheState,
+    /// Pipeline cache files that could not be used or written (the render goes on).
+    pub notes: Vec<String>,
+}
+
+/// What gpurt's pipeline cache (`gpu::pipeline_cache`) did for one compile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CacheState {
+    /// `GPURT_PIPELINE_CACHE=off`, or no cache folder is known.
+    Off,
+    /// The adapter has no `PIPELINE_CACHE` feature (wgpu has it on Vulkan only).
+    Unsupported,
+    /// No usable file: compiled from scratch.
+    Miss,
+    /// The driver was given the data of an earlier compile.
+    Hit,
+}
+
+impl CacheState {
+    pub fn name(self) -> &'static str {
+        match self {
+            CacheState::Off => "off",
+            CacheState::Unsupported => "unsupported",
+            CacheState::Miss => "miss",
+            CacheState::Hit => "hit",
+        }
+    }
+}
+
+/// The pipeline cache for one compile: the wgpu cache with its file and key, and the data it
+/// was created from (empty on a miss).
+struct CacheUse {
+    file: Option<(wgpu::PipelineCache, std::path::PathBuf, String)>,
+    loaded: Option<Vec<u8>>,
+    state: CacheState,
+    notes: Vec<String>,
+}
+
+impl CacheUse {
+    fn open(ctx: &GpuContext, variant: &str) -> CacheUse {
+        let none = |state| CacheUse { file: None, loaded: None, state, notes: Vec::new() };
+        if !ctx.pipeline_cache {
+            return none(CacheState::Unsupported);
+        }
+        let Some(dir) = super::pipeline_cache::dir() else { return none(CacheState::Off) };
+        let key = super::pipeline_cache::key(&ctx.info, variant);
+        let file = super::pipeline_cache::path(&dir, &key);
+        let mut notes = Vec::new();
+        let loaded = super::pipeline_cache::load(&file, &key).unwrap_or_else(|note| {
+            notes.push(note);
+            None
+        });
+        let state = if loaded.is_some() { CacheState::Hit } else { CacheState::Miss };
+        let desc = wgpu::PipelineCacheDescriptor { label: Some("gpurt"), data: loaded.as_deref(), fallback: true };
+        // SAFETY: the data is what this adapter's driver returned for this key, checked whole
+        // against its SHA-256 (`pipeline_cache::unpack`); wgpu checks its own header on top.
+        let cache = unsafe { ctx.device.create_pipeline_cache(&desc) };
+        CacheUse { file: Some((cache, file, key)), loaded: Some(loaded.unwrap_or_default()), state, notes }
+    }
 }
 
 /// Rows per band for this image on this device: at most `BAND_BUDGET` pixels and one storage
@@ -182,6 +243,8 @@ impl Kernel {
                 count: None,
             })
             .collect();
+        let variant = format!("{} {overrides:?}", crate::tiles::hex(&sha2::Sha256::digest(expanded.code.as_bytes())));
+        let cache = CacheUse::open(ctx, &variant);
         let (pipeline, layout) = scoped(ctx, || {
             let layout = ctx
                 .device
@@ -209,14 +272,23 @@ impl Kernel {
                     // the same invocation pushed), so zeroing up to 30 KiB per workgroup is waste.
                     zero_initialize_workgroup_memory: false,
                 },
-                cache: None,
+                cache: cache.file.as_ref().map(|(c, _, _)| c),
             });
             (pipeline, layout)
         })
         .map_err(GpuError::Pipeline)?;
-        let mut kernel = Kernel { pipeline, layout, bindings, compile_time: Duration::ZERO };
+        let mut kernel =
+            Kernel { pipeline, layout, bindings, compile_time: Duration::ZERO, cache: cache.state, notes: cache.notes };
         kernel.warm_up(ctx, encoded)?;
         kernel.compile_time = start.elapsed();
+        if let (Some((pipeline_cache, file, key)), Some(loaded)) = (&cache.file, &cache.loaded) {
+            // Only what the driver added is worth a write (a hit returns what it was given).
+            if let Some(data) = pipeline_cache.get_data().filter(|d| !d.is_empty() && d != loaded) {
+                if let Err(note) = super::pipeline_cache::store(file, key, &data) {
+                    kernel.notes.push(note);
+                }
+            }
+        }
         Ok(kernel)
     }
 
@@ -579,6 +651,7 @@ impl Kernel {
             aov,
             bvh: None,
             n_refined: 0,
+            kernel: None,
         })
     }
 }

@@ -61,8 +61,9 @@ pub enum BvhChoice {
     Never,
 }
 
-/// Whether a kernel without a BVH gets the primitive counts as pipeline constants: `Auto` for
-/// renders of at least `SPECIALISE_MIN` pixel-samples (with a BVH they are always uniforms).
+/// Whether a kernel without a BVH gets the primitive counts as pipeline constants: `Auto`
+/// decides by the driver and the render's size (`gpu::tuning`; with a BVH they are always
+/// uniforms).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum CountsChoice {
     #[default]
@@ -93,23 +94,17 @@ pub struct RenderOptions {
 pub const BRUTE_FORCE_MAX_PRIMS: usize = 4096;
 
 /// Pixel-samples (full image × samples per pixel) from which a kernel without a BVH gets its
-/// primitive counts as pipeline constants. Constants unroll the primitive loops: the showcase
-/// traces ~30% faster but compiles ~0.7 s longer cold, and every scene edit compiles anew; below
-/// this much work the uniform-count kernel finishes first, and one kernel serves every scene with
-/// the same features (BENCHMARKS.md, "Constant or uniform counts, by the render's size").
-/// Decided from the full image's settings, so the tiles and partials of one render use one
-/// kernel; both kernels give the same bytes (tested).
+/// primitive counts as pipeline constants on lavapipe before Mesa 23 (`gpu::tuning`). There
+/// constants unrolled the primitive loops: the showcase traced ~30% faster but compiled ~0.7 s
+/// longer cold, and every scene edit compiles anew; below this much work the uniform-count
+/// kernel finished first (BENCHMARKS.md, "Constant or uniform counts, by the render's size").
+/// Both kernels give the same bytes (tested).
 pub const SPECIALISE_MIN: u64 = 3 << 20;
 
-/// Whether the primitive counts are read from `params` (`Features::uniform_counts`).
-fn uniform_counts(settings: &RenderSettings, counts: CountsChoice, bvh: bool) -> bool {
-    let work = settings.width as u64 * settings.height as u64 * settings.samples.max(1) as u64;
-    match counts {
-        _ if bvh => true,
-        CountsChoice::Constant => false,
-        CountsChoice::Uniform => true,
-        CountsChoice::Auto => work < SPECIALISE_MIN,
-    }
+/// Pixel-samples of the full image (not of a tile or partial), so the pieces of one render
+/// decide alike and share one kernel.
+fn work(settings: &RenderSettings) -> u64 {
+    settings.width as u64 * settings.height as u64 * settings.samples.max(1) as u64
 }
 
 /// The number of primitives above which `BvhChoice::Auto` builds a BVH.
@@ -187,6 +182,10 @@ pub struct Prepared<'a> {
     /// Host time spent building the BVH (zero without one).
     pub bvh_build_time: Duration,
     pub features: Features,
+    /// What the options asked of the primitive counts, and the full image's pixel-samples: what
+    /// the GPU path decides `features.uniform_counts` by for its driver (`gpu::tuning`).
+    pub counts: CountsChoice,
+    pub work: u64,
 }
 
 impl Prepared<'_> {
@@ -367,11 +366,18 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         aov: opts.aov,
         polygon_tris: polygons.iter().any(|p| !p.frame.rect),
         pixel_list,
-        uniform_counts: uniform_counts(&settings, opts.counts, use_bvh),
+        // The device's driver may decide otherwise (`gpu::tuning`); this is the default.
+        uniform_counts: crate::gpu::tuning::uniform_counts(
+            crate::gpu::tuning::DriverClass::Other,
+            opts.counts,
+            work(&settings),
+            use_bvh,
+        ),
         workgroup_stack: false,
         workgroup_bvh_stack: false,
     };
     let sample_range = opts.sample_range.unwrap_or((0, settings.samples));
+    let work = work(&settings);
     Ok(Prepared {
         scene,
         basis: pixel_basis(&scene.camera, &settings),
@@ -386,6 +392,8 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         bvh,
         bvh_build_time,
         features,
+        counts: opts.counts,
+        work,
     })
 }
 
@@ -471,32 +479,27 @@ mod tests {
     use super::*;
 
     #[test]
-    fn counts_are_constant_only_for_renders_large_enough_and_never_with_a_bvh() {
+    fn counts_are_decided_by_the_full_image_and_never_constant_with_a_bvh() {
         let scene = crate::scene::showcase().expect("the showcase parses");
-        let at = |samples: u32, counts: CountsChoice, bvh: BvhChoice| {
-            let opts = RenderOptions {
-                overrides: Overrides { samples: Some(samples), ..Default::default() },
-                counts,
-                bvh,
-                ..Default::default()
-            };
-            prepare(&scene, &opts).expect("within the limits").features.uniform_counts
+        let at = |opts: RenderOptions| {
+            let p = prepare(&scene, &opts).expect("within the limits");
+            (p.features.uniform_counts, p.counts, p.work)
         };
-        let (w, h) = (scene.render.width as u64, scene.render.height as u64);
-        let break_even = SPECIALISE_MIN.div_ceil(w * h) as u32;
-        assert!(at(break_even - 1, CountsChoice::Auto, BvhChoice::Auto));
-        assert!(!at(break_even, CountsChoice::Auto, BvhChoice::Auto));
-        assert!(!at(1, CountsChoice::Constant, BvhChoice::Auto));
-        assert!(at(64, CountsChoice::Uniform, BvhChoice::Auto));
-        assert!(at(64, CountsChoice::Constant, BvhChoice::Always), "through a BVH the counts are uniforms");
-        // A region or a sample range renders part of the same image: the same kernel.
+        let samples = |n| Overrides { samples: Some(n), ..Default::default() };
+        let pixels = scene.render.width as u64 * scene.render.height as u64;
+        let whole = RenderOptions { overrides: samples(4), ..Default::default() };
+        assert_eq!(at(whole), (false, CountsChoice::Auto, 4 * pixels));
+        let uniform = RenderOptions { counts: CountsChoice::Uniform, ..whole };
+        assert!(at(uniform).0);
+        let bvh = RenderOptions { counts: CountsChoice::Constant, bvh: BvhChoice::Always, ..whole };
+        assert!(at(bvh).0, "through a BVH the counts are uniforms");
+        // A region or a sample range renders part of the same image: the same decision.
         let part = RenderOptions {
-            overrides: Overrides { samples: Some(break_even), ..Default::default() },
             region: Some(crate::tiles::Region { x0: 0, y0: 0, x1: 8, y1: 8 }),
             sample_range: Some((0, 1)),
-            ..Default::default()
+            ..whole
         };
-        assert!(!prepare(&scene, &part).expect("within the limits").features.uniform_counts);
+        assert_eq!(at(part), at(whole));
     }
 
     #[test]

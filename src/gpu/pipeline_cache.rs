@@ -1,0 +1,175 @@
+//! gpurt's own pipeline cache on disk: one file per adapter, driver, gpurt version and kernel variant, checked whole before the driver sees it, written atomically.
+//!
+//! wgpu's `PipelineCache` data goes to the driver after a header check only (its "hash" field is
+//! reserved and never compared), so a file cut short or damaged inside could reach the driver.
+//! gpurt wraps it: magic, the key it was made for and a SHA-256 of the data. Anything that does
+//! not match is ignored with a note; the kernel is compiled as if there were no file.
+
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+
+const MAGIC: &[u8; 8] = b"GPURTPC1";
+/// Bytes of a file besides its key and data: magic, key length, data length, digest.
+const FIXED: usize = 8 + 4 + 8 + 32;
+
+/// Where the cache files live: `GPURT_CACHE_DIR`, else `$XDG_CACHE_HOME/gpurt`, else
+/// `~/.cache/gpurt`; None when `GPURT_PIPELINE_CACHE=off` or no home is known.
+pub fn dir() -> Option<PathBuf> {
+    if std::env::var("GPURT_PIPELINE_CACHE").is_ok_and(|v| v == "off" || v == "0") {
+        return None;
+    }
+    let nonempty = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty()).map(PathBuf::from);
+    if let Some(d) = nonempty("GPURT_CACHE_DIR") {
+        return Some(d);
+    }
+    let base = nonempty("XDG_CACHE_HOME").or_else(|| nonempty("HOME").map(|h| h.join(".cache")))?;
+    Some(base.join("gpurt"))
+}
+
+/// The key of one kernel variant on one adapter and driver, built by gpurt this version.
+pub fn key(info: &wgpu::AdapterInfo, variant: &str) -> String {
+    format!(
+        "gpurt {} | {} {:?} {:04x}:{:04x} | {} {} | {}",
+        env!("CARGO_PKG_VERSION"),
+        info.name,
+        info.backend,
+        info.vendor,
+        info.device,
+        info.driver,
+        info.driver_info,
+        variant
+    )
+}
+
+/// The file that holds `key`'s data: named by a digest of the key, so a variant is one file.
+pub fn path(dir: &Path, key: &str) -> PathBuf {
+    let digest = Sha256::digest(key.as_bytes());
+    dir.join(format!("pipeline-{}.bin", crate::tiles::hex(&digest[..12])))
+}
+
+/// The file's bytes for `key` and the driver's `data`.
+pub fn pack(key: &str, data: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(FIXED + key.len() + data.len());
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&(key.len() as u32).to_le_bytes());
+    out.extend_from_slice(key.as_bytes());
+    out.extend_from_slice(&(data.len() as u64).to_le_bytes());
+    out.extend_from_slice(&Sha256::digest(data));
+    out.extend_from_slice(data);
+    out
+}
+
+/// Why a file was not used.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Rejected {
+    NotGpurt,
+    Truncated,
+    Foreign,
+    Corrupt,
+}
+
+impl std::fmt::Display for Rejected {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str(match self {
+            Rejected::NotGpurt => "not a gpurt pipeline cache",
+            Rejected::Truncated => "truncated",
+            Rejected::Foreign => "made for another adapter, driver, gpurt version or kernel",
+            Rejected::Corrupt => "its data does not match its checksum",
+        })
+    }
+}
+
+/// The driver's data in `bytes`, if they are a whole file made for `key`.
+pub fn unpack<'a>(bytes: &'a [u8], key: &str) -> Result<&'a [u8], Rejected> {
+    let Some(rest) = bytes.strip_prefix(MAGIC.as_slice()) else {
+        return Err(if MAGIC.starts_with(bytes) { Rejected::Truncated } else { Rejected::NotGpurt });
+    };
+    let (len, rest) = split_u32(rest).ok_or(Rejected::Truncated)?;
+    let stored_key = rest.get(..len as usize).ok_or(Rejected::Truncated)?;
+    let rest = &rest[len as usize..];
+    let (data_len, rest) = split_u64(rest).ok_or(Rejected::Truncated)?;
+    let (digest, data) = (rest.get(..32).ok_or(Rejected::Truncated)?, &rest[32.min(rest.len())..]);
+    if stored_key != key.as_bytes() {
+        return Err(Rejected::Foreign);
+    }
+    if (data.len() as u64) < data_len {
+        return Err(Rejected::Truncated);
+    }
+    if data.len() as u64 != data_len || Sha256::digest(data).as_slice() != digest {
+        return Err(Rejected::Corrupt);
+    }
+    Ok(data)
+}
+
+fn split_u32(b: &[u8]) -> Option<(u32, &[u8])> {
+    let (head, rest) = b.split_first_chunk::<4>()?;
+    Some((u32::from_le_bytes(*head), rest))
+}
+
+fn split_u64(b: &[u8]) -> Option<(u64, &[u8])> {
+    let (head, rest) = b.split_first_chunk::<8>()?;
+    Some((u64::from_le_bytes(*head), rest))
+}
+
+/// Reads the data for `key` from `file`: None when there is no file (the usual cold start),
+/// Err with a note when one exists but cannot be used.
+pub fn load(file: &Path, key: &str) -> Result<Option<Vec<u8>>, String> {
+    let bytes = match std::fs::read(file) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(format!("pipeline cache {} ignored: {e}", file.display())),
+    };
+    unpack(&bytes, key).map(|d| Some(d.to_vec())).map_err(|why| format!("pipeline cache {} ignored: {why}", file.display()))
+}
+
+/// Writes `data` for `key` to `file` through a temporary file in its folder and a rename, so a
+/// reader (another render) sees the old file or the new one, never a part.
+pub fn store(file: &Path, key: &str, data: &[u8]) -> Result<(), String> {
+    use std::io::Write;
+    let fail = |e: std::io::Error| format!("pipeline cache {} not written: {e}", file.display());
+    let dir = file.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(fail)?;
+    let mut tmp = tempfile::Builder::new().prefix(".pipeline-").suffix(".tmp").tempfile_in(dir).map_err(fail)?;
+    tmp.write_all(&pack(key, data)).map_err(fail)?;
+    tmp.as_file().sync_data().map_err(fail)?;
+    tmp.persist(file).map_err(|e| fail(e.error))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_whole_file_gives_its_data_and_every_damage_is_named() {
+        let file = pack("key A", b"driver data");
+        assert_eq!(unpack(&file, "key A"), Ok(&b"driver data"[..]));
+        assert_eq!(unpack(&file, "key B"), Err(Rejected::Foreign));
+        for cut in [0, 3, 8, 12, 15, FIXED + 5, file.len() - 1] {
+            assert_eq!(unpack(&file[..cut], "key A"), Err(Rejected::Truncated), "cut at {cut}");
+        }
+        let mut flipped = file.clone();
+        *flipped.last_mut().unwrap() ^= 1;
+        assert_eq!(unpack(&flipped, "key A"), Err(Rejected::Corrupt));
+        let mut longer = file.clone();
+        longer.push(0);
+        assert_eq!(unpack(&longer, "key A"), Err(Rejected::Corrupt));
+        assert_eq!(unpack(b"\x89PNG\r\n\x1a\n and more", "key A"), Err(Rejected::NotGpurt));
+        // A huge key length must not be trusted.
+        let mut lying = MAGIC.to_vec();
+        lying.extend_from_slice(&u32::MAX.to_le_bytes());
+        assert_eq!(unpack(&lying, "key A"), Err(Rejected::Truncated));
+    }
+
+    #[test]
+    fn store_then_load_round_trips_and_leaves_no_temporary_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = path(dir.path(), "k");
+        assert_eq!(load(&file, "k"), Ok(None));
+        store(&file, "k", b"abc").unwrap();
+        assert_eq!(load(&file, "k"), Ok(Some(b"abc".to_vec())));
+        assert!(load(&file, "other").unwrap_err().contains("another adapter"));
+        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names.len(), 1, "{names:?}");
+    }
+}
