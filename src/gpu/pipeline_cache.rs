@@ -114,6 +114,11 @@ fn split_u64(b: &[u8]) -> Option<(u64, &[u8])> {
 /// Reads the data for `key` from `file`: None when there is no file (the usual cold start),
 /// Err with a note when one exists but cannot be used.
 pub fn load(file: &Path, key: &str) -> Result<Option<Vec<u8>>, String> {
+    // Never open what is not a regular file (a FIFO would block the render).
+    match std::fs::symlink_metadata(file) {
+        Ok(m) if !m.is_file() => return Err(format!("pipeline cache {} ignored: not a regular file", file.display())),
+        _ => {}
+    }
     let bytes = match std::fs::read(file) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
@@ -127,6 +132,9 @@ pub fn load(file: &Path, key: &str) -> Result<Option<Vec<u8>>, String> {
 pub fn store(file: &Path, key: &str, data: &[u8]) -> Result<(), String> {
     use std::io::Write;
     let fail = |e: std::io::Error| format!("pipeline cache {} not written: {e}", file.display());
+    if std::fs::symlink_metadata(file).is_ok_and(|m| !m.is_file()) {
+        return Err(format!("pipeline cache {} not written: it exists and is not a regular file", file.display()));
+    }
     let dir = file.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(fail)?;
     let mut tmp = tempfile::Builder::new().prefix(".pipeline-").suffix(".tmp").tempfile_in(dir).map_err(fail)?;
@@ -171,5 +179,23 @@ mod tests {
         assert!(load(&file, "other").unwrap_err().contains("another adapter"));
         let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names.len(), 1, "{names:?}");
+    }
+
+    #[test]
+    fn what_is_not_a_regular_file_is_neither_read_nor_replaced() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = path(dir.path(), "k");
+        std::fs::create_dir(&file).unwrap();
+        assert!(load(&file, "k").unwrap_err().contains("not a regular file"));
+        assert!(store(&file, "k", b"abc").unwrap_err().contains("not a regular file"));
+        assert!(file.is_dir());
+        #[cfg(unix)]
+        {
+            let link = path(dir.path(), "l");
+            std::os::unix::fs::symlink("/dev/null", &link).unwrap();
+            assert!(load(&link, "l").unwrap_err().contains("not a regular file"));
+            assert!(store(&link, "l", b"abc").unwrap_err().contains("not a regular file"));
+            assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        }
     }
 }
