@@ -61,26 +61,33 @@ impl CacheState {
     }
 }
 
-/// The pipeline cache for one compile: the wgpu cache with its file and key, and the data it
-/// was created from (empty on a miss).
+/// The pipeline cache for one compile: its file, if one is used, what it did, and notes.
 struct CacheUse {
-    file: Option<(wgpu::PipelineCache, std::path::PathBuf, String)>,
-    loaded: Option<Vec<u8>>,
+    file: Option<CacheFile>,
     state: CacheState,
     notes: Vec<String>,
 }
 
+/// The wgpu cache made from one file, the file and its key, and the data it was made from
+/// (empty on a miss).
+struct CacheFile {
+    cache: wgpu::PipelineCache,
+    path: std::path::PathBuf,
+    key: String,
+    loaded: Vec<u8>,
+}
+
 impl CacheUse {
     fn open(ctx: &GpuContext, variant: &str) -> CacheUse {
-        let none = |state| CacheUse { file: None, loaded: None, state, notes: Vec::new() };
+        let none = |state| CacheUse { file: None, state, notes: Vec::new() };
         if !ctx.pipeline_cache {
             return none(CacheState::Unsupported);
         }
         let Some(dir) = super::pipeline_cache::dir() else { return none(CacheState::Off) };
         let key = super::pipeline_cache::key(&ctx.info, variant);
-        let file = super::pipeline_cache::path(&dir, &key);
+        let path = super::pipeline_cache::path(&dir, &key);
         let mut notes = Vec::new();
-        let loaded = super::pipeline_cache::load(&file, &key).unwrap_or_else(|note| {
+        let loaded = super::pipeline_cache::load(&path, &key).unwrap_or_else(|note| {
             notes.push(note);
             None
         });
@@ -89,7 +96,7 @@ impl CacheUse {
         // SAFETY: the data is what this adapter's driver returned for this key, checked whole
         // against its SHA-256 (`pipeline_cache::unpack`); wgpu checks its own header on top.
         let cache = unsafe { ctx.device.create_pipeline_cache(&desc) };
-        CacheUse { file: Some((cache, file, key)), loaded: Some(loaded.unwrap_or_default()), state, notes }
+        CacheUse { file: Some(CacheFile { cache, path, key, loaded: loaded.unwrap_or_default() }), state, notes }
     }
 }
 
@@ -272,7 +279,7 @@ impl Kernel {
                     // the same invocation pushed), so zeroing up to 30 KiB per workgroup is waste.
                     zero_initialize_workgroup_memory: false,
                 },
-                cache: cache.file.as_ref().map(|(c, _, _)| c),
+                cache: cache.file.as_ref().map(|f| &f.cache),
             });
             (pipeline, layout)
         })
@@ -281,10 +288,10 @@ impl Kernel {
             Kernel { pipeline, layout, bindings, compile_time: Duration::ZERO, cache: cache.state, notes: cache.notes };
         kernel.warm_up(ctx, encoded)?;
         kernel.compile_time = start.elapsed();
-        if let (Some((pipeline_cache, file, key)), Some(loaded)) = (&cache.file, &cache.loaded) {
+        if let Some(f) = &cache.file {
             // Only what the driver added is worth a write (a hit returns what it was given).
-            if let Some(data) = pipeline_cache.get_data().filter(|d| !d.is_empty() && d != loaded) {
-                if let Err(note) = super::pipeline_cache::store(file, key, &data) {
+            if let Some(data) = f.cache.get_data().filter(|d| !d.is_empty() && *d != f.loaded) {
+                if let Err(note) = super::pipeline_cache::store(&f.path, &f.key, &data) {
                     kernel.notes.push(note);
                 }
             }
