@@ -939,14 +939,11 @@ fn warm(args: WarmArgs) -> anyhow::Result<()> {
 /// Where Mesa keeps its shader cache (what lavapipe's compiled kernels are kept in), unless
 /// `MESA_SHADER_CACHE_DISABLE` turns it off.
 fn mesa_shader_cache_dir() -> Option<PathBuf> {
-    let nonempty = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty()).map(PathBuf::from);
+    use gpurt::gpu::pipeline_cache::{cache_home, env_path};
     if std::env::var("MESA_SHADER_CACHE_DISABLE").is_ok_and(|v| v == "true" || v == "1") {
         return None;
     }
-    let base = nonempty("MESA_SHADER_CACHE_DIR")
-        .or_else(|| nonempty("XDG_CACHE_HOME"))
-        .or_else(|| nonempty("HOME").map(|h| h.join(".cache")))?;
-    Some(base.join("mesa_shader_cache"))
+    Some(env_path("MESA_SHADER_CACHE_DIR").or_else(cache_home)?.join("mesa_shader_cache"))
 }
 
 fn info() -> anyhow::Result<()> {

@@ -18,12 +18,17 @@ pub fn dir() -> Option<PathBuf> {
     if std::env::var("GPURT_PIPELINE_CACHE").is_ok_and(|v| v == "off" || v == "0") {
         return None;
     }
-    let nonempty = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty()).map(PathBuf::from);
-    if let Some(d) = nonempty("GPURT_CACHE_DIR") {
-        return Some(d);
-    }
-    let base = nonempty("XDG_CACHE_HOME").or_else(|| nonempty("HOME").map(|h| h.join(".cache")))?;
-    Some(base.join("gpurt"))
+    env_path("GPURT_CACHE_DIR").or_else(|| Some(cache_home()?.join("gpurt")))
+}
+
+/// The user's cache folder: `$XDG_CACHE_HOME`, else `~/.cache` (where Mesa keeps its cache too).
+pub fn cache_home() -> Option<PathBuf> {
+    env_path("XDG_CACHE_HOME").or_else(|| env_path("HOME").map(|h| h.join(".cache")))
+}
+
+/// The environment variable `key` as a path, if it is set and not empty.
+pub fn env_path(key: &str) -> Option<PathBuf> {
+    std::env::var_os(key).filter(|v| !v.is_empty()).map(PathBuf::from)
 }
 
 /// The key of one kernel variant on one adapter and driver, built by gpurt this version.
