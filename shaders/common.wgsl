@@ -214,6 +214,15 @@ struct TextureInfo {
     n_levels: u32,
 }
 
+// HAS_UNIFORM_SCENE (chosen by the host for the device, `gpu::tuning::uniform_scene`): the small
+// per-object tables are uniform arrays of a fixed 64 KiB, the WebGPU uniform binding limit, the
+// buffers padded to it. On lavapipe since Mesa 24.1 a storage load at a per-lane address compiles
+// to an unrolled branch per lane and component, a uniform load to one gather: the showcase
+// compiles 28% faster and traces 25% faster (BENCHMARKS.md). Their indices are data, never
+// constants, so lavapipe's uniform inlining has nothing to specialise on.
+// The capacities are UNIFORM_TABLE_BYTES / the struct's size (`encode::bindings::capacity`).
+const UNIFORM_TABLE_BYTES: u32 = 65536u;
+
 // A read-only storage buffer, not a uniform: lavapipe inlines uniform values that steer control
 // flow into a new shader variant per distinct value (a compile, or a disk-cache load, per band
 // and per sample pass); storage is never inlined.
@@ -222,16 +231,32 @@ struct TextureInfo {
 // rgb: radiance summed over samples; alpha: the bits of the u32 count of rays traced for the pixel.
 @group(0) @binding(2) var<storage, read_write> framebuffer: array<vec4<f32>>;
 #ifdef HAS_OBJECTS
+#ifdef HAS_UNIFORM_SCENE
+@group(0) @binding(3) var<uniform> materials: array<Material, UNIFORM_TABLE_BYTES / 48u>;
+#else
 @group(0) @binding(3) var<storage, read> materials: array<Material>;
 #endif
+#endif
 #ifdef HAS_LIGHTS
+#ifdef HAS_UNIFORM_SCENE
+@group(0) @binding(4) var<uniform> lights: array<Light, UNIFORM_TABLE_BYTES / 32u>;
+#else
 @group(0) @binding(4) var<storage, read> lights: array<Light>;
 #endif
+#endif
 #ifdef HAS_SPHERES
+#ifdef HAS_UNIFORM_SCENE
+@group(0) @binding(5) var<uniform> spheres: array<Sphere, UNIFORM_TABLE_BYTES / 48u>;
+#else
 @group(0) @binding(5) var<storage, read> spheres: array<Sphere>;
 #endif
+#endif
 #ifdef HAS_POLYGONS
+#ifdef HAS_UNIFORM_SCENE
+@group(0) @binding(6) var<uniform> polygons: array<Polygon, UNIFORM_TABLE_BYTES / 80u>;
+#else
 @group(0) @binding(6) var<storage, read> polygons: array<Polygon>;
+#endif
 @group(0) @binding(7) var<storage, read> poly_tris: array<PolyTri>;
 #endif
 #ifdef HAS_AOV
@@ -253,7 +278,11 @@ struct TextureInfo {
 @group(0) @binding(14) var<storage, read> bvh_prims: array<u32>;
 #endif
 #ifdef HAS_TEXTURES
+#ifdef HAS_UNIFORM_SCENE
+@group(0) @binding(8) var<uniform> texture_infos: array<TextureInfo, UNIFORM_TABLE_BYTES / 16u>;
+#else
 @group(0) @binding(8) var<storage, read> texture_infos: array<TextureInfo>;
+#endif
 // Linear RGB texels as packed half floats: (r | g << 16, b).
 @group(0) @binding(9) var<storage, read> texels: array<vec2<u32>>;
 #endif

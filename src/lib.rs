@@ -28,7 +28,7 @@ pub mod tiles;
 pub mod watch;
 
 pub use output::{RenderOutput, RenderStats, AOVS};
-pub use prepare::{BvhChoice, CountsChoice, Overrides, RenderOptions};
+pub use prepare::{BvhChoice, CountsChoice, Overrides, RenderOptions, TablesChoice};
 pub use renderer::Renderer;
 
 use std::path::Path;

@@ -204,6 +204,13 @@ enum CountsArg {
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
+enum TablesArg {
+    Auto,
+    Uniform,
+    Storage,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
 enum BvhArg {
     Auto,
     Always,
@@ -244,11 +251,17 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value_t = BvhArg::Auto)]
     bvh: BvhArg,
     /// Primitive counts in a kernel without a BVH: `constant` (pipeline constants: loops unrolled,
-    /// a faster trace, a longer compile for every scene edit), `uniform` (read at run time: one
-    /// kernel for all scenes with the same features), or `auto` (constant from 3·2^20
-    /// pixel-samples). The same pixels either way.
+    /// a faster trace, a recompile when a primitive is added), `uniform` (read at run time: one
+    /// kernel for all scenes with the same features), or `auto` (constant, except on lavapipe
+    /// before Mesa 23 below 3·2^20 pixel-samples). The same pixels either way.
     #[arg(long, value_enum, default_value_t = CountsArg::Auto)]
     counts: CountsArg,
+    /// Where the kernel reads materials, lights, spheres, polygons and texture infos:
+    /// `uniform` (64 KiB uniform arrays, where they fit: on lavapipe from Mesa 23 a faster
+    /// compile and trace), `storage`, or `auto` (uniform on lavapipe from Mesa 23). The same
+    /// pixels either way.
+    #[arg(long, value_enum, default_value_t = TablesArg::Auto)]
+    scene_tables: TablesArg,
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
@@ -603,6 +616,11 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
             CountsArg::Constant => gpurt::CountsChoice::Constant,
             CountsArg::Uniform => gpurt::CountsChoice::Uniform,
         },
+        tables: match args.scene_tables {
+            TablesArg::Auto => gpurt::TablesChoice::Auto,
+            TablesArg::Uniform => gpurt::TablesChoice::Uniform,
+            TablesArg::Storage => gpurt::TablesChoice::Storage,
+        },
         aov: !args.aov.is_empty(),
         region: region(args, &scene)?,
         sample_range: args.sample_range,
@@ -754,6 +772,7 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
             "refined": out.n_refined,
             "adapter": renderer.device(),
             "counts": out.kernel.as_ref().map(|k| k.counts),
+            "scene_tables": out.kernel.as_ref().map(|k| k.scene_tables),
             "driver_class": out.kernel.as_ref().map(|k| k.driver),
             "pipeline_cache": out.kernel.as_ref().map(|k| k.pipeline_cache),
             "lavapipe_vector_bits": std::env::var("LP_NATIVE_VECTOR_WIDTH").ok(),

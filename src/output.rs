@@ -61,6 +61,8 @@ pub struct BvhSummary {
 pub struct KernelReport {
     /// "constant" or "uniform" primitive counts (`Features::uniform_counts`).
     pub counts: &'static str,
+    /// "uniform" or "storage" small per-object tables (`Features::uniform_scene`).
+    pub scene_tables: &'static str,
     /// The driver class the defaults were chosen for (`gpu::tuning::DriverClass::name`).
     pub driver: &'static str,
     /// gpurt's pipeline cache file: "hit", "miss", "off", "unsupported", or "memory" when the

@@ -293,8 +293,12 @@ impl Gpu {
 
     /// `enc` with the choices made for this device's driver (`gpu::tuning`).
     fn tuned(&self, mut enc: Encoded, prep: &Prepared) -> Result<Encoded, Error> {
-        let class = crate::gpu::tuning::DriverClass::of(&self.context_for(&enc)?.info);
-        enc.features.uniform_counts = crate::gpu::tuning::uniform_counts(class, prep.counts, prep.work, enc.features.bvh);
+        use crate::gpu::tuning;
+        let ctx = self.context_for(&enc)?;
+        let class = tuning::DriverClass::of(&ctx.info);
+        enc.features.uniform_counts = tuning::uniform_counts(class, prep.counts, prep.work, enc.features.bvh);
+        let fits = crate::encode::bindings::small_tables_fit(&enc);
+        enc.features.uniform_scene = tuning::uniform_scene(class, &ctx.limits(), fits, prep.tables);
         Ok(enc)
     }
 
@@ -343,6 +347,7 @@ impl Gpu {
     fn report(&self, enc: &Encoded, kernel: &Kernel, fresh: bool) -> Result<crate::output::KernelReport, Error> {
         Ok(crate::output::KernelReport {
             counts: if enc.features.uniform_counts { "uniform" } else { "constant" },
+            scene_tables: if enc.features.uniform_scene { "uniform" } else { "storage" },
             driver: crate::gpu::tuning::DriverClass::of(&self.context()?.info).name(),
             pipeline_cache: if fresh { kernel.cache.name() } else { "memory" },
             notes: if fresh { kernel.notes.clone() } else { Vec::new() },

@@ -300,11 +300,19 @@ mod tests {
     #[test]
     fn every_feature_combination_validates() {
         // Every combination the host can produce: the workgroup stacks exist only with bounces and
-        // a BVH, constant counts only without a BVH. The masks are split over the cores.
+        // a BVH, constant counts only without a BVH; and what prepare derives from another
+        // feature comes with it (polygon triangles need polygons, directional
+        // lights lights, glass bounces). The masks are split over the cores.
         let masks: Vec<u32> = (0u32..(1 << FEATURES.len()))
             .filter(|&m| {
                 let f = crate::prepare::Features::from_mask(m);
-                (f.bounces || !f.workgroup_stack) && (f.bvh || !f.workgroup_bvh_stack) && (f.uniform_counts || !f.bvh)
+                let implied = |a: bool, b: bool| !a || b;
+                implied(f.workgroup_stack, f.bounces)
+                    && implied(f.workgroup_bvh_stack, f.bvh)
+                    && implied(f.bvh, f.uniform_counts)
+                    && implied(f.polygon_tris, f.polygons)
+                    && implied(f.directional, f.lights)
+                    && implied(f.glass, f.bounces)
             })
             .collect();
         let n_threads = std::thread::available_parallelism().map_or(1, |n| n.get());

@@ -310,6 +310,27 @@ fn highlights_on_mirrors_and_glass_add_only_the_phong_peak() {
     assert!(most as f64 <= peak * 1.0001, "a highlight adds {most}, more than ks × radiance = {peak}");
 }
 
+/// Uniform and storage scene tables (`--scene-tables`) give the same pixels, bit for bit, on every
+/// committed scene and the hard cases, and `--stats-json` reports which ran.
+#[test]
+fn uniform_and_storage_scene_tables_give_the_same_pixels() {
+    let Some(ctx) = gpu() else { return };
+    let names = scene_names("scenes").into_iter().chain(scene_names("scenes/hard").into_iter().map(|n| format!("hard/{n}")));
+    for name in names {
+        let scene = scene_file(&format!("{name}.toml"));
+        let run = |tables| common::render_with(ctx, &scene, &gpurt::RenderOptions { tables, ..Default::default() });
+        let (uniform, storage) = (run(gpurt::TablesChoice::Uniform), run(gpurt::TablesChoice::Storage));
+        let tables = |o: &gpurt::RenderOutput| o.kernel.as_ref().map(|k| k.scene_tables);
+        assert_eq!(tables(&storage), Some("storage"), "{name}");
+        // Where the device cannot bind five 64 KiB uniform buffers both are storage.
+        let limits = ctx.open().expect("device").expect("a GPU renderer").limits();
+        let room = limits.max_uniform_buffer_binding_size >= 1 << 16 && limits.max_uniform_buffers_per_shader_stage >= 5;
+        assert_eq!(tables(&uniform), Some(if room { "uniform" } else { "storage" }), "{name}");
+        let bits = |o: &gpurt::RenderOutput| o.image.pixels.iter().flatten().map(|c| c.to_bits()).collect::<Vec<u32>>();
+        assert!(bits(&uniform) == bits(&storage), "{name}: the two kernels differ");
+    }
+}
+
 /// Constant and uniform primitive counts (`--counts`) give the same pixels, bit for bit, on every
 /// committed scene: the choice by the render's size changes the speed, never the picture.
 #[test]

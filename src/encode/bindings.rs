@@ -1,6 +1,7 @@
 //! The kernel's bindings in one table: name, the feature that declares it, element type and access; binding numbers are read from the WGSL by naga.
 
 use super::types::*;
+use crate::prepare::Features;
 use std::mem::size_of;
 
 /// How the kernel uses a binding.
@@ -25,10 +26,17 @@ pub struct Binding {
     pub access: Access,
     /// Filled by the host from `Encoded` (false: a per-render buffer made by the dispatch).
     pub scene: bool,
+    /// A small per-object table: under `HAS_UNIFORM_SCENE` a uniform array of `capacity()`
+    /// elements, its buffer padded to `uniform_bytes()`.
+    pub small: bool,
 }
 
+/// The size of each small table's uniform array (WGSL `UNIFORM_TABLE_BYTES`): the WebGPU
+/// default limit of one uniform binding.
+pub const UNIFORM_TABLE_BYTES: usize = 1 << 16;
+
 const fn binding(name: &'static str, feature: Option<&'static str>, element: &'static str, stride: usize) -> Binding {
-    Binding { name, feature, element, stride, access: Access::Read, scene: true }
+    Binding { name, feature, element, stride, access: Access::Read, scene: true, small: false }
 }
 
 /// Every binding of the kernel.
@@ -38,16 +46,16 @@ pub const BINDINGS: &[Binding] = &[
     Binding { access: Access::ReadWrite, scene: false, ..binding("framebuffer", None, "vec4<f32>", 16) },
     Binding { access: Access::ReadWrite, scene: false, ..binding("aov", Some("HAS_AOV"), "vec4<f32>", 16) },
     binding("pixel_list", Some("HAS_PIXEL_LIST"), "u32", 4).per_render(),
-    binding("materials", Some("HAS_OBJECTS"), "Material", size_of::<Material>()),
-    binding("lights", Some("HAS_LIGHTS"), "Light", size_of::<Light>()),
-    binding("spheres", Some("HAS_SPHERES"), "Sphere", size_of::<Sphere>()),
-    binding("polygons", Some("HAS_POLYGONS"), "Polygon", size_of::<Polygon>()),
+    binding("materials", Some("HAS_OBJECTS"), "Material", size_of::<Material>()).small(),
+    binding("lights", Some("HAS_LIGHTS"), "Light", size_of::<Light>()).small(),
+    binding("spheres", Some("HAS_SPHERES"), "Sphere", size_of::<Sphere>()).small(),
+    binding("polygons", Some("HAS_POLYGONS"), "Polygon", size_of::<Polygon>()).small(),
     binding("poly_tris", Some("HAS_POLYGONS"), "PolyTri", size_of::<PolyTri>()),
     binding("triangles", Some("HAS_TRIANGLES"), "Triangle", size_of::<Triangle>()),
     binding("tri_shades", Some("HAS_TRIANGLES"), "TriShade", size_of::<TriShade>()),
     binding("bvh_nodes", Some("HAS_BVH"), "BvhNode", size_of::<BvhNode>()),
     binding("bvh_prims", Some("HAS_BVH"), "u32", 4),
-    binding("texture_infos", Some("HAS_TEXTURES"), "TextureInfo", size_of::<TextureInfo>()),
+    binding("texture_infos", Some("HAS_TEXTURES"), "TextureInfo", size_of::<TextureInfo>()).small(),
     binding("texels", Some("HAS_TEXTURES"), "vec2<u32>", 8),
 ];
 
@@ -56,6 +64,36 @@ impl Binding {
     const fn per_render(self) -> Binding {
         Binding { scene: false, ..self }
     }
+
+    /// A small per-object table (uniform under `HAS_UNIFORM_SCENE`).
+    const fn small(self) -> Binding {
+        Binding { small: true, ..self }
+    }
+
+    /// How the variant with `features` declares it.
+    pub fn access_in(&self, features: &Features) -> Access {
+        if self.small && features.uniform_scene {
+            Access::Uniform
+        } else {
+            self.access
+        }
+    }
+
+    /// Elements in the uniform array of a small table.
+    pub fn capacity(&self) -> usize {
+        UNIFORM_TABLE_BYTES / self.stride
+    }
+
+    /// Bytes of the uniform array of a small table (its buffer's size).
+    pub fn uniform_bytes(&self) -> usize {
+        self.capacity() * self.stride
+    }
+}
+
+/// Whether every small table of `enc` fits its uniform array (then `HAS_UNIFORM_SCENE` may be
+/// chosen).
+pub fn small_tables_fit(enc: &super::Encoded) -> bool {
+    BINDINGS.iter().filter(|b| b.small).all(|b| enc.scene_bytes(b.name).map_or(0, <[u8]>::len) <= b.uniform_bytes())
 }
 
 /// The table's entry for the WGSL variable `name`.
@@ -89,8 +127,9 @@ mod tests {
         }
     }
 
-    /// (name, binding number, element type, stride, access) of every group-0 variable.
-    fn wgsl_bindings(features: &Features) -> Vec<(String, u32, String, usize, Access)> {
+    /// (name, binding number, element type, stride, access, fixed element count) of every
+    /// group-0 variable.
+    fn wgsl_bindings(features: &Features) -> Vec<(String, u32, String, usize, Access, Option<u32>)> {
         let module = validate(&expand(&ShaderSource::Embedded, KERNEL, &features.defines()).unwrap()).unwrap();
         let mut layouter = naga::proc::Layouter::default();
         layouter.update(module.to_ctx()).unwrap();
@@ -100,31 +139,45 @@ mod tests {
             .filter_map(|(_, v)| {
                 let b = v.binding.as_ref()?;
                 assert_eq!(b.group, 0);
-                let (element, stride) = match &module.types[v.ty].inner {
-                    naga::TypeInner::Array { base, stride, .. } => (type_name(&module, *base), *stride as usize),
-                    _ => (type_name(&module, v.ty), layouter[v.ty].size as usize),
+                let (element, stride, count) = match &module.types[v.ty].inner {
+                    naga::TypeInner::Array { base, stride, size } => {
+                        let count = match size {
+                            naga::ArraySize::Constant(n) => Some(n.get()),
+                            _ => None,
+                        };
+                        (type_name(&module, *base), *stride as usize, count)
+                    }
+                    _ => (type_name(&module, v.ty), layouter[v.ty].size as usize, None),
                 };
                 let access = match v.space {
                     naga::AddressSpace::Uniform => Access::Uniform,
                     naga::AddressSpace::Storage { access } if access.contains(naga::StorageAccess::STORE) => Access::ReadWrite,
                     _ => Access::Read,
                 };
-                Some((v.name.clone().unwrap_or_default(), b.binding, element, stride, access))
+                Some((v.name.clone().unwrap_or_default(), b.binding, element, stride, access, count))
             })
             .collect()
     }
 
     #[test]
     fn table_matches_wgsl() {
-        let wgsl = wgsl_bindings(&Features::all());
-        let names: BTreeSet<&str> = wgsl.iter().map(|w| w.0.as_str()).collect();
-        let table: BTreeSet<&str> = BINDINGS.iter().map(|b| b.name).collect();
-        assert_eq!(names, table, "the WGSL bindings and BINDINGS differ");
-        let numbers: BTreeSet<u32> = wgsl.iter().map(|w| w.1).collect();
-        assert_eq!(numbers.len(), wgsl.len(), "two bindings share a number");
-        for (name, _, element, stride, access) in &wgsl {
-            let b = find(name).unwrap();
-            assert_eq!((b.element, b.stride, b.access), (element.as_str(), *stride, *access), "binding {name}");
+        let mut storage = Features::all();
+        storage.uniform_scene = false;
+        for features in [Features::all(), storage] {
+            let wgsl = wgsl_bindings(&features);
+            let names: BTreeSet<&str> = wgsl.iter().map(|w| w.0.as_str()).collect();
+            let table: BTreeSet<&str> = BINDINGS.iter().map(|b| b.name).collect();
+            assert_eq!(names, table, "the WGSL bindings and BINDINGS differ");
+            let numbers: BTreeSet<u32> = wgsl.iter().map(|w| w.1).collect();
+            assert_eq!(numbers.len(), wgsl.len(), "two bindings share a number");
+            for (name, _, element, stride, access, count) in &wgsl {
+                let b = find(name).unwrap();
+                let want = (b.element, b.stride, b.access_in(&features));
+                assert_eq!(want, (element.as_str(), *stride, *access), "binding {name}, {:?}", features.uniform_scene);
+                // A uniform table's WGSL array holds exactly what its padded buffer holds.
+                let capacity = (*access == Access::Uniform && b.small).then(|| b.capacity() as u32);
+                assert_eq!(*count, capacity, "element count of {name}");
+            }
         }
     }
 

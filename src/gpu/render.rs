@@ -30,6 +30,8 @@ pub struct Kernel {
     layout: wgpu::BindGroupLayout,
     /// The bindings the kernel variant uses, with the numbers its WGSL gives them.
     bindings: Vec<(&'static Binding, u32)>,
+    /// The variant's features (which tables are uniform arrays, `Binding::access_in`).
+    features: Features,
     pub compile_time: Duration,
     /// What the pipeline cache file did for this compile.
     pub cache: CacheState,
@@ -189,13 +191,38 @@ fn runtime_checks() -> wgpu::ShaderRuntimeChecks {
 
 impl Kernel {
     /// The scene data the kernel reads (a variant may leave a buffer of its features unread):
-    /// (binding number, name, contents).
-    fn scene_data<'a>(&self, enc: &'a Encoded) -> Vec<(u32, &'static str, &'a [u8])> {
+    /// (binding number, binding, contents).
+    fn scene_data<'a>(&self, enc: &'a Encoded) -> Vec<(u32, &'static Binding, &'a [u8])> {
         self.bindings
             .iter()
             .filter(|(b, _)| b.scene)
-            .filter_map(|(b, number)| enc.scene_bytes(b.name).map(|bytes| (*number, b.name, bytes)))
+            .filter_map(|(b, number)| enc.scene_bytes(b.name).map(|bytes| (*number, *b, bytes)))
             .collect()
+    }
+
+    /// The buffer of scene binding `b` holding `bytes` (zeros for a warm-up): a uniform table
+    /// padded to its WGSL array's size, which the binding must cover.
+    fn scene_buffer(&self, device: &wgpu::Device, b: &Binding, bytes: Option<&[u8]>, size: usize) -> wgpu::Buffer {
+        let (usage, size) = match b.access_in(&self.features) {
+            Access::Uniform => (wgpu::BufferUsages::UNIFORM, b.uniform_bytes()),
+            _ => (wgpu::BufferUsages::STORAGE, size),
+        };
+        let Some(bytes) = bytes else {
+            return device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(b.name),
+                size: size as u64,
+                usage,
+                mapped_at_creation: false,
+            });
+        };
+        let mut padded;
+        let mut contents = bytes;
+        if contents.len() < size {
+            padded = bytes.to_vec();
+            padded.resize(size, 0);
+            contents = &padded;
+        }
+        device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(b.name), contents, usage })
     }
 
     /// The number of the per-render binding `name`, if the variant uses it.
@@ -239,7 +266,7 @@ impl Kernel {
                 binding: *number,
                 visibility: wgpu::ShaderStages::COMPUTE,
                 ty: wgpu::BindingType::Buffer {
-                    ty: match b.access {
+                    ty: match b.access_in(&encoded.features) {
                         Access::Uniform => wgpu::BufferBindingType::Uniform,
                         Access::Read => wgpu::BufferBindingType::Storage { read_only: true },
                         Access::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
@@ -284,8 +311,15 @@ impl Kernel {
             (pipeline, layout)
         })
         .map_err(GpuError::Pipeline)?;
-        let mut kernel =
-            Kernel { pipeline, layout, bindings, compile_time: Duration::ZERO, cache: cache.state, notes: cache.notes };
+        let mut kernel = Kernel {
+            pipeline,
+            layout,
+            bindings,
+            features: encoded.features,
+            compile_time: Duration::ZERO,
+            cache: cache.state,
+            notes: cache.notes,
+        };
         kernel.warm_up(ctx, encoded)?;
         kernel.compile_time = start.elapsed();
         if let Some(f) = &cache.file {
@@ -321,7 +355,7 @@ impl Kernel {
         let scene: Vec<(u32, wgpu::Buffer)> = self
             .scene_data(enc)
             .into_iter()
-            .map(|(binding, label, bytes)| (binding, zeroed(label, (bytes.len() as u64).clamp(4, 4096), U::STORAGE)))
+            .map(|(binding, b, bytes)| (binding, self.scene_buffer(device, b, None, bytes.len().clamp(4, 4096))))
             .collect();
         let entries = self.entries(
             &[("params", &params_buf), ("status", &status), ("framebuffer", &frame), ("aov", &aov), ("pixel_list", &list)],
@@ -399,22 +433,19 @@ impl Kernel {
         let limits = ctx.limits();
         let max_binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
         // Every buffer the kernel binds, from the same list the bind group is built from.
-        for (_, field, bytes) in self.scene_data(enc) {
-            if bytes.len() as u64 > max_binding {
+        for (_, b, bytes) in self.scene_data(enc) {
+            let (max, kind) = match b.access_in(&self.features) {
+                Access::Uniform => (b.uniform_bytes() as u64, "uniform"),
+                _ => (max_binding, "storage"),
+            };
+            if bytes.len() as u64 > max {
                 return Err(GpuError::TooLarge {
-                    field,
+                    field: b.name,
                     value: bytes.len() as u64,
-                    limit: format!("bytes in one storage binding; the adapter allows {max_binding}"),
+                    limit: format!("bytes in one {kind} binding; the adapter allows {max}"),
                 });
             }
         }
-        let storage = |label: &str, bytes: &[u8]| {
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents: bytes,
-                usage: wgpu::BufferUsages::STORAGE,
-            })
-        };
         let plain = |label: &str, size: u64, usage: wgpu::BufferUsages| {
             device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
         };
@@ -430,8 +461,11 @@ impl Kernel {
         let status_read = plain("status readback", size_of::<Status>() as u64, U::MAP_READ | U::COPY_DST);
         let list_buf = list.map(|l| plain("pixel list", 4 * chunk.min(l.len()).max(1) as u64, U::STORAGE | U::COPY_DST));
 
-        let scene_bufs: Vec<(u32, wgpu::Buffer)> =
-            self.scene_data(enc).into_iter().map(|(binding, label, bytes)| (binding, storage(label, bytes))).collect();
+        let scene_bufs: Vec<(u32, wgpu::Buffer)> = self
+            .scene_data(enc)
+            .into_iter()
+            .map(|(n, b, bytes)| (n, self.scene_buffer(device, b, Some(bytes), bytes.len())))
+            .collect();
         let mut per_render = vec![("params", &params_buf), ("status", &status_buf), ("framebuffer", &frame_buf)];
         if let Some((aov_buf, _)) = &aov_bufs {
             per_render.push(("aov", aov_buf));

@@ -1,6 +1,6 @@
 //! Defaults that depend on the driver, each chosen by what was measured faster on it (BENCHMARKS.md, "Today's lavapipe").
 
-use crate::prepare::CountsChoice;
+use crate::prepare::{CountsChoice, TablesChoice};
 
 /// Which kind of driver the defaults are chosen for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -71,6 +71,24 @@ pub fn uniform_counts(class: DriverClass, counts: CountsChoice, work: u64, bvh: 
     }
 }
 
+/// Whether the small per-object tables are uniform arrays (`HAS_UNIFORM_SCENE`): on lavapipe
+/// from Mesa 23, where uniform loads at per-lane addresses are one gather and storage loads a
+/// branch per lane (since 24.1; measured on 25.0.7: the showcase compiles 28% and traces 25%
+/// faster), when they fit (`fits`: `encode::bindings::small_tables_fit`) and the device allows
+/// five 64 KiB uniform bindings. Other adapters keep storage (a GPU's constant cache serialises
+/// loads that differ between lanes; not measured). `--scene-tables` overrides the driver (as far
+/// as the tables fit), for comparing.
+pub fn uniform_scene(class: DriverClass, limits: &wgpu::Limits, fits: bool, choice: TablesChoice) -> bool {
+    let room = limits.max_uniform_buffer_binding_size as usize >= crate::encode::bindings::UNIFORM_TABLE_BYTES
+        && limits.max_uniform_buffers_per_shader_stage >= 5;
+    let wanted = match choice {
+        TablesChoice::Uniform => true,
+        TablesChoice::Storage => false,
+        TablesChoice::Auto => class == DriverClass::Lavapipe,
+    };
+    wanted && room && fits
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -96,5 +114,20 @@ mod tests {
         assert!(uniform_counts(DriverClass::Lavapipe, CountsChoice::Uniform, 1 << 30, false));
         assert!(!uniform_counts(old, CountsChoice::Constant, 1, false));
         assert!(uniform_counts(DriverClass::Lavapipe, CountsChoice::Constant, 1, true));
+    }
+
+    #[test]
+    fn small_tables_are_uniform_on_new_lavapipe_when_they_fit() {
+        let limits = wgpu::Limits::default();
+        let auto = TablesChoice::Auto;
+        assert!(uniform_scene(DriverClass::Lavapipe, &limits, true, auto));
+        assert!(!uniform_scene(DriverClass::Lavapipe, &limits, false, auto));
+        assert!(!uniform_scene(DriverClass::Lavapipe, &limits, false, TablesChoice::Uniform));
+        assert!(!uniform_scene(DriverClass::Lavapipe, &limits, true, TablesChoice::Storage));
+        assert!(!uniform_scene(DriverClass::OldLavapipe, &limits, true, auto));
+        assert!(!uniform_scene(DriverClass::Other, &limits, true, auto));
+        assert!(uniform_scene(DriverClass::Other, &limits, true, TablesChoice::Uniform));
+        let small = wgpu::Limits::downlevel_webgl2_defaults();
+        assert!(!uniform_scene(DriverClass::Lavapipe, &small, true, TablesChoice::Uniform));
     }
 }

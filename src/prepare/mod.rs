@@ -72,6 +72,17 @@ pub enum CountsChoice {
     Uniform,
 }
 
+/// Where the kernel reads the small per-object tables (materials, lights, spheres, polygons,
+/// texture infos) from: `Auto` decides by the driver (`gpu::tuning::uniform_scene`); `Uniform`
+/// wherever they fit a 64 KiB uniform array each and the device allows it, else storage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TablesChoice {
+    #[default]
+    Auto,
+    Uniform,
+    Storage,
+}
+
 /// Everything a caller may choose about one render besides the scene: one value for the command
 /// line, watch, the benchmarks and the tests, on the GPU and the CPU path alike.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -79,6 +90,7 @@ pub struct RenderOptions {
     pub overrides: Overrides,
     pub bvh: BvhChoice,
     pub counts: CountsChoice,
+    pub tables: TablesChoice,
     /// Fill the diagnostic buffers (`output::AOVS`).
     pub aov: bool,
     /// Render only this part of the image (`--region`, `--tile`); its pixels equal the same
@@ -186,6 +198,8 @@ pub struct Prepared<'a> {
     /// the GPU path decides `features.uniform_counts` by for its driver (`gpu::tuning`).
     pub counts: CountsChoice,
     pub work: u64,
+    /// What the options asked of the small tables (`features.uniform_scene`, decided likewise).
+    pub tables: TablesChoice,
 }
 
 impl Prepared<'_> {
@@ -375,6 +389,8 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         ),
         workgroup_stack: false,
         workgroup_bvh_stack: false,
+        // Chosen for the device by the GPU path (`gpu::tuning::uniform_scene`).
+        uniform_scene: false,
     };
     let sample_range = opts.sample_range.unwrap_or((0, settings.samples));
     let work = work(&settings);
@@ -393,6 +409,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         bvh_build_time,
         features,
         counts: opts.counts,
+        tables: opts.tables,
         work,
     })
 }
