@@ -215,12 +215,14 @@ struct TextureInfo {
 }
 
 // HAS_UNIFORM_SCENE (chosen by the host for the device, `gpu::tuning::uniform_scene`): the small
-// per-object tables are uniform arrays of a fixed 64 KiB, the WebGPU uniform binding limit, the
-// buffers padded to it. On lavapipe since Mesa 24.1 a storage load at a per-lane address compiles
-// to an unrolled branch per lane and component, a uniform load to one gather: the showcase
-// compiles 28% faster and traces 25% faster (BENCHMARKS.md). Their indices are data, never
-// constants, so lavapipe's uniform inlining has nothing to specialise on.
-// The capacities are UNIFORM_TABLE_BYTES / the struct's size (`encode::bindings::capacity`).
+// per-object tables (and the polygons' triangles) are uniform arrays of a fixed 64 KiB, the WebGPU uniform binding limit, the
+// buffers padded to it. On lavapipe a uniform load at a per-lane address is one gather, a storage
+// load a scalar load per lane (since Mesa 24.1 unrolled, a branch per lane and component): the
+// showcase compiles 30-40% faster on Mesa 25 and traces up to 25% faster (BENCHMARKS.md).
+// lavapipe's inlining of uniform values that steer control flow (why `params` is storage) was
+// looked for and not seen with these: no scene of the 29 committed compiles twice, not even a
+// directional light's kind read at a constant index (Mesa 22.3.6 and 25.0.7).
+// The capacities are UNIFORM_TABLE_BYTES / the struct's size (`encode::bindings::Binding::capacity`).
 const UNIFORM_TABLE_BYTES: u32 = 65536u;
 
 // A read-only storage buffer, not a uniform: lavapipe inlines uniform values that steer control
@@ -257,7 +259,11 @@ const UNIFORM_TABLE_BYTES: u32 = 65536u;
 #else
 @group(0) @binding(6) var<storage, read> polygons: array<Polygon>;
 #endif
+#ifdef HAS_UNIFORM_SCENE
+@group(0) @binding(7) var<uniform> poly_tris: array<PolyTri, UNIFORM_TABLE_BYTES / 80u>;
+#else
 @group(0) @binding(7) var<storage, read> poly_tris: array<PolyTri>;
+#endif
 #endif
 #ifdef HAS_AOV
 // Diagnostic buffers per pixel, beside the framebuffer: (primary hit prim_ix or -1, share of the

@@ -322,9 +322,9 @@ fn uniform_and_storage_scene_tables_give_the_same_pixels() {
         let (uniform, storage) = (run(gpurt::TablesChoice::Uniform), run(gpurt::TablesChoice::Storage));
         let tables = |o: &gpurt::RenderOutput| o.kernel.as_ref().map(|k| k.scene_tables);
         assert_eq!(tables(&storage), Some("storage"), "{name}");
-        // Where the device cannot bind five 64 KiB uniform buffers both are storage.
+        // Where the device cannot bind a 64 KiB uniform buffer per small table both are storage.
         let limits = ctx.open().expect("device").expect("a GPU renderer").limits();
-        let room = limits.max_uniform_buffer_binding_size >= 1 << 16 && limits.max_uniform_buffers_per_shader_stage >= 5;
+        let room = limits.max_uniform_buffer_binding_size >= 1 << 16 && limits.max_uniform_buffers_per_shader_stage >= 6;
         assert_eq!(tables(&uniform), Some(if room { "uniform" } else { "storage" }), "{name}");
         let bits = |o: &gpurt::RenderOutput| o.image.pixels.iter().flatten().map(|c| c.to_bits()).collect::<Vec<u32>>();
         assert!(bits(&uniform) == bits(&storage), "{name}: the two kernels differ");

@@ -50,7 +50,7 @@ pub const BINDINGS: &[Binding] = &[
     binding("lights", Some("HAS_LIGHTS"), "Light", size_of::<Light>()).small(),
     binding("spheres", Some("HAS_SPHERES"), "Sphere", size_of::<Sphere>()).small(),
     binding("polygons", Some("HAS_POLYGONS"), "Polygon", size_of::<Polygon>()).small(),
-    binding("poly_tris", Some("HAS_POLYGONS"), "PolyTri", size_of::<PolyTri>()),
+    binding("poly_tris", Some("HAS_POLYGONS"), "PolyTri", size_of::<PolyTri>()).small(),
     binding("triangles", Some("HAS_TRIANGLES"), "Triangle", size_of::<Triangle>()),
     binding("tri_shades", Some("HAS_TRIANGLES"), "TriShade", size_of::<TriShade>()),
     binding("bvh_nodes", Some("HAS_BVH"), "BvhNode", size_of::<BvhNode>()),
@@ -90,6 +90,11 @@ impl Binding {
     }
 }
 
+/// How many small tables there are (uniform bindings under `HAS_UNIFORM_SCENE`).
+pub fn n_small_tables() -> usize {
+    BINDINGS.iter().filter(|b| b.small).count()
+}
+
 /// Whether every small table of `enc` fits its uniform array (then `HAS_UNIFORM_SCENE` may be
 /// chosen).
 pub fn small_tables_fit(enc: &super::Encoded) -> bool {
@@ -104,7 +109,6 @@ pub fn find(name: &str) -> Option<&'static Binding> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::prepare::Features;
     use crate::shader::{expand, validate, ShaderSource, KERNEL};
     use std::collections::BTreeSet;
 

@@ -71,20 +71,21 @@ pub fn uniform_counts(class: DriverClass, counts: CountsChoice, work: u64, bvh: 
     }
 }
 
-/// Whether the small per-object tables are uniform arrays (`HAS_UNIFORM_SCENE`): on lavapipe
-/// from Mesa 23, where uniform loads at per-lane addresses are one gather and storage loads a
-/// branch per lane (since 24.1; measured on 25.0.7: the showcase compiles 28% and traces 25%
-/// faster), when they fit (`fits`: `encode::bindings::small_tables_fit`) and the device allows
-/// five 64 KiB uniform bindings. Other adapters keep storage (a GPU's constant cache serialises
-/// loads that differ between lanes; not measured). `--scene-tables` overrides the driver (as far
-/// as the tables fit), for comparing.
+/// Whether the small per-object tables are uniform arrays (`HAS_UNIFORM_SCENE`): on lavapipe,
+/// where a uniform load at a per-lane address is one gather and a storage load a scalar load per
+/// lane (since Mesa 24.1 unrolled: a branch per lane and component). Measured, showcase cold:
+/// Mesa 25.0.7 compiles 30–40% faster and traces up to 25% faster; Mesa 22.3.6 compiles alike
+/// and traces 16 spp 22–25% faster. Only when they fit (`fits`:
+/// `encode::bindings::small_tables_fit`) and the device allows a 64 KiB uniform binding for each.
+/// Other adapters keep storage (a GPU's constant cache serialises loads that differ between
+/// lanes; not measured). `--scene-tables` overrides the driver (as far as the tables fit).
 pub fn uniform_scene(class: DriverClass, limits: &wgpu::Limits, fits: bool, choice: TablesChoice) -> bool {
     let room = limits.max_uniform_buffer_binding_size as usize >= crate::encode::bindings::UNIFORM_TABLE_BYTES
-        && limits.max_uniform_buffers_per_shader_stage >= 5;
+        && limits.max_uniform_buffers_per_shader_stage as usize >= crate::encode::bindings::n_small_tables();
     let wanted = match choice {
         TablesChoice::Uniform => true,
         TablesChoice::Storage => false,
-        TablesChoice::Auto => class == DriverClass::Lavapipe,
+        TablesChoice::Auto => class != DriverClass::Other,
     };
     wanted && room && fits
 }
@@ -124,7 +125,7 @@ mod tests {
         assert!(!uniform_scene(DriverClass::Lavapipe, &limits, false, auto));
         assert!(!uniform_scene(DriverClass::Lavapipe, &limits, false, TablesChoice::Uniform));
         assert!(!uniform_scene(DriverClass::Lavapipe, &limits, true, TablesChoice::Storage));
-        assert!(!uniform_scene(DriverClass::OldLavapipe, &limits, true, auto));
+        assert!(uniform_scene(DriverClass::OldLavapipe, &limits, true, auto));
         assert!(!uniform_scene(DriverClass::Other, &limits, true, auto));
         assert!(uniform_scene(DriverClass::Other, &limits, true, TablesChoice::Uniform));
         let small = wgpu::Limits::downlevel_webgl2_defaults();

@@ -72,8 +72,8 @@ pub enum CountsChoice {
     Uniform,
 }
 
-/// Where the kernel reads the small per-object tables (materials, lights, spheres, polygons,
-/// texture infos) from: `Auto` decides by the driver (`gpu::tuning::uniform_scene`); `Uniform`
+/// Where the kernel reads the small per-object tables (materials, lights, spheres, polygons and
+/// their triangles, texture infos) from: `Auto` decides by the driver (`gpu::tuning::uniform_scene`); `Uniform`
 /// wherever they fit a 64 KiB uniform array each and the device allows it, else storage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum TablesChoice {
