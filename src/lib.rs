@@ -13,8 +13,10 @@
 pub mod adaptive;
 pub mod bvh;
 pub mod compare;
+pub mod console;
 pub mod cpu;
 pub mod encode;
+pub mod env;
 pub mod gpu;
 pub mod image_io;
 pub mod limits;
@@ -49,6 +51,8 @@ pub enum Error {
     Limit(#[from] limits::LimitError),
     #[error(transparent)]
     Assemble(#[from] tiles::AssembleError),
+    #[error(transparent)]
+    Env(#[from] env::EnvError),
     /// Watching files failed (not the GPU).
     #[error("watching files: {0}")]
     Watch(String),
@@ -69,7 +73,7 @@ impl Error {
                     | image_io::OutputError::Refused { .. }
                     | image_io::OutputError::Tile { .. }
             ),
-            Error::Compare(_) | Error::Limit(_) | Error::Assemble(_) => true,
+            Error::Compare(_) | Error::Limit(_) | Error::Assemble(_) | Error::Env(_) => true,
             Error::Watch(_) => false,
         }
     }

@@ -22,6 +22,10 @@ pub const MAX_SCENE_BYTES: u64 = 16 << 20;
 pub const MAX_MESH_BYTES: u64 = 1 << 30;
 pub const MAX_MTL_BYTES: u64 = 16 << 20;
 pub const MAX_IMAGE_FILE_BYTES: u64 = 256 << 20;
+/// The largest WGSL file `--shaders DIR` reads (the embedded kernel is about 50 KB), and how
+/// deep `#include`s may nest.
+pub const MAX_SHADER_FILE_BYTES: u64 = 4 << 20;
+pub const MAX_INCLUDE_DEPTH: usize = 32;
 /// Texels of all the textures a scene decodes, from the image headers before any decoding
 /// (8192²: 768 MiB as f32 on the host, 512 MiB as halves on the GPU; the mip-maps add a third).
 pub const MAX_TEXELS: u64 = 1 << 26;

@@ -4,7 +4,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use gpurt::gpu::{describe, GpuContext};
 use gpurt::shader::ShaderSource;
-use gpurt::{RenderOptions, RenderStats, Renderer};
+use gpurt::{errln, errs, outln, RenderOptions, RenderStats, Renderer};
 use sha2::Digest;
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -106,12 +106,14 @@ struct CompareArgs {
 /// Render settings that override the scene's `[render]` table.
 #[derive(clap::Args, Clone)]
 pub struct Settings {
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    /// Image width in pixels, 1..=65536 (gpurt::limits::MAX_DIMENSION).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=gpurt::limits::MAX_DIMENSION as i64))]
     width: Option<u32>,
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    /// Image height in pixels, 1..=65536.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=gpurt::limits::MAX_DIMENSION as i64))]
     height: Option<u32>,
-    /// Samples per pixel (stratified jitter; 1 = pixel centre).
-    #[arg(long, alias = "samples", value_parser = clap::value_parser!(u32).range(1..))]
+    /// Samples per pixel, 1..=65536 (stratified jitter; 1 = pixel centre).
+    #[arg(long, alias = "samples", value_parser = clap::value_parser!(u32).range(1..=gpurt::limits::MAX_SAMPLES as i64))]
     spp: Option<u32>,
     /// Reflection/refraction depth cap, 0..=10 (gpurt::scene::MAX_DEPTH).
     #[arg(long, value_parser = clap::value_parser!(u32).range(0..=gpurt::scene::MAX_DEPTH as i64))]
@@ -132,11 +134,11 @@ pub struct Settings {
     #[arg(long, value_parser = parse_unit)]
     aa_threshold: Option<f64>,
     /// Adaptive: samples of a refined pixel (default 16).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=gpurt::limits::MAX_SAMPLES as i64))]
     spp_max: Option<u32>,
     /// Adaptive: samples of the first pass at every pixel, below --spp-max (default 1, the
     /// centre). More find the edges and texture detail one centre sample misses.
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=gpurt::limits::MAX_SAMPLES as i64))]
     spp_min: Option<u32>,
 }
 
@@ -256,10 +258,10 @@ pub struct RenderArgs {
     /// before Mesa 23 below 3·2^20 pixel-samples). The same pixels either way.
     #[arg(long, value_enum, default_value_t = CountsArg::Auto)]
     counts: CountsArg,
-    /// Where the kernel reads materials, lights, spheres, polygons and texture infos:
-    /// `uniform` (64 KiB uniform arrays, where they fit: on lavapipe from Mesa 23 a faster
-    /// compile and trace), `storage`, or `auto` (uniform on lavapipe from Mesa 23). The same
-    /// pixels either way.
+    /// Where the kernel reads materials, lights, spheres, polygons, their triangles and texture
+    /// infos:
+    /// `uniform` (64 KiB uniform arrays, where they fit: on lavapipe a faster compile and
+    /// trace), `storage`, or `auto` (uniform on lavapipe). The same pixels either way.
     #[arg(long, value_enum, default_value_t = TablesArg::Auto)]
     scene_tables: TablesArg,
     /// Print nothing but errors.
@@ -356,7 +358,30 @@ fn main() -> ExitCode {
             e.exit()
         }
     };
-    let result = match cli.command {
+    // JSON lines from the start: every failure of a `--progress jsonl` render gets its error
+    // event, a missing scene or a bad environment variable included.
+    let jsonl = matches!(&cli.command, Command::Render(a) if a.progress == ProgressArg::Jsonl);
+    JSONL.store(jsonl, std::sync::atomic::Ordering::SeqCst);
+    let result = match gpurt::env::check() {
+        Err(e) => Err(gpurt::Error::from(e).into()),
+        Ok(()) => run(cli.command),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            errln!("error: {e:#}");
+            let input = e.downcast_ref::<gpurt::Error>().is_some_and(gpurt::Error::is_input_error);
+            let code = if input { 2 } else { 1 };
+            if JSONL.load(std::sync::atomic::Ordering::SeqCst) {
+                event(serde_json::json!({"event": "error", "exit_code": code, "message": format!("{e:#}")}));
+            }
+            ExitCode::from(code)
+        }
+    }
+}
+
+fn run(command: Command) -> anyhow::Result<()> {
+    match command {
         Command::Render(args) => render(args),
         Command::Info => info(),
         Command::Compare(args) => compare(args),
@@ -365,18 +390,6 @@ fn main() -> ExitCode {
         Command::Warm(args) => warm(args),
         Command::Assemble(args) => assemble(args),
         Command::Merge(args) => merge(args),
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            let input = e.downcast_ref::<gpurt::Error>().is_some_and(gpurt::Error::is_input_error);
-            let code = if input { 2 } else { 1 };
-            if JSONL.load(std::sync::atomic::Ordering::SeqCst) {
-                event(serde_json::json!({"event": "error", "exit_code": code, "message": format!("{e:#}")}));
-            }
-            ExitCode::from(code)
-        }
     }
 }
 
@@ -430,17 +443,6 @@ fn save_outputs(
     Ok(aovs.into_iter().map(|(p, _)| p).collect())
 }
 
-/// Every file a render reads: the scene, its textures, meshes, MTLs and MTL textures.
-fn input_files(scene_path: Option<&std::path::Path>, scene: &gpurt::scene::Scene) -> Vec<PathBuf> {
-    let mut inputs: Vec<PathBuf> = scene.mesh_files.clone();
-    if let Some(p) = scene_path {
-        inputs.push(p.to_path_buf());
-        let dir = p.parent().map(std::path::Path::to_path_buf).unwrap_or_default();
-        inputs.extend(scene.textures.iter().map(|t| dir.join(&t.file)));
-    }
-    inputs
-}
-
 /// On SIGINT or SIGTERM: remove any temporary output not yet renamed into place and exit with
 /// the conventional 128 + signal number (130, 143), so schedulers can tell a stop from a failure.
 fn exit_cleanly_on_signals() {
@@ -460,14 +462,31 @@ fn exit_cleanly_on_signals() {
                 }
             });
         }
-        Err(e) => eprintln!("warning: cannot handle SIGINT/SIGTERM ({e}); a stop may leave a temporary file"),
+        Err(e) => errln!("warning: cannot handle SIGINT/SIGTERM ({e}); a stop may leave a temporary file"),
+    }
+}
+
+/// On SIGTERM: remove any temporary output not yet renamed into place and exit 143 (watch, whose
+/// Ctrl-C handler stops it between renders).
+fn exit_on_sigterm() {
+    use signal_hook::consts::SIGTERM;
+    match signal_hook::iterator::Signals::new([SIGTERM]) {
+        Ok(mut signals) => {
+            std::thread::spawn(move || {
+                if signals.forever().next().is_some() {
+                    gpurt::image_io::remove_pending_temp_files();
+                    std::process::exit(128 + SIGTERM);
+                }
+            });
+        }
+        Err(e) => errln!("warning: cannot handle SIGTERM ({e}); a stop may leave a temporary file"),
     }
 }
 
 /// Checks the outputs (the image and its AOVs) before anything is rendered; the library checks
 /// the scene against the options (`prepare`) before any image memory or GPU work.
 fn check_outputs(args: &RenderArgs, scene: &gpurt::scene::Scene, output: &std::path::Path) -> anyhow::Result<()> {
-    let inputs = input_files(args.scene.as_deref(), scene);
+    let inputs = scene.input_files(args.scene.as_deref());
     gpurt::image_io::check_output(output, &inputs).map_err(gpurt::Error::from)?;
     for (_, _, path) in aov_paths(output, &args.aov) {
         gpurt::image_io::check_output(&path, &inputs).map_err(gpurt::Error::from)?;
@@ -487,7 +506,7 @@ fn fail_on_non_finite(s: &RenderStats) -> anyhow::Result<()> {
 /// The status counters that mean a bug, on the GPU and the CPU path alike.
 fn warn_status(s: &RenderStats) {
     if let Some(bugs) = s.bugs() {
-        eprintln!("warning: {bugs} (please report: these indicate a bug)");
+        errln!("warning: {bugs} (please report: these indicate a bug)");
     }
 }
 
@@ -521,7 +540,7 @@ fn assemble(args: AssembleArgs) -> anyhow::Result<()> {
     let tiles: Vec<(PathBuf, gpurt::tiles::TileInfo)> =
         args.tiles.iter().cloned().zip(infos.iter().map(|(_, i)| i.clone())).collect();
     gpurt::image_io::assemble(&args.output, &tiles, &meta).map_err(gpurt::Error::from)?;
-    eprintln!(
+    errln!(
         "wrote {} ({}x{}) from {} tiles in {:.0} ms",
         args.output.display(),
         meta.width,
@@ -551,7 +570,7 @@ fn merge(args: MergeArgs) -> anyhow::Result<()> {
         order.iter().map(|&i| (args.partials[i].clone(), infos[i].1.clone())).collect();
     let meta = gpurt::tiles::TileInfo { samples: None, ..infos[0].1.clone() };
     gpurt::image_io::merge(&args.output, &parts, &meta).map_err(gpurt::Error::from)?;
-    eprintln!(
+    errln!(
         "wrote {} ({}x{}, {} samples) from {} partials in {:.0} ms",
         args.output.display(),
         meta.region.width(),
@@ -594,12 +613,12 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
 fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow::Result<()> {
     let scene = gpurt::load_scene(args.scene.as_deref())?;
     for w in &scene.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     if !args.quiet {
         for m in &scene.meshes {
             let f = |v: glam::DVec3| format!("[{:.4}, {:.4}, {:.4}]", v.x, v.y, v.z);
-            eprintln!("mesh {}: {} triangles, bounds {} to {}", m.file, m.n_triangles, f(m.lo), f(m.hi));
+            errln!("mesh {}: {} triangles, bounds {} to {}", m.file, m.n_triangles, f(m.lo), f(m.hi));
         }
     }
     let output = args.output.clone().unwrap_or_else(|| default_output(args.scene.as_deref()));
@@ -653,21 +672,22 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
         samples: opts.sample_range.map(|(begin, end)| (begin, end, settings.samples)),
     };
     let jsonl = args.progress == ProgressArg::Jsonl;
-    JSONL.store(jsonl, std::sync::atomic::Ordering::SeqCst);
-    if args.skip_existing && gpurt::image_io::read_tile_info(&output).is_ok_and(|info| info == meta) {
+    // The stamp first (cheap), then every row: a truncated file has its header and stamp.
+    let holds = || gpurt::image_io::read_tile_info(&output).is_ok_and(|info| info == meta);
+    if args.skip_existing && holds() && gpurt::image_io::read_whole_tile_info(&output).is_ok() {
         if jsonl {
             event(
-                serde_json::json!({"event": "skipped", "output": output, "reason": "an output with this stamp and region exists"}),
+                serde_json::json!({"event": "skipped", "output": output.to_string_lossy(), "reason": "an output with this stamp and region exists"}),
             );
         } else if !args.quiet {
-            eprintln!("skipped {}: it holds this render already (same stamp and region)", output.display());
+            errln!("skipped {}: it holds this render already (same stamp and region)", output.display());
         }
         return Ok(());
     }
     if jsonl {
         let r = meta.region;
         event(serde_json::json!({
-            "event": "started", "output": output, "region": [r.x0, r.y0, r.x1, r.y1],
+            "event": "started", "output": output.to_string_lossy(), "region": [r.x0, r.y0, r.x1, r.y1],
             "width": settings.width, "height": settings.height, "samples": settings.samples, "stamp": meta.stamp,
         }));
     }
@@ -677,9 +697,9 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
         if jsonl {
             event(serde_json::json!({"event": "progress", "done": done, "total": total}));
         } else if show_progress && total > 1 {
-            eprint!("\rrendering: band {done}/{total}");
+            errs!("\rrendering: band {done}/{total}");
             if done == total {
-                eprint!("\r\x1b[K");
+                errs!("\r\x1b[K");
             }
             let _ = std::io::stderr().flush();
         }
@@ -696,14 +716,16 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
     let s = out.stats;
     warn_status(&s);
     for note in out.kernel.iter().flat_map(|k| &k.notes) {
-        eprintln!("note: {note}");
+        errln!("note: {note}");
     }
     let aovs = save_outputs(&out.image, out.aov.as_deref(), &output, &meta, &args.aov)?;
     if jsonl {
         let bytes = std::fs::read(&output)
             .map_err(|source| gpurt::Error::from(gpurt::image_io::OutputError::Io { path: output.clone(), source }))?;
         let sha256 = gpurt::tiles::hex(&sha2::Sha256::digest(&bytes));
-        event(serde_json::json!({"event": "done", "output": output, "sha256": sha256, "seconds": start.elapsed().as_secs_f64()}));
+        event(
+            serde_json::json!({"event": "done", "output": output.to_string_lossy(), "sha256": sha256, "seconds": start.elapsed().as_secs_f64()}),
+        );
     }
     let total = start.elapsed();
     let n_pixels = u64::from(out.image.width) * u64::from(out.image.height);
@@ -713,7 +735,7 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
     };
     if !args.quiet && args.cpu {
         report_aovs(&aovs, args.quiet);
-        eprintln!(
+        errln!(
             "wrote {} ({}, {}, depth {}) in {:.0} ms with the f64 CPU reference: {} rays, {} cut at the depth cap",
             output.display(),
             size,
@@ -725,7 +747,7 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
         );
     } else if !args.quiet {
         if let Some(b) = &out.bvh {
-            eprintln!(
+            errln!(
                 "BVH: {} nodes over {} primitives ({:.1} MiB), built in {:.0} ms",
                 b.n_nodes,
                 b.n_prims,
@@ -736,7 +758,7 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
         report_aovs(&aovs, args.quiet);
         let mrays = s.n_rays as f64 / out.trace_time.as_secs_f64().max(1e-9) / 1e6;
         let cut = if settings.cutoff > 0.0 { format!(", {} below the cut-off", s.n_cutoff) } else { String::new() };
-        eprintln!(
+        errln!(
             "wrote {} ({}, {}, depth {}) in {:.0} ms: trace {:.1} ms ({}), {} rays ({mrays:.1} Mrays/s), \
              {} cut at the depth cap{cut}, on {}",
             output.display(),
@@ -777,7 +799,7 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
             "pipeline_cache": out.kernel.as_ref().map(|k| k.pipeline_cache),
             "lavapipe_vector_bits": std::env::var("LP_NATIVE_VECTOR_WIDTH").ok(),
         });
-        println!("{json}");
+        outln!("{json}");
     }
     fail_on_non_finite(&s)
 }
@@ -792,7 +814,7 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
     // `--no-povray` is accepted and changes nothing: gpurt bench never runs POV-Ray.
     let _ = args.no_povray;
     if let Some((_, flag, task)) = moved.iter().find(|m| m.0) {
-        eprintln!("error: `gpurt bench {flag}` moved out of the binary: run `cargo xtask {task}` in a gpurt source checkout");
+        errln!("error: `gpurt bench {flag}` moved out of the binary: run `cargo xtask {task}` in a gpurt source checkout");
         std::process::exit(2);
     }
     let scene = gpurt::load_scene(args.scene.as_deref())?;
@@ -814,17 +836,13 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let (render, trace) = (median(render), median(trace));
     let r = opts.overrides.applied(&scene.render);
     let name = args.scene.as_ref().map_or("showcase (embedded)".into(), |p| p.display().to_string());
-    println!("{name}, {}x{}, {} spp, depth {}, on {}", r.width, r.height, r.samples, r.max_depth, renderer.device());
-    println!("| | ms |");
-    println!("|---|---:|");
-    println!(
-        "| first render (device, pipeline {:.0} ms, trace) | {:.1} |",
-        first.compile_time.as_secs_f64() * 1e3,
-        first_s * 1e3
-    );
-    println!("| render, median of {} (prepare, upload, trace, readback) | {:.1} |", args.runs, render * 1e3);
-    println!("| trace, median ({}) | {:.1} |", first.trace_timer, trace * 1e3);
-    println!("{} rays, {:.1} Mrays/s", first.stats.n_rays, first.stats.n_rays as f64 / trace.max(1e-9) / 1e6);
+    outln!("{name}, {}x{}, {} spp, depth {}, on {}", r.width, r.height, r.samples, r.max_depth, renderer.device());
+    outln!("| | ms |");
+    outln!("|---|---:|");
+    outln!("| first render (device, pipeline {:.0} ms, trace) | {:.1} |", first.compile_time.as_secs_f64() * 1e3, first_s * 1e3);
+    outln!("| render, median of {} (prepare, upload, trace, readback) | {:.1} |", args.runs, render * 1e3);
+    outln!("| trace, median ({}) | {:.1} |", first.trace_timer, trace * 1e3);
+    outln!("{} rays, {:.1} Mrays/s", first.stats.n_rays, first.stats.n_rays as f64 / trace.max(1e-9) / 1e6);
     Ok(())
 }
 
@@ -845,7 +863,7 @@ fn sampling(r: &gpurt::scene::RenderSettings, n_refined: u64, n_pixels: u64) -> 
 fn report_aovs(paths: &[PathBuf], quiet: bool) {
     if !quiet {
         for p in paths {
-            eprintln!("wrote {}", p.display());
+            errln!("wrote {}", p.display());
         }
     }
 }
@@ -873,7 +891,7 @@ fn watch(args: WatchArgs) -> anyhow::Result<()> {
         (Some(dir), _) => ShaderSource::Dir(dir.clone()),
         (None, Some(dir)) => ShaderSource::Dir(dir),
         (None, None) => {
-            eprintln!("note: using the embedded shaders (not watched); pass --shaders DIR to edit shaders");
+            errln!("note: using the embedded shaders (not watched); pass --shaders DIR to edit shaders");
             ShaderSource::Embedded
         }
     };
@@ -893,19 +911,20 @@ fn watch(args: WatchArgs) -> anyhow::Result<()> {
         let _ = quit.send(gpurt::watch::Message::Quit);
     })
     .context("installing the Ctrl-C handler")?;
-    eprintln!("watching {} (Ctrl-C to stop) on {}", args.scene.display(), ctx.map_or_else(String::new, |c| describe(&c.info)));
+    errln!("watching {} (Ctrl-C to stop) on {}", args.scene.display(), ctx.map_or_else(String::new, |c| describe(&c.info)));
     let opts = gpurt::watch::WatchOptions {
         scene: args.scene.clone(),
         output: output.clone(),
         overrides: args.settings.overrides(),
         scale: args.scale,
     };
-    if gpurt::watch::run(&renderer, opts, tx, rx)? {
-        eprintln!("stopped; {} holds the last good image", output.display());
-    } else {
-        eprintln!("stopped; no image was written");
-    }
-    Ok(())
+    // SIGTERM (a scheduler's stop) removes a temporary file mid-save and exits 143; Ctrl-C
+    // stops between renders.
+    exit_on_sigterm();
+    let written = gpurt::watch::run(&renderer, opts, tx, rx)?;
+    errln!("stopped; {}", gpurt::watch::last_image(&output, written));
+    // Stopped by Ctrl-C: 130, as render exits.
+    std::process::exit(130)
 }
 
 fn compare(args: CompareArgs) -> anyhow::Result<()> {
@@ -920,9 +939,9 @@ fn compare(args: CompareArgs) -> anyhow::Result<()> {
         gpurt::image_io::save_diff(&gpurt::compare::diff8(&a, &b), a.width, a.height, d).map_err(gpurt::Error::from)?;
     }
     if args.json {
-        println!("{}", c.to_json());
+        outln!("{}", c.to_json());
     } else {
-        println!("{c}");
+        outln!("{c}");
     }
     Ok(())
 }
@@ -937,20 +956,20 @@ fn warm(args: WarmArgs) -> anyhow::Result<()> {
         let name = path.map_or("the built-in showcase".into(), |p| p.display().to_string());
         if let Some((report, time)) = renderer.warm(&scene, &opts)? {
             for note in &report.notes {
-                eprintln!("note: {note}");
+                errln!("note: {note}");
             }
             let how =
                 if time.is_zero() { "compiled already in this run".to_string() } else { format!("{:.2} s", time.as_secs_f64()) };
-            println!("{name}: {how} ({} counts, pipeline cache {})", report.counts, report.pipeline_cache);
+            outln!("{name}: {how} ({} counts, pipeline cache {})", report.counts, report.pipeline_cache);
         }
     }
-    println!("on {}", renderer.device());
+    outln!("on {}", renderer.device());
     match gpurt::gpu::pipeline_cache::dir() {
-        Some(dir) => println!("gpurt's pipeline cache: {}", dir.display()),
-        None => println!("gpurt's pipeline cache: off"),
+        Some(dir) => outln!("gpurt's pipeline cache: {}", dir.display()),
+        None => outln!("gpurt's pipeline cache: off"),
     }
     if let Some(dir) = mesa_shader_cache_dir() {
-        println!("Mesa's shader cache (lavapipe keeps its compiled kernels there): {}", dir.display());
+        outln!("Mesa's shader cache (lavapipe keeps its compiled kernels there): {}", dir.display());
     }
     Ok(())
 }
@@ -967,29 +986,29 @@ fn mesa_shader_cache_dir() -> Option<PathBuf> {
 
 fn info() -> anyhow::Result<()> {
     let adapters = gpurt::gpu::list_adapters();
-    println!("adapters wgpu sees (WGPU_BACKEND={}):", std::env::var("WGPU_BACKEND").unwrap_or_else(|_| "unset".into()));
+    outln!("adapters wgpu sees (WGPU_BACKEND={}):", std::env::var("WGPU_BACKEND").unwrap_or_else(|_| "unset".into()));
     for (i, a) in adapters.iter().enumerate() {
-        println!("  {i}: {} — driver {} {}", describe(a), a.driver, a.driver_info);
+        outln!("  {i}: {} — driver {} {}", describe(a), a.driver, a.driver_info);
     }
     if adapters.is_empty() {
-        println!("  none");
+        outln!("  none");
     }
     let ctx = GpuContext::new().map_err(gpurt::Error::from).context("choosing an adapter")?;
     let l = ctx.limits();
-    println!("chosen: {}", describe(&ctx.info));
-    println!("  timestamp queries: {}", if ctx.timestamps { "yes" } else { "no" });
-    println!("  max storage buffer binding: {} MiB", l.max_storage_buffer_binding_size >> 20);
-    println!("  max buffer size: {} MiB", l.max_buffer_size >> 20);
-    println!("  max storage buffers per stage: {}", l.max_storage_buffers_per_shader_stage);
-    println!("  max workgroups per dimension: {}", l.max_compute_workgroups_per_dimension);
-    println!("  max invocations per workgroup: {}", l.max_compute_invocations_per_workgroup);
+    outln!("chosen: {}", describe(&ctx.info));
+    outln!("  timestamp queries: {}", if ctx.timestamps { "yes" } else { "no" });
+    outln!("  max storage buffer binding: {} MiB", l.max_storage_buffer_binding_size >> 20);
+    outln!("  max buffer size: {} MiB", l.max_buffer_size >> 20);
+    outln!("  max storage buffers per stage: {}", l.max_storage_buffers_per_shader_stage);
+    outln!("  max workgroups per dimension: {}", l.max_compute_workgroups_per_dimension);
+    outln!("  max invocations per workgroup: {}", l.max_compute_invocations_per_workgroup);
     let features = ctx.adapter.features();
-    println!("  pipeline cache: {}", if ctx.pipeline_cache { "yes" } else { "no" });
-    println!("  ray queries: {}", if features.contains(wgpu::Features::EXPERIMENTAL_RAY_QUERY) { "yes" } else { "no" });
+    outln!("  pipeline cache: {}", if ctx.pipeline_cache { "yes" } else { "no" });
+    outln!("  ray queries: {}", if features.contains(wgpu::Features::EXPERIMENTAL_RAY_QUERY) { "yes" } else { "no" });
     let class = gpurt::gpu::tuning::DriverClass::of(&ctx.info);
-    println!("  defaults chosen for: {}", class.name());
+    outln!("  defaults chosen for: {}", class.name());
     if class == gpurt::gpu::tuning::DriverClass::OldLavapipe {
-        println!(
+        outln!(
             "note: this lavapipe ({}) is old and slow: Mesa 25 traces 4-7x faster. Debian 12: \
              `apt-get install -t bookworm-backports mesa-vulkan-drivers`; Debian 13 and Ubuntu 24.04 ship it (README.md)",
             ctx.info.driver_info

@@ -33,8 +33,8 @@ impl ShaderSource {
                 .map(|(_, s)| s.to_string())
                 .ok_or_else(|| format!("no embedded shader named `{name}`")),
             ShaderSource::Dir(dir) => {
-                let path = dir.join(name);
-                std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))
+                // A FIFO, /dev/zero or a huge file is refused, not waited on or read to the end.
+                crate::limits::read_text(&dir.join(name), crate::limits::MAX_SHADER_FILE_BYTES)
             }
         }
     }
@@ -123,6 +123,10 @@ fn expand_file(
     }
     if out.files.contains(&shown) {
         return Ok(());
+    }
+    if stack.len() >= crate::limits::MAX_INCLUDE_DEPTH {
+        let limit = crate::limits::MAX_INCLUDE_DEPTH;
+        return Err(at_include(format!("`#include`s nest deeper than {limit} files (through {})", stack.join(" -> "))));
     }
     let text = source.read(name).map_err(at_include)?;
     out.files.push(shown.clone());
@@ -390,5 +394,51 @@ mod tests {
         assert_eq!((typo.line, typo.column), (2, 10), "{typo}");
         assert!(typo.message.contains("unknown feature `HAS_TYPO`"), "{typo}");
         assert!(expand(&src, "a.wgsl", &defines(&["HAS_TYPO"])).unwrap_err().message.contains("not a feature"));
+    }
+
+    /// `#include` of a FIFO hung, of /dev/zero grew to gigabytes, and a 30,000-deep chain
+    /// overflowed the stack: each is now an error at the `#include` line.
+    #[cfg(unix)]
+    #[test]
+    fn includes_read_only_small_regular_files_not_too_deep() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let src = ShaderSource::Dir(d.to_path_buf());
+        assert!(std::process::Command::new("mkfifo").arg(d.join("pipe.wgsl")).status().unwrap().success());
+        std::os::unix::fs::symlink("/dev/zero", d.join("zero.wgsl")).unwrap();
+        for target in ["pipe.wgsl", "zero.wgsl"] {
+            std::fs::write(
+                d.join("main.wgsl"),
+                format!(
+                    "// main
+#include \"{target}\"
+"
+                ),
+            )
+            .unwrap();
+            let e = expand(&src, "main.wgsl", &defines(&[])).unwrap_err();
+            assert!(e.message.contains("is not a regular file"), "{e}");
+            assert!(e.file.ends_with("main.wgsl") && e.line == 2, "{e}");
+        }
+        let n = 100;
+        for i in 0..n {
+            std::fs::write(
+                d.join(format!("c{i}.wgsl")),
+                format!(
+                    "#include \"c{}.wgsl\"
+",
+                    i + 1
+                ),
+            )
+            .unwrap();
+        }
+        std::fs::write(
+            d.join(format!("c{n}.wgsl")),
+            "
+",
+        )
+        .unwrap();
+        let e = expand(&src, "c0.wgsl", &defines(&[])).unwrap_err();
+        assert!(e.message.contains("nest deeper than 32 files"), "{}", e.message.chars().take(200).collect::<String>());
     }
 }

@@ -3,7 +3,7 @@
 
 use crate::scene::Scene;
 use crate::shader::ShaderSource;
-use crate::{image_io, Error, Overrides, RenderOptions, Renderer};
+use crate::{errln, image_io, outln, Error, Overrides, RenderOptions, Renderer};
 use notify::RecursiveMode;
 use notify_debouncer_full::{new_debouncer, DebounceEventResult};
 use std::collections::BTreeSet;
@@ -80,6 +80,9 @@ impl Session<'_> {
         }
         let reload = start.elapsed();
         let Some(scene) = &self.scene else { return Ok(String::new()) };
+        // Render's output checks, again after every edit: the scene may now read the output (a
+        // texture named like it), which an overwrite would destroy; or it is a FIFO now.
+        image_io::check_output(&self.opts.output, &scene.input_files(Some(&self.opts.scene)))?;
         let opts = RenderOptions::default();
         let mut pipeline = Duration::ZERO;
         if shader_changed && changed.is_some() {
@@ -131,6 +134,15 @@ impl Session<'_> {
     }
 }
 
+/// Where the last good image is, for a message: it may have been deleted since.
+pub fn last_image(output: &Path, written: bool) -> String {
+    match (written, output.is_file()) {
+        (false, _) => "no image written yet".into(),
+        (true, true) => format!("the last good image stays in {}", output.display()),
+        (true, false) => format!("the last image written to {} is gone (removed since)", output.display()),
+    }
+}
+
 /// Runs the watch loop until `Message::Quit` arrives on `rx` (file events are sent on `tx`);
 /// every outcome is one line on stdout (renders) or
 /// stderr (errors). Only a failure to watch at all, or of the device, ends it with an error.
@@ -165,7 +177,7 @@ pub fn run(renderer: &Renderer, opts: WatchOptions, tx: Sender<Message>, rx: Rec
             if !watched.contains(&dir) {
                 match debouncer.watch(&dir, mode) {
                     Ok(()) => watched.push(dir),
-                    Err(e) => eprintln!("warning: cannot watch {}: {e}", dir.display()),
+                    Err(e) => errln!("warning: cannot watch {}: {e}", dir.display()),
                 }
             }
         }
@@ -182,7 +194,7 @@ pub fn run(renderer: &Renderer, opts: WatchOptions, tx: Sender<Message>, rx: Rec
         match result {
             Ok(line) if !line.is_empty() => {
                 written = true;
-                println!("{line}")
+                outln!("{line}")
             }
             Ok(_) => {}
             Err(Error::Gpu(e))
@@ -193,10 +205,10 @@ pub fn run(renderer: &Renderer, opts: WatchOptions, tx: Sender<Message>, rx: Rec
             {
                 return Err(Error::Gpu(e));
             }
-            Err(e) if written => {
-                eprintln!("error: {e}\n(watching; the last good image stays in {})", session.opts.output.display())
-            }
-            Err(e) => eprintln!("error: {e}\n(watching; no image written yet)"),
+            // An output render would refuse is refused at the start too (exit 2); later the last
+            // good image stays and watching goes on.
+            Err(e @ Error::Output(image_io::OutputError::Refused { .. })) if changed.is_none() => return Err(e),
+            Err(e) => errln!("error: {e}\n(watching; {})", last_image(&session.opts.output, written)),
         }
         // Wait for a relevant change; a burst (or changes during the render) is one update.
         let mut batch = BTreeSet::new();
@@ -210,7 +222,7 @@ pub fn run(renderer: &Renderer, opts: WatchOptions, tx: Sender<Message>, rx: Rec
             for msg in msgs {
                 match msg {
                     Message::Quit => return Ok(written),
-                    Message::WatchFailed(e) => eprintln!("warning: file watching: {e}"),
+                    Message::WatchFailed(e) => errln!("warning: file watching: {e}"),
                     Message::Changed(paths) => {
                         for p in paths.iter().map(|p| absolute(p)) {
                             if session.holds_scene_files(&p) {

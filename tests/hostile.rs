@@ -129,6 +129,127 @@ fn only_regular_files_are_read() {
     }
 }
 
+/// An output that exists and is not a regular file (a FIFO, or a symlink to one) is refused with
+/// exit 2 by every command that writes images, and is still what it was afterwards (each was
+/// replaced by a regular file, exit 0: as root `-o link-to-/dev/null` replaced /dev/null).
+#[cfg(unix)]
+#[test]
+fn outputs_that_are_not_regular_files_are_refused() {
+    use std::os::unix::fs::FileTypeExt;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "s.toml", SCENE);
+    image::RgbImage::new(2, 2).save(d.join("a.png")).unwrap();
+    fifo(&d.join("pipe.png"));
+    std::os::unix::fs::symlink(d.join("pipe.png"), d.join("link.png")).unwrap();
+    let tile = gpurt(&["render", "s.toml", "--cpu", "--tile", "0/2", "-o", "tile.png"], d);
+    assert_eq!(tile.status.code(), Some(0), "{}", stderr(&tile));
+    let part = gpurt(&["render", "s.toml", "--cpu", "--spp", "2", "--sample-range", "0..1", "-o", "part.exr"], d);
+    assert_eq!(part.status.code(), Some(0), "{}", stderr(&part));
+    fifo(&d.join("pipe.exr"));
+    for out in ["pipe.png", "link.png"] {
+        let why = if out == "link.png" { "is a FIFO (through a symlink to" } else { "is a FIFO, not a regular file" };
+        refused(&gpurt(&["render", "s.toml", "--cpu", "-o", out], d), why);
+        refused(&gpurt(&["compare", "a.png", "a.png", "--diff", out], d), why);
+        refused(&gpurt(&["assemble", out, "tile.png"], d), why);
+    }
+    refused(&gpurt(&["merge", "pipe.exr", "part.exr"], d), "is a FIFO, not a regular file");
+    for name in ["pipe.png", "pipe.exr"] {
+        assert!(std::fs::metadata(d.join(name)).unwrap().file_type().is_fifo(), "{name} was replaced");
+    }
+    // A device through a symlink is refused before anything is written, even a probe beside it.
+    std::os::unix::fs::symlink("/dev/null", d.join("null.png")).unwrap();
+    let e = gpurt::image_io::check_output(&d.join("null.png"), &[]).unwrap_err().to_string();
+    assert!(e.contains("is a character device (through a symlink to /dev/null)"), "{e}");
+}
+
+/// A reader that leaves (`gpurt compare a b | head -1`) or a closed stdout or stderr never makes
+/// gpurt panic (each exited 101): the command finishes and keeps its exit code, 0 or 2.
+#[cfg(unix)]
+#[test]
+fn closed_streams_keep_the_exit_codes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    image::RgbImage::new(2, 2).save(d.join("a.png")).unwrap();
+    write(d, "s.toml", SCENE);
+    // The reader of stdout leaves before gpurt writes: its lines meet EPIPE.
+    for args in [&["compare", "a.png", "a.png"][..], &["render", "s.toml", "--cpu", "--stats-json", "-o", "o.png"]] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_gpurt"))
+            .args(args)
+            .current_dir(d)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"), "{args:?}: {}", stderr(&o));
+    }
+    // Closed outright (`>&-`, `2>&-`): good and bad input alike keep their codes.
+    let bin = env!("CARGO_BIN_EXE_gpurt");
+    for (redirect, args, code) in [
+        (">&-", "compare a.png a.png", 0),
+        ("2>&-", "compare a.png a.png", 0),
+        ("2>&-", "render missing.toml --cpu", 2),
+        ("2>&-", "render s.toml --cpu --spp 2 -o o.png", 0),
+        (">&- 2>&-", "compare a.png missing.png", 2),
+    ] {
+        let o =
+            Command::new("sh").arg("-c").arg(format!("exec \"$0\" {args} {redirect}")).arg(bin).current_dir(d).output().unwrap();
+        assert_eq!(o.status.code(), Some(code), "{args} {redirect}");
+    }
+}
+
+/// clap's ranges are gpurt's limits (they said 1..=4294967295 where 65536 is the limit), and a
+/// bad GPURT_* variable is refused by name (`GPURT_GPU_TIMEOUT_S=inf` panicked).
+#[test]
+fn ranges_and_environment_variables_say_the_real_limits() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for flag in ["--spp", "--width", "--height", "--spp-max"] {
+        refused(&gpurt(&["render", "--cpu", flag, "0"], d), "1..=65536");
+    }
+    write(d, "s.toml", SCENE);
+    for (name, value) in [
+        ("GPURT_GPU_TIMEOUT_S", "inf"),
+        ("GPURT_GPU_TIMEOUT_S", "-3"),
+        ("GPURT_RAY_STACK", "stack"),
+        ("GPURT_PIPELINE_CACHE", "no"),
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_gpurt"))
+            .args(["render", "s.toml", "--cpu", "-o", "o.png"])
+            .env(name, value)
+            .current_dir(d)
+            .output()
+            .unwrap();
+        refused(&o, &format!("environment variable {name}=\"{value}\": must be"));
+    }
+}
+
+/// A non-UTF-8 output name with `--progress jsonl` (it panicked) renders, and every line stays JSON.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_non_utf8_output_name_keeps_the_progress_json() {
+    use std::os::unix::ffi::OsStrExt;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "s.toml", SCENE);
+    let name = std::ffi::OsStr::from_bytes(b"out\xff\x1b[31m.png");
+    let o = Command::new(env!("CARGO_BIN_EXE_gpurt"))
+        .args(["render", "s.toml", "--cpu", "--progress", "jsonl", "-o"])
+        .arg(name)
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(d.join(name).is_file());
+    for line in String::from_utf8(o.stdout).unwrap().lines() {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}"));
+        assert!(v.get("event").is_some(), "{line}");
+    }
+}
+
 /// An output that is an input is refused before rendering, by identity (not by name).
 #[cfg(unix)]
 #[test]

@@ -178,6 +178,18 @@ fn farm_flags_report_json_lines_and_skip_what_is_done() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(events(&o).iter().map(|e| e["event"].as_str().unwrap()).collect::<Vec<_>>(), ["skipped"]);
     assert_eq!(std::fs::read(dir.path().join("t.png")).unwrap(), bytes);
+    // A truncated copy (a node killed while copying it back) keeps its header and stamp, but is
+    // rendered again: skipping it left a tile set that could never assemble.
+    for (name, format) in [("t.png", "png"), ("t.exr", "exr")] {
+        if format == "exr" {
+            assert!(run(&["--tile", "1/3"], name).status.success());
+        }
+        let whole = std::fs::read(dir.path().join(name)).unwrap();
+        std::fs::write(dir.path().join(name), &whole[..whole.len() * 3 / 4]).unwrap();
+        let o = run(&["--tile", "1/3", "--skip-existing"], name);
+        assert_eq!(events(&o).last().unwrap()["event"], "done", "{name}: {}", stderr(&o));
+        assert_eq!(std::fs::read(dir.path().join(name)).unwrap(), whole, "{name}");
+    }
     let o = run(&["--tile", "1/3", "--spp", "4", "--skip-existing"], "t.png");
     assert_eq!(events(&o).last().unwrap()["event"], "done", "{}", stderr(&o));
     assert_ne!(std::fs::read(dir.path().join("t.png")).unwrap(), bytes);
@@ -241,6 +253,41 @@ fn merged_partials_equal_the_single_render_within_rounding() {
     assert!(o.status.code() == Some(2) && stderr(&o).contains("0..9"), "{}", stderr(&o));
 }
 
+/// More partials than a merge opens at once (`MERGE_OPEN_MAX`) merge under a small open-file
+/// limit (600 under `ulimit -n 256` failed), to the bytes of one running f32 sum in sample order.
+#[cfg(unix)]
+#[test]
+fn many_partials_merge_under_a_small_open_file_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = showcase();
+    let n = gpurt::image_io::MERGE_OPEN_MAX + 6;
+    let spp = n.to_string();
+    let mut names = Vec::new();
+    for k in 0..n {
+        let (range, out) = (format!("{k}..{}", k + 1), format!("p{k}.exr"));
+        let args = ["render", scene.as_str(), "-q", "--cpu", "--width", "12", "--height", "8", "--spp", &spp];
+        ok(gpurt(&[&args[..], &["--sample-range", &range, "-o", &out]].concat(), dir.path()), &out);
+        names.push(out);
+    }
+    names.reverse(); // any order: merge sorts them by their samples
+    let bin = env!("CARGO_BIN_EXE_gpurt");
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg(format!("ulimit -n 40 && exec \"$0\" merge merged.exr {}", names.join(" ")))
+        .arg(bin)
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let load = |name: &str| gpurt::image_io::load(&dir.path().join(name)).unwrap();
+    let mut sum = load("p0.exr");
+    for k in 1..n {
+        let part = load(&format!("p{k}.exr"));
+        sum.pixels.iter_mut().zip(&part.pixels).for_each(|(a, b)| (0..3).for_each(|c| a[c] += b[c]));
+    }
+    assert!(load("merged.exr").pixels == sum.pixels, "the merged sums differ from one running sum");
+}
+
 #[test]
 fn exr_tiles_hold_their_data_window_and_assemble_with_png_ones() {
     let dir = tempfile::tempdir().unwrap();
@@ -283,4 +330,25 @@ fn hostile_pieces_exit_2_without_blocking_or_allocating() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("gpurt:image"), "{}", stderr(&o));
     assert!(!dir.path().join("out.png").exists());
+    // Crafted chunks: a key twice, a sample range that is none, a partial's samples in a PNG.
+    let crafted = |chunks: &[(&str, &str)]| {
+        let mut bytes = Vec::new();
+        let mut encoder = png::Encoder::new(&mut bytes, 2, 2);
+        encoder.set_color(png::ColorType::Rgb);
+        for (k, v) in chunks {
+            encoder.add_text_chunk(k.to_string(), v.to_string()).unwrap();
+        }
+        let mut writer = encoder.write_header().unwrap();
+        writer.write_image_data(&[0; 12]).unwrap();
+        writer.finish().unwrap();
+        std::fs::write(dir.path().join("crafted.png"), bytes).unwrap();
+        gpurt::image_io::read_tile_info(&dir.path().join("crafted.png")).map(|_| ()).unwrap_err().to_string()
+    };
+    let base = [("gpurt:region", "0,0,2,2"), ("gpurt:image", "2,2"), ("gpurt:stamp", "x")];
+    let twice = crafted(&[&base[..], &[("gpurt:region", "0,0,1,1")]].concat());
+    assert!(twice.contains("`gpurt:region` is given twice"), "{twice}");
+    for samples in ["1,2,9", "1,2,0"] {
+        let e = crafted(&[&base[..], &[("gpurt:samples", samples)]].concat());
+        assert!(e.contains("partials are EXR files"), "{e}");
+    }
 }

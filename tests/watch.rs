@@ -1,5 +1,6 @@
 //! `gpurt watch` end to end: shader and scene edits re-render, broken edits keep the last good
-//! image and the process alive, fixes resume, save bursts render once, Ctrl-C exits cleanly.
+//! image and the process alive, fixes resume, save bursts render once, Ctrl-C exits cleanly, and
+//! no input is ever overwritten.
 #![allow(clippy::unwrap_used)] // helpers of a test: a failed unwrap is a failed test
 
 use std::io::{BufRead, BufReader};
@@ -147,7 +148,7 @@ fn watch_rerenders_survives_errors_and_exits_cleanly() {
     let next = w.expect(true, "changed");
     assert!(next.contains("shade.wgsl changed"), "the burst rendered more than once: {next}");
 
-    // Ctrl-C exits with success and leaves a complete image.
+    // Ctrl-C exits 130 (as render does) and leaves a complete image.
     let status = Command::new("kill").args(["-INT", &w.child.id().to_string()]).status().unwrap();
     assert!(status.success());
     w.expect(false, "stopped");
@@ -159,9 +160,55 @@ fn watch_rerenders_survives_errors_and_exits_cleanly() {
         assert!(Instant::now() < deadline, "gpurt watch did not exit after Ctrl-C");
         std::thread::sleep(Duration::from_millis(20));
     };
-    assert!(code.success(), "{code:?}");
+    assert_eq!(code.code(), Some(130), "{code:?}");
     let img = gpurt::image_io::load(&out).unwrap();
     assert_eq!((img.width, img.height), (32, 24));
+}
+
+/// Watch applies render's output checks: an output that is one of the scene's textures is exit 2
+/// at the start (it was overwritten), and a scene edited to read its own output keeps the file
+/// unchanged with an error; SIGTERM exits 143 and leaves no temporary file.
+#[cfg(unix)]
+#[test]
+fn watch_never_overwrites_an_input() {
+    if std::env::var("GPURT_NO_GPU").is_ok_and(|v| v == "1") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    image::RgbImage::from_pixel(2, 2, image::Rgb([10, 200, 30])).save(d.join("tex.png")).unwrap();
+    let tex = std::fs::read(d.join("tex.png")).unwrap();
+    let textured = |file: &str| {
+        format!("{}[textures]\nt = \"{file}\"\n", SCENE.replace("type = \"phong\"\n", "type = \"phong\"\ntexture = \"t\"\n"))
+    };
+    std::fs::write(d.join("scene.toml"), textured("tex.png")).unwrap();
+    let o =
+        Command::new(env!("CARGO_BIN_EXE_gpurt")).args(["watch", "scene.toml", "-o", "tex.png"]).current_dir(d).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("tex.png: refused as an output: it is an input of this command"), "{err}");
+    assert_eq!(std::fs::read(d.join("tex.png")).unwrap(), tex);
+
+    let mut w = Watch::start_with(d, &["watch", "scene.toml", "-o", "out.png"]);
+    w.expect(true, "rendered out.png (initial)");
+    let first = std::fs::read(d.join("out.png")).unwrap();
+    std::fs::write(d.join("scene.toml"), textured("out.png")).unwrap();
+    let err = w.expect(false, "error:");
+    assert!(err.contains("is an input of this command"), "{err}");
+    assert_eq!(std::fs::read(d.join("out.png")).unwrap(), first);
+    assert!(Command::new("kill").args(["-TERM", &w.child.id().to_string()]).status().unwrap().success());
+    let deadline = Instant::now() + WAIT;
+    let code = loop {
+        if let Some(code) = w.child.try_wait().unwrap() {
+            break code;
+        }
+        assert!(Instant::now() < deadline, "gpurt watch did not exit after SIGTERM");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(code.code(), Some(143), "{code:?}");
+    let left: Vec<String> =
+        std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert!(!left.iter().any(|n| n.ends_with(".tmp")), "{left:?}");
 }
 
 /// A scene that is missing or no regular file at the start is exit 2 (no message about an image

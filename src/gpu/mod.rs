@@ -173,6 +173,7 @@ impl GpuContext {
 
 /// How long one GPU submission may take before the render fails (default 120 s).
 pub fn gpu_timeout() -> Duration {
-    let secs = std::env::var("GPURT_GPU_TIMEOUT_S").ok().and_then(|s| s.parse::<f64>().ok()).filter(|s| *s > 0.0);
+    // Checked at start (`env::check`); an unchecked bad value falls back to the default.
+    let secs = crate::env::get("GPURT_GPU_TIMEOUT_S").and_then(|s| crate::env::gpu_timeout_s(&s));
     Duration::from_secs_f64(secs.unwrap_or(120.0))
 }

@@ -15,7 +15,7 @@ const FIXED: usize = 8 + 4 + 8 + 32;
 /// Where the cache files live: `GPURT_CACHE_DIR`, else `$XDG_CACHE_HOME/gpurt`, else
 /// `~/.cache/gpurt`; None when `GPURT_PIPELINE_CACHE=off` or no home is known.
 pub fn dir() -> Option<PathBuf> {
-    if std::env::var("GPURT_PIPELINE_CACHE").is_ok_and(|v| v == "off" || v == "0") {
+    if crate::env::get("GPURT_PIPELINE_CACHE").and_then(|v| crate::env::pipeline_cache(&v)) == Some(false) {
         return None;
     }
     env_path("GPURT_CACHE_DIR").or_else(|| Some(cache_home()?.join("gpurt")))

@@ -78,6 +78,7 @@ pub fn check_output(path: &Path, inputs: &[PathBuf]) -> Result<Format, OutputErr
     if target.is_dir() {
         return Err(OutputError::Refused { path: path.to_path_buf(), why: "is a folder".into() });
     }
+    refuse_special(path, &target)?;
     let format = check_output_path(path)?;
     if target != path {
         check_output_path(&target)?;
@@ -124,6 +125,49 @@ fn output_dir(path: &Path) -> PathBuf {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     }
+}
+
+/// Refuses an output whose file (`target`, the symlink-resolved `path`) exists and is not a
+/// regular file: a device, a FIFO or a socket (`/dev/null` through a symlink, say) is never
+/// replaced by an image. Checked before a render and again just before the rename.
+fn refuse_special(path: &Path, target: &Path) -> Result<(), OutputError> {
+    match std::fs::symlink_metadata(target) {
+        Ok(m) if !m.is_file() && !m.is_dir() => {
+            let kind = special_kind(&m);
+            let via = if target != path { format!(" (through a symlink to {})", target.display()) } else { String::new() };
+            Err(OutputError::Refused {
+                path: path.to_path_buf(),
+                why: format!("is {kind}{via}, not a regular file: gpurt replaces only regular files"),
+            })
+        }
+        _ => Ok(()),
+    }
+}
+
+/// What a file that is neither a regular file nor a folder is, for a message.
+fn special_kind(m: &std::fs::Metadata) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let t = m.file_type();
+        if t.is_char_device() {
+            return "a character device";
+        }
+        if t.is_block_device() {
+            return "a block device";
+        }
+        if t.is_fifo() {
+            return "a FIFO";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+        if t.is_symlink() {
+            return "a symlink chain that does not end";
+        }
+    }
+    let _ = m;
+    "a special file"
 }
 
 /// The file an output path names: a symlink's target (followed through up to 40 links), so the
@@ -277,6 +321,12 @@ pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
             png::Decoder::new(std::io::BufReader::new(open()?)).read_info().map_err(|e| bad(format!("not a PNG tile: {e}")))?;
         fields.extend(reader.info().uncompressed_latin1_text.iter().map(|c| (c.keyword.clone(), c.text.clone())));
     }
+    // gpurt writes each key once: a second one is a crafted or spliced file, not a choice.
+    for key in [TILE_REGION, TILE_IMAGE, TILE_STAMP, TILE_SAMPLES] {
+        if fields.iter().filter(|(k, _)| k == key).count() > 1 {
+            return Err(bad(format!("`{key}` is given twice")));
+        }
+    }
     let text = |key: &str| {
         fields
             .iter()
@@ -295,9 +345,22 @@ pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
     };
     let region = Region::parse(&text(TILE_REGION)?).map_err(|e| bad(format!("{TILE_REGION}: {e}")))?;
     let size = numbers(TILE_IMAGE, 2)?;
+    let exr = check_output_path(path).ok() == Some(Format::Exr);
     let samples = match fields.iter().any(|(k, _)| k == TILE_SAMPLES) {
+        // A partial holds linear sums, which 8-bit sRGB cannot: render writes them as EXR only.
+        true if !exr => return Err(bad(format!("`{TILE_SAMPLES}` in a PNG: partials are EXR files"))),
         true => {
             let v = numbers(TILE_SAMPLES, 3)?;
+            // begin..end of a pattern of n samples, as `--sample-range` checks it.
+            if !(v[0] < v[1] && v[1] <= v[2] && v[2] <= crate::limits::MAX_SAMPLES) {
+                return Err(bad(format!(
+                    "{TILE_SAMPLES}: `{},{},{}` is not samples begin..end of a pattern of n (begin < end <= n <= {})",
+                    v[0],
+                    v[1],
+                    v[2],
+                    crate::limits::MAX_SAMPLES
+                )));
+            }
             Some((v[0], v[1], v[2]))
         }
         false => None,
@@ -322,6 +385,18 @@ pub fn load_tile(path: &Path) -> Result<(TileInfo, Image), OutputError> {
     Ok((info, image))
 }
 
+/// The placement and stamp of an image whose every row decodes (`read_tile_info` reads only the
+/// header, which a truncated file still has): what `--skip-existing` trusts. Rows are decoded
+/// one at a time, so memory holds a block of rows, never the image.
+pub fn read_whole_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
+    let info = read_tile_info(path)?;
+    let mut rows = PieceRows::open(path, &info)?;
+    for _ in 0..info.region.height() {
+        rows.next_row()?;
+    }
+    Ok(info)
+}
+
 /// Writes an image of `width`×`height` row by row (`fill`), PNG or EXR by the extension, through a
 /// temporary file renamed into place: memory holds a block of rows, never the image.
 pub fn write_rows(out: &Path, width: u32, height: u32, meta: Option<&TileInfo>, fill: &mut FillRow) -> Result<(), OutputError> {
@@ -335,6 +410,7 @@ pub fn write_rows(out: &Path, width: u32, height: u32, meta: Option<&TileInfo>, 
         sink.flush().map_err(io)?;
         drop(sink);
         seal(&file, &target).map_err(io)?;
+        refuse_special(out, &target)?;
         std::fs::rename(&tmp, &target).map_err(io)
     })();
     if result.is_err() {
@@ -369,23 +445,74 @@ pub fn assemble(out: &Path, tiles: &[(PathBuf, TileInfo)], meta: &TileInfo) -> R
     })
 }
 
-/// Merges partials (in the order `tiles::check_partials` gives) into `out`, row by row: each row is
-/// the f32 sum of the partials' rows in sample order, as the kernel accumulates.
-pub fn merge(out: &Path, parts: &[(PathBuf, TileInfo)], meta: &TileInfo) -> Result<(), OutputError> {
-    let mut readers = parts.iter().map(|(path, info)| PieceRows::open(path, info)).collect::<Result<Vec<_>, _>>()?;
-    let codec = Codec::default();
-    let (mut sum, mut part) = (Vec::new(), Vec::new());
-    write_rows(out, meta.region.width(), meta.region.height(), Some(meta), &mut |_, buf| {
-        for (k, rows) in readers.iter_mut().enumerate() {
-            codec.linear(rows.next_row()?, &mut part);
-            match k {
-                0 => std::mem::swap(&mut sum, &mut part),
-                _ => sum.iter_mut().zip(&part).for_each(|(a, b)| *a += b),
-            }
+/// How many partials one merge pass may hold open: `MERGE_OPEN_MAX`, or fewer where the process
+/// may open fewer files (`ulimit -n`), found by opening `probe` that many times (three kept
+/// free: the running sums read and written, and the output).
+fn open_budget(probe: &Path) -> usize {
+    let mut held = Vec::new();
+    while held.len() < MERGE_OPEN_MAX + 3 {
+        match std::fs::File::open(probe) {
+            Ok(f) => held.push(f),
+            Err(_) => break,
         }
-        codec.put(buf, 0, Row::Linear(&sum));
-        Ok(())
-    })
+    }
+    held.len().saturating_sub(3).clamp(1, MERGE_OPEN_MAX)
+}
+
+/// Partials a merge reads at once: 600 partials under `ulimit -n 256` failed when each was open.
+pub const MERGE_OPEN_MAX: usize = 64;
+
+/// Merges partials (in the order `tiles::check_partials` gives) into `out`, row by row: each row is
+/// the f32 sum of the partials' rows in sample order, as the kernel accumulates. At most
+/// `MERGE_OPEN_MAX` are open at once (fewer under a smaller `ulimit -n`): more go in passes, each adding its partials to the running
+/// sums of the pass before (kept as raw f32 rows in an unnamed file beside `out`), so the sums,
+/// and the bytes, are those of one pass.
+pub fn merge(out: &Path, parts: &[(PathBuf, TileInfo)], meta: &TileInfo) -> Result<(), OutputError> {
+    let (width, height) = (meta.region.width(), meta.region.height());
+    let io = |source| OutputError::Io { path: out.to_path_buf(), source };
+    let codec = Codec::default();
+    let mut carried: Option<std::fs::File> = None;
+    let per_pass = parts.first().map_or(1, |(path, _)| open_budget(path));
+    let passes: Vec<&[(PathBuf, TileInfo)]> = parts.chunks(per_pass).collect();
+    for (k, pass) in passes.iter().enumerate() {
+        let mut readers = pass.iter().map(|(path, info)| PieceRows::open(path, info)).collect::<Result<Vec<_>, _>>()?;
+        let mut before = carried.take().map(std::io::BufReader::new);
+        let (mut sum, mut part) = (Vec::new(), Vec::new());
+        let mut next_sum = |sum: &mut Vec<f32>| -> Result<(), OutputError> {
+            let mut first = true;
+            if let Some(r) = before.as_mut() {
+                sum.resize(width as usize * 3, 0.0);
+                std::io::Read::read_exact(r, bytemuck::cast_slice_mut(sum.as_mut_slice())).map_err(io)?;
+                first = false;
+            }
+            for rows in readers.iter_mut() {
+                codec.linear(rows.next_row()?, &mut part);
+                if std::mem::take(&mut first) {
+                    std::mem::swap(sum, &mut part);
+                } else {
+                    sum.iter_mut().zip(&part).for_each(|(a, b)| *a += b);
+                }
+            }
+            Ok(())
+        };
+        if k + 1 == passes.len() {
+            return write_rows(out, width, height, Some(meta), &mut |_, buf| {
+                next_sum(&mut sum)?;
+                codec.put(buf, 0, Row::Linear(&sum));
+                Ok(())
+            });
+        }
+        let file = tempfile::tempfile_in(output_dir(&resolve_output(out))).map_err(io)?;
+        let mut sink = std::io::BufWriter::new(file);
+        for _ in 0..height {
+            next_sum(&mut sum)?;
+            sink.write_all(bytemuck::cast_slice(&sum)).map_err(io)?;
+        }
+        let mut file = sink.into_inner().map_err(|e| io(e.into_error()))?;
+        std::io::Seek::rewind(&mut file).map_err(io)?;
+        carried = Some(file);
+    }
+    Ok(())
 }
 
 /// Readies a written temporary file for its rename onto `target`: the mode of the file it replaces
@@ -408,6 +535,10 @@ fn write_all(encoded: &[(Vec<u8>, &Path)]) -> Result<(), OutputError> {
             written.push((tmp.clone(), target.clone()));
             file.write_all(bytes).map_err(io)?;
             seal(&file, &target).map_err(io)?;
+        }
+        // All checked before any is renamed: all or none.
+        for ((_, target), (_, path)) in written.iter().zip(encoded) {
+            refuse_special(path, target)?;
         }
         for (tmp, target) in &written {
             std::fs::rename(tmp, target).map_err(|source| OutputError::Io { path: target.clone(), source })?;

@@ -32,6 +32,20 @@ pub struct Scene {
     pub meshes: Vec<MeshInfo>,
 }
 
+impl Scene {
+    /// Every file the scene read (`scene_path`, the file it was loaded from, if any): what an
+    /// output must not be (render checks it before rendering, watch after every scene edit).
+    pub fn input_files(&self, scene_path: Option<&std::path::Path>) -> Vec<std::path::PathBuf> {
+        let mut inputs: Vec<std::path::PathBuf> = self.mesh_files.clone();
+        if let Some(p) = scene_path {
+            inputs.push(p.to_path_buf());
+            let dir = p.parent().map(std::path::Path::to_path_buf).unwrap_or_default();
+            inputs.extend(self.textures.iter().map(|t| dir.join(&t.file)));
+        }
+        inputs
+    }
+}
+
 /// A placed mesh: its file (as the scene gives it), triangle count and world bounds after the
 /// transform (users place models by them).
 #[derive(Debug, Clone, PartialEq)]
