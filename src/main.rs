@@ -264,7 +264,8 @@ pub struct RenderArgs {
     /// trace), `storage`, or `auto` (uniform on lavapipe). The same pixels either way.
     #[arg(long, value_enum, default_value_t = TablesArg::Auto)]
     scene_tables: TablesArg,
-    /// Print nothing but errors.
+    /// Print nothing but warnings (about the scene and the render's status) and errors: no
+    /// progress, no mesh, BVH or timing lines.
     #[arg(short, long)]
     quiet: bool,
     /// Print one JSON line of timings and counters to stdout (for benchmarks).
@@ -623,6 +624,19 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
     }
     let output = args.output.clone().unwrap_or_else(|| default_output(args.scene.as_deref()));
     check_outputs(args, &scene, &output)?;
+    // Adaptive settings of a uniform render do nothing: say so rather than ignore them.
+    let adaptive = args.settings.aa.map_or(scene.render.adaptive.is_some(), |a| matches!(a, AaArg::Adaptive));
+    if !adaptive {
+        for (flag, set) in [
+            ("--spp-max", args.settings.spp_max.is_some()),
+            ("--spp-min", args.settings.spp_min.is_some()),
+            ("--aa-threshold", args.settings.aa_threshold.is_some()),
+        ] {
+            if set {
+                errln!("warning: {flag} applies to adaptive sampling only (`--aa adaptive` or the scene's `samples = \"adaptive\"`): ignored");
+            }
+        }
+    }
     let opts = RenderOptions {
         overrides: args.settings.overrides(),
         bvh: match args.bvh {
@@ -733,28 +747,28 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
         Some(r) => format!("region {r} of {}x{}", settings.width, settings.height),
         None => format!("{}x{}", settings.width, settings.height),
     };
+    if let (false, Some(b)) = (args.quiet, &out.bvh) {
+        errln!(
+            "BVH: {} nodes over {} primitives ({:.1} MiB), built in {:.0} ms",
+            b.n_nodes,
+            b.n_prims,
+            b.bytes as f64 / (1 << 20) as f64,
+            b.build_time.as_secs_f64() * 1e3
+        );
+    }
     if !args.quiet && args.cpu {
         report_aovs(&aovs, args.quiet);
         errln!(
             "wrote {} ({}, {}, depth {}) in {:.0} ms with the f64 CPU reference: {} rays, {} cut at the depth cap",
             output.display(),
             size,
-            sampling(&settings, out.n_refined, n_pixels),
+            sampling(&settings, out.n_refined, n_pixels, opts.sample_range),
             settings.max_depth,
             total.as_secs_f64() * 1e3,
             s.n_rays,
             s.n_depth_cap
         );
     } else if !args.quiet {
-        if let Some(b) = &out.bvh {
-            errln!(
-                "BVH: {} nodes over {} primitives ({:.1} MiB), built in {:.0} ms",
-                b.n_nodes,
-                b.n_prims,
-                b.bytes as f64 / (1 << 20) as f64,
-                b.build_time.as_secs_f64() * 1e3
-            );
-        }
         report_aovs(&aovs, args.quiet);
         let mrays = s.n_rays as f64 / out.trace_time.as_secs_f64().max(1e-9) / 1e6;
         let cut = if settings.cutoff > 0.0 { format!(", {} below the cut-off", s.n_cutoff) } else { String::new() };
@@ -763,7 +777,7 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
              {} cut at the depth cap{cut}, on {}",
             output.display(),
             size,
-            sampling(&settings, out.n_refined, n_pixels),
+            sampling(&settings, out.n_refined, n_pixels, opts.sample_range),
             settings.max_depth,
             total.as_secs_f64() * 1e3,
             out.trace_time.as_secs_f64() * 1e3,
@@ -786,6 +800,8 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
             "nan": s.n_nan,
             "stack_overflow": s.n_stack_overflow,
             "depth_cap": s.n_depth_cap,
+            // Rays not traced below the cut-off; `cutoff` is the same count under its first name.
+            "cut_rays": s.n_cutoff,
             "cutoff": s.n_cutoff,
             "bvh_build_s": out.bvh.map_or(0.0, |b| b.build_time.as_secs_f64()),
             "bvh_nodes": out.bvh.map_or(0, |b| b.n_nodes),
@@ -847,7 +863,7 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
 }
 
 /// "4 spp", or "adaptive: 16 spp at 3.1% of pixels" (of the `n_pixels` rendered: a tile's own).
-fn sampling(r: &gpurt::scene::RenderSettings, n_refined: u64, n_pixels: u64) -> String {
+fn sampling(r: &gpurt::scene::RenderSettings, n_refined: u64, n_pixels: u64, range: Option<(u32, u32)>) -> String {
     match r.adaptive {
         Some(a) => format!(
             "adaptive: {} spp at {:.1}% of pixels, {} elsewhere (threshold {})",
@@ -856,7 +872,11 @@ fn sampling(r: &gpurt::scene::RenderSettings, n_refined: u64, n_pixels: u64) -> 
             a.min_samples,
             a.threshold
         ),
-        None => format!("{} spp", r.samples),
+        // A partial holds some of the pattern's samples, not all of them.
+        None => match range {
+            Some((begin, end)) => format!("samples {begin}..{end} of {} spp", r.samples),
+            None => format!("{} spp", r.samples),
+        },
     }
 }
 
@@ -932,8 +952,7 @@ fn compare(args: CompareArgs) -> anyhow::Result<()> {
         gpurt::image_io::check_output(d, &[args.a.clone(), args.b.clone()]).map_err(gpurt::Error::from)?;
         exit_cleanly_on_signals();
     }
-    let a = gpurt::image_io::load(&args.a).map_err(gpurt::Error::from)?;
-    let b = gpurt::image_io::load(&args.b).map_err(gpurt::Error::from)?;
+    let (a, b) = aligned(compare_input(&args.a)?, compare_input(&args.b)?, &args.a, &args.b)?;
     let c = gpurt::compare::compare(&a, &b).map_err(gpurt::Error::from)?;
     if let Some(d) = &args.diff {
         gpurt::image_io::save_diff(&gpurt::compare::diff8(&a, &b), a.width, a.height, d).map_err(gpurt::Error::from)?;
@@ -944,6 +963,83 @@ fn compare(args: CompareArgs) -> anyhow::Result<()> {
         outln!("{c}");
     }
     Ok(())
+}
+
+/// An image for `compare`: a gpurt tile (a region of a larger render, or a partial) as its own
+/// pixels with its placement; any other image whole. Warns of partials and non-finite pixels.
+fn compare_input(path: &std::path::Path) -> anyhow::Result<(gpurt::image_io::Image, Option<gpurt::tiles::TileInfo>)> {
+    let tile = gpurt::image_io::read_tile_info(path)
+        .ok()
+        .filter(|i| i.region != gpurt::tiles::Region::full(i.width, i.height) || i.samples.is_some());
+    let (image, info) = match tile {
+        Some(_) => {
+            let (info, image) = gpurt::image_io::load_tile(path).map_err(gpurt::Error::from)?;
+            (image, Some(info))
+        }
+        None => (gpurt::image_io::load(path).map_err(gpurt::Error::from)?, None),
+    };
+    if let Some((b, e, n)) = info.as_ref().and_then(|i| i.samples) {
+        errln!("warning: {} is a partial (samples {b}..{e} of {n}): its pixels are those samples' sum over {n}", path.display());
+    }
+    let bad = image.pixels.iter().filter(|p| p.iter().any(|c| !c.is_finite())).count();
+    if bad > 0 {
+        errln!("warning: {} has {bad} non-finite pixels", path.display());
+    }
+    Ok((image, info))
+}
+
+/// The two images over the same pixels: two tiles of one region as they are, a tile against the
+/// same crop of a full image of its render's size; anything else is an input error naming both.
+fn aligned(
+    a: (gpurt::image_io::Image, Option<gpurt::tiles::TileInfo>),
+    b: (gpurt::image_io::Image, Option<gpurt::tiles::TileInfo>),
+    a_path: &std::path::Path,
+    b_path: &std::path::Path,
+) -> anyhow::Result<(gpurt::image_io::Image, gpurt::image_io::Image)> {
+    let refuse = |message: String| -> anyhow::Error {
+        gpurt::Error::from(gpurt::image_io::OutputError::Input { path: a_path.to_path_buf(), message }).into()
+    };
+    let crop = |full: &gpurt::image_io::Image, r: gpurt::tiles::Region| {
+        let mut out = gpurt::image_io::Image::new(r.width(), r.height());
+        for y in r.y0..r.y1 {
+            for x in r.x0..r.x1 {
+                out.pixels[((y - r.y0) * r.width() + (x - r.x0)) as usize] = full.get(x, y);
+            }
+        }
+        out
+    };
+    match (&a.1, &b.1) {
+        (Some(ta), Some(tb)) if ta.region != tb.region || (ta.width, ta.height) != (tb.width, tb.height) => Err(refuse(format!(
+            "{} holds region {} of {}x{}, {} region {} of {}x{}: compare tiles of one region",
+            a_path.display(),
+            ta.region,
+            ta.width,
+            ta.height,
+            b_path.display(),
+            tb.region,
+            tb.width,
+            tb.height
+        ))),
+        (Some(t), None) | (None, Some(t)) => {
+            let a_is_tile = a.1.is_some();
+            let (full, full_path, tile_path) = if a_is_tile { (&b.0, b_path, a_path) } else { (&a.0, a_path, b_path) };
+            if (full.width, full.height) != (t.width, t.height) {
+                return Err(refuse(format!(
+                    "{} is region {} of a {}x{} render, {} is {}x{}: compare a tile with the full render it is part of",
+                    tile_path.display(),
+                    t.region,
+                    t.width,
+                    t.height,
+                    full_path.display(),
+                    full.width,
+                    full.height
+                )));
+            }
+            let cropped = crop(full, t.region);
+            Ok(if a_is_tile { (a.0, cropped) } else { (cropped, b.0) })
+        }
+        _ => Ok((a.0, b.0)),
+    }
 }
 
 fn warm(args: WarmArgs) -> anyhow::Result<()> {

@@ -227,6 +227,50 @@ fn ranges_and_environment_variables_say_the_real_limits() {
     }
 }
 
+/// Loads grow linearly: 40,000 unused `[textures]` entries (a 1 MB scene; 12 s before) and
+/// 100,000 MTL materials, each used (50 s before), load and render within the hang limit of
+/// `gpurt()` (20 s; a few tenths of a second each here).
+#[test]
+fn large_tables_load_in_linear_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    image::RgbImage::new(2, 2).save(d.join("t.png")).unwrap();
+    let mut scene = format!("{SCENE}[textures]\n");
+    for i in 0..40_000 {
+        scene.push_str(&format!("unused_texture_{i} = \"t.png\"\n"));
+    }
+    write(d, "textures.toml", &scene);
+    let o = gpurt(&["render", "textures.toml", "--cpu", "-q", "--width", "8", "--height", "8", "-o", "a.png"], d);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // Five by name, the rest as a count: not 40,000 lines.
+    assert!(stderr(&o).contains("39995 more textures are used by no material"), "{}", stderr(&o));
+    assert!(stderr(&o).lines().count() < 10, "{}", stderr(&o));
+    let n = 100_000;
+    let (mut mtl, mut obj) = (String::new(), String::from("mtllib m.mtl\n"));
+    for i in 0..n {
+        mtl.push_str(&format!("newmtl m{i}\nKd 0.{} 0.5 0.5\n", i % 10));
+        obj.push_str(&format!("v {i} 0 0\nv {i}.5 1 0\nv {i} 1 0\nusemtl m{i}\nf -3 -2 -1\n"));
+    }
+    write(d, "m.mtl", &mtl);
+    write(d, "m.obj", &obj);
+    write(d, "mesh.toml", &format!("{SCENE}[[meshes]]\nfile = \"m.obj\"\n"));
+    let o = gpurt(&["render", "mesh.toml", "--cpu", "-q", "--width", "8", "--height", "8", "-o", "b.png"], d);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}
+
+/// An output name of 255 bytes (the longest a folder takes) is written: the temporary name
+/// beside it was too long, and the message blamed the folder.
+#[test]
+fn the_longest_output_name_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "s.toml", SCENE);
+    let name = format!("{}.png", "n".repeat(251));
+    let o = gpurt(&["render", "s.toml", "--cpu", "-q", "-o", &name], d);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(d.join(&name).is_file());
+}
+
 /// A non-UTF-8 output name with `--progress jsonl` (it panicked) renders, and every line stays JSON.
 #[cfg(target_os = "linux")]
 #[test]

@@ -288,6 +288,30 @@ fn many_partials_merge_under_a_small_open_file_limit() {
     assert!(load("merged.exr").pixels == sum.pixels, "the merged sums differ from one running sum");
 }
 
+/// `compare` reads a tile as its region (an EXR tile was read as a full image padded with zeros,
+/// exit 0, where the PNG tile was a size error): against the same crop of the full render, or a
+/// tile of the same region; anything else is exit 2 naming both.
+#[test]
+fn compare_puts_a_tile_on_its_region() {
+    let dir = tempfile::tempdir().unwrap();
+    let render = |flags: &[&str], out: &str| ok(small(dir.path(), flags, out), out);
+    render(&[], "whole.exr");
+    render(&["--region", "17,12,40,30"], "right.exr");
+    render(&["--region", "17,12,40,30"], "right.png");
+    render(&["--region", "0,0,40,12"], "top.exr");
+    let compare = |a: &str, b: &str| gpurt(&["compare", a, b, "--json"], dir.path());
+    for (a, b) in [("right.exr", "whole.exr"), ("whole.exr", "right.exr"), ("right.png", "right.exr")] {
+        let o = compare(a, b);
+        assert_eq!(o.status.code(), Some(0), "{a} {b}: {}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let limit = if a.ends_with(".png") { 0.02 } else { 0.0 };
+        assert!(v["flip_mean"].as_f64().unwrap() <= limit, "{a} {b}: {v}");
+    }
+    let o = compare("right.exr", "top.exr");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("right.exr holds region") && stderr(&o).contains("top.exr region"), "{}", stderr(&o));
+}
+
 #[test]
 fn exr_tiles_hold_their_data_window_and_assemble_with_png_ones() {
     let dir = tempfile::tempdir().unwrap();

@@ -89,6 +89,10 @@ pub fn check_output(path: &Path, inputs: &[PathBuf]) -> Result<Format, OutputErr
         Ok((probe, _)) => {
             let _ = std::fs::remove_file(probe);
         }
+        // A full disk or quota (space or inodes) is a runtime failure, worth a retry (exit 1).
+        Err(e) if matches!(e.kind(), std::io::ErrorKind::StorageFull | std::io::ErrorKind::QuotaExceeded) => {
+            return Err(OutputError::Io { path: path.to_path_buf(), source: e })
+        }
         Err(e) => {
             return Err(OutputError::Refused {
                 path: path.to_path_buf(),
@@ -211,7 +215,13 @@ fn track(path: &Path, on: bool) {
 fn create_temp(dir: &Path, target: &Path) -> std::io::Result<(PathBuf, std::fs::File)> {
     use std::sync::atomic::{AtomicU32, Ordering};
     static COUNTER: AtomicU32 = AtomicU32::new(0);
-    let stem = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    // At most 100 bytes of the name: a 255-byte output name plus the suffix would be too long
+    // for the folder (refused with a message blaming the folder).
+    let mut stem = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    if stem.len() > 100 {
+        let cut = (0..=100).rev().find(|&i| stem.is_char_boundary(i)).unwrap_or(0);
+        stem.truncate(cut);
+    }
     loop {
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
         let path = dir.join(format!(".{stem}.gpurt-{}-{n}.tmp", std::process::id()));

@@ -67,7 +67,12 @@ pub(super) fn encode_png_rows<W: Write>(
     path: &Path,
     fill: &mut FillRow,
 ) -> Result<(), OutputError> {
-    let fail = |e: png::EncodingError| OutputError::Tile { path: path.to_path_buf(), message: format!("cannot encode: {e}") };
+    // Writing failed (a full disk, no inodes left): a runtime failure, exit 1 as for render;
+    // only what the encoder itself refuses is the image's fault.
+    let fail = |e: png::EncodingError| match e {
+        png::EncodingError::IoError(source) => OutputError::Io { path: path.to_path_buf(), source },
+        e => OutputError::Tile { path: path.to_path_buf(), message: format!("cannot encode: {e}") },
+    };
     let mut encoder = png::Encoder::new(out, width, height);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
@@ -167,6 +172,7 @@ pub(super) fn encode_exr_rows<W: Write + Seek>(
     });
     match (failed, written) {
         (Some(e), _) => Err(e),
+        (None, Err(exr::error::Error::Io(source))) => Err(OutputError::Io { path: path.to_path_buf(), source }),
         (None, Err(e)) => Err(OutputError::Tile { path: path.to_path_buf(), message: format!("cannot encode: {e}") }),
         (None, Ok(())) => Ok(()),
     }

@@ -6,6 +6,16 @@
 use glam::{DVec2, DVec3};
 use std::path::{Path, PathBuf};
 
+/// A word of the file for a message: backquoted, control characters escaped, at most 32
+/// characters (`mtllib /proc/self/environ` printed the environment in its error).
+pub(crate) fn quote(word: &str) -> String {
+    let mut shown: String = word.chars().take(32).flat_map(char::escape_debug).collect();
+    if word.chars().nth(32).is_some() {
+        shown.push('…');
+    }
+    format!("`{shown}`")
+}
+
 /// A parsed OBJ file: vertex attributes and triangles referencing them.
 #[derive(Debug, Clone, Default)]
 pub struct ObjMesh {
@@ -122,14 +132,18 @@ fn numbers<const N: usize>(words: &[&str], err: &dyn Fn(String) -> ObjError, wha
     }
     let mut out = [0.0; N];
     for (o, w) in out.iter_mut().zip(words) {
-        *o = w.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| err(format!("malformed number `{w}` in `{what}`")))?;
+        *o = w
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| err(format!("malformed number {} in `{what}`", quote(w))))?;
     }
     Ok(out)
 }
 
 /// Resolves a 1-based (or negative, relative) OBJ index against a list of `len` entries.
 fn resolve(word: &str, len: usize, kind: &str, err: &dyn Fn(String) -> ObjError) -> Result<usize, ObjError> {
-    let i: i64 = word.parse().map_err(|_| err(format!("bad {kind} index `{word}`")))?;
+    let i: i64 = word.parse().map_err(|_| err(format!("bad {kind} index {}", quote(word))))?;
     let ix = if i > 0 { i - 1 } else { len as i64 + i };
     if i == 0 || ix < 0 || ix >= len as i64 {
         return Err(err(format!("{kind} index {i} out of range (the file has {len} so far)")));
@@ -162,11 +176,15 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
     let (text, shown, dir) = read_source(path, crate::limits::MAX_MESH_BYTES)?;
     let mut mesh = ObjMesh::default();
     let mut library: Vec<MtlMaterial> = Vec::new();
+    // Name → index, so `usemtl` is a lookup, not a scan (100,000 materials took 50 s): the
+    // first library entry of a name wins, as a scan found it.
+    let mut library_ix: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
+    let mut used_ix: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
     let mut missing_libs: Vec<String> = Vec::new();
     let mut current: Option<usize> = None;
     // Per skipped statement kind: its first line and how many there were.
     let mut skipped: Vec<(&str, u32, usize)> = Vec::new();
-    let mut defaulted: Vec<String> = Vec::new();
+    let mut defaulted: std::collections::HashSet<String> = std::collections::HashSet::new();
     for (line_no, tag, rest) in statements(&text) {
         let err = |message: String| ObjError { file: shown.clone(), line: line_no, message };
         match tag {
@@ -197,7 +215,7 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
                         Some(s) => Some(resolve(s, mesh.normals.len(), "normal", &err)?),
                     };
                     if parts.next().is_some() {
-                        return Err(err(format!("malformed face corner `{w}`")));
+                        return Err(err(format!("malformed face corner {}", quote(w))));
                     }
                     corners.push((p, t, n));
                 }
@@ -220,18 +238,22 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
                         missing_libs.push(format!("{} does not exist", lib.display()));
                         continue;
                     }
-                    let mut mats = load_mtl(&lib).map_err(|e| if e.line == 0 { err(format!("mtllib: {e}")) } else { e })?;
-                    library.append(&mut mats);
+                    let mats = load_mtl(&lib).map_err(|e| if e.line == 0 { err(format!("mtllib: {e}")) } else { e })?;
+                    for m in mats {
+                        library_ix.entry(m.name.clone()).or_insert(library.len());
+                        library.push(m);
+                    }
                     mesh.mtl_files.push(lib);
                 }
             }
             "usemtl" => {
                 let name = rest.join(" ");
-                current = match mesh.materials.iter().position(|m| m.name == name) {
-                    Some(ix) => Some(ix),
-                    None => match library.iter().find(|m| m.name == name) {
+                current = match used_ix.get(&name) {
+                    Some(&ix) => Some(ix),
+                    None => match library_ix.get(&name).map(|&i| &library[i]) {
                         Some(m) => {
                             mesh.materials.push(m.clone());
+                            used_ix.insert(name, mesh.materials.len() - 1);
                             Some(mesh.materials.len() - 1)
                         }
                         None if !missing_libs.is_empty() || library.is_empty() => {
@@ -244,11 +266,11 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
                                 mesh.warnings.push(format!(
                                     "{shown}:{line_no}: material `{name}` is not defined ({why}); its faces use the default material"
                                 ));
-                                defaulted.push(name);
+                                defaulted.insert(name);
                             }
                             None
                         }
-                        None => return Err(err(format!("unknown material `{name}` (not in the mtllib files)"))),
+                        None => return Err(err(format!("unknown material {} (not in the mtllib files)", quote(&name)))),
                     },
                 };
             }
@@ -258,7 +280,7 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
                     Some(s) => s.2 += 1,
                     None => skipped.push((kind, line_no, 1)),
                 },
-                None => return Err(err(format!("unknown statement `{other}`"))),
+                None => return Err(err(format!("unknown statement {}", quote(other)))),
             },
         }
     }
@@ -282,7 +304,7 @@ pub fn load_mtl(path: &Path) -> Result<Vec<MtlMaterial>, ObjError> {
             continue;
         }
         let Some(m) = mats.last_mut() else {
-            return Err(err(format!("`{tag}` before any `newmtl`")));
+            return Err(err(format!("{} before any `newmtl`", quote(tag))));
         };
         match tag {
             "Kd" => m.kd = DVec3::from_array(numbers::<3>(&rest, &err, "Kd")?),
@@ -306,6 +328,15 @@ pub fn load_mtl(path: &Path) -> Result<Vec<MtlMaterial>, ObjError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn quoted_words_are_short_and_escaped() {
+        assert_eq!(quote("usemtl"), "`usemtl`");
+        let env = format!("PATH=/bin\0HOME=/root\0{}", "X=1\0".repeat(20));
+        let q = quote(&env);
+        assert!(q.contains("\\0") && q.ends_with("…`") && !q.contains('\0'), "{q}");
+        assert!(q.chars().count() < 80, "{q}");
+    }
 
     fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
         let p = dir.join(name);

@@ -97,6 +97,59 @@ fn line_col(text: &str, offset: usize) -> (u32, u32) {
     (line, column)
 }
 
+/// Warnings for a point light inside a sphere (shadow rays stop at every surface, glass
+/// included, so it lights nothing outside: a lamp in a glass globe) and for a camera inside an
+/// opaque sphere (it sees the inside, one colour). Spheres only: a mesh or polygons have no inside
+/// that is cheap to know.
+fn enclosed(
+    camera: &Camera,
+    lights: &[Light],
+    spheres: &[Sphere],
+    materials: &[Material],
+    names: &[&str],
+    file: &str,
+) -> Vec<String> {
+    let inside = |p: DVec3, s: &Sphere| (p - s.center).length() < s.radius;
+    let mut out = Vec::new();
+    for (i, s) in spheres.iter().enumerate() {
+        let name = names.get(s.material_ix).copied().unwrap_or("?");
+        let seen_from_inside = inside(camera.position, s);
+        for (k, l) in lights.iter().enumerate() {
+            // With the camera inside too, lighting the inside is the point (mirror_inside).
+            if !seen_from_inside && matches!(l.kind, LightKind::Point(p) if inside(p, s)) {
+                out.push(format!(
+                    "{file}: lights[{k}] is inside spheres[{i}] (material `{name}`): shadow rays stop at its surface (glass too), so it lights nothing outside it"
+                ));
+            }
+        }
+        // A plain (not mirror, not glass) inside shows its own shading and nothing else.
+        let plain = materials.get(s.material_ix).is_some_and(|m| m.kind == MaterialKind::Phong && m.reflect == 0.0);
+        if plain && seen_from_inside {
+            out.push(format!(
+                "{file}: the camera is inside spheres[{i}] (material `{name}`, opaque): it sees only the sphere's inside"
+            ));
+        }
+    }
+    out
+}
+
+/// Warnings of one kind listed one by one before the rest go as a count.
+const MAX_LISTED_WARNINGS: usize = 5;
+
+/// The byte offset where each line starts, for many offsets' line numbers in one pass.
+struct LineStarts(Vec<usize>);
+
+impl LineStarts {
+    fn new(text: &str) -> LineStarts {
+        LineStarts(std::iter::once(0).chain(text.match_indices('\n').map(|(i, _)| i + 1)).collect())
+    }
+
+    /// The 1-based line of byte `offset` (as `line_col` counts).
+    fn line(&self, offset: usize) -> u32 {
+        self.0.partition_point(|&start| start <= offset) as u32
+    }
+}
+
 /// Names longer than this get no "did you mean" hint: the edit distance is quadratic in length.
 const MAX_HINT_LEN: usize = 64;
 
@@ -212,12 +265,15 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
     if forward.length() <= 1e-12 * position.length().max(1.0) {
         return Err(ctx.err(cam.look_at.span(), "`camera.look_at` must differ from `camera.position`"));
     }
-    let up_span = cam.up.as_ref().map_or(raw.camera.span(), |u| u.span());
+    // Without `up` the message points at the `[camera]` header (the table's span starts at 1:1).
+    let header = text.find("[camera]").map(|i| i..i + "[camera]".len());
+    let up_span = cam.up.as_ref().map_or_else(|| header.unwrap_or(raw.camera.span()), |u| u.span());
     if up.length() == 0.0 {
         return Err(ctx.err(up_span, "`camera.up` must not be zero"));
     }
     if forward.normalize().cross(up.normalize()).length() < 1e-9 {
-        return Err(ctx.err(up_span, "`camera.up` must not be parallel to the view direction"));
+        let what = if cam.up.is_some() { "`camera.up`" } else { "`camera.up` (default [0, 1, 0]; set `up`)" };
+        return Err(ctx.err(up_span, format!("{what} must not be parallel to the view direction")));
     }
     let camera = Camera { position, look_at, up, fov };
 
@@ -332,24 +388,37 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
     let mut warnings = Vec::new();
     let mut texels_left = crate::limits::MAX_TEXELS;
     let mut textures = Vec::new();
+    // One pass over the text for every warning's line (a scan from the start per unused texture
+    // took 12 s for 40,000 of them).
+    let lines = LineStarts::new(text);
+    let mut unused = 0usize;
     for (name, path) in &raw.textures {
         if !named.contains(name.as_str()) {
-            let (line, _) = line_col(text, path.span().start);
-            warnings.push(format!("{file}:{line}: texture `{name}` is used by no material: not read"));
+            // The first few by name and line; the rest as a count (40,000 were 40,000 lines).
+            unused += 1;
+            if unused <= MAX_LISTED_WARNINGS {
+                let line = lines.line(path.span().start);
+                warnings.push(format!("{file}:{line}: texture `{name}` is used by no material: not read"));
+            }
             continue;
         }
         textures.push(load_texture(name, path.get_ref(), assets, &mut texels_left).map_err(|m| ctx.err(path.span(), m))?);
     }
+    if unused > MAX_LISTED_WARNINGS {
+        warnings.push(format!("{file}: {} more textures are used by no material: not read", unused - MAX_LISTED_WARNINGS));
+    }
     let declared: Vec<&str> = raw.textures.keys().map(String::as_str).collect();
-    let loaded: Vec<&str> = textures.iter().map(|t| t.name.as_str()).collect();
+    let loaded: std::collections::HashMap<&str, usize> = textures.iter().enumerate().map(|(i, t)| (t.name.as_str(), i)).collect();
 
     let mut materials = Vec::new();
     for (name, m) in &raw.materials {
         materials.push(build_material(&ctx, name, m, &loaded, &declared)?);
     }
     let material_names: Vec<&str> = raw.materials.keys().map(String::as_str).collect();
+    let material_lookup: std::collections::HashMap<&str, usize> =
+        material_names.iter().enumerate().map(|(i, n)| (*n, i)).collect();
     let material_ix = |m: &S<String>| -> Result<usize, SceneError> {
-        material_names.iter().position(|n| n == m.get_ref()).ok_or_else(|| {
+        material_lookup.get(m.get_ref().as_str()).copied().ok_or_else(|| {
             let known = if material_names.is_empty() {
                 " (the scene defines no [materials])".to_string()
             } else {
@@ -439,6 +508,7 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         polygons.push(poly);
     }
 
+    warnings.extend(enclosed(&camera, &lights, &spheres, &materials, &material_names, file));
     let mut scene = Scene {
         camera,
         render,
@@ -474,12 +544,12 @@ fn positive_int(ctx: &Ctx, v: &S<u32>, field: &str, max: u32) -> Result<u32, Sce
 
 const MATERIAL_TYPES: &[&str] = &["phong", "mirror", "glass"];
 
-/// `textures` are the loaded textures in index order; `declared` every name the scene gives.
+/// `textures`: each loaded texture's index by name; `declared` every name the scene gives.
 fn build_material(
     ctx: &Ctx,
     name: &str,
     m: &S<RawMaterial>,
-    textures: &[&str],
+    textures: &std::collections::HashMap<&str, usize>,
     declared: &[&str],
 ) -> Result<Material, SceneError> {
     let r = m.get_ref();
@@ -528,7 +598,7 @@ fn build_material(
         }
     }
     let texture_ix = match &r.texture {
-        Some(t) => Some(textures.iter().position(|n| n == t.get_ref()).ok_or_else(|| {
+        Some(t) => Some(textures.get(t.get_ref().as_str()).copied().ok_or_else(|| {
             ctx.err(t.span(), format!("unknown texture `{}` in `{field}.texture`{}", t.get_ref(), hint(t.get_ref(), declared)))
         })?),
         None => None,
@@ -594,5 +664,31 @@ mod tests {
     fn line_and_column() {
         assert_eq!(line_col("ab\ncd", 4), (2, 2));
         assert_eq!(line_col("x", 0), (1, 1));
+        let text = "a\nbc\n\nd";
+        let lines = LineStarts::new(text);
+        for offset in 0..=text.len() {
+            assert_eq!(lines.line(offset), line_col(text, offset).0, "offset {offset}");
+        }
+    }
+
+    #[test]
+    fn a_lamp_in_a_globe_and_a_camera_in_a_ball_are_warned_of() {
+        let text = "[camera]\nposition = [0, 0, -4]\nlook_at = [0, 0, 0]\n[[lights]]\nposition = [0, 0, 0]\n\
+                    [materials.glass]\ntype = \"glass\"\n[materials.m]\ntype = \"phong\"\n\
+                    [[spheres]]\ncenter = [0, 0, 0]\nradius = 1\nmaterial = \"glass\"\n\
+                    [[spheres]]\ncenter = [0, 0, -4]\nradius = 0.5\nmaterial = \"m\"\n";
+        let scene = parse(text, "s.toml", &Assets::Dir(std::path::PathBuf::new())).unwrap();
+        let w = scene.warnings.join("\n");
+        assert!(w.contains("lights[0] is inside spheres[0] (material `glass`)"), "{w}");
+        assert!(w.contains("the camera is inside spheres[1] (material `m`, opaque)"), "{w}");
+        assert_eq!(scene.warnings.len(), 2, "{w}");
+    }
+
+    #[test]
+    fn a_default_up_along_the_view_is_reported_at_the_camera() {
+        let text = "# a comment\n\n[camera]\nposition = [0, 5, 0]\nlook_at = [0, 0, 0]\n";
+        let e = parse(text, "s.toml", &Assets::Dir(std::path::PathBuf::new())).unwrap_err();
+        assert_eq!((e.line, e.column), (3, 1), "{e}");
+        assert!(e.message.contains("default [0, 1, 0]; set `up`"), "{e}");
     }
 }

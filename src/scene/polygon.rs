@@ -47,14 +47,20 @@ pub(super) fn build_polygon(
     }
     let twice_area = newell.length();
     if twice_area.is_nan() || twice_area <= 1e-12 * extent * extent || extent == 0.0 {
+        // Vertices that span a plane but enclose no net area wind both ways round it: a
+        // symmetric bowtie, whose two lobes cancel.
+        let spans =
+            vertices.iter().any(|v| (*v - vertices[0]).cross(vertices[1] - vertices[0]).length() > 1e-9 * extent * extent);
+        if spans && extent.is_finite() {
+            return Err(
+                "the polygon encloses no net area: it is self-intersecting (its parts wind opposite ways, as a bowtie's)".into(),
+            );
+        }
         return Err("the polygon has zero area".into());
     }
     let normal = newell / twice_area;
-    for (i, v) in vertices.iter().enumerate() {
-        let off = (*v - vertices[0]).dot(normal);
-        if off.abs() > 1e-5 * extent {
-            return Err(format!("the vertices are not coplanar (vertex {i} is {off:.3e} off the plane)"));
-        }
+    if let Some(i) = (0..n).find(|&i| ((vertices[i] - vertices[0]).dot(normal)).abs() > 1e-5 * extent) {
+        return Err(off_plane(&vertices, i, normal));
     }
     // The frame's u axis is the first edge within the plane: an edge (nearly) along the normal
     // has no direction there (found by the polygon fuzzer: a NaN frame was accepted).
@@ -145,6 +151,22 @@ fn ear_clip(p: &[DVec2], eps: f64) -> Result<Vec<[usize; 3]>, String> {
     Ok(tris)
 }
 
+/// The message for vertices that are not coplanar: the vertex farthest from the plane of
+/// vertices 0, 1 and 2, as a user placed them, where those span one; else vertex `first` (the
+/// first off the area-weighted plane through vertex 0, which the test uses).
+fn off_plane(vertices: &[DVec3], first: usize, normal: DVec3) -> String {
+    let n3 = (vertices[1] - vertices[0]).cross(vertices[2] - vertices[0]);
+    if n3.length() > 0.0 && n3.is_finite() {
+        let n3 = n3.normalize();
+        let dist = |v: &DVec3| (*v - vertices[0]).dot(n3).abs();
+        if let Some((i, v)) = vertices.iter().enumerate().skip(3).max_by(|a, b| dist(a.1).total_cmp(&dist(b.1))) {
+            return format!("the vertices are not coplanar (vertex {i} is {:.3e} off the plane of vertices 0, 1 and 2)", dist(v));
+        }
+    }
+    let off = (vertices[first] - vertices[0]).dot(normal);
+    format!("the vertices are not coplanar (vertex {first} is {off:.3e} off the area-weighted plane through vertex 0)")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -181,6 +203,12 @@ mod tests {
         assert!(poly(&[[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 1.]]).unwrap_err().contains("coplanar"));
         let bowtie = poly(&[[0., 0., 0.], [2., 2., 0.], [2., 0., 0.], [0., 1., 0.]]).unwrap_err();
         assert!(bowtie.contains("self-intersecting"), "{bowtie}");
+        // Symmetric: its lobes cancel (it was "zero area").
+        let symmetric = poly(&[[0., 0., 0.], [2., 2., 0.], [2., 0., 0.], [0., 2., 0.]]).unwrap_err();
+        assert!(symmetric.contains("self-intersecting"), "{symmetric}");
+        // The vertex the user moved is named, measured from the plane of the first three.
+        let lifted = poly(&[[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0.5, 1.5, 0.], [0., 1., 0.3]]).unwrap_err();
+        assert!(lifted.contains("vertex 4 is 3.000e-1 off the plane of vertices 0, 1 and 2"), "{lifted}");
         assert!(poly(&[[0., 0., 0.], [0., 0., 0.], [1., 0., 0.], [1., 1., 0.]]).unwrap_err().contains("coincide"));
         assert!(poly(&[[0., 0., 0.], [1., 0., 0.], [1., 0., 0.], [1., 1., 0.]]).unwrap_err().contains("coincide"));
     }
