@@ -55,6 +55,10 @@ struct Point {
     series: String,
     setting: String,
     wall_s: f64,
+    /// The whole command with no shader cache (a fresh container's first render): one run of
+    /// each gpurt setting with `MESA_SHADER_CACHE_DISABLE=true GPURT_PIPELINE_CACHE=off`;
+    /// POV-Ray has no such cache (its wall time); NaN in a CSV from before the column.
+    cold_s: f64,
     /// FLIP mean against the renderer's own converged image, and against gpurt's (same scene).
     flip_own: f64,
     flip_gpurt: f64,
@@ -146,11 +150,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         eprintln!("note: POV-Ray skipped (needs `povray` on PATH and {}/showcase.pov)", pov_dir.display());
     }
     let tmp = tempfile::tempdir()?;
+    let mut notes = Vec::new();
     let hard = crate::util::repo().join("scenes/hard");
+    // With POV-Ray beside it, gpurt renders the showcase with POV-Ray's image maps
+    // (`<pov_dir>/textures`, generated apart from gpurt's own): the same scene pixel for pixel,
+    // so each renderer's error can be read against the other's reference (FLIP 0.020 between
+    // POV-Ray `+AM2 +A0.0 +R3` and gpurt 16 spp at 320×240; with gpurt's own textures 0.16).
+    let showcase = if pov {
+        let dir = tmp.path().join("showcase-pov");
+        std::fs::create_dir_all(&dir)?;
+        std::fs::write(dir.join("showcase.toml"), gpurt::scene::SHOWCASE_TOML)?;
+        std::os::unix::fs::symlink(pov_dir.join("textures"), dir.join("textures"))?;
+        notes.push(format!("showcase: gpurt renders it with POV-Ray's image maps ({}/textures)", pov_dir.display()));
+        Some(dir.join("showcase.toml"))
+    } else {
+        None
+    };
     let scenes: Vec<(&str, Option<PathBuf>)> = SCENES
         .into_iter()
         .filter(|s| args.scenes.is_empty() || args.scenes.iter().any(|a| a == s))
-        .map(|s| (s, (s != "showcase").then(|| hard.join(format!("{s}.toml")))))
+        .map(|s| (s, if s == "showcase" { showcase.clone() } else { Some(hard.join(format!("{s}.toml"))) }))
         .collect();
     let gpurt_cmd = |scene: &Option<PathBuf>, extra: &[String], out: &Path| {
         let mut cmd = Command::new(&exe);
@@ -162,7 +181,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         cmd
     };
     let mut points = Vec::new();
-    let mut notes = Vec::new();
     for (name, scene) in &scenes {
         let mut pov_reference = None;
         let mut settings = Vec::new();
@@ -230,6 +248,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 times[i].push(run_ok(&mut s.cmd, &format!("{} {name} {}", s.renderer, s.label))?);
             }
         }
+        // Once cold: what the first render in a fresh container waits.
+        let mut cold = vec![f64::NAN; settings.len()];
+        for &i in &kept {
+            let s = &mut settings[i];
+            if s.renderer == "gpurt" {
+                s.cmd.env("MESA_SHADER_CACHE_DISABLE", "true").env("GPURT_PIPELINE_CACHE", "off");
+                cold[i] = run_ok(&mut s.cmd, &format!("{} {name} {} cold", s.renderer, s.label))?;
+            }
+        }
         // The reference last, at 4× the top sample count reached (and at least --reference-spp),
         // with the default cut-off as every swept setting has: it converges the sampling.
         let top = kept.iter().map(|&i| settings[i].spp).max().unwrap_or(1);
@@ -252,6 +279,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         for &i in &kept {
             let s = &settings[i];
             let wall_s = median(std::mem::take(&mut times[i]));
+            let cold_s = if cold[i].is_nan() { wall_s } else { cold[i] };
             let theirs = flip(&reference, &s.out)?;
             let own = match (&pov_reference, s.renderer) {
                 (Some(r), "POV-Ray") => flip(r, &s.out)?,
@@ -264,6 +292,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 series: s.series.clone(),
                 setting: s.label.clone(),
                 wall_s,
+                cold_s,
                 flip_own: own,
                 flip_gpurt: theirs,
             });
@@ -280,6 +309,10 @@ fn read_report(dir: &Path) -> anyhow::Result<(Vec<Point>, Vec<String>)> {
     let mut points = Vec::new();
     for line in csv.lines().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
+        let (cold_s, f) = match f[..] {
+            [a, b, c, d, e, cold, g, h] => (cold.parse()?, vec![a, b, c, d, e, g, h]),
+            _ => (f64::NAN, f),
+        };
         let [scene, renderer, series, setting, wall_s, own, theirs] = f[..] else { bail!("bad CSV line: {line}") };
         points.push(Point {
             scene: scene.into(),
@@ -287,6 +320,7 @@ fn read_report(dir: &Path) -> anyhow::Result<(Vec<Point>, Vec<String>)> {
             series: series.into(),
             setting: setting.into(),
             wall_s: wall_s.parse()?,
+            cold_s,
             flip_own: own.parse()?,
             flip_gpurt: theirs.parse()?,
         });
@@ -350,19 +384,21 @@ fn write_report(
     device: &str,
 ) -> anyhow::Result<()> {
     let (runs, cap) = (args.runs, args.chain_cap_s);
-    let mut csv = String::from("scene,renderer,series,setting,wall_s,flip_own_reference,flip_gpurt_reference\n");
+    let mut csv = String::from("scene,renderer,series,setting,wall_s,cold_s,flip_own_reference,flip_gpurt_reference\n");
     for p in points {
         writeln!(
             csv,
-            "{},{},{},{},{:.4},{:.6},{:.6}",
-            p.scene, p.renderer, p.series, p.setting, p.wall_s, p.flip_own, p.flip_gpurt
+            "{},{},{},{},{:.4},{:.4},{:.6},{:.6}",
+            p.scene, p.renderer, p.series, p.setting, p.wall_s, p.cold_s, p.flip_own, p.flip_gpurt
         )?;
     }
     let mut md = format!(
         "# Quality per second\n\nMade by `cargo xtask front`: {}×{}, whole-command wall time (median of {runs} runs after a \
          warm-up, every setting once per round; the driver's shader cache warm; a chain of dearer settings stops at one \
-         over {cap} s), error = FLIP mean against each renderer's own converged image; for POV-Ray also \
-         against gpurt's (the same scene). gpurt on {device}.\n\n",
+         over {cap} s); cold = one run with no shader cache (`MESA_SHADER_CACHE_DISABLE=true \
+         GPURT_PIPELINE_CACHE=off`, a fresh container's first render; POV-Ray has none: its wall time); error = \
+         FLIP mean against each renderer's own converged image; for POV-Ray also against gpurt's (the same \
+         scene). gpurt on {device}.\n\n",
         size.0, size.1
     );
     for n in notes {
@@ -374,7 +410,10 @@ fn write_report(
         s
     };
     for scene in &scenes {
-        writeln!(md, "\n## {scene}\n\n| renderer | setting | wall (s) | FLIP (own reference) | FLIP (gpurt's reference) | front |\n|---|---|---:|---:|---:|:-:|")?;
+        writeln!(
+            md,
+            "\n## {scene}\n\n| renderer | setting | wall (s) | cold (s) | FLIP (own reference) | FLIP (gpurt's reference) | front |\n|---|---|---:|---:|---:|---:|:-:|"
+        )?;
         // A renderer's front: "no AA" and every adaptive and uniform setting compete.
         let fronts: Vec<Vec<&Point>> =
             ["gpurt", "POV-Ray"].iter().map(|r| front(points, |p| p.scene == *scene && p.renderer == *r)).collect();
@@ -382,10 +421,11 @@ fn write_report(
             let on = fronts.iter().any(|f| f.iter().any(|q| std::ptr::eq(*q, p)));
             writeln!(
                 md,
-                "| {} | {} | {:.3} | {:.5} | {:.5} | {} |",
+                "| {} | {} | {:.3} | {} | {:.5} | {:.5} | {} |",
                 p.renderer,
                 p.setting,
                 p.wall_s,
+                if p.cold_s.is_nan() { "—".to_string() } else { format!("{:.3}", p.cold_s) },
                 p.flip_own,
                 p.flip_gpurt,
                 if on { "*" } else { "" }
@@ -394,6 +434,19 @@ fn write_report(
         let series = |name: &str| front(points, |p| p.scene == *scene && p.series == name);
         let (uni_front, ada_front) = (series("gpurt uniform"), series("gpurt adaptive"));
         let pov_front = &fronts[1];
+        // POV-Ray's front by its error against gpurt's reference (the same scene, one yardstick).
+        let pov_by_ours: Vec<Point> = points
+            .iter()
+            .filter(|p| p.scene == *scene && p.renderer == "POV-Ray")
+            .map(|p| Point {
+                flip_own: p.flip_gpurt,
+                series: p.series.clone(),
+                scene: p.scene.clone(),
+                setting: p.setting.clone(),
+                ..*p
+            })
+            .collect();
+        let pov_ours_front = front(&pov_by_ours, |_| true);
         let cell = |v: Option<f64>| v.map_or("—".to_string(), |f| format!("{f:.5}"));
         type Reading = fn(&[&Point], f64) -> Option<f64>;
         let readings: [(&str, Reading); 2] = [
@@ -405,10 +458,20 @@ fn write_report(
             ),
         ];
         for (heading, read) in readings {
-            writeln!(md, "\n{heading}\n\n| budget (s) | gpurt uniform | gpurt adaptive | POV-Ray |\n|---:|---:|---:|---:|")?;
+            writeln!(
+                md,
+                "\n{heading}\n\n| budget (s) | gpurt uniform | gpurt adaptive | POV-Ray | POV-Ray (gpurt's reference) | gpurt's best / POV-Ray's (own, gpurt's reference) |\n|---:|---:|---:|---:|---:|---:|"
+            )?;
             for budget in BUDGETS {
-                let [u, a, p] = [&uni_front, &ada_front, pov_front].map(|f| cell(read(f, budget)));
-                writeln!(md, "| {budget} | {u} | {a} | {p} |")?;
+                let [u, a, p, q] = [&uni_front, &ada_front, pov_front, &pov_ours_front].map(|f| read(f, budget));
+                let best = [u, a].into_iter().flatten().min_by(f64::total_cmp);
+                let ratio = |pov: Option<f64>| match (best, pov) {
+                    (Some(g), Some(p)) => format!("{:.2}", g / p),
+                    _ => "—".to_string(),
+                };
+                let (own, ours) = (ratio(p), ratio(q));
+                let [u, a, p, q] = [u, a, p, q].map(cell);
+                writeln!(md, "| {budget} | {u} | {a} | {p} | {q} | {own}, {ours} |")?;
             }
         }
     }
