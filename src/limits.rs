@@ -43,18 +43,38 @@ pub struct LimitError {
 
 /// The image size and sample count of a render, whichever path renders it.
 pub fn check_image(width: u32, height: u32, samples: u32) -> Result<(), LimitError> {
+    check_dimensions(width, height)?;
+    check_pixels(width, height)?;
+    check_samples(samples)
+}
+
+/// Each side 1..=`MAX_DIMENSION`: what any image may be, a farm's whole panorama included.
+pub fn check_dimensions(width: u32, height: u32) -> Result<(), LimitError> {
     for (name, v) in [("width", width), ("height", height)] {
         if v == 0 || v > MAX_DIMENSION {
             return Err(LimitError { what: format!("{name} {v}"), limit: format!("must be 1..={MAX_DIMENSION}") });
         }
     }
+    Ok(())
+}
+
+/// At most `MAX_PIXELS`: what one process holds in memory (a render, or the tile or region it
+/// renders of a larger image).
+pub fn check_pixels(width: u32, height: u32) -> Result<(), LimitError> {
     let pixels = width as u64 * height as u64;
     if pixels > MAX_PIXELS {
         return Err(LimitError {
-            what: format!("{width} × {height} = {pixels} pixels"),
-            limit: format!("at most {MAX_PIXELS} (16384 × 16384); split larger images into tiles"),
+            what: format!("{width} × {height} = {pixels} pixels in one render"),
+            limit: format!(
+                "at most {MAX_PIXELS} (16384 × 16384); render larger images in tiles (--tile k/N, --region) and `gpurt assemble` them"
+            ),
         });
     }
+    Ok(())
+}
+
+/// 1..=`MAX_SAMPLES` samples per pixel.
+pub fn check_samples(samples: u32) -> Result<(), LimitError> {
     if samples == 0 || samples > MAX_SAMPLES {
         return Err(LimitError { what: format!("{samples} samples per pixel"), limit: format!("must be 1..={MAX_SAMPLES}") });
     }

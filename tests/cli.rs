@@ -155,7 +155,7 @@ fn sizes_and_samples_beyond_the_limits_exit_2_on_both_paths() {
         for (args, needle) in [
             (&["--width", "4000000", "--height", "8"][..], "4000000 is not in 1..=65536"),
             (&["--width", "100000", "--height", "100000"][..], "100000 is not in 1..=65536"),
-            (&["--width", "60000", "--height", "60000"][..], "3600000000 pixels: at most 268435456"),
+            (&["--width", "60000", "--height", "60000"][..], "3600000000 pixels in one render: at most 268435456"),
             (&["--spp", "1000000000"][..], "1000000000 is not in 1..=65536"),
         ] {
             let mut all = vec!["render", "s.toml", "-o", "big.png"];

@@ -312,6 +312,22 @@ fn compare_puts_a_tile_on_its_region() {
     assert!(stderr(&o).contains("right.exr holds region") && stderr(&o).contains("top.exr region"), "{}", stderr(&o));
 }
 
+/// The pixel limit is on what one process renders, not the whole image: a tile of a 65536 × 8192
+/// panorama (2^29 pixels, twice the limit) renders, and its header reads back; the whole
+/// panorama in one process is refused with the advice to tile it.
+#[test]
+fn a_panorama_beyond_the_pixel_limit_renders_as_tiles() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = showcase();
+    let big = ["render", scene.as_str(), "-q", "--cpu", "--width", "65536", "--height", "8192"];
+    ok(gpurt(&[&big[..], &["--region", "32768,4096,32800,4120", "-o", "t.png"]].concat(), dir.path()), "a tile");
+    let info = gpurt::image_io::read_tile_info(&dir.path().join("t.png")).unwrap();
+    assert_eq!((info.width, info.height, info.region.width(), info.region.height()), (65536, 8192, 32, 24));
+    let o = gpurt(&[&big[..], &["-o", "whole.png"]].concat(), dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("in one render") && stderr(&o).contains("--tile"), "{}", stderr(&o));
+}
+
 #[test]
 fn exr_tiles_hold_their_data_window_and_assemble_with_png_ones() {
     let dir = tempfile::tempdir().unwrap();

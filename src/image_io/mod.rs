@@ -376,8 +376,10 @@ pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
         false => None,
     };
     // Sizes from a file are bounded like a render's before anything is allocated for them.
-    crate::limits::check_image(size[0], size[1], 1).map_err(|e| bad(format!("{TILE_IMAGE}: {e}")))?;
+    // The full image only by its sides (assembly streams it); the tile's own pixels are held.
+    crate::limits::check_dimensions(size[0], size[1]).map_err(|e| bad(format!("{TILE_IMAGE}: {e}")))?;
     region.check(size[0], size[1]).map_err(|e| bad(format!("{TILE_REGION}: {e}")))?;
+    crate::limits::check_pixels(region.width(), region.height()).map_err(|e| bad(format!("{TILE_REGION}: {e}")))?;
     Ok(TileInfo { region, width: size[0], height: size[1], stamp: text(TILE_STAMP)?, samples })
 }
 

@@ -245,7 +245,15 @@ pub fn pixel_basis(camera: &crate::scene::Camera, r: &RenderSettings) -> [DVec3;
 
 /// Checks the render settings (the scene's with the overrides applied) and the options together.
 pub fn check_settings(settings: &RenderSettings, opts: &RenderOptions) -> Result<(), LimitError> {
-    crate::limits::check_image(settings.width, settings.height, settings.samples)?;
+    // The whole image may be any size a side allows; what this process renders (its region)
+    // must fit in memory: a farm renders a 65536 × 8192 panorama as tiles.
+    crate::limits::check_dimensions(settings.width, settings.height)?;
+    crate::limits::check_samples(settings.samples)?;
+    if let Some(r) = opts.region {
+        r.check(settings.width, settings.height).map_err(|limit| LimitError { what: "--region/--tile".into(), limit })?;
+    }
+    let region = opts.region.unwrap_or(crate::tiles::Region::full(settings.width, settings.height));
+    crate::limits::check_pixels(region.width(), region.height())?;
     if let Some((begin, end)) = opts.sample_range {
         if begin >= end || end > settings.samples {
             return Err(LimitError {
@@ -260,11 +268,8 @@ pub fn check_settings(settings: &RenderSettings, opts: &RenderOptions) -> Result
             });
         }
     }
-    if let Some(r) = opts.region {
-        r.check(settings.width, settings.height).map_err(|limit| LimitError { what: "--region/--tile".into(), limit })?;
-    }
     if let Some(a) = settings.adaptive {
-        crate::limits::check_image(settings.width, settings.height, a.max_samples)?;
+        crate::limits::check_samples(a.max_samples)?;
         if a.min_samples >= a.max_samples {
             return Err(LimitError {
                 what: format!("--spp-min {} with --spp-max {}", a.min_samples, a.max_samples),
