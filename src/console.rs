@@ -21,6 +21,24 @@ pub fn err(args: std::fmt::Arguments, newline: bool) {
     }
 }
 
+/// A path for a message: control characters (a newline, an escape sequence that would recolour
+/// the terminal) escaped as Rust writes them (`\n`, `\u{1b}`), the rest as `Path::display`.
+pub fn shown(path: &std::path::Path) -> String {
+    escaped(&path.display().to_string())
+}
+
+/// `s` with its control characters escaped (see `shown`).
+pub fn escaped(s: &str) -> String {
+    s.chars().fold(String::with_capacity(s.len()), |mut out, c| {
+        if c.is_control() {
+            out.extend(c.escape_debug());
+        } else {
+            out.push(c);
+        }
+        out
+    })
+}
+
 /// `println!` that never panics (`console::out`).
 #[macro_export]
 macro_rules! outln {

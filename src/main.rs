@@ -543,7 +543,7 @@ fn assemble(args: AssembleArgs) -> anyhow::Result<()> {
     gpurt::image_io::assemble(&args.output, &tiles, &meta).map_err(gpurt::Error::from)?;
     errln!(
         "wrote {} ({}x{}) from {} tiles in {:.0} ms",
-        args.output.display(),
+        gpurt::console::shown(&args.output),
         meta.width,
         meta.height,
         infos.len(),
@@ -573,7 +573,7 @@ fn merge(args: MergeArgs) -> anyhow::Result<()> {
     gpurt::image_io::merge(&args.output, &parts, &meta).map_err(gpurt::Error::from)?;
     errln!(
         "wrote {} ({}x{}, {} samples) from {} partials in {:.0} ms",
-        args.output.display(),
+        gpurt::console::shown(&args.output),
         meta.region.width(),
         meta.region.height(),
         infos[0].1.samples.map_or(0, |s| s.2),
@@ -694,7 +694,7 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
                 serde_json::json!({"event": "skipped", "output": output.to_string_lossy(), "reason": "an output with this stamp and region exists"}),
             );
         } else if !args.quiet {
-            errln!("skipped {}: it holds this render already (same stamp and region)", output.display());
+            errln!("skipped {}: it holds this render already (same stamp and region)", gpurt::console::shown(&output));
         }
         return Ok(());
     }
@@ -760,7 +760,7 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
         report_aovs(&aovs, args.quiet);
         errln!(
             "wrote {} ({}, {}, depth {}) in {:.0} ms with the f64 CPU reference: {} rays, {} cut at the depth cap",
-            output.display(),
+            gpurt::console::shown(&output),
             size,
             sampling(&settings, out.n_refined, n_pixels, opts.sample_range),
             settings.max_depth,
@@ -775,7 +775,7 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
         errln!(
             "wrote {} ({}, {}, depth {}) in {:.0} ms: trace {:.1} ms ({}), {} rays ({mrays:.1} Mrays/s), \
              {} cut at the depth cap{cut}, on {}",
-            output.display(),
+            gpurt::console::shown(&output),
             size,
             sampling(&settings, out.n_refined, n_pixels, opts.sample_range),
             settings.max_depth,
@@ -883,7 +883,7 @@ fn sampling(r: &gpurt::scene::RenderSettings, n_refined: u64, n_pixels: u64, ran
 fn report_aovs(paths: &[PathBuf], quiet: bool) {
     if !quiet {
         for p in paths {
-            errln!("wrote {}", p.display());
+            errln!("wrote {}", gpurt::console::shown(p));
         }
     }
 }
@@ -931,7 +931,11 @@ fn watch(args: WatchArgs) -> anyhow::Result<()> {
         let _ = quit.send(gpurt::watch::Message::Quit);
     })
     .context("installing the Ctrl-C handler")?;
-    errln!("watching {} (Ctrl-C to stop) on {}", args.scene.display(), ctx.map_or_else(String::new, |c| describe(&c.info)));
+    errln!(
+        "watching {} (Ctrl-C to stop) on {}",
+        gpurt::console::shown(&args.scene),
+        ctx.map_or_else(String::new, |c| describe(&c.info))
+    );
     let opts = gpurt::watch::WatchOptions {
         scene: args.scene.clone(),
         output: output.clone(),
@@ -979,11 +983,14 @@ fn compare_input(path: &std::path::Path) -> anyhow::Result<(gpurt::image_io::Ima
         None => (gpurt::image_io::load(path).map_err(gpurt::Error::from)?, None),
     };
     if let Some((b, e, n)) = info.as_ref().and_then(|i| i.samples) {
-        errln!("warning: {} is a partial (samples {b}..{e} of {n}): its pixels are those samples' sum over {n}", path.display());
+        errln!(
+            "warning: {} is a partial (samples {b}..{e} of {n}): its pixels are those samples' sum over {n}",
+            gpurt::console::shown(path)
+        );
     }
     let bad = image.pixels.iter().filter(|p| p.iter().any(|c| !c.is_finite())).count();
     if bad > 0 {
-        errln!("warning: {} has {bad} non-finite pixels", path.display());
+        errln!("warning: {} has {bad} non-finite pixels", gpurt::console::shown(path));
     }
     Ok((image, info))
 }
@@ -1061,11 +1068,11 @@ fn warm(args: WarmArgs) -> anyhow::Result<()> {
     }
     outln!("on {}", renderer.device());
     match gpurt::gpu::pipeline_cache::dir() {
-        Some(dir) => outln!("gpurt's pipeline cache: {}", dir.display()),
+        Some(dir) => outln!("gpurt's pipeline cache: {}", gpurt::console::shown(&dir)),
         None => outln!("gpurt's pipeline cache: off"),
     }
     if let Some(dir) = mesa_shader_cache_dir() {
-        outln!("Mesa's shader cache (lavapipe keeps its compiled kernels there): {}", dir.display());
+        outln!("Mesa's shader cache (lavapipe keeps its compiled kernels there): {}", gpurt::console::shown(&dir));
     }
     Ok(())
 }

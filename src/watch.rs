@@ -105,7 +105,7 @@ impl Session<'_> {
         let warn = out.stats.bugs().map(|b| format!(" ({b})")).unwrap_or_default();
         Ok(format!(
             "rendered {} ({what}): reload {}, pipeline {}, render {}, total {}{warn}",
-            self.opts.output.display(),
+            crate::console::shown(&self.opts.output),
             ms(reload),
             ms(pipeline + out.compile_time),
             ms(out.total_time),
@@ -138,8 +138,8 @@ impl Session<'_> {
 pub fn last_image(output: &Path, written: bool) -> String {
     match (written, output.is_file()) {
         (false, _) => "no image written yet".into(),
-        (true, true) => format!("the last good image stays in {}", output.display()),
-        (true, false) => format!("the last image written to {} is gone (removed since)", output.display()),
+        (true, true) => format!("the last good image stays in {}", crate::console::shown(output)),
+        (true, false) => format!("the last image written to {} is gone (removed since)", crate::console::shown(output)),
     }
 }
 

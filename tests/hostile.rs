@@ -271,7 +271,8 @@ fn the_longest_output_name_is_written() {
     assert!(d.join(&name).is_file());
 }
 
-/// A non-UTF-8 output name with `--progress jsonl` (it panicked) renders, and every line stays JSON.
+/// A non-UTF-8 output name with `--progress jsonl` (it panicked) renders, every line stays JSON,
+/// and the messages escape the name's control characters.
 #[cfg(target_os = "linux")]
 #[test]
 fn a_non_utf8_output_name_keeps_the_progress_json() {
@@ -288,6 +289,8 @@ fn a_non_utf8_output_name_keeps_the_progress_json() {
         .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(d.join(name).is_file());
+    // Messages show the name with its escape sequence escaped, not sent to the terminal.
+    assert!(stderr(&o).contains("\\u{1b}[31m.png") && !stderr(&o).contains('\x1b'), "{}", stderr(&o));
     for line in String::from_utf8(o.stdout).unwrap().lines() {
         let v: serde_json::Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}"));
         assert!(v.get("event").is_some(), "{line}");

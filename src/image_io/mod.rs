@@ -40,19 +40,19 @@ pub enum Format {
 
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
-    #[error("{path}: unsupported output extension (use .png or .exr)")]
+    #[error("{}: unsupported output extension (use .png or .exr)", crate::console::shown(.path))]
     Extension { path: PathBuf },
-    #[error("{path}: the folder {dir} does not exist")]
+    #[error("{}: the folder {} does not exist", crate::console::shown(.path), crate::console::shown(.dir))]
     MissingDir { path: PathBuf, dir: PathBuf },
-    #[error("{path}: {source}")]
+    #[error("{}: {source}", crate::console::shown(.path))]
     Io { path: PathBuf, source: std::io::Error },
-    #[error("{path}: cannot read image: {source}")]
+    #[error("{}: cannot read image: {source}", crate::console::shown(.path))]
     Read { path: PathBuf, source: image::ImageError },
     #[error("{message}")]
     Input { path: PathBuf, message: String },
-    #[error("{path}: refused as an output: it {why}")]
+    #[error("{}: refused as an output: it {}", crate::console::shown(.path), crate::console::escaped(.why))]
     Refused { path: PathBuf, why: String },
-    #[error("{path}: {message}")]
+    #[error("{}: {message}", crate::console::shown(.path))]
     Tile { path: PathBuf, message: String },
 }
 
