@@ -13,8 +13,8 @@ pub struct Var {
 /// Every GPURT_* variable the binary reads (GPURT_NO_GPU and GPURT_BLESS are the tests' own).
 pub const VARS: &[Var] = &[
     Var { name: "GPURT_GPU_TIMEOUT_S", accepts: "seconds, a number in (0, 86400]", valid: |v| gpu_timeout_s(v).is_some() },
-    Var { name: "GPURT_SHADER_CHECKS", accepts: "`bounds` or `all`", valid: |v| matches!(v, "bounds" | "all") },
-    Var { name: "GPURT_RAY_STACK", accepts: "`private` or `workgroup`", valid: |v| matches!(v, "private" | "workgroup") },
+    Var { name: "GPURT_SHADER_CHECKS", accepts: "`bounds` or `all`", valid: |v| shader_checks(v).is_some() },
+    Var { name: "GPURT_RAY_STACK", accepts: "`private` or `workgroup`", valid: |v| ray_stack(v).is_some() },
     Var {
         name: "GPURT_PIPELINE_CACHE",
         accepts: "`off` or `0` (to turn it off), `on` or `1`",
@@ -48,6 +48,31 @@ pub fn check() -> Result<(), EnvError> {
 /// `nan` are not).
 pub fn gpu_timeout_s(value: &str) -> Option<f64> {
     value.trim().parse::<f64>().ok().filter(|s| *s > 0.0 && *s <= MAX_GPU_TIMEOUT_S)
+}
+
+/// `GPURT_SHADER_CHECKS`: the runtime checks wgpu keeps, `bounds` or `all` (`gpu::render`).
+pub fn shader_checks(value: &str) -> Option<ShaderChecks> {
+    match value {
+        "bounds" => Some(ShaderChecks::Bounds),
+        "all" => Some(ShaderChecks::All),
+        _ => None,
+    }
+}
+
+/// What `GPURT_SHADER_CHECKS` keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShaderChecks {
+    Bounds,
+    All,
+}
+
+/// `GPURT_RAY_STACK`: Some(true) for `workgroup`, Some(false) for `private` (`gpu::render`).
+pub fn ray_stack(value: &str) -> Option<bool> {
+    match value {
+        "workgroup" => Some(true),
+        "private" => Some(false),
+        _ => None,
+    }
 }
 
 /// `GPURT_PIPELINE_CACHE`: Some(false) for `off`/`0`, Some(true) for `on`/`1`.

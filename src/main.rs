@@ -259,8 +259,7 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value_t = CountsArg::Auto)]
     counts: CountsArg,
     /// Where the kernel reads materials, lights, spheres, polygons, their triangles and texture
-    /// infos:
-    /// `uniform` (64 KiB uniform arrays, where they fit: on lavapipe a faster compile and
+    /// infos: `uniform` (64 KiB uniform arrays, where they fit: on lavapipe a faster compile and
     /// trace), `storage`, or `auto` (uniform on lavapipe). The same pixels either way.
     #[arg(long, value_enum, default_value_t = TablesArg::Auto)]
     scene_tables: TablesArg,
@@ -447,8 +446,14 @@ fn save_outputs(
 /// On SIGINT or SIGTERM: remove any temporary output not yet renamed into place and exit with
 /// the conventional 128 + signal number (130, 143), so schedulers can tell a stop from a failure.
 fn exit_cleanly_on_signals() {
-    use signal_hook::consts::{SIGINT, SIGTERM};
-    match signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) {
+    exit_cleanly_on(&[signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM]);
+}
+
+/// `exit_cleanly_on_signals` for `signals` only (watch: its Ctrl-C handler stops it between
+/// renders, so only SIGTERM exits at once).
+fn exit_cleanly_on(signals: &[i32]) {
+    use signal_hook::consts::SIGTERM;
+    match signal_hook::iterator::Signals::new(signals) {
         Ok(mut signals) => {
             std::thread::spawn(move || {
                 if let Some(sig) = signals.forever().next() {
@@ -463,24 +468,7 @@ fn exit_cleanly_on_signals() {
                 }
             });
         }
-        Err(e) => errln!("warning: cannot handle SIGINT/SIGTERM ({e}); a stop may leave a temporary file"),
-    }
-}
-
-/// On SIGTERM: remove any temporary output not yet renamed into place and exit 143 (watch, whose
-/// Ctrl-C handler stops it between renders).
-fn exit_on_sigterm() {
-    use signal_hook::consts::SIGTERM;
-    match signal_hook::iterator::Signals::new([SIGTERM]) {
-        Ok(mut signals) => {
-            std::thread::spawn(move || {
-                if signals.forever().next().is_some() {
-                    gpurt::image_io::remove_pending_temp_files();
-                    std::process::exit(128 + SIGTERM);
-                }
-            });
-        }
-        Err(e) => errln!("warning: cannot handle SIGTERM ({e}); a stop may leave a temporary file"),
+        Err(e) => errln!("warning: cannot handle stop signals ({e}); a stop may leave a temporary file"),
     }
 }
 
@@ -686,9 +674,7 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
         samples: opts.sample_range.map(|(begin, end)| (begin, end, settings.samples)),
     };
     let jsonl = args.progress == ProgressArg::Jsonl;
-    // The stamp first (cheap), then every row: a truncated file has its header and stamp.
-    let holds = || gpurt::image_io::read_tile_info(&output).is_ok_and(|info| info == meta);
-    if args.skip_existing && holds() && gpurt::image_io::read_whole_tile_info(&output).is_ok() {
+    if args.skip_existing && gpurt::image_io::holds_render(&output, &meta) {
         if jsonl {
             event(
                 serde_json::json!({"event": "skipped", "output": output.to_string_lossy(), "reason": "an output with this stamp and region exists"}),
@@ -944,7 +930,7 @@ fn watch(args: WatchArgs) -> anyhow::Result<()> {
     };
     // SIGTERM (a scheduler's stop) removes a temporary file mid-save and exits 143; Ctrl-C
     // stops between renders.
-    exit_on_sigterm();
+    exit_cleanly_on(&[signal_hook::consts::SIGTERM]);
     let written = gpurt::watch::run(&renderer, opts, tx, rx)?;
     errln!("stopped; {}", gpurt::watch::last_image(&output, written));
     // Stopped by Ctrl-C: 130, as render exits.
@@ -1006,15 +992,6 @@ fn aligned(
     let refuse = |message: String| -> anyhow::Error {
         gpurt::Error::from(gpurt::image_io::OutputError::Input { path: a_path.to_path_buf(), message }).into()
     };
-    let crop = |full: &gpurt::image_io::Image, r: gpurt::tiles::Region| {
-        let mut out = gpurt::image_io::Image::new(r.width(), r.height());
-        for y in r.y0..r.y1 {
-            for x in r.x0..r.x1 {
-                out.pixels[((y - r.y0) * r.width() + (x - r.x0)) as usize] = full.get(x, y);
-            }
-        }
-        out
-    };
     match (&a.1, &b.1) {
         (Some(ta), Some(tb)) if ta.region != tb.region || (ta.width, ta.height) != (tb.width, tb.height) => Err(refuse(format!(
             "{} holds region {} of {}x{}, {} region {} of {}x{}: compare tiles of one region",
@@ -1042,7 +1019,7 @@ fn aligned(
                     full.height
                 )));
             }
-            let cropped = crop(full, t.region);
+            let cropped = full.crop(t.region);
             Ok(if a_is_tile { (a.0, cropped) } else { (cropped, b.0) })
         }
         _ => Ok((a.0, b.0)),

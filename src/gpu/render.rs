@@ -136,11 +136,9 @@ fn passes_per_submission(band_pixels: u64, samples: u32) -> u32 {
 /// one of the two). GPURT_RAY_STACK=private or =workgroup overrides the choice (as far as the
 /// device has room), for comparing.
 pub fn workgroup_stacks(ctx: &GpuContext, features: Features) -> Features {
-    let wanted = match std::env::var("GPURT_RAY_STACK").as_deref() {
-        Ok("private") => false,
-        Ok("workgroup") => true,
-        _ => ctx.info.device_type == wgpu::DeviceType::Cpu,
-    };
+    let wanted = crate::env::get("GPURT_RAY_STACK")
+        .and_then(|v| crate::env::ray_stack(&v))
+        .unwrap_or(ctx.info.device_type == wgpu::DeviceType::Cpu);
     let mut room = if wanted { ctx.limits().max_compute_workgroup_storage_size } else { 0 };
     let mut out = features;
     if features.bvh && room >= crate::encode::WORKGROUP_BVH_STACK_BYTES {
@@ -182,10 +180,11 @@ fn scoped<T>(ctx: &GpuContext, f: impl FnOnce() -> T) -> Result<T, String> {
 /// lengths, material, triangle and texel indices are checked or clamped on the host or in the
 /// kernel) and every loop is bounded (primitive counts, the ray tree by max_depth and STACK_SIZE).
 fn runtime_checks() -> wgpu::ShaderRuntimeChecks {
-    match std::env::var("GPURT_SHADER_CHECKS").as_deref() {
-        Ok("all") => wgpu::ShaderRuntimeChecks::checked(),
-        Ok("bounds") => wgpu::ShaderRuntimeChecks { bounds_checks: true, ..wgpu::ShaderRuntimeChecks::unchecked() },
-        _ => wgpu::ShaderRuntimeChecks::unchecked(),
+    use crate::env::ShaderChecks;
+    match crate::env::get("GPURT_SHADER_CHECKS").and_then(|v| crate::env::shader_checks(&v)) {
+        Some(ShaderChecks::All) => wgpu::ShaderRuntimeChecks::checked(),
+        Some(ShaderChecks::Bounds) => wgpu::ShaderRuntimeChecks { bounds_checks: true, ..wgpu::ShaderRuntimeChecks::unchecked() },
+        None => wgpu::ShaderRuntimeChecks::unchecked(),
     }
 }
 
@@ -215,14 +214,14 @@ impl Kernel {
                 mapped_at_creation: false,
             });
         };
-        let mut padded;
-        let mut contents = bytes;
-        if contents.len() < size {
-            padded = bytes.to_vec();
+        let contents: std::borrow::Cow<[u8]> = if bytes.len() < size {
+            let mut padded = bytes.to_vec();
             padded.resize(size, 0);
-            contents = &padded;
-        }
-        device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(b.name), contents, usage })
+            padded.into()
+        } else {
+            bytes.into()
+        };
+        device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(b.name), contents: &contents, usage })
     }
 
     /// The number of the per-render binding `name`, if the variant uses it.

@@ -25,6 +25,12 @@ impl Image {
         self.pixels[y as usize * self.width as usize + x as usize]
     }
 
+    /// The pixels of `r` (inside the image), as an image of its own.
+    pub fn crop(&self, r: Region) -> Image {
+        let pixels = (r.y0..r.y1).flat_map(|y| (r.x0..r.x1).map(move |x| self.get(x, y))).collect();
+        Image { width: r.width(), height: r.height(), pixels }
+    }
+
     /// 8-bit sRGB-encoded RGB bytes, what a PNG stores.
     pub fn to_srgb8(&self) -> Vec<u8> {
         let enc = crate::srgb::Encoder::new();
@@ -397,16 +403,22 @@ pub fn load_tile(path: &Path) -> Result<(TileInfo, Image), OutputError> {
     Ok((info, image))
 }
 
-/// The placement and stamp of an image whose every row decodes (`read_tile_info` reads only the
-/// header, which a truncated file still has): what `--skip-existing` trusts. Rows are decoded
-/// one at a time, so memory holds a block of rows, never the image.
-pub fn read_whole_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
-    let info = read_tile_info(path)?;
-    let mut rows = PieceRows::open(path, &info)?;
-    for _ in 0..info.region.height() {
-        rows.next_row()?;
-    }
-    Ok(info)
+/// Whether `path` holds the render `meta` describes, whole: its placement and stamp are `meta`'s
+/// and every row decodes (a truncated file still has its header and stamp): what
+/// `--skip-existing` trusts. Rows are decoded one at a time, and only when the header matches.
+pub fn holds_render(path: &Path, meta: &TileInfo) -> bool {
+    let whole = || -> Result<bool, OutputError> {
+        let info = read_tile_info(path)?;
+        if info != *meta {
+            return Ok(false);
+        }
+        let mut rows = PieceRows::open(path, &info)?;
+        for _ in 0..info.region.height() {
+            rows.next_row()?;
+        }
+        Ok(true)
+    };
+    whole().unwrap_or(false)
 }
 
 /// Writes an image of `width`×`height` row by row (`fill`), PNG or EXR by the extension, through a
@@ -661,11 +673,6 @@ mod tests {
         img
     }
 
-    fn crop(img: &Image, r: Region) -> Image {
-        let pixels = (r.y0..r.y1).flat_map(|y| (r.x0..r.x1).map(move |x| img.get(x, y))).collect();
-        Image { width: r.width(), height: r.height(), pixels }
-    }
-
     /// Streamed assembly across encodings and block boundaries (EXR blocks are 16 rows; these tiles
     /// cut them) gives the bytes of the whole image written at once.
     #[test]
@@ -689,7 +696,7 @@ mod tests {
                     .enumerate()
                     .map(|(k, r)| {
                         let path = dir.path().join(format!("t{k}.{tile_ext}"));
-                        save_all(&[(&crop(&img, *r), &path, Some(&info(*r)))]).unwrap();
+                        save_all(&[(&img.crop(*r), &path, Some(&info(*r)))]).unwrap();
                         let info = read_tile_info(&path).unwrap();
                         (path, info)
                     })
@@ -708,7 +715,7 @@ mod tests {
             }
         }
         let (loaded_info, loaded) = load_tile(&dir.path().join("t2.exr")).unwrap();
-        assert_eq!((loaded_info.region, loaded), (regions[2], crop(&img, regions[2])));
+        assert_eq!((loaded_info.region, loaded), (regions[2], img.crop(regions[2])));
     }
 
     /// Merged rows are the f32 sums of the partials in sample order, whatever order they are given.

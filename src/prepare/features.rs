@@ -54,9 +54,8 @@ features! {
     /// The BVH traversal stack lives in workgroup memory (chosen like `workgroup_stack`).
     workgroup_bvh_stack => "HAS_WORKGROUP_BVH_STACK",
     /// The small per-object tables (materials, lights, spheres, polygons and their triangles,
-    /// texture infos) are
-    /// fixed-size uniform arrays: chosen by the GPU path for the driver when they fit
-    /// (`gpu::tuning::uniform_scene`), never by the scene.
+    /// texture infos) are fixed-size uniform arrays: chosen by the GPU path for the driver when
+    /// they fit (`gpu::tuning::uniform_scene`), never by the scene.
     uniform_scene => "HAS_UNIFORM_SCENE",
 }
 

@@ -9,11 +9,9 @@ use std::path::{Path, PathBuf};
 /// A word of the file for a message: backquoted, control characters escaped, at most 32
 /// characters (`mtllib /proc/self/environ` printed the environment in its error).
 pub(crate) fn quote(word: &str) -> String {
-    let mut shown: String = word.chars().take(32).flat_map(char::escape_debug).collect();
-    if word.chars().nth(32).is_some() {
-        shown.push('…');
-    }
-    format!("`{shown}`")
+    let head: String = word.chars().take(32).collect();
+    let more = if word.chars().nth(32).is_some() { "…" } else { "" };
+    format!("`{}{more}`", crate::console::escaped(&head))
 }
 
 /// A parsed OBJ file: vertex attributes and triangles referencing them.
