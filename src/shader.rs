@@ -305,8 +305,8 @@ mod tests {
     fn every_feature_combination_validates() {
         // Every combination the host can produce: the workgroup stacks exist only with bounces and
         // a BVH, constant counts only without a BVH; and what prepare derives from another
-        // feature comes with it (polygon triangles need polygons, directional
-        // lights lights, glass bounces). The masks are split over the cores.
+        // feature comes with it (polygon triangles need polygons, directional lights lights,
+        // glass bounces). The masks are split over the cores.
         let masks: Vec<u32> = (0u32..(1 << FEATURES.len()))
             .filter(|&m| {
                 let f = crate::prepare::Features::from_mask(m);
@@ -407,37 +407,16 @@ mod tests {
         assert!(std::process::Command::new("mkfifo").arg(d.join("pipe.wgsl")).status().unwrap().success());
         std::os::unix::fs::symlink("/dev/zero", d.join("zero.wgsl")).unwrap();
         for target in ["pipe.wgsl", "zero.wgsl"] {
-            std::fs::write(
-                d.join("main.wgsl"),
-                format!(
-                    "// main
-#include \"{target}\"
-"
-                ),
-            )
-            .unwrap();
+            std::fs::write(d.join("main.wgsl"), format!("// main\n#include \"{target}\"\n")).unwrap();
             let e = expand(&src, "main.wgsl", &defines(&[])).unwrap_err();
             assert!(e.message.contains("is not a regular file"), "{e}");
             assert!(e.file.ends_with("main.wgsl") && e.line == 2, "{e}");
         }
         let n = 100;
         for i in 0..n {
-            std::fs::write(
-                d.join(format!("c{i}.wgsl")),
-                format!(
-                    "#include \"c{}.wgsl\"
-",
-                    i + 1
-                ),
-            )
-            .unwrap();
+            std::fs::write(d.join(format!("c{i}.wgsl")), format!("#include \"c{}.wgsl\"\n", i + 1)).unwrap();
         }
-        std::fs::write(
-            d.join(format!("c{n}.wgsl")),
-            "
-",
-        )
-        .unwrap();
+        std::fs::write(d.join(format!("c{n}.wgsl")), "\n").unwrap();
         let e = expand(&src, "c0.wgsl", &defines(&[])).unwrap_err();
         assert!(e.message.contains("nest deeper than 32 files"), "{}", e.message.chars().take(200).collect::<String>());
     }

@@ -342,6 +342,20 @@ fn exr_tiles_hold_their_data_window_and_assemble_with_png_ones() {
     assert_eq!(std::fs::read(dir.path().join("full.png")).unwrap(), std::fs::read(dir.path().join("whole.png")).unwrap());
 }
 
+/// A black 2×2 PNG carrying `chunks` as text chunks, in order (keys may repeat).
+fn crafted_png(path: &Path, chunks: &[(&str, &str)]) {
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, 2, 2);
+    encoder.set_color(png::ColorType::Rgb);
+    for (k, v) in chunks {
+        encoder.add_text_chunk(k.to_string(), v.to_string()).unwrap();
+    }
+    let mut writer = encoder.write_header().unwrap();
+    writer.write_image_data(&[0; 12]).unwrap();
+    writer.finish().unwrap();
+    std::fs::write(path, bytes).unwrap();
+}
+
 #[test]
 fn hostile_pieces_exit_2_without_blocking_or_allocating() {
     let dir = tempfile::tempdir().unwrap();
@@ -356,32 +370,17 @@ fn hostile_pieces_exit_2_without_blocking_or_allocating() {
         assert!(stderr(&o).contains("not a regular file"), "{}", stderr(&o));
     }
     // A tile whose header claims an absurd image is refused from the header.
-    let mut bytes = Vec::new();
-    let mut encoder = png::Encoder::new(&mut bytes, 2, 2);
-    encoder.set_color(png::ColorType::Rgb);
-    encoder.add_text_chunk("gpurt:region".into(), "0,0,2,2".into()).unwrap();
-    encoder.add_text_chunk("gpurt:image".into(), "4000000000,4000000000".into()).unwrap();
-    encoder.add_text_chunk("gpurt:stamp".into(), "x".into()).unwrap();
-    let mut writer = encoder.write_header().unwrap();
-    writer.write_image_data(&[0; 12]).unwrap();
-    writer.finish().unwrap();
-    std::fs::write(dir.path().join("huge.png"), bytes).unwrap();
+    crafted_png(
+        &dir.path().join("huge.png"),
+        &[("gpurt:region", "0,0,2,2"), ("gpurt:image", "4000000000,4000000000"), ("gpurt:stamp", "x")],
+    );
     let o = gpurt(&["assemble", "out.png", "huge.png"], dir.path());
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("gpurt:image"), "{}", stderr(&o));
     assert!(!dir.path().join("out.png").exists());
     // Crafted chunks: a key twice, a sample range that is none, a partial's samples in a PNG.
     let crafted = |chunks: &[(&str, &str)]| {
-        let mut bytes = Vec::new();
-        let mut encoder = png::Encoder::new(&mut bytes, 2, 2);
-        encoder.set_color(png::ColorType::Rgb);
-        for (k, v) in chunks {
-            encoder.add_text_chunk(k.to_string(), v.to_string()).unwrap();
-        }
-        let mut writer = encoder.write_header().unwrap();
-        writer.write_image_data(&[0; 12]).unwrap();
-        writer.finish().unwrap();
-        std::fs::write(dir.path().join("crafted.png"), bytes).unwrap();
+        crafted_png(&dir.path().join("crafted.png"), chunks);
         gpurt::image_io::read_tile_info(&dir.path().join("crafted.png")).map(|_| ()).unwrap_err().to_string()
     };
     let base = [("gpurt:region", "0,0,2,2"), ("gpurt:image", "2,2"), ("gpurt:stamp", "x")];

@@ -60,6 +60,21 @@ impl Watch {
     }
 }
 
+impl Watch {
+    /// Sends `signal` (`-INT`, `-TERM`) and waits at most WAIT for the exit code.
+    fn stop(&mut self, signal: &str) -> Option<i32> {
+        assert!(Command::new("kill").args([signal, &self.child.id().to_string()]).status().unwrap().success());
+        let deadline = Instant::now() + WAIT;
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                return status.code();
+            }
+            assert!(Instant::now() < deadline, "gpurt watch did not exit after kill {signal}");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
 impl Drop for Watch {
     fn drop(&mut self) {
         let _ = self.child.kill();
@@ -149,18 +164,8 @@ fn watch_rerenders_survives_errors_and_exits_cleanly() {
     assert!(next.contains("shade.wgsl changed"), "the burst rendered more than once: {next}");
 
     // Ctrl-C exits 130 (as render does) and leaves a complete image.
-    let status = Command::new("kill").args(["-INT", &w.child.id().to_string()]).status().unwrap();
-    assert!(status.success());
+    assert_eq!(w.stop("-INT"), Some(130));
     w.expect(false, "stopped");
-    let deadline = Instant::now() + WAIT;
-    let code = loop {
-        if let Some(code) = w.child.try_wait().unwrap() {
-            break code;
-        }
-        assert!(Instant::now() < deadline, "gpurt watch did not exit after Ctrl-C");
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    assert_eq!(code.code(), Some(130), "{code:?}");
     let img = gpurt::image_io::load(&out).unwrap();
     assert_eq!((img.width, img.height), (32, 24));
 }
@@ -196,16 +201,7 @@ fn watch_never_overwrites_an_input() {
     let err = w.expect(false, "error:");
     assert!(err.contains("is an input of this command"), "{err}");
     assert_eq!(std::fs::read(d.join("out.png")).unwrap(), first);
-    assert!(Command::new("kill").args(["-TERM", &w.child.id().to_string()]).status().unwrap().success());
-    let deadline = Instant::now() + WAIT;
-    let code = loop {
-        if let Some(code) = w.child.try_wait().unwrap() {
-            break code;
-        }
-        assert!(Instant::now() < deadline, "gpurt watch did not exit after SIGTERM");
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    assert_eq!(code.code(), Some(143), "{code:?}");
+    assert_eq!(w.stop("-TERM"), Some(143));
     let left: Vec<String> =
         std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     assert!(!left.iter().any(|n| n.ends_with(".tmp")), "{left:?}");
