@@ -26,11 +26,9 @@ pub fn encoded_is_finite(e: &Encoded) -> bool {
     let params = [p.p00, p.du, p.dv, p.background].into_iter().flatten().chain([p.ambient, p.inv_samples, p.cone_spread]);
     let spheres = e.spheres.iter().flat_map(|s| s.center.into_iter().chain([s.radius]).chain(s.frame));
     let polygons = e.polygons.iter().flat_map(|q| [q.origin, q.normal, q.u_axis, q.v_axis].into_iter().flatten().chain(q.bbox));
-    let poly_tris =
-        e.poly_tris.iter().flat_map(|t| [t.l0, t.l1, t.l2, t.uv01].into_iter().flatten().chain(t.uv2).chain([t.uv_scale]));
+    let poly_tris = e.poly_tris.iter().flat_map(|t| [t.l0, t.l1, t.l2, t.uv01].into_iter().flatten().chain(t.uv2));
     let triangles = e.triangles.iter().flat_map(|t| [t.v0, t.v1, t.v2].into_iter().flatten());
-    let shades =
-        e.tri_shades.iter().flat_map(|t| [t.n0, t.n1, t.n2].into_iter().flatten().chain(t.uv01).chain(t.uv2).chain([t.uv_scale]));
+    let shades = e.tri_shades.iter().flat_map(|t| [t.n0, t.n1, t.n2].into_iter().flatten().chain(t.uv01).chain(t.uv2));
     let lights = e.lights.iter().flat_map(|l| l.position.into_iter().chain(l.radiance));
     let materials = e.materials.iter().flat_map(|m| m.color.into_iter().chain([m.ka, m.kd, m.ks, m.shininess, m.reflect, m.ior]));
     let nodes = e.bvh_nodes.iter().flat_map(|n| n.frame[..3].iter().map(|b| f32::from_bits(*b)));

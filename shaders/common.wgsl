@@ -10,6 +10,9 @@ const MATERIAL_GLASS: u32 = 2u;
 const LIGHT_POINT: u32 = 0u;
 const LIGHT_DIRECTIONAL: u32 = 1u;
 const NO_TEXTURE: u32 = 0xffffffffu;
+// Most trilinear taps along a texture footprint's long axis (GPUs' 16× anisotropic filtering);
+// a longer footprint is filtered at a coarser level instead.
+const MAX_ANISO: u32 = 16u;
 const NO_PRIM: u32 = 0xffffffffu;
 // Polygon flag: the polygon is exactly its 2D bounding box, so the box test is the inside test.
 const POLYGON_RECT: u32 = 1u;
@@ -162,9 +165,7 @@ struct PolyTri {
     l2: vec4<f32>,
     uv01: vec4<f32>,
     uv2: vec2<f32>,
-    // uv per unit of length on the triangle (prepare::uv_scale), for the texture's mip level.
-    uv_scale: f32,
-    _pad0: f32,
+    _pad0: vec2<f32>,
 }
 
 // A mesh triangle, camera-relative (the hot part: what intersection reads).
@@ -187,9 +188,7 @@ struct TriShade {
     _pad2: f32,
     uv01: vec4<f32>,
     uv2: vec2<f32>,
-    // uv per unit of length on the triangle (prepare::uv_scale), for the texture's mip level.
-    uv_scale: f32,
-    _pad3: f32,
+    _pad3: vec2<f32>,
 }
 
 // An inner BVH node holding its two children's boxes, quantized to 8 bits per plane on a grid of

@@ -10,6 +10,9 @@ struct Surface {
     material_ix: u32,
     // Position in a polygon's 2D frame.
     local: vec2<f32>,
+    // A mesh triangle's edges v1 - v0 and v2 - v0 (zero elsewhere), for its texture footprint.
+    edge1: vec3<f32>,
+    edge2: vec3<f32>,
     // Per coordinate, the sum of the magnitudes of the terms `p` was computed from: its rounding
     // error is a few f32 ulps of this (pbrt-v4's per-intersection error bounds).
     err: vec3<f32>,
@@ -59,7 +62,9 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
     // From the barycentrics: on the triangle's plane, whatever error the ray parameter carries.
     surf.p = b0 * tri.v0 + hit.local.x * tri.v1 + hit.local.y * tri.v2;
     surf.err = abs(b0 * tri.v0) + abs(hit.local.x * tri.v1) + abs(hit.local.y * tri.v2);
-    surf.n = normalize(cross(tri.v1 - tri.v0, tri.v2 - tri.v0));
+    surf.edge1 = tri.v1 - tri.v0;
+    surf.edge2 = tri.v2 - tri.v0;
+    surf.n = normalize(cross(surf.edge1, surf.edge2));
     let ns = b0 * shade.n0 + hit.local.x * shade.n1 + hit.local.y * shade.n2;
     surf.ns = select(surf.n, normalize(ns), dot(ns, ns) > 0.0);
     surf.material_ix = tri.material_ix;
@@ -74,28 +79,71 @@ fn quat_rotate(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
     return v + q.w * t + cross(q.xyz, t);
 }
 
-// Texture coordinates, computed only for textured materials, and (z) uv per unit of length on
-// the surface there, the same in every direction (prepare::uv_scale).
-fn surface_uv(surf: Surface) -> vec3<f32> {
+// The ray cone's footprint on a surface with normal n, as two world-space axes (full widths):
+// `width` across the plane of incidence, and width / |cos i| along the surface towards the ray.
+struct Footprint {
+    across: vec3<f32>,
+    along: vec3<f32>,
+}
+
+fn cone_footprint(dir: vec3<f32>, n: vec3<f32>, width: f32) -> Footprint {
+    var across = cross(dir, n);
+    if dot(across, across) < 1e-12 {
+        // Head-on the footprint is round: any tangent will do.
+        across = cross(n, select(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), abs(n.x) > 0.5));
+    }
+    across = normalize(across);
+    let along = cross(n, across);
+    return Footprint(width * across, (width / max(abs(dot(dir, n)), 1e-6)) * along);
+}
+
+// Texture coordinates and the footprint's two axes mapped into uv by the surface's own mapping;
+// `clamp_v` where v ends at the texture's edges instead of repeating (a sphere's poles).
+struct TexCoord {
+    uv: vec2<f32>,
+    across: vec2<f32>,
+    along: vec2<f32>,
+    clamp_v: bool,
+}
+
+// Texture coordinates, computed only for textured materials, with the footprint in uv.
+fn surface_uv(surf: Surface, fp: Footprint) -> TexCoord {
 #ifdef HAS_SPHERES
     if surf.prim_ix < n_spheres {
-        let d = quat_rotate(spheres[surf.prim_ix].frame, surf.n);
+        let sphere = spheres[surf.prim_ix];
+        let d = quat_rotate(sphere.frame, surf.n);
         // Centre column towards -z, seen unmirrored from outside; the polar angle from atan2, not
         // asin(y): asin is ill-conditioned at the poles, and lavapipe's f32 asin there moved the
         // globe's converging grid lines by a texel.
         let sin_polar = length(d.xz);
         let uv = vec2<f32>(0.5 + atan2(-d.x, -d.z) / (2.0 * PI), 1.0 - atan2(sin_polar, d.y) / PI);
-        // u runs 1 / (2π r sin θ) per unit along a parallel, v 1 / (π r) along a meridian; their
-        // geometric mean, with the poles' infinite u stretch capped.
-        let scale = 1.0 / (PI * spheres[surf.prim_ix].radius * sqrt(2.0 * max(sin_polar, 1e-6)));
-        return vec3<f32>(uv, scale);
+        // The gradients of u and v per unit of length on the sphere, in its texture frame: u's
+        // grows as 1 / sin θ towards a pole, where clamp_period bounds what it spans.
+        let s = max(sin_polar, 1e-6);
+        let grad_u = vec3<f32>(d.z, 0.0, -d.x) / (2.0 * PI * sphere.radius * s * s);
+        let grad_v = vec3<f32>(d.x * d.y / s, -s, d.z * d.y / s) / (-PI * sphere.radius);
+        let across = quat_rotate(sphere.frame, fp.across);
+        let along = quat_rotate(sphere.frame, fp.along);
+        return TexCoord(uv, vec2<f32>(dot(grad_u, across), dot(grad_v, across)), vec2<f32>(dot(grad_u, along), dot(grad_v, along)), true);
     }
 #endif
 #ifdef HAS_TRIANGLES
     if surf.prim_ix >= n_spheres + n_polygons {
         let shade = tri_shades[surf.prim_ix - n_spheres - n_polygons];
         let uv = (1.0 - surf.local.x - surf.local.y) * shade.uv01.xy + surf.local.x * shade.uv01.zw + surf.local.y * shade.uv2;
-        return vec3<f32>(uv, shade.uv_scale);
+        // A tangent vector a = x·edge1 + y·edge2 has x = a·(edge2 × n) / |edge1 × edge2| and
+        // y = a·(n × edge1) / |edge1 × edge2| (no Gram determinant, which would underflow on
+        // small triangles), and moves uv by x·(uv1 - uv0) + y·(uv2 - uv0).
+        let inv_area2 = 1.0 / dot(surf.n, cross(surf.edge1, surf.edge2));
+        let dual1 = cross(surf.edge2, surf.n) * inv_area2;
+        let dual2 = cross(surf.n, surf.edge1) * inv_area2;
+        let duv1 = shade.uv01.zw - shade.uv01.xy;
+        let duv2 = shade.uv2 - shade.uv01.xy;
+        let xa = dot(fp.across, dual1);
+        let ya = dot(fp.across, dual2);
+        let xb = dot(fp.along, dual1);
+        let yb = dot(fp.along, dual2);
+        return TexCoord(uv, xa * duv1 + ya * duv2, xb * duv1 + yb * duv2, false);
     }
 #endif
 #ifdef HAS_POLYGONS
@@ -112,9 +160,18 @@ fn surface_uv(surf: Surface) -> vec3<f32> {
     let b0 = (tri.l0.x * surf.local.x + tri.l0.y * surf.local.y + tri.l0.z) * tri.l0.w;
     let b1 = (tri.l1.x * surf.local.x + tri.l1.y * surf.local.y + tri.l1.z) * tri.l1.w;
     let b2 = 1.0 - b0 - b1;
-    return vec3<f32>(b0 * tri.uv01.xy + b1 * tri.uv01.zw + b2 * tri.uv2, tri.uv_scale);
+    // The barycentrics' gradients in the polygon's orthonormal 2D frame, and the footprint's axes
+    // in that frame.
+    let g0 = tri.l0.xy * tri.l0.w;
+    let g1 = tri.l1.xy * tri.l1.w;
+    let duv0 = tri.uv01.xy - tri.uv2;
+    let duv1 = tri.uv01.zw - tri.uv2;
+    let la = vec2<f32>(dot(fp.across, poly.u_axis), dot(fp.across, poly.v_axis));
+    let lb = vec2<f32>(dot(fp.along, poly.u_axis), dot(fp.along, poly.v_axis));
+    let uv = b0 * tri.uv01.xy + b1 * tri.uv01.zw + b2 * tri.uv2;
+    return TexCoord(uv, dot(g0, la) * duv0 + dot(g1, la) * duv1, dot(g0, lb) * duv0 + dot(g1, lb) * duv1, false);
 #else
-    return vec3<f32>(0.0);
+    return TexCoord(vec2<f32>(0.0), vec2<f32>(0.0), vec2<f32>(0.0), false);
 #endif
 }
 #endif
@@ -125,12 +182,16 @@ fn texel(info: TextureInfo, x: u32, y: u32) -> vec3<f32> {
     return vec3<f32>(unpack2x16float(packed.x), unpack2x16float(packed.y).x);
 }
 
-// Bilinear lookup in one mip level with repeat wrapping; (0, 0) is the image's bottom-left corner
-// and v grows upwards (OBJ's convention), while texels are stored from the top row down.
-fn sample_level(info: TextureInfo, uv: vec2<f32>) -> vec3<f32> {
+// Bilinear lookup in one mip level with repeat wrapping, or v clamped to the edge rows;
+// (0, 0) is the image's bottom-left corner and v grows upwards (OBJ's convention), while texels
+// are stored from the top row down.
+fn sample_level(info: TextureInfo, uv: vec2<f32>, clamp_v: bool) -> vec3<f32> {
     let size = vec2<f32>(f32(info.width), f32(info.height));
     let down = vec2<f32>(uv.x, -uv.y);
-    let st = (down - floor(down)) * size - 0.5;
+    var st = (down - floor(down)) * size - 0.5;
+    if clamp_v {
+        st.y = clamp((1.0 - uv.y) * size.y - 0.5, 0.0, size.y - 1.0);
+    }
     let st0 = floor(st);
     let w = st - st0;
     var ix0 = i32(st0.x);
@@ -142,7 +203,8 @@ fn sample_level(info: TextureInfo, uv: vec2<f32>) -> vec3<f32> {
     ix0 = min(ix0, w_i - 1);
     iy0 = min(iy0, h_i - 1);
     let ix1 = select(ix0 + 1, 0, ix0 + 1 >= w_i);
-    let iy1 = select(iy0 + 1, 0, iy0 + 1 >= h_i);
+    // Clamped, the last row's weight on the next is 0, and the row read is itself.
+    let iy1 = select(iy0 + 1, select(0, iy0, clamp_v), iy0 + 1 >= h_i);
     let c00 = texel(info, u32(ix0), u32(iy0));
     let c10 = texel(info, u32(ix1), u32(iy0));
     let c01 = texel(info, u32(ix0), u32(iy1));
@@ -150,28 +212,56 @@ fn sample_level(info: TextureInfo, uv: vec2<f32>) -> vec3<f32> {
     return mix(mix(c00, c10, w.x), mix(c01, c11, w.x), w.y);
 }
 
-// The texture filtered over a footprint `width` uv units across: trilinear between the two mip
-// levels whose texel sizes bracket it, the full-size level alone where it is magnified.
-fn sample_texture(texture_ix: u32, uv: vec2<f32>, width: f32) -> vec3<f32> {
+// A footprint axis in uv cut to one period of the repeating texture: a longer one adds nothing
+// (and near a sphere's pole, u's span is unbounded). Scaled before its length is taken, which
+// could overflow; one that overflowed (a sliver triangle's mapping) or is NaN spans a period.
+fn clamp_period(a: vec2<f32>) -> vec2<f32> {
+    let m = max(abs(a.x), abs(a.y));
+    if !(m <= 3.0e38) {
+        return vec2<f32>(0.70710677);
+    }
+    let b = select(a, a / m, m > 1.0);
+    let l = length(b);
+    return select(b, b / l, l > 1.0);
+}
+
+// The texture filtered over a footprint (anisotropic filtering as GPUs do it): trilinear taps at
+// the mip level of its short axis (or of a MAX_ANISO-th of its long axis, if that is wider), as
+// many as cover the long axis, spread along it; the full-size level alone where it is magnified.
+fn sample_texture(texture_ix: u32, tc: TexCoord) -> vec3<f32> {
     let base = texture_infos[texture_ix];
-    let texels_across = width * sqrt(f32(base.width) * f32(base.height));
-    let lod = clamp(log2(max(texels_across, 1.0)), 0.0, f32(base.n_levels - 1u));
+    let size = vec2<f32>(f32(base.width), f32(base.height));
+    let across = clamp_period(tc.across);
+    let along = clamp_period(tc.along);
+    let l_across = length(across * size);
+    let l_along = length(along * size);
+    let major = select(across, along, l_along > l_across);
+    let l_major = max(l_across, l_along);
+    // The width each tap filters, and as many taps as those widths take to cover the long axis.
+    let w = max(max(min(l_across, l_along), l_major / f32(MAX_ANISO)), 1.0);
+    let n = clamp(u32(floor(l_major / w + 0.5)), 1u, MAX_ANISO);
+    let lod = clamp(log2(w), 0.0, f32(base.n_levels - 1u));
     let level = u32(lod);
     let frac = lod - f32(level);
-    let c = sample_level(texture_infos[texture_ix + level], uv);
-    if frac > 0.0 {
-        return mix(c, sample_level(texture_infos[texture_ix + level + 1u], uv), frac);
+    var c = vec3<f32>(0.0);
+    for (var i = 0u; i < n; i++) {
+        let uv = tc.uv + ((f32(i) + 0.5) / f32(n) - 0.5) * major;
+        var tap = sample_level(texture_infos[texture_ix + level], uv, tc.clamp_v);
+        if frac > 0.0 {
+            tap = mix(tap, sample_level(texture_infos[texture_ix + level + 1u], uv, tc.clamp_v), frac);
+        }
+        c += tap;
     }
-    return c;
+    return c / f32(n);
 }
 #endif
 
-// `footprint`: the width of the ray's cone on the surface (world units), for texture filtering.
-fn material_color(mat: Material, surf: Surface, footprint: f32) -> vec3<f32> {
+// `width`: the ray's cone width at the hit (world units), for texture filtering; `dir`: the ray.
+fn material_color(mat: Material, surf: Surface, dir: vec3<f32>, width: f32) -> vec3<f32> {
 #ifdef HAS_TEXTURES
     if mat.texture_ix != NO_TEXTURE {
-        let uv = surface_uv(surf);
-        return mat.color * sample_texture(mat.texture_ix, uv.xy, footprint * uv.z);
+        let tc = surface_uv(surf, cone_footprint(dir, surf.n, abs(width)));
+        return mat.color * sample_texture(mat.texture_ix, tc);
     }
 #endif
     return mat.color;
@@ -193,8 +283,8 @@ fn surface_curvature(surf: Surface, front: bool) -> f32 {
 // Ambient plus, for every light on the lit side of n_f (the shading normal facing the viewer;
 // ng_f is the geometric one) and not blocked, diffuse and specular. A directional light's shadow
 // ray runs to infinity. Mirrors and glass come here only for their highlights (ka = kd = 0).
-fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, view: vec3<f32>, prim_ix: u32, footprint: f32) -> vec3<f32> {
-    let base = material_color(mat, surf, footprint);
+fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, view: vec3<f32>, prim_ix: u32, cone_width: f32) -> vec3<f32> {
+    let base = material_color(mat, surf, -view, cone_width);
     var c = mat.ka * base * params.ambient;
 #ifdef HAS_LIGHTS
     let shadow_origin = offset_ray(surf.p, ng_f, surf.err);

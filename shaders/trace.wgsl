@@ -127,17 +127,17 @@ fn shade_hit(cur: PendingRay, hit: Hit) {
     let ng_f = select(-surf.n, surf.n, front);
     let n_f = select(-surf.ns, surf.ns, front);
     var reflect_weight = vec3<f32>(0.0);
-    var footprint = 0.0;
+    var cone_width = 0.0;
 #ifdef HAS_TEXTURES
-    // The cone's width at the hit, stretched along the surface by the incidence.
+    // The cone's width at the hit, across the ray.
     let width = cur.cone.x + cur.cone.y * hit.t;
-    footprint = abs(width) / abs(dot(cur.ray.dir, surf.n));
+    cone_width = width;
     let curv = surface_curvature(surf, front);
 #endif
     // One call site for Phong's local term and a mirror's or glass's highlight (their ka, kd and
     // reflect are 0): on lavapipe, a second inlined copy of the light loop costs even unused.
     if mat.kind == MATERIAL_PHONG || mat.ks > 0.0 {
-        let local = shade_phong(mat, surf, n_f, ng_f, -cur.ray.dir, hit.prim_ix, footprint);
+        let local = shade_phong(mat, surf, n_f, ng_f, -cur.ray.dir, hit.prim_ix, cone_width);
         radiance += cur.weight * ((1.0 - mat.reflect) * local);
     }
     if mat.kind == MATERIAL_PHONG {

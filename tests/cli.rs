@@ -66,8 +66,8 @@ fn shader_errors_name_the_file_and_line() {
     }
     let shade = std::fs::read_to_string(shaders.join("shade.wgsl")).unwrap();
     let broken =
-        shade.replacen("let base = material_color(mat, surf, footprint);", "let base = material_color(mat, surf, footprint)", 1);
-    let line = broken.lines().position(|l| l.contains("let base = material_color(mat, surf, footprint)")).unwrap() + 1;
+        shade.replacen("let base = material_color(mat, surf, -view, cone_width);", "let base = material_color(mat, surf, -view, cone_width)", 1);
+    let line = broken.lines().position(|l| l.contains("let base = material_color(mat, surf, -view, cone_width)")).unwrap() + 1;
     std::fs::write(shaders.join("shade.wgsl"), broken).unwrap();
     std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
     let o = gpurt(&["render", "s.toml", "--shaders", "shaders", "-o", "out.png"], dir.path());

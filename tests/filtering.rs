@@ -137,3 +137,146 @@ fn a_flat_mirror_keeps_the_footprint_of_the_unfolded_ray() {
     let body = format!("{mirror}\n{}", quad_toml(-6.0, 14.0, "flat"));
     check("through a mirror", &scene(dir.path(), &body), &means);
 }
+
+/// Side of the globe images in pixels: odd, so the centre pixel's ray meets the pole or the seam.
+const GLOBE: u32 = 33;
+const RED: [f32; 3] = [1.0, 0.0, 0.0];
+const GREEN: [f32; 3] = [0.0, 1.0, 0.0];
+const BLUE: [f32; 3] = [0.0, 0.0, 1.0];
+
+/// A 128 × 64 sphere texture: its top quarter red, bottom quarter blue, the 16 columns on either
+/// side of the seam (u = 0 ≡ 1) green and noise between: a filter that reaches across a pole, wraps
+/// v at it, or falls to the coarsest level there shows the noise's and the other colours' mean.
+fn write_globe_texture(dir: &Path) {
+    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 56) as u8
+    };
+    let u8s = |c: [f32; 3]| image::Rgb(c.map(|v| (v * 255.0) as u8));
+    let img = image::RgbImage::from_fn(128, 64, |x, y| match (x, y) {
+        (_, 0..16) => u8s(RED),
+        (_, 48..) => u8s(BLUE),
+        (0..16 | 112.., _) => u8s(GREEN),
+        _ => image::Rgb([next(), next(), next()]),
+    });
+    img.save(dir.join("globe.png")).unwrap();
+}
+
+/// The unit globe seen from 3 away at `eye` at one sample per pixel.
+fn globe_scene(dir: &Path, eye: [f64; 3], up: [f64; 3]) -> gpurt::scene::Scene {
+    write_globe_texture(dir);
+    let text = format!(
+        "[camera]\nposition = {eye:?}\nlook_at = [0.0, 0.0, 0.0]\nup = {up:?}\nfov = 40.0\n\n[render]\nwidth = {GLOBE}\nheight = {GLOBE}\n\
+         background = [0.0, 0.0, 0.0]\nambient = 1.0\n\n[textures]\nglobe = \"globe.png\"\n\n\
+         [materials.globe]\ntype = \"phong\"\ntexture = \"globe\"\nka = 1.0\nkd = 0.0\nks = 0.0\n\n\
+         [[spheres]]\ncenter = [0.0, 0.0, 0.0]\nradius = 1.0\nmaterial = \"globe\"\n"
+    );
+    std::fs::write(dir.join("globe.toml"), text).unwrap();
+    gpurt::scene::load_file(&dir.join("globe.toml")).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Every pixel within `dx` columns and `dy` rows of the centre shows `colour`, on the f64 reference
+/// and on the GPU.
+fn check_centre(what: &str, scene: &gpurt::scene::Scene, (dx, dy): (i32, i32), colour: [f32; 3]) {
+    let mut images = vec![("f64 reference", common::cpu(scene).image)];
+    if let Some(gpu) = common::gpu() {
+        images.push(("GPU", common::render(gpu, scene).image));
+    }
+    let c = (GLOBE / 2) as i32;
+    for (who, image) in images {
+        for y in c - dy..=c + dy {
+            for x in c - dx..=c + dx {
+                let p = image.pixels[(y * GLOBE as i32 + x) as usize];
+                let off = p.iter().zip(colour).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+                assert!(off <= 2e-3, "{what} ({who}): pixel ({x}, {y}) is {p:?}, expected {colour:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_globe_pole_at_one_sample_shows_the_rows_around_it() {
+    // The footprint's u span grows without bound at a pole: filtered isotropically it reached the
+    // coarsest level, the whole texture's mean, in a dot of a few pixels.
+    let dir = tempfile::tempdir().unwrap();
+    let north = globe_scene(dir.path(), [0.0, 3.0, 0.0], [0.0, 0.0, -1.0]);
+    check_centre("north pole", &north, (5, 5), RED);
+    let south = globe_scene(dir.path(), [0.0, -3.0, 0.0], [0.0, 0.0, -1.0]);
+    check_centre("south pole", &south, (5, 5), BLUE);
+}
+
+#[test]
+fn a_globe_seam_filters_across_u_0_and_1() {
+    let dir = tempfile::tempdir().unwrap();
+    let seam = globe_scene(dir.path(), [0.0, 0.0, 3.0], [0.0, 1.0, 0.0]);
+    check_centre("seam", &seam, (2, 5), GREEN);
+}
+
+/// Incidence of the grazing quad: 1 / cos i = 4, so a pixel's footprint is 4 times as long along
+/// the surface as across.
+const STRETCH: f64 = 4.0;
+
+/// A quad 10 ahead tilted back about the x axis to cos i = 1 / STRETCH, filling a 0.1° view, with
+/// uv (0, 0) at the image's bottom-left: each pixel covers 1 texel across and STRETCH along of an
+/// SIZE × STRETCH·SIZE texture (to 0.3 % at the image's edges, from perspective). `texel(x, y)`
+/// gives each texel's value (rows from the top).
+/// With `mesh`, the quad is two triangles of an OBJ file instead of a polygon.
+fn grazing_scene(dir: &Path, mesh: bool, texel: impl Fn(u32, u32) -> u8) -> gpurt::scene::Scene {
+    let fov = 0.1f64;
+    let (rows, d) = (STRETCH as u32 * SIZE, 10.0);
+    image::GrayImage::from_fn(SIZE, rows, |x, y| image::Luma([texel(x, y)])).save(dir.join("stripes.png")).unwrap();
+    let a = d * (fov.to_radians() * 0.5).tan();
+    let cos_i = 1.0 / STRETCH;
+    let along = DVec3::new(0.0, cos_i, (1.0 - cos_i * cos_i).sqrt());
+    let corner = |s: f64, t: f64| (DVec3::new(-s * a, 0.0, d) + (t * a * STRETCH) * along).to_array();
+    let corners = [corner(-1.0, -1.0), corner(1.0, -1.0), corner(1.0, 1.0), corner(-1.0, 1.0)];
+    let text = format!(
+        "[camera]\nposition = [0.0, 0.0, 0.0]\nlook_at = [0.0, 0.0, 1.0]\nfov = {fov}\n\n[render]\nwidth = {SIZE}\nheight = {SIZE}\n\
+         background = [0.0, 0.0, 0.0]\nambient = 1.0\n\n[textures]\nstripes = \"stripes.png\"\n\n\
+         [materials.flat]\ntype = \"phong\"\ntexture = \"stripes\"\nka = 1.0\nkd = 0.0\nks = 0.0\n\n\
+         {}",
+        if mesh {
+            "[[meshes]]\nfile = \"quad.obj\"\nmaterial = \"flat\"\n".to_string()
+        } else {
+            format!("[[polygons]]\nvertices = {corners:?}\nuvs = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]\nmaterial = \"flat\"\n")
+        }
+    );
+    let obj: String = corners.iter().map(|[x, y, z]| format!("v {x} {y} {z}\n")).collect();
+    std::fs::write(dir.join("quad.obj"), obj + "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n").unwrap();
+    std::fs::write(dir.join("grazing.toml"), text).unwrap();
+    gpurt::scene::load_file(&dir.join("grazing.toml")).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Every pixel within `tol` of `expected(x, y)` on the f64 reference and on the GPU.
+fn check_grazing(what: &str, scene: &gpurt::scene::Scene, expected: impl Fn(u32, u32) -> f32, tol: f32) {
+    let expected: Vec<[f32; 3]> = (0..SIZE * SIZE).map(|i| [expected(i % SIZE, i / SIZE); 3]).collect();
+    assert_close(&format!("{what} (f64 reference)"), &common::cpu(scene).image, &expected, tol);
+    if let Some(gpu) = common::gpu() {
+        assert_close(&format!("{what} (GPU)"), &common::render(gpu, scene).image, &expected, tol);
+    }
+}
+
+#[test]
+fn a_grazing_surface_stays_sharp_across_its_footprint() {
+    // Columns one texel wide, one per pixel: an isotropic filter of the long axis (4 texels)
+    // averages them to grey; anisotropic filtering keeps the short axis's level and each column.
+    let dir = tempfile::tempdir().unwrap();
+    for (kind, mesh) in [("polygon", false), ("mesh", true)] {
+        let scene = grazing_scene(dir.path(), mesh, |x, _| if x % 2 == 0 { 255 } else { 0 });
+        check_grazing(&format!("{kind}: 1-texel columns at 1 / cos i = 4"), &scene, |x, _| f32::from(x % 2 == 0), 0.1);
+    }
+}
+
+#[test]
+fn a_grazing_surface_is_filtered_along_its_footprint() {
+    // Rows alternating two white, two black: each pixel's footprint spans one period along the
+    // surface, so its mean is 1/2; a lookup at the short axis's level alone would alias to 0 or 1.
+    let dir = tempfile::tempdir().unwrap();
+    for (kind, mesh) in [("polygon", false), ("mesh", true)] {
+        let scene = grazing_scene(dir.path(), mesh, |_, y| if y % 4 < 2 { 255 } else { 0 });
+        check_grazing(&format!("{kind}: rows of period 4 at 1 / cos i = 4"), &scene, |_, _| 0.5, 0.1);
+    }
+}

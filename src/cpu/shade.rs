@@ -3,6 +3,7 @@
 use super::common::{Counters, Hit, Ray, INF};
 use super::intersect::find_tri;
 use super::Reference;
+use crate::encode::MAX_ANISO;
 use crate::scene::{LightKind, MaterialKind, TextureLevel};
 use glam::{DQuat, DVec2, DVec3};
 
@@ -14,7 +15,49 @@ pub(super) struct Surface {
     pub prim_ix: u32,
     pub material_ix: usize,
     pub local: DVec2,
+    pub edge1: DVec3,
+    pub edge2: DVec3,
     pub err: DVec3,
+}
+
+/// Mirror of the WGSL struct `Footprint` (shade.wgsl).
+struct Footprint {
+    across: DVec3,
+    along: DVec3,
+}
+
+/// Mirror of the WGSL struct `TexCoord` (shade.wgsl).
+struct TexCoord {
+    uv: DVec2,
+    across: DVec2,
+    along: DVec2,
+    clamp_v: bool,
+}
+
+/// Twin of `cone_footprint` (shade.wgsl).
+fn cone_footprint(dir: DVec3, n: DVec3, width: f64) -> Footprint {
+    let mut across = dir.cross(n);
+    if across.dot(across) < 1e-12 {
+        across = n.cross(if n.x.abs() > 0.5 { DVec3::Y } else { DVec3::X });
+    }
+    across = across.normalize();
+    let along = n.cross(across);
+    Footprint { across: width * across, along: (width / dir.dot(n).abs().max(1e-6)) * along }
+}
+
+/// Twin of `clamp_period` (shade.wgsl).
+fn clamp_period(a: DVec2) -> DVec2 {
+    let m = a.x.abs().max(a.y.abs());
+    if !m.is_finite() {
+        return DVec2::splat(std::f64::consts::FRAC_1_SQRT_2);
+    }
+    let b = if m > 1.0 { a / m } else { a };
+    let l = b.length();
+    if l > 1.0 {
+        b / l
+    } else {
+        b
+    }
 }
 
 /// Twin of `offset_ray` (shade.wgsl): `k` is the GPU's `OFFSET_ERR` for the twin, so both
@@ -56,6 +99,8 @@ impl Reference<'_> {
                 prim_ix: hit.prim_ix,
                 material_ix: s.material_ix,
                 local: hit.local,
+                edge1: DVec3::ZERO,
+                edge2: DVec3::ZERO,
                 err: s.center.abs() + s.radius * n.abs(),
             };
         }
@@ -69,6 +114,8 @@ impl Reference<'_> {
                 prim_ix: hit.prim_ix,
                 material_ix: poly.material_ix,
                 local: hit.local,
+                edge1: DVec3::ZERO,
+                edge2: DVec3::ZERO,
                 err: origin.abs() + (hit.local.x * poly.u_axis).abs() + (hit.local.y * poly.v_axis).abs(),
             };
         }
@@ -76,7 +123,8 @@ impl Reference<'_> {
         let [v0, v1, v2] = self.prep.triangles[tri_ix];
         let t = &self.prep.scene.triangles[tri_ix];
         let b0 = 1.0 - hit.local.x - hit.local.y;
-        let n = (v1 - v0).cross(v2 - v0).normalize();
+        let (edge1, edge2) = (v1 - v0, v2 - v0);
+        let n = edge1.cross(edge2).normalize();
         let ns = b0 * t.n[0] + hit.local.x * t.n[1] + hit.local.y * t.n[2];
         Surface {
             p: b0 * v0 + hit.local.x * v1 + hit.local.y * v2,
@@ -85,26 +133,37 @@ impl Reference<'_> {
             prim_ix: hit.prim_ix,
             material_ix: t.material_ix,
             local: hit.local,
+            edge1,
+            edge2,
             err: (b0 * v0).abs() + (hit.local.x * v1).abs() + (hit.local.y * v2).abs(),
         }
     }
 
     /// Twin of `surface_uv` (shade.wgsl).
-    fn surface_uv(&self, surf: &Surface) -> DVec3 {
+    fn surface_uv(&self, surf: &Surface, fp: &Footprint) -> TexCoord {
         use std::f64::consts::PI;
         if surf.prim_ix < self.n_spheres() {
-            let s = &self.prep.spheres[surf.prim_ix as usize];
-            let d = quat_rotate(s.frame, surf.n);
+            let sphere = &self.prep.spheres[surf.prim_ix as usize];
+            let d = quat_rotate(sphere.frame, surf.n);
             let sin_polar = d.x.hypot(d.z);
             let uv = DVec2::new(0.5 + (-d.x).atan2(-d.z) / (2.0 * PI), 1.0 - sin_polar.atan2(d.y) / PI);
-            let scale = 1.0 / (PI * s.radius * (2.0 * sin_polar.max(1e-6)).sqrt());
-            return uv.extend(scale);
+            let s = sin_polar.max(1e-6);
+            let grad_u = DVec3::new(d.z, 0.0, -d.x) / (2.0 * PI * sphere.radius * s * s);
+            let grad_v = DVec3::new(d.x * d.y / s, -s, d.z * d.y / s) / (-PI * sphere.radius);
+            let across = quat_rotate(sphere.frame, fp.across);
+            let along = quat_rotate(sphere.frame, fp.along);
+            let project = |a: DVec3| DVec2::new(grad_u.dot(a), grad_v.dot(a));
+            return TexCoord { uv, across: project(across), along: project(along), clamp_v: true };
         }
         if surf.prim_ix >= self.n_flat() {
-            let tri_ix = (surf.prim_ix - self.n_flat()) as usize;
-            let t = &self.prep.scene.triangles[tri_ix];
+            let t = &self.prep.scene.triangles[(surf.prim_ix - self.n_flat()) as usize];
             let uv = (1.0 - surf.local.x - surf.local.y) * t.uv[0] + surf.local.x * t.uv[1] + surf.local.y * t.uv[2];
-            return uv.extend(self.prep.triangle_uv_scales[tri_ix]);
+            let inv_area2 = 1.0 / surf.n.dot(surf.edge1.cross(surf.edge2));
+            let dual1 = surf.edge2.cross(surf.n) * inv_area2;
+            let dual2 = surf.n.cross(surf.edge1) * inv_area2;
+            let (duv1, duv2) = (t.uv[1] - t.uv[0], t.uv[2] - t.uv[0]);
+            let project = |a: DVec3| a.dot(dual1) * duv1 + a.dot(dual2) * duv2;
+            return TexCoord { uv, across: project(fp.across), along: project(fp.along), clamp_v: false };
         }
         let poly = &self.prep.polygons[(surf.prim_ix - self.n_spheres()) as usize];
         let tri = if poly.frame.affine_uv { 0 } else { find_tri(poly, surf.local).unwrap_or(0) };
@@ -113,14 +172,29 @@ impl Reference<'_> {
         let b1 = (l[1][0] * surf.local.x + l[1][1] * surf.local.y + l[1][2]) * l[1][3];
         let b2 = 1.0 - b0 - b1;
         let uv = &poly.uvs[tri];
-        (b0 * uv[0] + b1 * uv[1] + b2 * uv[2]).extend(poly.uv_scales[tri])
+        let g0 = DVec2::new(l[0][0], l[0][1]) * l[0][3];
+        let g1 = DVec2::new(l[1][0], l[1][1]) * l[1][3];
+        let (duv0, duv1) = (uv[0] - uv[2], uv[1] - uv[2]);
+        let project = |a: DVec3| {
+            let local = DVec2::new(a.dot(poly.u_axis), a.dot(poly.v_axis));
+            g0.dot(local) * duv0 + g1.dot(local) * duv1
+        };
+        TexCoord {
+            uv: b0 * uv[0] + b1 * uv[1] + b2 * uv[2],
+            across: project(fp.across),
+            along: project(fp.along),
+            clamp_v: false,
+        }
     }
 
     /// Twin of `sample_level` (shade.wgsl).
-    fn sample_level(level: &TextureLevel, uv: DVec2) -> DVec3 {
+    fn sample_level(level: &TextureLevel, uv: DVec2, clamp_v: bool) -> DVec3 {
         let size = DVec2::new(level.width as f64, level.height as f64);
         let down = DVec2::new(uv.x, -uv.y);
-        let st = (down - down.floor()) * size - 0.5;
+        let mut st = (down - down.floor()) * size - 0.5;
+        if clamp_v {
+            st.y = ((1.0 - uv.y) * size.y - 0.5).clamp(0.0, size.y - 1.0);
+        }
         let st0 = st.floor();
         let w = st - st0;
         let (w_i, h_i) = (level.width as i64, level.height as i64);
@@ -135,7 +209,11 @@ impl Reference<'_> {
         ix0 = ix0.min(w_i - 1);
         iy0 = iy0.min(h_i - 1);
         let ix1 = if ix0 + 1 >= w_i { 0 } else { ix0 + 1 };
-        let iy1 = if iy0 + 1 >= h_i { 0 } else { iy0 + 1 };
+        let iy1 = match (iy0 + 1 >= h_i, clamp_v) {
+            (false, _) => iy0 + 1,
+            (true, false) => 0,
+            (true, true) => iy0,
+        };
         let texel = |x: i64, y: i64| texel(level, x, y);
         let top = texel(ix0, iy0).lerp(texel(ix1, iy0), w.x);
         let bottom = texel(ix0, iy1).lerp(texel(ix1, iy1), w.x);
@@ -143,26 +221,39 @@ impl Reference<'_> {
     }
 
     /// Twin of `sample_texture` (shade.wgsl).
-    fn sample_texture(&self, texture_ix: usize, uv: DVec2, width: f64) -> DVec3 {
+    fn sample_texture(&self, texture_ix: usize, tc: &TexCoord) -> DVec3 {
         let levels = &self.prep.scene.textures[texture_ix].levels;
-        let texels_across = width * (levels[0].width as f64 * levels[0].height as f64).sqrt();
-        let lod = texels_across.max(1.0).log2().clamp(0.0, (levels.len() - 1) as f64);
+        let size = DVec2::new(levels[0].width as f64, levels[0].height as f64);
+        let across = clamp_period(tc.across);
+        let along = clamp_period(tc.along);
+        let l_across = (across * size).length();
+        let l_along = (along * size).length();
+        let major = if l_along > l_across { along } else { across };
+        let l_major = l_across.max(l_along);
+        let w = l_across.min(l_along).max(l_major / MAX_ANISO as f64).max(1.0);
+        let n = ((l_major / w + 0.5).floor() as u32).clamp(1, MAX_ANISO);
+        let lod = w.log2().clamp(0.0, (levels.len() - 1) as f64);
         let level = lod as usize;
         let frac = lod - level as f64;
-        let c = Self::sample_level(&levels[level], uv);
-        if frac > 0.0 {
-            return c.lerp(Self::sample_level(&levels[level + 1], uv), frac);
+        let mut c = DVec3::ZERO;
+        for i in 0..n {
+            let uv = tc.uv + ((i as f64 + 0.5) / n as f64 - 0.5) * major;
+            let mut tap = Self::sample_level(&levels[level], uv, tc.clamp_v);
+            if frac > 0.0 {
+                tap = tap.lerp(Self::sample_level(&levels[level + 1], uv, tc.clamp_v), frac);
+            }
+            c += tap;
         }
-        c
+        c / n as f64
     }
 
     /// Twin of `material_color` (shade.wgsl).
-    fn material_color(&self, surf: &Surface, footprint: f64) -> DVec3 {
+    fn material_color(&self, surf: &Surface, dir: DVec3, width: f64) -> DVec3 {
         let mat = &self.prep.scene.materials[surf.material_ix];
         match mat.texture_ix {
             Some(t) if mat.kind == MaterialKind::Phong => {
-                let uv = self.surface_uv(surf);
-                mat.color * self.sample_texture(t, uv.truncate(), footprint * uv.z)
+                let tc = self.surface_uv(surf, &cone_footprint(dir, surf.n, width.abs()));
+                mat.color * self.sample_texture(t, &tc)
             }
             _ => mat.color,
         }
@@ -184,11 +275,11 @@ impl Reference<'_> {
         n_f: DVec3,
         ng_f: DVec3,
         view: DVec3,
-        footprint: f64,
+        cone_width: f64,
         counters: &mut Counters,
     ) -> DVec3 {
         let mat = &self.prep.scene.materials[surf.material_ix];
-        let base = self.material_color(surf, footprint);
+        let base = self.material_color(surf, -view, cone_width);
         let mut c = mat.ka * base * self.prep.settings.ambient;
         let shadow_origin = offset_ray(surf.p, ng_f, surf.err, self.offset_err);
         for light in &self.prep.lights {

@@ -100,10 +100,9 @@ impl Reference<'_> {
         let n_f = if front { surf.ns } else { -surf.ns };
         let mut reflect_weight = DVec3::ZERO;
         let width = cur.cone.x + cur.cone.y * hit.t;
-        let footprint = width.abs() / cur.ray.dir.dot(surf.n).abs();
         let curv = self.surface_curvature(&surf, front);
         if mat.kind == MaterialKind::Phong || mat.ks > 0.0 {
-            let local = self.shade_phong(&surf, n_f, ng_f, -cur.ray.dir, footprint, counters);
+            let local = self.shade_phong(&surf, n_f, ng_f, -cur.ray.dir, width, counters);
             tree.radiance += cur.weight * ((1.0 - mat.reflect) * local);
         }
         if mat.kind == MaterialKind::Phong {

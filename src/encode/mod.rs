@@ -152,8 +152,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
             flags: if frame.rect { POLYGON_RECT } else { 0 } | if frame.affine_uv { POLYGON_AFFINE_UV } else { 0 },
             bbox: frame.bbox.map(|c| c as f32),
         });
-        poly_tris
-            .extend(p.uvs.iter().zip(&frame.tri_lines).zip(&p.uv_scales).map(|((uvs, lines), s)| encode_tri(uvs, lines, *s)));
+        poly_tris.extend(p.uvs.iter().zip(&frame.tri_lines).map(|(uvs, lines)| encode_tri(uvs, lines)));
     }
 
     let triangles: Vec<Triangle> = prep
@@ -172,8 +171,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
     let tri_shades: Vec<TriShade> = scene
         .triangles
         .iter()
-        .enumerate()
-        .map(|(i, t)| TriShade {
+        .map(|t| TriShade {
             n0: f3(t.n[0]),
             _pad0: 0.0,
             n1: f3(t.n[1]),
@@ -182,8 +180,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
             _pad2: 0.0,
             uv01: [t.uv[0].x as f32, t.uv[0].y as f32, t.uv[1].x as f32, t.uv[1].y as f32],
             uv2: [t.uv[2].x as f32, t.uv[2].y as f32],
-            uv_scale: prep.triangle_uv_scales.get(i).map_or(0.0, |s| *s as f32),
-            _pad3: 0.0,
+            _pad3: [0.0; 2],
         })
         .collect();
     let (bvh_nodes, bvh_prims) = match &prep.bvh {
@@ -248,7 +245,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
     }
 }
 
-fn encode_tri(uvs: &[glam::DVec2; 3], lines: &[[f64; 4]; 3], uv_scale: f64) -> PolyTri {
+fn encode_tri(uvs: &[glam::DVec2; 3], lines: &[[f64; 4]; 3]) -> PolyTri {
     // Negation commutes with rounding, so shared edges stay exact negatives in f32.
     let pack = |l: &[f64; 4]| l.map(|c| c as f32);
     let uv = |i: usize| uvs[i].as_vec2();
@@ -258,8 +255,7 @@ fn encode_tri(uvs: &[glam::DVec2; 3], lines: &[[f64; 4]; 3], uv_scale: f64) -> P
         l2: pack(&lines[2]),
         uv01: [uv(0).x, uv(0).y, uv(1).x, uv(1).y],
         uv2: uv(2).to_array(),
-        uv_scale: uv_scale as f32,
-        _pad0: 0.0,
+        _pad0: [0.0; 2],
     }
 }
 

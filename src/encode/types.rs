@@ -34,6 +34,8 @@ pub const BVH_COUNT_L_SHIFT: u32 = 26;
 pub const BVH_COUNT_R_SHIFT: u32 = 29;
 pub const POLYGON_RECT: u32 = 1;
 pub const POLYGON_AFFINE_UV: u32 = 2;
+/// Most trilinear taps along a texture footprint's long axis (shade.wgsl's `sample_texture`).
+pub const MAX_ANISO: u32 = 16;
 /// Spawned-ray offset per unit of a hit's error magnitude, 2^-18 (shade.wgsl's `offset_ray`).
 pub const OFFSET_ERR: f32 = 1.0 / 262144.0;
 
@@ -137,8 +139,7 @@ pub struct PolyTri {
     pub l2: [f32; 4],
     pub uv01: [f32; 4],
     pub uv2: [f32; 2],
-    pub uv_scale: f32,
-    pub _pad0: f32,
+    pub _pad0: [f32; 2],
 }
 
 #[repr(C)]
@@ -163,8 +164,7 @@ pub struct TriShade {
     pub _pad2: f32,
     pub uv01: [f32; 4],
     pub uv2: [f32; 2],
-    pub uv_scale: f32,
-    pub _pad3: f32,
+    pub _pad3: [f32; 2],
 }
 
 #[repr(C)]
@@ -254,10 +254,10 @@ mod tests {
         check!(m, l, Light { position, kind, radiance, _pad0 });
         check!(m, l, Sphere { center, radius, material_ix, _pad0, _pad1, _pad2, frame });
         check!(m, l, Polygon { origin, material_ix, normal, first_tri_ix, u_axis, n_tris, v_axis, flags, bbox });
-        check!(m, l, PolyTri { l0, l1, l2, uv01, uv2, uv_scale, _pad0 });
+        check!(m, l, PolyTri { l0, l1, l2, uv01, uv2, _pad0 });
         check!(m, l, TextureInfo { offset, width, height, n_levels });
         check!(m, l, Triangle { v0, material_ix, v1, _pad0, v2, _pad1 });
-        check!(m, l, TriShade { n0, _pad0, n1, _pad1, n2, _pad2, uv01, uv2, uv_scale, _pad3 });
+        check!(m, l, TriShade { n0, _pad0, n1, _pad1, n2, _pad2, uv01, uv2, _pad3 });
         check!(m, l, BvhNode { frame, q });
     }
 
@@ -297,6 +297,7 @@ mod tests {
         assert_eq!(value("BVH_COUNT_R_SHIFT"), BVH_COUNT_R_SHIFT);
         assert_eq!(value("POLYGON_RECT"), POLYGON_RECT);
         assert_eq!(value("POLYGON_AFFINE_UV"), POLYGON_AFFINE_UV);
+        assert_eq!(value("MAX_ANISO"), MAX_ANISO);
         let (_, c) =
             module.constants.iter().find(|(_, c)| c.name.as_deref() == Some("OFFSET_ERR")).expect("no WGSL const OFFSET_ERR");
         match module.global_expressions[c.init] {

@@ -142,8 +142,6 @@ pub struct Polygon {
     pub material_ix: usize,
     /// Per triangle, the corners' texture coordinates.
     pub uvs: Vec<[DVec2; 3]>,
-    /// Per triangle, `uv_scale` of its corners.
-    pub uv_scales: Vec<f64>,
 }
 
 /// What the kernel knows of a polygon beyond the scene's description, in f64, camera-relative.
@@ -183,8 +181,6 @@ pub struct Prepared<'a> {
     pub polygons: Vec<Polygon>,
     /// Mesh triangle corners (normals and uvs are read from the scene).
     pub triangles: Vec<[DVec3; 3]>,
-    /// Per mesh triangle, `uv_scale` (empty when no texture is sampled).
-    pub triangle_uv_scales: Vec<f64>,
     /// The samples this pass traces, begin..end of `settings.samples` (`RenderOptions::sample_range`).
     pub sample_range: (u32, u32),
     pub lights: Vec<Light>,
@@ -330,7 +326,6 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
             v_axis: p.v_axis,
             material_ix: p.material_ix,
             uvs: p.triangles.iter().map(|t| t.map(|i| p.uvs[i])).collect(),
-            uv_scales: p.triangles.iter().map(|t| uv_scale(t.map(|i| p.vertices[i]), t.map(|i| p.uvs[i]))).collect(),
         })
         .collect();
     let triangles: Vec<[DVec3; 3]> = scene.triangles.iter().map(|t| t.v.map(|v| v - eye)).collect();
@@ -370,7 +365,6 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
     let highlights = used(&|m| m.kind != MaterialKind::Phong && m.ks > 0.0);
     let lit = !lights.is_empty() && (phong || highlights);
     let textures = used(&|m| m.kind == MaterialKind::Phong && m.texture_ix.is_some());
-    let triangle_uv_scales = if textures { scene.triangles.iter().map(|t| uv_scale(t.v, t.uv)).collect() } else { Vec::new() };
     let features = Features {
         objects: n_prims > 0,
         spheres: !spheres.is_empty(),
@@ -406,7 +400,6 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         spheres,
         polygons,
         triangles,
-        triangle_uv_scales,
         sample_range,
         lights,
         used_materials,
@@ -448,20 +441,6 @@ pub fn polygon_frame(p: &crate::scene::Polygon, eye: DVec3) -> PolygonFrame {
         rect: local.len() == 4 && local.iter().all(on_corner),
         affine_uv: uv_is_affine(p, &local),
         tri_lines: p.triangles.iter().map(|t| tri_lines(&local, *t)).collect(),
-    }
-}
-
-/// Texture coordinates per unit of length on a triangle, the same in every direction:
-/// sqrt(uv area / area), 0 for a degenerate triangle. A texture lookup's footprint in uv is a
-/// world footprint times this (the isotropic ray-cone LOD of Akenine-Möller et al. 2021).
-pub fn uv_scale(v: [DVec3; 3], uv: [DVec2; 3]) -> f64 {
-    let area = (v[1] - v[0]).cross(v[2] - v[0]).length();
-    let uv_area = (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]).abs();
-    if area > 0.0 {
-        // Capped where a sliver's ratio would overflow f32: any such density is the coarsest level.
-        (uv_area / area).sqrt().min(1e18)
-    } else {
-        0.0
     }
 }
 
