@@ -15,7 +15,11 @@ fn every_committed_scene_parses() {
         for entry in std::fs::read_dir(repo().join(dir)).unwrap() {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "toml") {
-                load_file(&path).unwrap_or_else(|e| panic!("{e}"));
+                let scene = load_file(&path).unwrap_or_else(|e| panic!("{e}"));
+                // A committed scene is an example: only the hard case built to be warned of warns.
+                if !path.ends_with("hard/degenerate_lights.toml") {
+                    assert!(scene.warnings.is_empty(), "{}: {:?}", path.display(), scene.warnings);
+                }
                 n += 1;
             }
         }

@@ -136,6 +136,31 @@ fn enclosed(
 /// Warnings of one kind listed one by one before the rest go as a count.
 const MAX_LISTED_WARNINGS: usize = 5;
 
+/// Whether the camera is behind a textured polygon's plane, so it sees the polygon only from its
+/// back (the side its winding normal points away from) and the texture reads mirrored there.
+fn textured_back(camera: &Camera, poly: &Polygon, materials: &[Material]) -> bool {
+    let textured = materials.get(poly.material_ix).is_some_and(|m| m.kind == MaterialKind::Phong && m.texture_ix.is_some());
+    textured && (camera.position - poly.vertices[0]).dot(poly.normal) < 0.0
+}
+
+/// The warnings for polygons seen from their back: `backs` holds (index, line) of each.
+fn back_warnings(backs: &[(usize, u32)], names: &[&str], polygons: &[Polygon], file: &str) -> Vec<String> {
+    let mut out: Vec<String> = backs
+        .iter()
+        .take(MAX_LISTED_WARNINGS)
+        .map(|&(i, line)| {
+            let name = names.get(polygons[i].material_ix).copied().unwrap_or("?");
+            format!(
+                "{file}:{line}: the camera sees polygons[{i}] (material `{name}`, textured) only from its back: its winding normal (right-hand rule over `vertices`) points away from the camera, so the texture reads mirrored; list the vertices in the other order"
+            )
+        })
+        .collect();
+    if backs.len() > MAX_LISTED_WARNINGS {
+        out.push(format!("{file}: {} more textured polygons are seen only from their back", backs.len() - MAX_LISTED_WARNINGS));
+    }
+    out
+}
+
 /// The byte offset where each line starts, for many offsets' line numbers in one pass.
 struct LineStarts(Vec<usize>);
 
@@ -453,6 +478,7 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
     }
 
     let mut polygons = Vec::new();
+    let mut backs = Vec::new();
     for (i, p) in raw.polygons.iter().enumerate() {
         let p = p.get_ref();
         let field = format!("polygons[{i}]");
@@ -505,8 +531,12 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         let material_ix = material_ix(&p.material)?;
         let poly = build_polygon(vertices, uvs, uv_scale, material_ix)
             .map_err(|m| ctx.err(p.vertices.span(), format!("`{field}.vertices`: {m}")))?;
+        if textured_back(&camera, &poly, &materials) {
+            backs.push((i, lines.line(p.vertices.span().start)));
+        }
         polygons.push(poly);
     }
+    warnings.extend(back_warnings(&backs, &material_names, &polygons, file));
 
     warnings.extend(enclosed(&camera, &lights, &spheres, &materials, &material_names, file));
     let mut scene = Scene {
@@ -682,6 +712,29 @@ mod tests {
         assert!(w.contains("lights[0] is inside spheres[0] (material `glass`)"), "{w}");
         assert!(w.contains("the camera is inside spheres[1] (material `m`, opaque)"), "{w}");
         assert_eq!(scene.warnings.len(), 2, "{w}");
+    }
+
+    #[test]
+    fn a_textured_polygon_seen_from_its_back_is_warned_of() {
+        let floor = |vertices: &str, material: &str| {
+            format!("[[polygons]]\nvertices = {vertices}\nmaterial = \"{material}\"\n")
+        };
+        let down = "[[-1, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, 1]]";
+        let up = "[[-1, 0, -1], [-1, 0, 1], [1, 0, 1], [1, 0, -1]]";
+        let text = format!(
+            "[camera]\nposition = [0, 2, -4]\nlook_at = [0, 0, 0]\n[textures]\nchecker = \"textures/checker.png\"\n\
+             [materials.tex]\ntype = \"phong\"\ntexture = \"checker\"\n[materials.plain]\ntype = \"phong\"\n{}{}{}",
+            floor(up, "tex"),
+            floor(down, "plain"),
+            floor(down, "tex")
+        );
+        let assets = Assets::Dir(std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes"));
+        let scene = parse(&text, "s.toml", &assets).unwrap();
+        let line = text.lines().position(|l| l == format!("vertices = {down}")).unwrap();
+        let line = line + 1 + text.lines().skip(line + 1).position(|l| l == format!("vertices = {down}")).unwrap() + 1;
+        assert_eq!(scene.warnings.len(), 1, "{:?}", scene.warnings);
+        let w = &scene.warnings[0];
+        assert!(w.starts_with(&format!("s.toml:{line}: the camera sees polygons[2] (material `tex`, textured) only from its back")), "{w}");
     }
 
     #[test]
