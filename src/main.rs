@@ -439,6 +439,7 @@ fn save_outputs(
     let mut all: Vec<(&gpurt::image_io::Image, &std::path::Path, Option<&gpurt::tiles::TileInfo>)> =
         vec![(image, output, Some(meta))];
     all.extend(aovs.iter().map(|(p, i)| (i, p.as_path(), None)));
+    gpurt::image_io::COMMITS.next_are_last();
     gpurt::image_io::save_all(&all).map_err(gpurt::Error::from)?;
     Ok(aovs.into_iter().map(|(p, _)| p).collect())
 }
@@ -457,6 +458,9 @@ fn exit_cleanly_on(signals: &[i32]) {
         Ok(mut signals) => {
             std::thread::spawn(move || {
                 if let Some(sig) = signals.forever().next() {
+                    // A stop after the last outputs are renamed into place comes too late: the
+                    // command finishes with its own exit status.
+                    let Some(_no_renames) = gpurt::image_io::COMMITS.stop() else { return };
                     gpurt::image_io::remove_pending_temp_files();
                     if JSONL.load(std::sync::atomic::Ordering::SeqCst) {
                         let name = if sig == SIGTERM { "SIGTERM" } else { "SIGINT" };
@@ -514,7 +518,7 @@ fn read_pieces(output: &std::path::Path, pieces: &[PathBuf]) -> anyhow::Result<V
     gpurt::image_io::check_output(output, pieces).map_err(gpurt::Error::from)?;
     let mut infos = Vec::with_capacity(pieces.len());
     for path in pieces {
-        infos.push((path.display().to_string(), gpurt::image_io::read_tile_info(path).map_err(gpurt::Error::from)?));
+        infos.push((gpurt::console::shown(path), gpurt::image_io::read_tile_info(path).map_err(gpurt::Error::from)?));
     }
     Ok(infos)
 }
@@ -663,7 +667,7 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
     let settings = opts.overrides.applied(&scene.render);
     let engine = match (&args.cpu, &args.shaders) {
         (true, _) => "f64 reference".to_string(),
-        (false, Some(dir)) => format!("gpu, shaders from {}", dir.display()),
+        (false, Some(dir)) => format!("gpu, shaders from {}", gpurt::console::shown(dir)),
         (false, None) => "gpu".to_string(),
     };
     let meta = gpurt::tiles::TileInfo {
@@ -697,7 +701,12 @@ fn render_with(args: &RenderArgs, renderer: &Renderer, start: Instant) -> anyhow
         if jsonl {
             event(serde_json::json!({"event": "progress", "done": done, "total": total}));
         } else if show_progress && total > 1 {
-            errs!("\rrendering: band {done}/{total}");
+            // The GPU's bands; the f64 reference's rows (or runs of listed pixels), as a share.
+            if args.cpu {
+                errs!("\rrendering: {}%", u64::from(done) * 100 / u64::from(total));
+            } else {
+                errs!("\rrendering: band {done}/{total}");
+            }
             if done == total {
                 errs!("\r\x1b[K");
             }
@@ -837,7 +846,7 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
     };
     let (render, trace) = (median(render), median(trace));
     let r = opts.overrides.applied(&scene.render);
-    let name = args.scene.as_ref().map_or("showcase (embedded)".into(), |p| p.display().to_string());
+    let name = args.scene.as_ref().map_or("showcase (embedded)".into(), |p| gpurt::console::shown(p));
     outln!("{name}, {}x{}, {} spp, depth {}, on {}", r.width, r.height, r.samples, r.max_depth, renderer.device());
     outln!("| | ms |");
     outln!("|---|---:|");
@@ -885,7 +894,7 @@ fn watch(args: WatchArgs) -> anyhow::Result<()> {
     // watching, it may come and go.
     if let Err(e) = gpurt::limits::check_regular_file(&args.scene) {
         return Err(gpurt::Error::from(gpurt::scene::SceneError {
-            file: args.scene.display().to_string(),
+            file: gpurt::console::shown(&args.scene),
             line: 0,
             column: 0,
             message: format!("scene file: {e}"),
@@ -905,7 +914,7 @@ fn watch(args: WatchArgs) -> anyhow::Result<()> {
         anyhow::ensure!(
             dir.join(gpurt::shader::KERNEL).is_file(),
             "{}: no {} in this folder",
-            dir.display(),
+            gpurt::console::shown(dir),
             gpurt::shader::KERNEL
         );
     }
@@ -945,6 +954,7 @@ fn compare(args: CompareArgs) -> anyhow::Result<()> {
     let (a, b) = aligned(compare_input(&args.a)?, compare_input(&args.b)?, &args.a, &args.b)?;
     let c = gpurt::compare::compare(&a, &b).map_err(gpurt::Error::from)?;
     if let Some(d) = &args.diff {
+        gpurt::image_io::COMMITS.next_are_last();
         gpurt::image_io::save_diff(&gpurt::compare::diff8(&a, &b), a.width, a.height, d).map_err(gpurt::Error::from)?;
     }
     if args.json {
@@ -995,11 +1005,11 @@ fn aligned(
     match (&a.1, &b.1) {
         (Some(ta), Some(tb)) if ta.region != tb.region || (ta.width, ta.height) != (tb.width, tb.height) => Err(refuse(format!(
             "{} holds region {} of {}x{}, {} region {} of {}x{}: compare tiles of one region",
-            a_path.display(),
+            gpurt::console::shown(a_path),
             ta.region,
             ta.width,
             ta.height,
-            b_path.display(),
+            gpurt::console::shown(b_path),
             tb.region,
             tb.width,
             tb.height
@@ -1010,11 +1020,11 @@ fn aligned(
             if (full.width, full.height) != (t.width, t.height) {
                 return Err(refuse(format!(
                     "{} is region {} of a {}x{} render, {} is {}x{}: compare a tile with the full render it is part of",
-                    tile_path.display(),
+                    gpurt::console::shown(tile_path),
                     t.region,
                     t.width,
                     t.height,
-                    full_path.display(),
+                    gpurt::console::shown(full_path),
                     full.width,
                     full.height
                 )));
@@ -1033,7 +1043,7 @@ fn warm(args: WarmArgs) -> anyhow::Result<()> {
         if args.scenes.is_empty() { vec![None] } else { args.scenes.iter().map(|p| Some(p.as_path())).collect() };
     for path in scenes {
         let scene = gpurt::load_scene(path)?;
-        let name = path.map_or("the built-in showcase".into(), |p| p.display().to_string());
+        let name = path.map_or("the built-in showcase".into(), gpurt::console::shown);
         if let Some((report, time)) = renderer.warm(&scene, &opts)? {
             for note in &report.notes {
                 errln!("note: {note}");

@@ -48,7 +48,8 @@ pub struct Renderer {
     engine: Engine,
 }
 
-/// `progress(done, total)` after each band of a GPU render.
+/// `progress(done, total)` after each band of a GPU render, or as rows (runs of 64 listed pixels)
+/// of a CPU render finish.
 pub type Progress<'a> = &'a mut dyn FnMut(u32, u32);
 
 impl Renderer {
@@ -164,15 +165,15 @@ impl Renderer {
         match &self.engine {
             Engine::Cpu(offsets) => {
                 let mut out = match pixels {
-                    Pixels::List(l) | Pixels::Samples(l) => crate::cpu::render_list(prep, *offsets, l),
+                    Pixels::List(l) | Pixels::Samples(l) => crate::cpu::render_list(prep, *offsets, l, progress),
                     Pixels::Rows(rows) if rows != (0..prep.settings.height) => {
                         let w = prep.settings.width;
                         let list = Region { x0: 0, y0: rows.start, x1: w, y1: rows.end }.pixels(w);
-                        let mut out = crate::cpu::render_list(prep, *offsets, &list);
+                        let mut out = crate::cpu::render_list(prep, *offsets, &list, progress);
                         (out.image.width, out.image.height) = (w, rows.len() as u32);
                         out
                     }
-                    Pixels::Rows(_) => crate::cpu::render(prep, *offsets),
+                    Pixels::Rows(_) => crate::cpu::render(prep, *offsets, progress),
                 };
                 out.prepare_time = start.elapsed() - out.total_time;
                 out.bvh = prep.bvh.as_ref().map(|b| BvhSummary {

@@ -65,8 +65,11 @@ fn shader_errors_name_the_file_and_line() {
         std::fs::write(shaders.join(name), text).unwrap();
     }
     let shade = std::fs::read_to_string(shaders.join("shade.wgsl")).unwrap();
-    let broken =
-        shade.replacen("let base = material_color(mat, surf, -view, cone_width);", "let base = material_color(mat, surf, -view, cone_width)", 1);
+    let broken = shade.replacen(
+        "let base = material_color(mat, surf, -view, cone_width);",
+        "let base = material_color(mat, surf, -view, cone_width)",
+        1,
+    );
     let line = broken.lines().position(|l| l.contains("let base = material_color(mat, surf, -view, cone_width)")).unwrap() + 1;
     std::fs::write(shaders.join("shade.wgsl"), broken).unwrap();
     std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();

@@ -297,6 +297,29 @@ fn a_non_utf8_output_name_keeps_the_progress_json() {
     }
 }
 
+/// Scene, mesh and tile names with control characters are escaped in every message: a scene
+/// error, an OBJ error and an assembly error.
+#[test]
+fn scene_mesh_and_tile_names_are_escaped_in_messages() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let raw = |o: &Output| stderr(o).contains('\x1b') || stderr(o).contains("\n.");
+    write(d, "bad\x1b[31m\n.toml", &SCENE.replace("radius = 1", "radius = -1"));
+    let o = gpurt(&["render", "bad\x1b[31m\n.toml", "-o", "o.png"], d);
+    refused(&o, "bad\\u{1b}[31m\\n.toml:");
+    assert!(!raw(&o), "{}", stderr(&o));
+    write(d, "m\x1b[31m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
+    write(d, "mesh.toml", &format!("{SCENE}[[meshes]]\nfile = \"m\\u001b[31m.obj\"\nmaterial = \"m\"\n"));
+    let o = gpurt(&["render", "mesh.toml", "-o", "o.png"], d);
+    refused(&o, "m\\u{1b}[31m.obj:4:");
+    assert!(!raw(&o), "{}", stderr(&o));
+    // A tile that is no tile of this image.
+    write(d, "t\x1b[31m.png", "not a png");
+    let o = gpurt(&["assemble", "all.png", "t\x1b[31m.png"], d);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("t\\u{1b}[31m.png") && !raw(&o), "{}", stderr(&o));
+}
+
 /// An output that is an input is refused before rendering, by identity (not by name).
 #[cfg(unix)]
 #[test]

@@ -391,3 +391,22 @@ fn hostile_pieces_exit_2_without_blocking_or_allocating() {
         assert!(e.contains("partials are EXR files"), "{e}");
     }
 }
+
+#[test]
+fn the_f64_reference_reports_its_progress_too() {
+    // `--cpu` printed no progress at all; a tile of it renders a list of pixels in runs of 64.
+    let dir = tempfile::tempdir().unwrap();
+    // (`small` renders with `--cpu`.)
+    for (extra, total) in [(&[][..], 30), (&["--tile", "1/3"][..], 7)] {
+        let mut flags = vec!["--progress", "jsonl"];
+        flags.extend(extra);
+        let o = small(dir.path(), &flags, "c.png");
+        assert!(o.status.success(), "{extra:?}: {}", stderr(&o));
+        let progress: Vec<_> = events(&o).into_iter().filter(|e| e["event"] == "progress").collect();
+        assert_eq!(
+            progress.last().map(|e| (&e["done"], &e["total"])),
+            Some((&total.into(), &total.into())),
+            "{extra:?}: {progress:?}"
+        );
+    }
+}

@@ -9,6 +9,7 @@ use crate::output::{RenderOutput, RenderStats};
 use crate::prepare::Prepared;
 use crate::scene::MaterialKind;
 use glam::{DVec2, DVec3};
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
 /// Mirror of the WGSL struct `PendingRay` (trace.wgsl).
@@ -254,8 +255,30 @@ fn output(prep: &Prepared, image: Image, aov: Vec<[f32; 4]>, mut stats: RenderSt
 /// One finished image row: its y, pixels and diagnostic values.
 type Row = (u32, Vec<[f32; 3]>, Vec<[f32; 4]>);
 
-/// The reference image (f64, rounded to f32 at the end) and its counters, on all CPU threads.
-pub fn render(prep: &Prepared, offsets: Offsets) -> RenderOutput {
+/// Joins the worker threads of one render, calling `progress(done, total)` from this thread every
+/// quarter second while they run (the f64 reference can take minutes) and once at the end.
+fn join_reporting<T>(
+    handles: Vec<std::thread::ScopedJoinHandle<'_, T>>,
+    done: &AtomicU32,
+    total: u32,
+    progress: &mut dyn FnMut(u32, u32),
+) -> Vec<T> {
+    let mut shown = 0;
+    while !handles.iter().all(|h| h.is_finished()) {
+        std::thread::sleep(Duration::from_millis(250));
+        let now = done.load(Ordering::Relaxed);
+        if now != shown && now < total {
+            progress(now, total);
+            shown = now;
+        }
+    }
+    progress(total, total);
+    handles.into_iter().map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+}
+
+/// The reference image (f64, rounded to f32 at the end) and its counters, on all CPU threads;
+/// `progress` counts rows.
+pub fn render(prep: &Prepared, offsets: Offsets, progress: &mut dyn FnMut(u32, u32)) -> RenderOutput {
     let start = Instant::now();
     let reference = Reference::new(prep, offsets);
     let (w, h) = (prep.settings.width, prep.settings.height);
@@ -263,11 +286,12 @@ pub fn render(prep: &Prepared, offsets: Offsets) -> RenderOutput {
     let mut image = Image::new(w, h);
     let mut aov = vec![[0.0f32; 4]; (w * h) as usize];
     let mut stats = RenderStats::default();
+    let done = AtomicU32::new(0);
     // Interleaved rows spread the expensive parts of the image over all threads.
     let results: Vec<(Vec<Row>, Counters)> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..threads)
             .map(|t| {
-                let reference = &reference;
+                let (reference, done) = (&reference, &done);
                 scope.spawn(move || {
                     let mut counters = Counters::default();
                     let mut rows = Vec::new();
@@ -279,12 +303,13 @@ pub fn render(prep: &Prepared, offsets: Offsets) -> RenderOutput {
                             })
                             .unzip();
                         rows.push((y, row, aov));
+                        done.fetch_add(1, Ordering::Relaxed);
                     }
                     (rows, counters)
                 })
             })
             .collect();
-        handles.into_iter().map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+        join_reporting(handles, &done, h, progress)
     });
     for (rows, c) in results {
         for (y, row, aov_row) in rows {
@@ -300,18 +325,19 @@ pub fn render(prep: &Prepared, offsets: Offsets) -> RenderOutput {
 type Entry = (usize, [f32; 3], [f32; 4]);
 
 /// The reference at the pixels of `list` (y · width + x), in list order as a one-row image: the
-/// twin of a `HAS_PIXEL_LIST` pass.
-pub fn render_list(prep: &Prepared, offsets: Offsets, list: &[u32]) -> RenderOutput {
+/// twin of a `HAS_PIXEL_LIST` pass; `progress` counts runs of entries.
+pub fn render_list(prep: &Prepared, offsets: Offsets, list: &[u32], progress: &mut dyn FnMut(u32, u32)) -> RenderOutput {
     let start = Instant::now();
     let reference = Reference::new(prep, offsets);
     let width = prep.settings.width;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).max(1);
     // Interleaved runs of 64 entries (one tile) spread the expensive tiles over all threads.
     const RUN: usize = 64;
+    let done = AtomicU32::new(0);
     let results: Vec<(Vec<Entry>, Counters)> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..threads)
             .map(|t| {
-                let reference = &reference;
+                let (reference, done) = (&reference, &done);
                 scope.spawn(move || {
                     let mut counters = Counters::default();
                     let mut out = Vec::new();
@@ -320,12 +346,13 @@ pub fn render_list(prep: &Prepared, offsets: Offsets, list: &[u32]) -> RenderOut
                             let (c, a) = reference.pixel(p % width, p / width, &mut counters);
                             out.push((i, [c.x as f32, c.y as f32, c.z as f32], a.map(|v| v as f32)));
                         }
+                        done.fetch_add(1, Ordering::Relaxed);
                     }
                     (out, counters)
                 })
             })
             .collect();
-        handles.into_iter().map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+        join_reporting(handles, &done, list.len().div_ceil(RUN) as u32, progress)
     });
     let mut image = Image::new(list.len() as u32, 1);
     let mut aov = vec![[0.0f32; 4]; list.len()];

@@ -199,6 +199,58 @@ fn resolve_output(path: &Path) -> PathBuf {
 /// Temporary files written but not yet renamed into place, for a signal handler to remove.
 static PENDING: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
 
+/// The renames that put outputs in place, and a stop signal's view of them: a stop waits for a
+/// rename in progress (never landing between two of a set), and one that comes after the
+/// command's last outputs are in place has nothing left to stop.
+pub struct Commits {
+    lock: std::sync::Mutex<()>,
+    last: std::sync::atomic::AtomicBool,
+    done: std::sync::atomic::AtomicBool,
+}
+
+/// The process's outputs.
+pub static COMMITS: Commits = Commits::new();
+
+impl Default for Commits {
+    fn default() -> Commits {
+        Commits::new()
+    }
+}
+
+impl Commits {
+    pub const fn new() -> Commits {
+        Commits {
+            lock: std::sync::Mutex::new(()),
+            last: std::sync::atomic::AtomicBool::new(false),
+            done: std::sync::atomic::AtomicBool::new(false),
+        }
+    }
+
+    /// The next outputs renamed into place are the command's last (a render's image and AOVs).
+    pub fn next_are_last(&self) {
+        self.last.store(true, std::sync::atomic::Ordering::SeqCst);
+    }
+
+    /// Runs `renames` as one step a stop cannot split; after the last outputs' succeed, a stop is
+    /// too late to stop anything.
+    fn commit<T, E>(&self, renames: impl FnOnce() -> Result<T, E>) -> Result<T, E> {
+        let _held = self.lock.lock().unwrap_or_else(|e| e.into_inner());
+        let result = renames();
+        if result.is_ok() && self.last.load(std::sync::atomic::Ordering::SeqCst) {
+            self.done.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+        result
+    }
+
+    /// For a stop signal's handler: waits out a rename in progress, then `None` where the
+    /// command's last outputs are already in place (let it finish: its exit status is its own),
+    /// else the guard that keeps any rename from starting until the process has exited.
+    pub fn stop(&self) -> Option<std::sync::MutexGuard<'_, ()>> {
+        let held = self.lock.lock().unwrap_or_else(|e| e.into_inner());
+        (!self.done.load(std::sync::atomic::Ordering::SeqCst)).then_some(held)
+    }
+}
+
 /// Removes every temporary output file not yet renamed into place (call on SIGINT/SIGTERM).
 pub fn remove_pending_temp_files() {
     let pending = std::mem::take(&mut *PENDING.lock().unwrap_or_else(|e| e.into_inner()));
@@ -311,7 +363,7 @@ pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
     let input = |message: String| OutputError::Input { path: path.to_path_buf(), message };
     // Before opening: opening a FIFO for reading blocks until a writer comes.
     crate::limits::check_regular_file(path).map_err(input)?;
-    let open = || std::fs::File::open(path).map_err(|e| input(format!("{}: {e}", path.display())));
+    let open = || std::fs::File::open(path).map_err(|e| input(format!("{}: {e}", crate::console::shown(path))));
     let mut fields: Vec<(String, String)> = Vec::new();
     if check_output_path(path).ok() == Some(Format::Exr) {
         let meta = exr::meta::MetaData::read_from_buffered(std::io::BufReader::new(open()?), false)
@@ -434,8 +486,10 @@ pub fn write_rows(out: &Path, width: u32, height: u32, meta: Option<&TileInfo>, 
         sink.flush().map_err(io)?;
         drop(sink);
         seal(&file, &target).map_err(io)?;
-        refuse_special(out, &target)?;
-        std::fs::rename(&tmp, &target).map_err(io)
+        COMMITS.commit(|| {
+            refuse_special(out, &target)?;
+            std::fs::rename(&tmp, &target).map_err(io)
+        })
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
@@ -560,15 +614,17 @@ fn write_all(encoded: &[(Vec<u8>, &Path)]) -> Result<(), OutputError> {
             file.write_all(bytes).map_err(io)?;
             seal(&file, &target).map_err(io)?;
         }
-        // All checked before any is renamed: all or none.
-        for ((_, target), (_, path)) in written.iter().zip(encoded) {
-            refuse_special(path, target)?;
-        }
-        for (tmp, target) in &written {
-            std::fs::rename(tmp, target).map_err(|source| OutputError::Io { path: target.clone(), source })?;
-            track(tmp, false);
-        }
-        Ok(())
+        COMMITS.commit(|| {
+            // All checked before any is renamed: all or none.
+            for ((_, target), (_, path)) in written.iter().zip(encoded) {
+                refuse_special(path, target)?;
+            }
+            for (tmp, target) in &written {
+                std::fs::rename(tmp, target).map_err(|source| OutputError::Io { path: target.clone(), source })?;
+                track(tmp, false);
+            }
+            Ok(())
+        })
     })();
     if result.is_err() {
         for (tmp, _) in &written {
@@ -598,7 +654,7 @@ pub fn load(path: &Path) -> Result<Image, OutputError> {
     // to 117 million) made it ask for 22 GB and abort (found by the fuzz smoke).
     let too_big = |e: crate::limits::LimitError| OutputError::Input {
         path: path.to_path_buf(),
-        message: format!("{}: {e}", path.display()),
+        message: format!("{}: {e}", crate::console::shown(path)),
     };
     if format == image::ImageFormat::OpenExr {
         let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(&bytes), false)
@@ -641,6 +697,44 @@ mod tests {
             Err(OutputError::Input { message, .. }) => assert!(message.contains("width 117440490"), "{message}"),
             other => panic!("expected the size to be refused, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn a_stop_waits_for_a_rename_and_comes_too_late_after_the_last() {
+        let commits = Commits::new();
+        // Outputs before the last: a stop after their rename still stops.
+        commits.commit(|| Ok::<(), ()>(())).unwrap();
+        assert!(commits.stop().is_some());
+        // A stop that arrives during a rename waits for it to end.
+        let commits = std::sync::Arc::new(Commits::new());
+        commits.next_are_last();
+        let (started, go) = (std::sync::mpsc::channel(), std::sync::mpsc::channel::<()>());
+        let renamer = {
+            let commits = commits.clone();
+            std::thread::spawn(move || {
+                commits.commit(|| {
+                    started.0.send(()).unwrap();
+                    go.1.recv().unwrap();
+                    Ok::<(), ()>(())
+                })
+            })
+        };
+        started.1.recv().unwrap();
+        let stopper = {
+            let commits = commits.clone();
+            std::thread::spawn(move || commits.stop().is_some())
+        };
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        assert!(!stopper.is_finished(), "the stop did not wait for the rename");
+        go.0.send(()).unwrap();
+        renamer.join().unwrap().unwrap();
+        // The last outputs are in place: the stop has nothing to stop.
+        assert!(!stopper.join().unwrap());
+        // A failed last rename leaves the stop its work.
+        let commits = Commits::new();
+        commits.next_are_last();
+        commits.commit(|| Err::<(), ()>(())).unwrap_err();
+        assert!(commits.stop().is_some());
     }
 
     #[test]

@@ -62,7 +62,7 @@ fn open_glass_warning(
     Some(format!(
         "{}:{}: glass on an open surface: {} edges of the mesh's {} glass triangles bound only one of them \
          (this vertex ends one); a ray that leaves through such a gap never meets the glass's second interface",
-        path.display(),
+        crate::console::shown(path),
         position_lines[first.0],
         open.len(),
         glass.len(),
@@ -172,7 +172,7 @@ pub(super) fn add_mesh(
             raw.file.span(),
             format!(
                 "`{field}`: the vertex at {}:{} is {:?} after the transform, beyond the ±{MAX_COORD:e} gpurt can trace",
-                path.display(),
+                crate::console::shown(&path),
                 obj.position_lines[i],
                 p.to_array()
             ),

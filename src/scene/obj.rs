@@ -151,7 +151,7 @@ fn resolve(word: &str, len: usize, kind: &str, err: &dyn Fn(String) -> ObjError)
 
 /// A file's text, its name as errors show it and its folder.
 fn read_source(path: &Path, cap: u64) -> Result<(String, String, PathBuf), ObjError> {
-    let shown = path.display().to_string();
+    let shown = crate::console::shown(path);
     let text = crate::limits::read_text(path, cap).map_err(|e| ObjError { file: shown.clone(), line: 0, message: e })?;
     // A UTF-8 byte-order mark, as some Windows tools write.
     let text = text.strip_prefix('\u{feff}').map(str::to_string).unwrap_or(text);
@@ -233,7 +233,7 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
                     // Only a library that does not exist is tolerated; one that exists but is no
                     // regular file (a FIFO, /dev/zero), too large or malformed is an error.
                     if !lib.exists() {
-                        missing_libs.push(format!("{} does not exist", lib.display()));
+                        missing_libs.push(format!("{} does not exist", crate::console::shown(&lib)));
                         continue;
                     }
                     let mats = load_mtl(&lib).map_err(|e| if e.line == 0 { err(format!("mtllib: {e}")) } else { e })?;

@@ -15,7 +15,7 @@ pub fn showcase() -> Result<Scene, SceneError> {
 
 /// Reads and validates a scene file; textures are read relative to its directory.
 pub fn load_file(path: &Path) -> Result<Scene, SceneError> {
-    let shown = path.display().to_string();
+    let shown = crate::console::shown(path);
     let text = crate::limits::read_text(path, crate::limits::MAX_SCENE_BYTES).map_err(|e| SceneError {
         file: shown.clone(),
         line: 0,
@@ -716,9 +716,7 @@ mod tests {
 
     #[test]
     fn a_textured_polygon_seen_from_its_back_is_warned_of() {
-        let floor = |vertices: &str, material: &str| {
-            format!("[[polygons]]\nvertices = {vertices}\nmaterial = \"{material}\"\n")
-        };
+        let floor = |vertices: &str, material: &str| format!("[[polygons]]\nvertices = {vertices}\nmaterial = \"{material}\"\n");
         let down = "[[-1, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, 1]]";
         let up = "[[-1, 0, -1], [-1, 0, 1], [1, 0, 1], [1, 0, -1]]";
         let text = format!(
@@ -734,7 +732,10 @@ mod tests {
         let line = line + 1 + text.lines().skip(line + 1).position(|l| l == format!("vertices = {down}")).unwrap() + 1;
         assert_eq!(scene.warnings.len(), 1, "{:?}", scene.warnings);
         let w = &scene.warnings[0];
-        assert!(w.starts_with(&format!("s.toml:{line}: the camera sees polygons[2] (material `tex`, textured) only from its back")), "{w}");
+        assert!(
+            w.starts_with(&format!("s.toml:{line}: the camera sees polygons[2] (material `tex`, textured) only from its back")),
+            "{w}"
+        );
     }
 
     #[test]
