@@ -51,6 +51,8 @@ override n_spheres: u32 = 0u;
 override n_polygons: u32 = 0u;
 override n_triangles: u32 = 0u;
 #endif
+// first_<kind>_ix() and end_<kind>_ix(): where each kind lies in the primitive index.
+#include "kinds.wgsl"
 override n_lights: u32 = 0u;
 var<private> max_depth: u32;
 var<private> cutoff: f32;

@@ -150,8 +150,8 @@ fn intersect_triangle(tri: Triangle, tri_prim_ix: u32, ray: Ray, sh: RayShear, t
 // Tests primitive `prim_ix` (spheres, then polygons, then triangles) and keeps the nearer hit.
 fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
 #ifdef HAS_SPHERES
-    if prim_ix < n_spheres {
-        let t = intersect_sphere(spheres[prim_ix], prim_ix, ray);
+    if prim_ix < end_sphere_ix() {
+        let t = intersect_sphere(spheres[prim_ix - first_sphere_ix()], prim_ix, ray);
         if t < (*best).t {
             *best = Hit(t, prim_ix, vec2<f32>(0.0));
         }
@@ -159,8 +159,8 @@ fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
     }
 #endif
 #ifdef HAS_POLYGONS
-    if prim_ix < n_spheres + n_polygons {
-        let poly = polygons[prim_ix - n_spheres];
+    if prim_ix < end_polygon_ix() {
+        let poly = polygons[prim_ix - first_polygon_ix()];
         let plane = intersect_plane(poly, ray);
         // NaN (ray parallel to the plane) fails both comparisons.
         if prim_ix != ray.origin_prim_ix && plane.x > 0.0 && plane.x < (*best).t && inside_polygon(poly, plane.yz) {
@@ -170,7 +170,7 @@ fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
     }
 #endif
 #ifdef HAS_TRIANGLES
-    let hit = intersect_triangle(triangles[prim_ix - n_spheres - n_polygons], prim_ix, ray, sh, (*best).t);
+    let hit = intersect_triangle(triangles[prim_ix - first_triangle_ix()], prim_ix, ray, sh, (*best).t);
     if hit.x < (*best).t {
         *best = Hit(hit.x, prim_ix, hit.yz);
     }
@@ -288,7 +288,7 @@ fn closest_hit(ray: Ray) -> Hit {
     var best = Hit(INF, NO_PRIM, vec2<f32>(0.0));
 #ifdef HAS_SPHERES
     for (var i = 0u; i < n_spheres; i++) {
-        let t = intersect_sphere(spheres[i], i, ray);
+        let t = intersect_sphere(spheres[i], first_sphere_ix() + i, ray);
         if t < best.t {
             best = Hit(t, i, vec2<f32>(0.0));
         }
@@ -296,7 +296,7 @@ fn closest_hit(ray: Ray) -> Hit {
 #endif
 #ifdef HAS_POLYGONS
     for (var i = 0u; i < n_polygons; i++) {
-        let prim_ix = n_spheres + i;
+        let prim_ix = first_polygon_ix() + i;
         let poly = polygons[i];
         let plane = intersect_plane(poly, ray);
         // NaN (ray parallel to the plane) fails both comparisons.
@@ -308,7 +308,7 @@ fn closest_hit(ray: Ray) -> Hit {
 #ifdef HAS_TRIANGLES
     let sh = ray_shear(ray.dir);
     for (var i = 0u; i < n_triangles; i++) {
-        let prim_ix = n_spheres + n_polygons + i;
+        let prim_ix = first_triangle_ix() + i;
         let hit = intersect_triangle(triangles[i], prim_ix, ray, sh, best.t);
         if hit.x < best.t {
             best = Hit(hit.x, prim_ix, hit.yz);
@@ -326,7 +326,7 @@ fn any_hit(ray: Ray, t_max: f32) -> bool {
 #else
 #ifdef HAS_SPHERES
     for (var i = 0u; i < n_spheres; i++) {
-        if intersect_sphere(spheres[i], i, ray) < t_max {
+        if intersect_sphere(spheres[i], first_sphere_ix() + i, ray) < t_max {
             return true;
         }
     }
@@ -335,7 +335,7 @@ fn any_hit(ray: Ray, t_max: f32) -> bool {
     for (var i = 0u; i < n_polygons; i++) {
         let poly = polygons[i];
         let plane = intersect_plane(poly, ray);
-        if n_spheres + i != ray.origin_prim_ix && plane.x > 0.0 && plane.x < t_max && inside_polygon(poly, plane.yz) {
+        if first_polygon_ix() + i != ray.origin_prim_ix && plane.x > 0.0 && plane.x < t_max && inside_polygon(poly, plane.yz) {
             return true;
         }
     }
@@ -343,7 +343,7 @@ fn any_hit(ray: Ray, t_max: f32) -> bool {
 #ifdef HAS_TRIANGLES
     let sh = ray_shear(ray.dir);
     for (var i = 0u; i < n_triangles; i++) {
-        if intersect_triangle(triangles[i], n_spheres + n_polygons + i, ray, sh, t_max).x < t_max {
+        if intersect_triangle(triangles[i], first_triangle_ix() + i, ray, sh, t_max).x < t_max {
             return true;
         }
     }

@@ -30,8 +30,8 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
     surf.prim_ix = hit.prim_ix;
     surf.local = hit.local;
 #ifdef HAS_SPHERES
-    if hit.prim_ix < n_spheres {
-        let s = spheres[hit.prim_ix];
+    if hit.prim_ix < end_sphere_ix() {
+        let s = spheres[hit.prim_ix - first_sphere_ix()];
         let n = normalize(ray.origin + hit.t * ray.dir - s.center);
         surf.n = n;
         surf.ns = n;
@@ -43,8 +43,8 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
     }
 #endif
 #ifdef HAS_POLYGONS
-    if hit.prim_ix < n_spheres + n_polygons {
-        let poly = polygons[hit.prim_ix - n_spheres];
+    if hit.prim_ix < end_polygon_ix() {
+        let poly = polygons[hit.prim_ix - first_polygon_ix()];
         // On the plane by construction, whatever error the ray parameter carries.
         surf.p = poly.origin + hit.local.x * poly.u_axis + hit.local.y * poly.v_axis;
         surf.err = abs(poly.origin) + abs(hit.local.x * poly.u_axis) + abs(hit.local.y * poly.v_axis);
@@ -55,7 +55,7 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
     }
 #endif
 #ifdef HAS_TRIANGLES
-    let tri_ix = hit.prim_ix - n_spheres - n_polygons;
+    let tri_ix = hit.prim_ix - first_triangle_ix();
     let tri = triangles[tri_ix];
     let shade = tri_shades[tri_ix];
     let b0 = 1.0 - hit.local.x - hit.local.y;
@@ -109,8 +109,8 @@ struct TexCoord {
 // Texture coordinates, computed only for textured materials, with the footprint in uv.
 fn surface_uv(surf: Surface, fp: Footprint) -> TexCoord {
 #ifdef HAS_SPHERES
-    if surf.prim_ix < n_spheres {
-        let sphere = spheres[surf.prim_ix];
+    if surf.prim_ix < end_sphere_ix() {
+        let sphere = spheres[surf.prim_ix - first_sphere_ix()];
         let d = quat_rotate(sphere.frame, surf.n);
         // Centre column towards -z, seen unmirrored from outside; the polar angle from atan2, not
         // asin(y): asin is ill-conditioned at the poles, and lavapipe's f32 asin there moved the
@@ -128,8 +128,8 @@ fn surface_uv(surf: Surface, fp: Footprint) -> TexCoord {
     }
 #endif
 #ifdef HAS_TRIANGLES
-    if surf.prim_ix >= n_spheres + n_polygons {
-        let shade = tri_shades[surf.prim_ix - n_spheres - n_polygons];
+    if surf.prim_ix >= first_triangle_ix() {
+        let shade = tri_shades[surf.prim_ix - first_triangle_ix()];
         let uv = (1.0 - surf.local.x - surf.local.y) * shade.uv01.xy + surf.local.x * shade.uv01.zw + surf.local.y * shade.uv2;
         // A tangent vector a = x·edge1 + y·edge2 has x = a·(edge2 × n) / |edge1 × edge2| and
         // y = a·(n × edge1) / |edge1 × edge2| (no Gram determinant, which would underflow on
@@ -147,7 +147,7 @@ fn surface_uv(surf: Surface, fp: Footprint) -> TexCoord {
     }
 #endif
 #ifdef HAS_POLYGONS
-    let poly = polygons[surf.prim_ix - n_spheres];
+    let poly = polygons[surf.prim_ix - first_polygon_ix()];
     // Where uv is affine over the whole polygon (planar mapping), the first triangle's
     // interpolation holds everywhere; otherwise interpolate over the triangle holding the hit
     // (the first if rounding puts a border hit outside all of them).
@@ -272,8 +272,8 @@ fn material_color(mat: Material, surf: Surface, dir: vec3<f32>, width: f32) -> v
 // (smooth mesh normals are not counted).
 fn surface_curvature(surf: Surface, front: bool) -> f32 {
 #ifdef HAS_SPHERES
-    if surf.prim_ix < n_spheres {
-        let k = 1.0 / spheres[surf.prim_ix].radius;
+    if surf.prim_ix < end_sphere_ix() {
+        let k = 1.0 / spheres[surf.prim_ix - first_sphere_ix()].radius;
         return select(-k, k, front);
     }
 #endif

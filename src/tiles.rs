@@ -1,5 +1,6 @@
 //! Rendering in pieces: image regions, the fixed tile layout, the stamp that ties a piece to its scene and settings, assembling tiles into the full image and checking sample partials before they are merged.
 
+use crate::scene::kinds::{Kind, KINDS};
 use crate::scene::{RenderSettings, Scene};
 use sha2::{Digest, Sha256};
 use std::fmt;
@@ -127,8 +128,15 @@ pub fn stamp(scene: &Scene, settings: &RenderSettings, engine: &str, bvh: crate:
     text(format!("{:?}", scene.camera));
     text(format!("{:?}", scene.lights));
     text(format!("{:?}", scene.materials));
-    text(format!("{:?}", scene.spheres));
-    text(format!("{:?}", scene.polygons));
+    // Every kind's primitives: one left out would keep a stale tile under --skip-existing.
+    for kind in KINDS {
+        match kind {
+            Kind::Sphere => text(format!("{:?}", scene.spheres)),
+            Kind::Polygon => text(format!("{:?}", scene.polygons)),
+            // Numbers in bulk, after the texels (below).
+            Kind::Triangle => {}
+        }
+    }
     // Numbers as little-endian bytes, hashed in blocks (one `update` per number cost more than
     // the render of a small image); texels straight from memory where that is their layout.
     let mut block = Block { h, bytes: Vec::with_capacity(1 << 16) };
@@ -305,6 +313,25 @@ pub fn check_partials(parts: &[(String, TileInfo)]) -> Result<Vec<usize>, Assemb
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_stamp_sees_every_kind_of_primitive() {
+        let text = format!("{}\n[[meshes]]\nfile = \"models/cube.obj\"\n", crate::scene::SHOWCASE_TOML);
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+        let scene = crate::scene::parse(&text, "s.toml", &crate::scene::Assets::Dir(dir)).unwrap();
+        let stamp = |s: &Scene| super::stamp(s, &s.render, "gpu", crate::BvhChoice::Auto);
+        for kind in KINDS {
+            assert!(kind.count(&scene) > 0, "the scene has no {}", kind.name());
+            // One primitive of the kind moved by a hair.
+            let mut moved = scene.clone();
+            match kind {
+                Kind::Sphere => moved.spheres[0].radius *= 1.0 + 1e-12,
+                Kind::Polygon => moved.polygons[0].vertices[0].x += 1e-12,
+                Kind::Triangle => moved.triangles[0].v[0].x += 1e-12,
+            }
+            assert_ne!(stamp(&moved), stamp(&scene), "a moved {} keeps the stamp", kind.name());
+        }
+    }
 
     #[test]
     fn tiles_cover_the_image_exactly_once() {

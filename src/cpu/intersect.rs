@@ -150,18 +150,20 @@ impl Reference<'_> {
 
     /// Twin of `test_prim` (intersect.wgsl).
     fn test_prim(&self, prim_ix: u32, ray: &Ray, sh: &RayShear, best: &mut Hit) {
-        if prim_ix < self.n_spheres() {
+        if prim_ix < self.end_sphere_ix() {
             let t = self.intersect_sphere(prim_ix, ray);
             if t < best.t {
                 *best = Hit { t, prim_ix, local: DVec2::ZERO };
             }
-        } else if prim_ix < self.n_flat() {
-            let poly = &self.prep.polygons[(prim_ix - self.n_spheres()) as usize];
+        } else if prim_ix < self.end_polygon_ix() {
+            let poly = &self.prep.polygons[(prim_ix - self.first_polygon_ix()) as usize];
             let (t, local) = intersect_plane(poly, ray);
             if prim_ix != ray.origin_prim_ix && t > 0.0 && t < best.t && inside_polygon(poly, local) {
                 *best = Hit { t, prim_ix, local };
             }
-        } else if let Some((t, local)) = self.intersect_triangle((prim_ix - self.n_flat()) as usize, prim_ix, ray, sh, best.t) {
+        } else if let Some((t, local)) =
+            self.intersect_triangle((prim_ix - self.first_triangle_ix()) as usize, prim_ix, ray, sh, best.t)
+        {
             *best = Hit { t, prim_ix, local };
         }
     }

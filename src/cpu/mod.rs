@@ -7,6 +7,7 @@
 
 mod common;
 mod intersect;
+mod kinds;
 mod shade;
 mod trace;
 
@@ -43,14 +44,6 @@ impl<'a> Reference<'a> {
         };
         Reference { prep, offset_err }
     }
-
-    fn n_spheres(&self) -> u32 {
-        self.prep.spheres.len() as u32
-    }
-
-    fn n_flat(&self) -> u32 {
-        (self.prep.spheres.len() + self.prep.polygons.len()) as u32
-    }
 }
 
 #[cfg(test)]
@@ -86,7 +79,9 @@ mod tests {
     #[test]
     fn every_wgsl_function_has_its_twin_in_the_file_of_the_same_name() {
         let cpu = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/cpu");
-        for (file, text) in crate::shader::EMBEDDED {
+        let prelude = crate::scene::kinds::wgsl_prelude();
+        let generated = [(crate::scene::kinds::WGSL_PRELUDE, prelude.as_str())];
+        for (file, text) in crate::shader::EMBEDDED.iter().chain(&generated) {
             let stem = file.trim_end_matches(".wgsl");
             let rust = std::fs::read_to_string(cpu.join(format!("{stem}.rs"))).unwrap_or_default();
             let (wgsl, twins) = (wgsl_functions(text), twins(&rust));

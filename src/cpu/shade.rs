@@ -89,8 +89,8 @@ pub(super) fn fresnel(cos_i: f64, cos_t: f64, eta: f64) -> f64 {
 impl Reference<'_> {
     /// Twin of `surface_at` (shade.wgsl).
     pub(super) fn surface_at(&self, ray: &Ray, hit: &Hit) -> Surface {
-        if hit.prim_ix < self.n_spheres() {
-            let s = &self.prep.spheres[hit.prim_ix as usize];
+        if hit.prim_ix < self.end_sphere_ix() {
+            let s = &self.prep.spheres[(hit.prim_ix - self.first_sphere_ix()) as usize];
             let n = (ray.origin + hit.t * ray.dir - s.center).normalize();
             return Surface {
                 p: s.center + s.radius * n,
@@ -104,8 +104,8 @@ impl Reference<'_> {
                 err: s.center.abs() + s.radius * n.abs(),
             };
         }
-        if hit.prim_ix < self.n_flat() {
-            let poly = &self.prep.polygons[(hit.prim_ix - self.n_spheres()) as usize];
+        if hit.prim_ix < self.end_polygon_ix() {
+            let poly = &self.prep.polygons[(hit.prim_ix - self.first_polygon_ix()) as usize];
             let origin = poly.frame.origin;
             return Surface {
                 p: origin + hit.local.x * poly.u_axis + hit.local.y * poly.v_axis,
@@ -119,7 +119,7 @@ impl Reference<'_> {
                 err: origin.abs() + (hit.local.x * poly.u_axis).abs() + (hit.local.y * poly.v_axis).abs(),
             };
         }
-        let tri_ix = (hit.prim_ix - self.n_flat()) as usize;
+        let tri_ix = (hit.prim_ix - self.first_triangle_ix()) as usize;
         let [v0, v1, v2] = self.prep.triangles[tri_ix];
         let t = &self.prep.scene.triangles[tri_ix];
         let b0 = 1.0 - hit.local.x - hit.local.y;
@@ -142,8 +142,8 @@ impl Reference<'_> {
     /// Twin of `surface_uv` (shade.wgsl).
     fn surface_uv(&self, surf: &Surface, fp: &Footprint) -> TexCoord {
         use std::f64::consts::PI;
-        if surf.prim_ix < self.n_spheres() {
-            let sphere = &self.prep.spheres[surf.prim_ix as usize];
+        if surf.prim_ix < self.end_sphere_ix() {
+            let sphere = &self.prep.spheres[(surf.prim_ix - self.first_sphere_ix()) as usize];
             let d = quat_rotate(sphere.frame, surf.n);
             let sin_polar = d.x.hypot(d.z);
             let uv = DVec2::new(0.5 + (-d.x).atan2(-d.z) / (2.0 * PI), 1.0 - sin_polar.atan2(d.y) / PI);
@@ -155,8 +155,8 @@ impl Reference<'_> {
             let project = |a: DVec3| DVec2::new(grad_u.dot(a), grad_v.dot(a));
             return TexCoord { uv, across: project(across), along: project(along), clamp_v: true };
         }
-        if surf.prim_ix >= self.n_flat() {
-            let t = &self.prep.scene.triangles[(surf.prim_ix - self.n_flat()) as usize];
+        if surf.prim_ix >= self.first_triangle_ix() {
+            let t = &self.prep.scene.triangles[(surf.prim_ix - self.first_triangle_ix()) as usize];
             let uv = (1.0 - surf.local.x - surf.local.y) * t.uv[0] + surf.local.x * t.uv[1] + surf.local.y * t.uv[2];
             let inv_area2 = 1.0 / surf.n.dot(surf.edge1.cross(surf.edge2));
             let dual1 = surf.edge2.cross(surf.n) * inv_area2;
@@ -165,7 +165,7 @@ impl Reference<'_> {
             let project = |a: DVec3| a.dot(dual1) * duv1 + a.dot(dual2) * duv2;
             return TexCoord { uv, across: project(fp.across), along: project(fp.along), clamp_v: false };
         }
-        let poly = &self.prep.polygons[(surf.prim_ix - self.n_spheres()) as usize];
+        let poly = &self.prep.polygons[(surf.prim_ix - self.first_polygon_ix()) as usize];
         let tri = if poly.frame.affine_uv { 0 } else { find_tri(poly, surf.local).unwrap_or(0) };
         let l = &poly.frame.tri_lines[tri];
         let b0 = (l[0][0] * surf.local.x + l[0][1] * surf.local.y + l[0][2]) * l[0][3];
@@ -261,8 +261,8 @@ impl Reference<'_> {
 
     /// Twin of `surface_curvature` (shade.wgsl).
     pub(super) fn surface_curvature(&self, surf: &Surface, front: bool) -> f64 {
-        if surf.prim_ix < self.n_spheres() {
-            let k = 1.0 / self.prep.spheres[surf.prim_ix as usize].radius;
+        if surf.prim_ix < self.end_sphere_ix() {
+            let k = 1.0 / self.prep.spheres[(surf.prim_ix - self.first_sphere_ix()) as usize].radius;
             return if front { k } else { -k };
         }
         0.0

@@ -4,6 +4,7 @@ pub mod bindings;
 pub mod types;
 
 use crate::prepare::{Features, Prepared};
+use crate::scene::kinds::{Kind, KINDS};
 use crate::scene::{LightKind, MaterialKind};
 use glam::DVec3;
 pub use types::*;
@@ -38,13 +39,18 @@ impl Encoded {
     pub fn overrides(&self) -> Vec<(&'static str, f64)> {
         let mut constants = vec![("n_lights", self.lights.len() as f64)];
         if !self.features.uniform_counts {
-            constants.extend([
-                ("n_spheres", self.spheres.len() as f64),
-                ("n_polygons", self.polygons.len() as f64),
-                ("n_triangles", self.triangles.len() as f64),
-            ]);
+            constants.extend(KINDS.map(|k| (k.wgsl_count(), self.count(k) as f64)));
         }
         constants
+    }
+
+    /// How many primitives of `kind` the buffers hold.
+    pub fn count(&self, kind: Kind) -> usize {
+        match kind {
+            Kind::Sphere => self.spheres.len(),
+            Kind::Polygon => self.polygons.len(),
+            Kind::Triangle => self.triangles.len(),
+        }
     }
 
     /// The contents of the scene buffer bound as `name` (see `bindings::BINDINGS`).

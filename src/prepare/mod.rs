@@ -6,6 +6,7 @@ pub use features::Features;
 
 use crate::bvh::{self, Bvh};
 use crate::limits::LimitError;
+use crate::scene::kinds::{Kind, PrimRanges, KINDS};
 use crate::scene::{Adaptive, LightKind, MaterialKind, RenderSettings, Scene};
 use glam::{DQuat, DVec2, DVec3};
 use std::time::{Duration, Instant};
@@ -181,6 +182,8 @@ pub struct Prepared<'a> {
     pub polygons: Vec<Polygon>,
     /// Mesh triangle corners (normals and uvs are read from the scene).
     pub triangles: Vec<[DVec3; 3]>,
+    /// Where each kind of primitive lies in the primitive index (`scene::kinds`).
+    pub ranges: PrimRanges,
     /// The samples this pass traces, begin..end of `settings.samples` (`RenderOptions::sample_range`).
     pub sample_range: (u32, u32),
     pub lights: Vec<Light>,
@@ -293,7 +296,8 @@ pub fn prepare<'a>(scene: &'a Scene, opts: &RenderOptions) -> Result<Prepared<'a
 pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool) -> Result<Prepared<'a>, LimitError> {
     let settings = opts.overrides.applied(&scene.render);
     check_settings(&settings, opts)?;
-    let n_prims = scene.spheres.len() + scene.polygons.len() + scene.triangles.len();
+    let ranges = PrimRanges::of(scene);
+    let n_prims = ranges.total() as usize;
     if opts.bvh == BvhChoice::Never && n_prims > BRUTE_FORCE_MAX_PRIMS {
         return Err(LimitError {
             what: format!("--bvh never with {n_prims} primitives"),
@@ -342,9 +346,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         .collect();
 
     let mut used_materials = vec![false; scene.materials.len()];
-    let material_ixs = scene.spheres.iter().map(|s| s.material_ix);
-    let material_ixs = material_ixs.chain(scene.polygons.iter().map(|p| p.material_ix));
-    for m in material_ixs.chain(scene.triangles.iter().map(|t| t.material_ix)) {
+    for m in KINDS.iter().flat_map(|k| k.materials(scene)) {
         used_materials[m] = true;
     }
 
@@ -400,6 +402,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         spheres,
         polygons,
         triangles,
+        ranges,
         sample_range,
         lights,
         used_materials,
@@ -412,14 +415,21 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
     })
 }
 
-/// Bounds of every primitive in prim_ix order (spheres, polygons, triangles), camera-relative.
+/// Bounds of every primitive in prim_ix order (`KINDS`), camera-relative.
 fn prim_bounds(spheres: &[Sphere], triangles: &[[DVec3; 3]], scene: &Scene) -> Vec<bvh::Bounds> {
     let eye = scene.camera.position;
     let of_points = |pts: &mut dyn Iterator<Item = DVec3>| pts.fold(bvh::Bounds::EMPTY, |b, p| b.grow(p));
-    let spheres = spheres.iter().map(|s| bvh::Bounds { lo: s.center - s.radius, hi: s.center + s.radius });
-    let polys = scene.polygons.iter().map(|p| of_points(&mut p.vertices.iter().map(|v| *v - eye)));
-    let tris = triangles.iter().map(|t| of_points(&mut t.iter().copied()));
-    spheres.chain(polys).chain(tris).collect()
+    let mut bounds = Vec::with_capacity(spheres.len() + scene.polygons.len() + triangles.len());
+    for kind in KINDS {
+        match kind {
+            Kind::Sphere => {
+                bounds.extend(spheres.iter().map(|s| bvh::Bounds { lo: s.center - s.radius, hi: s.center + s.radius }))
+            }
+            Kind::Polygon => bounds.extend(scene.polygons.iter().map(|p| of_points(&mut p.vertices.iter().map(|v| *v - eye)))),
+            Kind::Triangle => bounds.extend(triangles.iter().map(|t| of_points(&mut t.iter().copied()))),
+        }
+    }
+    bounds
 }
 
 /// The frame of polygon `p` seen from `eye`; 2D positions are measured from `PolygonFrame::origin`.

@@ -1,6 +1,7 @@
 //! The validated scene, in f64 world coordinates: what the parser produces and every renderer reads.
 
 mod assets;
+pub mod kinds;
 mod mesh;
 pub mod mip;
 pub mod obj;

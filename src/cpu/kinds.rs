@@ -1,0 +1,38 @@
+//! Twins of the generated kinds.wgsl (`scene::kinds::wgsl_prelude`): where each primitive kind lies in the primitive index.
+
+use super::Reference;
+use crate::scene::kinds::Kind;
+
+impl Reference<'_> {
+    /// Twin of `first_sphere_ix` (kinds.wgsl).
+    pub(super) fn first_sphere_ix(&self) -> u32 {
+        self.prep.ranges.first(Kind::Sphere)
+    }
+
+    /// Twin of `end_sphere_ix` (kinds.wgsl).
+    pub(super) fn end_sphere_ix(&self) -> u32 {
+        self.prep.ranges.end(Kind::Sphere)
+    }
+
+    /// Twin of `first_polygon_ix` (kinds.wgsl).
+    pub(super) fn first_polygon_ix(&self) -> u32 {
+        self.prep.ranges.first(Kind::Polygon)
+    }
+
+    /// Twin of `end_polygon_ix` (kinds.wgsl).
+    pub(super) fn end_polygon_ix(&self) -> u32 {
+        self.prep.ranges.end(Kind::Polygon)
+    }
+
+    /// Twin of `first_triangle_ix` (kinds.wgsl).
+    pub(super) fn first_triangle_ix(&self) -> u32 {
+        self.prep.ranges.first(Kind::Triangle)
+    }
+
+    /// Twin of `end_triangle_ix` (kinds.wgsl). Unused: the kernel and the reference test indices
+    /// against the ends of the kinds before the last.
+    #[allow(dead_code)]
+    pub(super) fn end_triangle_ix(&self) -> u32 {
+        self.prep.ranges.end(Kind::Triangle)
+    }
+}
