@@ -66,7 +66,7 @@ impl View {
         )
     }
 
-    /// The pixel whose centre ray passes nearest `p`, from the README's camera: right =
+    /// The pixel whose centre ray passes nearest `p`, from the camera of docs/scene-format.md: right =
     /// normalize(forward × up), the vertical field of view spanning the image height.
     fn pixel(&self, p: DVec3) -> (u32, u32) {
         let forward = (self.look_at - self.eye).normalize();
@@ -122,7 +122,7 @@ fn uv_grid() -> Vec<DVec2> {
     steps.iter().flat_map(|&u| steps.iter().map(move |&v| DVec2::new(u, v))).collect()
 }
 
-/// Rotation by degrees about x, then y, then z, written out from the README's definition.
+/// Rotation by degrees about x, then y, then z, written out from the definition in docs/scene-format.md.
 fn rotation(deg: [f64; 3]) -> DMat3 {
     let [x, y, z] = deg.map(f64::to_radians);
     let rx = DMat3::from_cols(DVec3::X, DVec3::new(0.0, x.cos(), x.sin()), DVec3::new(0.0, -x.sin(), x.cos()));

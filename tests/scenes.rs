@@ -27,6 +27,30 @@ fn every_committed_scene_parses() {
     assert!(n >= 23, "{n} scenes");
 }
 
+/// The TOML blocks of a Markdown file.
+fn toml_blocks(markdown: &str) -> Vec<String> {
+    markdown.split("```toml\n").skip(1).map(|b| b.split("```").next().unwrap_or_default().to_string()).collect()
+}
+
+#[test]
+fn the_documented_scenes_load_without_warnings() {
+    // README's short scene and the reference's full one, read as a user would save them: in
+    // scenes/, beside the committed textures.
+    let mut n = 0;
+    for doc in ["README.md", "docs/scene-format.md"] {
+        // Whole scenes only (a fragment such as the `[[meshes]]` entry has no camera).
+        for text in
+            toml_blocks(&std::fs::read_to_string(repo().join(doc)).unwrap()).into_iter().filter(|t| t.contains("[camera]"))
+        {
+            let assets = gpurt::scene::Assets::Dir(repo().join("scenes"));
+            let scene = gpurt::scene::parse(&text, doc, &assets).unwrap_or_else(|e| panic!("{doc}: {e}"));
+            assert!(scene.warnings.is_empty(), "{doc}: {:?}", scene.warnings);
+            n += 1;
+        }
+    }
+    assert!(n >= 2, "{n} documented scenes");
+}
+
 #[test]
 fn embedded_showcase_is_the_committed_file() {
     let embedded = gpurt::scene::showcase().unwrap();
