@@ -27,6 +27,14 @@ pub fn encoded_is_finite(e: &Encoded) -> bool {
     let spheres = e.spheres.iter().flat_map(|s| s.center.into_iter().chain([s.radius]).chain(s.frame));
     let polygons = e.polygons.iter().flat_map(|q| [q.origin, q.normal, q.u_axis, q.v_axis].into_iter().flatten().chain(q.bbox));
     let poly_tris = e.poly_tris.iter().flat_map(|t| [t.l0, t.l1, t.l2, t.uv01].into_iter().flatten().chain(t.uv2));
+    let discs = e.discs.iter().flat_map(|d| {
+        [d.origin, d.normal, d.u_axis, d.v_axis].into_iter().flatten().chain(d.center).chain([
+            d.radius2,
+            d.inner2,
+            d.uv_mul,
+            d.uv_offset,
+        ])
+    });
     let triangles = e.triangles.iter().flat_map(|t| [t.v0, t.v1, t.v2].into_iter().flatten());
     let shades = e.tri_shades.iter().flat_map(|t| [t.n0, t.n1, t.n2].into_iter().flatten().chain(t.uv01).chain(t.uv2));
     let lights = e.lights.iter().flat_map(|l| l.position.into_iter().chain(l.radiance));
@@ -36,6 +44,7 @@ pub fn encoded_is_finite(e: &Encoded) -> bool {
         && all_finite(spheres)
         && all_finite(polygons)
         && all_finite(poly_tris)
+        && all_finite(discs)
         && all_finite(triangles)
         && all_finite(shades)
         && all_finite(lights)

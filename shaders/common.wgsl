@@ -45,10 +45,12 @@ const OFFSET_ERR: f32 = 3.814697265625e-6;
 #ifdef HAS_UNIFORM_COUNTS
 var<private> n_spheres: u32;
 var<private> n_polygons: u32;
+var<private> n_discs: u32;
 var<private> n_triangles: u32;
 #else
 override n_spheres: u32 = 0u;
 override n_polygons: u32 = 0u;
+override n_discs: u32 = 0u;
 override n_triangles: u32 = 0u;
 #endif
 // first_<kind>_ix() and end_<kind>_ix(): where each kind lies in the primitive index.
@@ -95,7 +97,7 @@ struct Params {
     // take the same paths, so a SIMD group stays coherent where a run of scattered edge pixels
     // would not).
     n_lanes: u32,
-    _pad1: u32,
+    n_discs: u32,
 }
 
 struct Status {
@@ -168,6 +170,23 @@ struct PolyTri {
     uv01: vec4<f32>,
     uv2: vec2<f32>,
     _pad0: vec2<f32>,
+}
+
+// A flat disc (an annulus where inner2 > 0) in a frame like a polygon's: its plane through
+// `origin`, the plane's point nearest the camera, and its centre at `center` in the frame
+// (u_axis, v_axis); radii squared. Texture coordinates are uv_offset + uv_mul · (local − center).
+struct Disc {
+    origin: vec3<f32>,
+    material_ix: u32,
+    normal: vec3<f32>,
+    radius2: f32,
+    u_axis: vec3<f32>,
+    inner2: f32,
+    v_axis: vec3<f32>,
+    uv_mul: f32,
+    center: vec2<f32>,
+    uv_offset: f32,
+    _pad0: f32,
 }
 
 // A mesh triangle, camera-relative (the hot part: what intersection reads).
@@ -264,6 +283,13 @@ const UNIFORM_TABLE_BYTES: u32 = 65536u;
 @group(0) @binding(7) var<uniform> poly_tris: array<PolyTri, UNIFORM_TABLE_BYTES / 80u>;
 #else
 @group(0) @binding(7) var<storage, read> poly_tris: array<PolyTri>;
+#endif
+#endif
+#ifdef HAS_DISCS
+#ifdef HAS_UNIFORM_SCENE
+@group(0) @binding(10) var<uniform> discs: array<Disc, UNIFORM_TABLE_BYTES / 80u>;
+#else
+@group(0) @binding(10) var<storage, read> discs: array<Disc>;
 #endif
 #endif
 #ifdef HAS_AOV

@@ -37,6 +37,32 @@ fn intersect_sphere(s: Sphere, sphere_ix: u32, ray: Ray) -> f32 {
 }
 #endif
 
+#ifdef HAS_DISCS
+// Distance to the disc's plane and the hit's position in its frame, measured as a polygon's.
+fn intersect_disc(disc: Disc, ray: Ray) -> vec3<f32> {
+    let denom = dot(ray.dir, disc.normal);
+    let rel = ray.origin - disc.origin;
+    let t = -dot(rel, disc.normal) / denom;
+    let q = rel + t * ray.dir;
+    return vec3<f32>(t, dot(q, disc.u_axis), dot(q, disc.v_axis));
+}
+
+// Whether `local` lies on the disc: between the radii, both boundaries included.
+fn inside_disc(disc: Disc, local: vec2<f32>) -> bool {
+    let d = local - disc.center;
+    let r2 = dot(d, d);
+    return r2 <= disc.radius2 && r2 >= disc.inner2;
+}
+
+// A disc hit nearer than t_max (a ray does not meet the disc it leaves; NaN, a ray parallel to
+// the plane, fails every comparison).
+fn hits_disc(disc: Disc, prim_ix: u32, ray: Ray, t_max: f32) -> vec3<f32> {
+    let plane = intersect_disc(disc, ray);
+    let hit = prim_ix != ray.origin_prim_ix && plane.x > 0.0 && plane.x < t_max && inside_disc(disc, plane.yz);
+    return select(vec3<f32>(INF, 0.0, 0.0), plane, hit);
+}
+#endif
+
 #ifdef HAS_POLYGONS
 // Distance to the polygon's plane, and the hit's 2D position in the polygon frame.
 fn intersect_plane(poly: Polygon, ray: Ray) -> vec3<f32> {
@@ -147,7 +173,7 @@ fn intersect_triangle(tri: Triangle, tri_prim_ix: u32, ray: Ray, sh: RayShear, t
 #endif
 
 #ifdef HAS_BVH
-// Tests primitive `prim_ix` (spheres, then polygons, then triangles) and keeps the nearer hit.
+// Tests primitive `prim_ix` (in the order of scene::kinds::KINDS) and keeps the nearer hit.
 fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
 #ifdef HAS_SPHERES
     if prim_ix < end_sphere_ix() {
@@ -165,6 +191,15 @@ fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
         // NaN (ray parallel to the plane) fails both comparisons.
         if prim_ix != ray.origin_prim_ix && plane.x > 0.0 && plane.x < (*best).t && inside_polygon(poly, plane.yz) {
             *best = Hit(plane.x, prim_ix, plane.yz);
+        }
+        return;
+    }
+#endif
+#ifdef HAS_DISCS
+    if prim_ix < end_disc_ix() {
+        let hit = hits_disc(discs[prim_ix - first_disc_ix()], prim_ix, ray, (*best).t);
+        if hit.x < (*best).t {
+            *best = Hit(hit.x, prim_ix, hit.yz);
         }
         return;
     }
@@ -305,6 +340,15 @@ fn closest_hit(ray: Ray) -> Hit {
         }
     }
 #endif
+#ifdef HAS_DISCS
+    for (var i = 0u; i < n_discs; i++) {
+        let prim_ix = first_disc_ix() + i;
+        let hit = hits_disc(discs[i], prim_ix, ray, best.t);
+        if hit.x < best.t {
+            best = Hit(hit.x, prim_ix, hit.yz);
+        }
+    }
+#endif
 #ifdef HAS_TRIANGLES
     let sh = ray_shear(ray.dir);
     for (var i = 0u; i < n_triangles; i++) {
@@ -336,6 +380,13 @@ fn any_hit(ray: Ray, t_max: f32) -> bool {
         let poly = polygons[i];
         let plane = intersect_plane(poly, ray);
         if first_polygon_ix() + i != ray.origin_prim_ix && plane.x > 0.0 && plane.x < t_max && inside_polygon(poly, plane.yz) {
+            return true;
+        }
+    }
+#endif
+#ifdef HAS_DISCS
+    for (var i = 0u; i < n_discs; i++) {
+        if hits_disc(discs[i], first_disc_ix() + i, ray, t_max).x < t_max {
             return true;
         }
     }

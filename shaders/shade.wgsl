@@ -54,6 +54,18 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
         return surf;
     }
 #endif
+#ifdef HAS_DISCS
+    if hit.prim_ix < end_disc_ix() {
+        let disc = discs[hit.prim_ix - first_disc_ix()];
+        // On the plane by construction, as a polygon's hit.
+        surf.p = disc.origin + hit.local.x * disc.u_axis + hit.local.y * disc.v_axis;
+        surf.err = abs(disc.origin) + abs(hit.local.x * disc.u_axis) + abs(hit.local.y * disc.v_axis);
+        surf.n = disc.normal;
+        surf.ns = disc.normal;
+        surf.material_ix = disc.material_ix;
+        return surf;
+    }
+#endif
 #ifdef HAS_TRIANGLES
     let tri_ix = hit.prim_ix - first_triangle_ix();
     let tri = triangles[tri_ix];
@@ -144,6 +156,15 @@ fn surface_uv(surf: Surface, fp: Footprint) -> TexCoord {
         let xb = dot(fp.along, dual1);
         let yb = dot(fp.along, dual2);
         return TexCoord(uv, xa * duv1 + ya * duv2, xb * duv1 + yb * duv2, false);
+    }
+#endif
+#ifdef HAS_DISCS
+    if surf.prim_ix >= first_disc_ix() {
+        let disc = discs[surf.prim_ix - first_disc_ix()];
+        let uv = disc.uv_offset + disc.uv_mul * (surf.local - disc.center);
+        let across = disc.uv_mul * vec2<f32>(dot(fp.across, disc.u_axis), dot(fp.across, disc.v_axis));
+        let along = disc.uv_mul * vec2<f32>(dot(fp.along, disc.u_axis), dot(fp.along, disc.v_axis));
+        return TexCoord(uv, across, along, false);
     }
 #endif
 #ifdef HAS_POLYGONS

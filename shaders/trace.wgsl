@@ -284,6 +284,7 @@ fn main(
 #ifdef HAS_UNIFORM_COUNTS
     n_spheres = params.n_spheres;
     n_polygons = params.n_polygons;
+    n_discs = params.n_discs;
     n_triangles = params.n_triangles;
 #endif
     max_depth = params.max_depth;

@@ -313,7 +313,8 @@ mod tests {
         // Every combination the host can produce: the workgroup stacks exist only with bounces and
         // a BVH, constant counts only without a BVH; and what prepare derives from another
         // feature comes with it (polygon triangles need polygons, directional lights lights,
-        // glass bounces). The masks are split over the cores.
+        // glass bounces, and every primitive kind, light, texture, bounce and BVH some object:
+        // they come from used materials). The masks are split over the cores.
         let masks: Vec<u32> = (0u32..(1 << FEATURES.len()))
             .filter(|&m| {
                 let f = crate::prepare::Features::from_mask(m);
@@ -324,6 +325,9 @@ mod tests {
                     && implied(f.polygon_tris, f.polygons)
                     && implied(f.directional, f.lights)
                     && implied(f.glass, f.bounces)
+                    && [f.spheres, f.polygons, f.discs, f.triangles, f.lights, f.textures, f.bounces, f.bvh]
+                        .iter()
+                        .all(|&x| implied(x, f.objects))
             })
             .collect();
         let n_threads = std::thread::available_parallelism().map_or(1, |n| n.get());

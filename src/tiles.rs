@@ -133,6 +133,9 @@ pub fn stamp(scene: &Scene, settings: &RenderSettings, engine: &str, bvh: crate:
         match kind {
             Kind::Sphere => text(format!("{:?}", scene.spheres)),
             Kind::Polygon => text(format!("{:?}", scene.polygons)),
+            // Only where there are some: the stamps of scenes from before discs stay as they were.
+            Kind::Disc if scene.discs.is_empty() => {}
+            Kind::Disc => text(format!("{:?}", scene.discs)),
             // Numbers in bulk, after the texels (below).
             Kind::Triangle => {}
         }
@@ -316,7 +319,10 @@ mod tests {
 
     #[test]
     fn the_stamp_sees_every_kind_of_primitive() {
-        let text = format!("{}\n[[meshes]]\nfile = \"models/cube.obj\"\n", crate::scene::SHOWCASE_TOML);
+        let text = format!(
+            "{}\n[[meshes]]\nfile = \"models/cube.obj\"\n[[discs]]\ncenter = [0, 1, 0]\nnormal = [0, 0, -1]\nradius = 1\nmaterial = \"red\"\n",
+            crate::scene::SHOWCASE_TOML
+        );
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
         let scene = crate::scene::parse(&text, "s.toml", &crate::scene::Assets::Dir(dir)).unwrap();
         let stamp = |s: &Scene| super::stamp(s, &s.render, "gpu", crate::BvhChoice::Auto);
@@ -327,6 +333,7 @@ mod tests {
             match kind {
                 Kind::Sphere => moved.spheres[0].radius *= 1.0 + 1e-12,
                 Kind::Polygon => moved.polygons[0].vertices[0].x += 1e-12,
+                Kind::Disc => moved.discs[0].radius *= 1.0 + 1e-12,
                 Kind::Triangle => moved.triangles[0].v[0].x += 1e-12,
             }
             assert_ne!(stamp(&moved), stamp(&scene), "a moved {} keeps the stamp", kind.name());

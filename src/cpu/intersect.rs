@@ -1,9 +1,9 @@
-//! Twins of shaders/intersect.wgsl: ray against sphere, polygon and triangle, the BVH walk, closest and any hit.
+//! Twins of shaders/intersect.wgsl: ray against sphere, polygon, disc and triangle, the BVH walk, closest and any hit.
 
 use super::common::{Hit, Ray, INF, NO_PRIM};
 use super::Reference;
 use crate::bvh::{Bounds, Bvh};
-use crate::prepare::Polygon;
+use crate::prepare::{Disc, Polygon};
 use glam::{DVec2, DVec3};
 
 /// Mirror of the WGSL struct `RayShear` (intersect.wgsl): the permuted axes and shear of the watertight test.
@@ -61,6 +61,28 @@ fn slab(b: &Bounds, ray: &Ray, inv: DVec3, t_max: f64) -> f64 {
     } else {
         INF
     }
+}
+
+/// Twin of `intersect_disc` (intersect.wgsl): (t, local x, local y).
+fn intersect_disc(disc: &Disc, ray: &Ray) -> (f64, DVec2) {
+    let denom = ray.dir.dot(disc.normal);
+    let rel = ray.origin - disc.origin;
+    let t = -rel.dot(disc.normal) / denom;
+    let q = rel + t * ray.dir;
+    (t, DVec2::new(q.dot(disc.u_axis), q.dot(disc.v_axis)))
+}
+
+/// Twin of `inside_disc` (intersect.wgsl).
+fn inside_disc(disc: &Disc, local: DVec2) -> bool {
+    let d = local - disc.center;
+    let r2 = d.dot(d);
+    r2 <= disc.radius * disc.radius && r2 >= disc.inner_radius * disc.inner_radius
+}
+
+/// Twin of `hits_disc` (intersect.wgsl): the hit's (t, local), where there is one before t_max.
+fn hits_disc(disc: &Disc, prim_ix: u32, ray: &Ray, t_max: f64) -> Option<(f64, DVec2)> {
+    let (t, local) = intersect_disc(disc, ray);
+    (prim_ix != ray.origin_prim_ix && t > 0.0 && t < t_max && inside_disc(disc, local)).then_some((t, local))
 }
 
 /// Twin of `intersect_plane` (intersect.wgsl): (t, local x, local y).
@@ -159,6 +181,11 @@ impl Reference<'_> {
             let poly = &self.prep.polygons[(prim_ix - self.first_polygon_ix()) as usize];
             let (t, local) = intersect_plane(poly, ray);
             if prim_ix != ray.origin_prim_ix && t > 0.0 && t < best.t && inside_polygon(poly, local) {
+                *best = Hit { t, prim_ix, local };
+            }
+        } else if prim_ix < self.end_disc_ix() {
+            let disc = &self.prep.discs[(prim_ix - self.first_disc_ix()) as usize];
+            if let Some((t, local)) = hits_disc(disc, prim_ix, ray, best.t) {
                 *best = Hit { t, prim_ix, local };
             }
         } else if let Some((t, local)) =

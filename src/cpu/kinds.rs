@@ -24,6 +24,16 @@ impl Reference<'_> {
         self.prep.ranges.end(Kind::Polygon)
     }
 
+    /// Twin of `first_disc_ix` (kinds.wgsl).
+    pub(super) fn first_disc_ix(&self) -> u32 {
+        self.prep.ranges.first(Kind::Disc)
+    }
+
+    /// Twin of `end_disc_ix` (kinds.wgsl).
+    pub(super) fn end_disc_ix(&self) -> u32 {
+        self.prep.ranges.end(Kind::Disc)
+    }
+
     /// Twin of `first_triangle_ix` (kinds.wgsl).
     pub(super) fn first_triangle_ix(&self) -> u32 {
         self.prep.ranges.first(Kind::Triangle)

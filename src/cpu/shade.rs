@@ -119,6 +119,21 @@ impl Reference<'_> {
                 err: origin.abs() + (hit.local.x * poly.u_axis).abs() + (hit.local.y * poly.v_axis).abs(),
             };
         }
+        if hit.prim_ix < self.end_disc_ix() {
+            let disc = &self.prep.discs[(hit.prim_ix - self.first_disc_ix()) as usize];
+            let origin = disc.origin;
+            return Surface {
+                p: origin + hit.local.x * disc.u_axis + hit.local.y * disc.v_axis,
+                n: disc.normal,
+                ns: disc.normal,
+                prim_ix: hit.prim_ix,
+                material_ix: disc.material_ix,
+                local: hit.local,
+                edge1: DVec3::ZERO,
+                edge2: DVec3::ZERO,
+                err: origin.abs() + (hit.local.x * disc.u_axis).abs() + (hit.local.y * disc.v_axis).abs(),
+            };
+        }
         let tri_ix = (hit.prim_ix - self.first_triangle_ix()) as usize;
         let [v0, v1, v2] = self.prep.triangles[tri_ix];
         let t = &self.prep.scene.triangles[tri_ix];
@@ -164,6 +179,12 @@ impl Reference<'_> {
             let (duv1, duv2) = (t.uv[1] - t.uv[0], t.uv[2] - t.uv[0]);
             let project = |a: DVec3| a.dot(dual1) * duv1 + a.dot(dual2) * duv2;
             return TexCoord { uv, across: project(fp.across), along: project(fp.along), clamp_v: false };
+        }
+        if surf.prim_ix >= self.first_disc_ix() {
+            let disc = &self.prep.discs[(surf.prim_ix - self.first_disc_ix()) as usize];
+            let in_frame = |a: DVec3| disc.uv_mul * DVec2::new(a.dot(disc.u_axis), a.dot(disc.v_axis));
+            let uv = disc.uv_offset + disc.uv_mul * (surf.local - disc.center);
+            return TexCoord { uv, across: in_frame(fp.across), along: in_frame(fp.along), clamp_v: false };
         }
         let poly = &self.prep.polygons[(surf.prim_ix - self.first_polygon_ix()) as usize];
         let tri = if poly.frame.affine_uv { 0 } else { find_tri(poly, surf.local).unwrap_or(0) };

@@ -51,6 +51,7 @@ pub const BINDINGS: &[Binding] = &[
     binding("spheres", Some("HAS_SPHERES"), "Sphere", size_of::<Sphere>()).small(),
     binding("polygons", Some("HAS_POLYGONS"), "Polygon", size_of::<Polygon>()).small(),
     binding("poly_tris", Some("HAS_POLYGONS"), "PolyTri", size_of::<PolyTri>()).small(),
+    binding("discs", Some("HAS_DISCS"), "Disc", size_of::<Disc>()).small(),
     binding("triangles", Some("HAS_TRIANGLES"), "Triangle", size_of::<Triangle>()),
     binding("tri_shades", Some("HAS_TRIANGLES"), "TriShade", size_of::<TriShade>()),
     binding("bvh_nodes", Some("HAS_BVH"), "BvhNode", size_of::<BvhNode>()),

@@ -20,6 +20,7 @@ pub struct Encoded {
     pub spheres: Vec<Sphere>,
     pub polygons: Vec<Polygon>,
     pub poly_tris: Vec<PolyTri>,
+    pub discs: Vec<Disc>,
     pub texture_infos: Vec<TextureInfo>,
     pub texels: Vec<[u32; 2]>,
     pub triangles: Vec<Triangle>,
@@ -49,6 +50,7 @@ impl Encoded {
         match kind {
             Kind::Sphere => self.spheres.len(),
             Kind::Polygon => self.polygons.len(),
+            Kind::Disc => self.discs.len(),
             Kind::Triangle => self.triangles.len(),
         }
     }
@@ -61,6 +63,7 @@ impl Encoded {
             "spheres" => bytemuck::cast_slice(&self.spheres),
             "polygons" => bytemuck::cast_slice(&self.polygons),
             "poly_tris" => bytemuck::cast_slice(&self.poly_tris),
+            "discs" => bytemuck::cast_slice(&self.discs),
             "triangles" => bytemuck::cast_slice(&self.triangles),
             "tri_shades" => bytemuck::cast_slice(&self.tri_shades),
             "bvh_nodes" => bytemuck::cast_slice(&self.bvh_nodes),
@@ -230,13 +233,14 @@ pub fn encode(prep: &Prepared) -> Encoded {
             sample_begin: prep.sample_range.0,
             sample_end: prep.sample_range.1,
             n_lanes: 1,
-            _pad1: 0,
+            n_discs: prep.discs.len() as u32,
         },
         materials: if features.objects { materials } else { Vec::new() },
         lights: if features.lights { lights } else { Vec::new() },
         spheres,
         polygons,
         poly_tris,
+        discs: prep.discs.iter().map(encode_disc).collect(),
         texture_infos,
         texels,
         triangles,
@@ -248,6 +252,22 @@ pub fn encode(prep: &Prepared) -> Encoded {
         samples: r.samples,
         max_depth: r.max_depth,
         cutoff: r.cutoff as f32,
+    }
+}
+
+fn encode_disc(d: &crate::prepare::Disc) -> Disc {
+    Disc {
+        origin: f3(d.origin),
+        material_ix: d.material_ix as u32,
+        normal: f3(d.normal),
+        radius2: (d.radius * d.radius) as f32,
+        u_axis: f3(d.u_axis),
+        inner2: (d.inner_radius * d.inner_radius) as f32,
+        v_axis: f3(d.v_axis),
+        uv_mul: d.uv_mul as f32,
+        center: d.center.as_vec2().to_array(),
+        uv_offset: d.uv_offset as f32,
+        _pad0: 0.0,
     }
 }
 

@@ -65,7 +65,7 @@ pub struct Params {
     pub sample_begin: u32,
     pub sample_end: u32,
     pub n_lanes: u32,
-    pub _pad1: u32,
+    pub n_discs: u32,
 }
 
 #[repr(C)]
@@ -140,6 +140,22 @@ pub struct PolyTri {
     pub uv01: [f32; 4],
     pub uv2: [f32; 2],
     pub _pad0: [f32; 2],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Disc {
+    pub origin: [f32; 3],
+    pub material_ix: u32,
+    pub normal: [f32; 3],
+    pub radius2: f32,
+    pub u_axis: [f32; 3],
+    pub inner2: f32,
+    pub v_axis: [f32; 3],
+    pub uv_mul: f32,
+    pub center: [f32; 2],
+    pub uv_offset: f32,
+    pub _pad0: f32,
 }
 
 #[repr(C)]
@@ -246,7 +262,7 @@ mod tests {
                 sample_begin,
                 sample_end,
                 n_lanes,
-                _pad1
+                n_discs
             }
         );
         check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_cutoff, n_bvh_overflow, n_weight_range });
@@ -255,6 +271,7 @@ mod tests {
         check!(m, l, Sphere { center, radius, material_ix, _pad0, _pad1, _pad2, frame });
         check!(m, l, Polygon { origin, material_ix, normal, first_tri_ix, u_axis, n_tris, v_axis, flags, bbox });
         check!(m, l, PolyTri { l0, l1, l2, uv01, uv2, _pad0 });
+        check!(m, l, Disc { origin, material_ix, normal, radius2, u_axis, inner2, v_axis, uv_mul, center, uv_offset, _pad0 });
         check!(m, l, TextureInfo { offset, width, height, n_levels });
         check!(m, l, Triangle { v0, material_ix, v1, _pad0, v2, _pad1 });
         check!(m, l, TriShade { n0, _pad0, n1, _pad1, n2, _pad2, uv01, uv2, _pad3 });

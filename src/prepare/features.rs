@@ -31,6 +31,7 @@ features! {
     objects => "HAS_OBJECTS",
     spheres => "HAS_SPHERES",
     polygons => "HAS_POLYGONS",
+    discs => "HAS_DISCS",
     lights => "HAS_LIGHTS",
     textures => "HAS_TEXTURES",
     bounces => "HAS_BOUNCES",

@@ -133,6 +133,54 @@ pub struct Sphere {
     pub frame: DQuat,
 }
 
+/// A disc as the kernel sees it, camera-relative, in a frame like a polygon's: its plane through
+/// `origin`, the plane's point nearest the camera (so a far disc keeps its height to the precision
+/// of its distance, not of its centre's), and its centre in the frame (`u_axis`, `v_axis`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Disc {
+    pub origin: DVec3,
+    pub normal: DVec3,
+    pub u_axis: DVec3,
+    pub v_axis: DVec3,
+    pub center: DVec2,
+    pub radius: f64,
+    pub inner_radius: f64,
+    pub material_ix: usize,
+    /// Texture coordinates are `uv_offset + uv_mul · (position − center)` in the frame.
+    pub uv_mul: f64,
+    pub uv_offset: f64,
+}
+
+impl Disc {
+    fn new(d: &crate::scene::Disc, eye: DVec3) -> Disc {
+        let c = d.center - eye;
+        let origin = d.normal * d.normal.dot(c);
+        let (uv_mul, uv_offset) = match d.uv_scale {
+            Some(s) => (s, 0.0),
+            None => (0.5 / d.radius, 0.5),
+        };
+        Disc {
+            origin,
+            normal: d.normal,
+            u_axis: d.u_axis,
+            v_axis: d.v_axis,
+            center: DVec2::new((c - origin).dot(d.u_axis), (c - origin).dot(d.v_axis)),
+            radius: d.radius,
+            inner_radius: d.inner_radius,
+            material_ix: d.material_ix,
+            uv_mul,
+            uv_offset,
+        }
+    }
+
+    /// The disc's bounds, camera-relative: its centre ± radius · √(1 − n_i²) per axis.
+    fn bounds(&self) -> bvh::Bounds {
+        let c = self.origin + self.center.x * self.u_axis + self.center.y * self.v_axis;
+        let half = self.radius * (DVec3::ONE - self.normal * self.normal).max(DVec3::ZERO).powf(0.5);
+        bvh::Bounds { lo: c - half, hi: c + half }
+    }
+}
+
 /// A polygon as the kernel sees it: its plane's frame, camera-relative.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Polygon {
@@ -180,6 +228,7 @@ pub struct Prepared<'a> {
     pub basis: [DVec3; 3],
     pub spheres: Vec<Sphere>,
     pub polygons: Vec<Polygon>,
+    pub discs: Vec<Disc>,
     /// Mesh triangle corners (normals and uvs are read from the scene).
     pub triangles: Vec<[DVec3; 3]>,
     /// Where each kind of primitive lies in the primitive index (`scene::kinds`).
@@ -219,7 +268,7 @@ impl Prepared<'_> {
     }
 
     pub fn n_prims(&self) -> usize {
-        self.spheres.len() + self.polygons.len() + self.triangles.len()
+        self.ranges.total() as usize
     }
 }
 
@@ -332,6 +381,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
             uvs: p.triangles.iter().map(|t| t.map(|i| p.uvs[i])).collect(),
         })
         .collect();
+    let discs: Vec<Disc> = scene.discs.iter().map(|d| Disc::new(d, eye)).collect();
     let triangles: Vec<[DVec3; 3]> = scene.triangles.iter().map(|t| t.v.map(|v| v - eye)).collect();
     let lights: Vec<Light> = scene
         .lights
@@ -357,7 +407,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
             BvhChoice::Never => false,
         };
     let build_start = Instant::now();
-    let bvh = use_bvh.then(|| bvh::build(&prim_bounds(&spheres, &triangles, scene)));
+    let bvh = use_bvh.then(|| bvh::build(&prim_bounds(&spheres, &discs, &triangles, scene)));
     let bvh_build_time = if use_bvh { build_start.elapsed() } else { Duration::ZERO };
 
     let used =
@@ -371,6 +421,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         objects: n_prims > 0,
         spheres: !spheres.is_empty(),
         polygons: !polygons.is_empty(),
+        discs: !discs.is_empty(),
         lights: lit,
         directional: lit && lights.iter().any(|l| matches!(l.kind, LightKind::Directional(_))),
         textures,
@@ -401,6 +452,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         settings,
         spheres,
         polygons,
+        discs,
         triangles,
         ranges,
         sample_range,
@@ -416,16 +468,17 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
 }
 
 /// Bounds of every primitive in prim_ix order (`KINDS`), camera-relative.
-fn prim_bounds(spheres: &[Sphere], triangles: &[[DVec3; 3]], scene: &Scene) -> Vec<bvh::Bounds> {
+fn prim_bounds(spheres: &[Sphere], discs: &[Disc], triangles: &[[DVec3; 3]], scene: &Scene) -> Vec<bvh::Bounds> {
     let eye = scene.camera.position;
     let of_points = |pts: &mut dyn Iterator<Item = DVec3>| pts.fold(bvh::Bounds::EMPTY, |b, p| b.grow(p));
-    let mut bounds = Vec::with_capacity(spheres.len() + scene.polygons.len() + triangles.len());
+    let mut bounds = Vec::with_capacity(spheres.len() + scene.polygons.len() + discs.len() + triangles.len());
     for kind in KINDS {
         match kind {
             Kind::Sphere => {
                 bounds.extend(spheres.iter().map(|s| bvh::Bounds { lo: s.center - s.radius, hi: s.center + s.radius }))
             }
             Kind::Polygon => bounds.extend(scene.polygons.iter().map(|p| of_points(&mut p.vertices.iter().map(|v| *v - eye)))),
+            Kind::Disc => bounds.extend(discs.iter().map(Disc::bounds)),
             Kind::Triangle => bounds.extend(triangles.iter().map(|t| of_points(&mut t.iter().copied()))),
         }
     }

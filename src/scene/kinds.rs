@@ -10,13 +10,14 @@ use super::Scene;
 pub enum Kind {
     Sphere,
     Polygon,
+    Disc,
     Triangle,
 }
 
 /// Every kind, in the order of the primitive index (`prim_ix`): a kind's primitives take the
 /// indices after those of every kind before it. AOV ids, the BVH's leaves and the kernel's
 /// branches all follow it.
-pub const KINDS: [Kind; 3] = [Kind::Sphere, Kind::Polygon, Kind::Triangle];
+pub const KINDS: [Kind; 4] = [Kind::Sphere, Kind::Polygon, Kind::Disc, Kind::Triangle];
 
 impl Kind {
     /// Singular, as messages and the WGSL prelude's functions name it.
@@ -24,6 +25,7 @@ impl Kind {
         match self {
             Kind::Sphere => "sphere",
             Kind::Polygon => "polygon",
+            Kind::Disc => "disc",
             Kind::Triangle => "triangle",
         }
     }
@@ -33,6 +35,7 @@ impl Kind {
         match self {
             Kind::Sphere => "spheres",
             Kind::Polygon => "polygons",
+            Kind::Disc => "discs",
             Kind::Triangle => "meshes",
         }
     }
@@ -42,6 +45,7 @@ impl Kind {
         match self {
             Kind::Sphere => "n_spheres",
             Kind::Polygon => "n_polygons",
+            Kind::Disc => "n_discs",
             Kind::Triangle => "n_triangles",
         }
     }
@@ -51,6 +55,7 @@ impl Kind {
         match self {
             Kind::Sphere => scene.spheres.len(),
             Kind::Polygon => scene.polygons.len(),
+            Kind::Disc => scene.discs.len(),
             Kind::Triangle => scene.triangles.len(),
         }
     }
@@ -60,6 +65,7 @@ impl Kind {
         match self {
             Kind::Sphere => Box::new(scene.spheres.iter().map(|s| s.material_ix)),
             Kind::Polygon => Box::new(scene.polygons.iter().map(|p| p.material_ix)),
+            Kind::Disc => Box::new(scene.discs.iter().map(|d| d.material_ix)),
             Kind::Triangle => Box::new(scene.triangles.iter().map(|t| t.material_ix)),
         }
     }
@@ -141,12 +147,14 @@ mod tests {
         let r = PrimRanges::new(|k| match k {
             Kind::Sphere => 2,
             Kind::Polygon => 0,
+            Kind::Disc => 1,
             Kind::Triangle => 3,
         });
-        assert_eq!((r.first(Kind::Polygon), r.end(Kind::Polygon), r.first(Kind::Triangle), r.total()), (2, 2, 2, 5));
+        assert_eq!((r.first(Kind::Polygon), r.end(Kind::Polygon), r.first(Kind::Triangle), r.total()), (2, 2, 3, 6));
         assert_eq!(r.kind_of(1), Some((Kind::Sphere, 1)));
-        assert_eq!(r.kind_of(2), Some((Kind::Triangle, 0)));
-        assert_eq!(r.kind_of(5), None);
+        assert_eq!(r.kind_of(2), Some((Kind::Disc, 0)));
+        assert_eq!(r.kind_of(3), Some((Kind::Triangle, 0)));
+        assert_eq!(r.kind_of(6), None);
     }
 
     #[test]
@@ -155,6 +163,6 @@ mod tests {
         for k in KINDS {
             assert!(p.contains(&format!("fn first_{}_ix()", k.name())) && p.contains(&format!("fn end_{}_ix()", k.name())));
         }
-        assert!(p.contains("return n_spheres + n_polygons + n_triangles;"), "{p}");
+        assert!(p.contains("return n_spheres + n_polygons + n_discs + n_triangles;"), "{p}");
     }
 }

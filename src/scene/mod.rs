@@ -24,6 +24,7 @@ pub struct Scene {
     pub materials: Vec<Material>,
     pub spheres: Vec<Sphere>,
     pub polygons: Vec<Polygon>,
+    pub discs: Vec<Disc>,
     pub triangles: Vec<Triangle>,
     /// Things worth telling the user that are not errors (e.g. a textured mesh without uvs).
     pub warnings: Vec<String>,
@@ -227,6 +228,35 @@ pub struct Sphere {
     pub material_ix: usize,
     /// The texture frame's orientation in the world (`rotate`, degrees about x, then y, then z).
     pub rotation: DQuat,
+}
+
+/// A flat disc, or an annulus where `inner_radius` > 0, in its plane through `center`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Disc {
+    pub center: DVec3,
+    /// Unit; the side the texture reads unmirrored from.
+    pub normal: DVec3,
+    pub radius: f64,
+    pub inner_radius: f64,
+    pub material_ix: usize,
+    /// The texture frame in the plane, `u_axis × v_axis = normal`: `v_axis` is +y projected on
+    /// the plane (+z for a disc within 2.6° of horizontal), so a texture stands upright.
+    pub u_axis: DVec3,
+    pub v_axis: DVec3,
+    /// Planar mapping repeating every 1/uv_scale units from the centre; None: the image spans
+    /// the disc's bounding square.
+    pub uv_scale: Option<f64>,
+}
+
+impl Disc {
+    /// The disc in the plane through `center` with `normal` (unit), its texture frame by the rule
+    /// of `u_axis`.
+    pub fn new(center: DVec3, normal: DVec3, radius: f64, inner_radius: f64, material_ix: usize, uv_scale: Option<f64>) -> Disc {
+        let up = if normal.y.abs() > 0.999 { DVec3::Z } else { DVec3::Y };
+        let v_axis = (up - normal * normal.dot(up)).normalize();
+        let u_axis = v_axis.cross(normal);
+        Disc { center, normal, radius, inner_radius, material_ix, u_axis, v_axis, uv_scale }
+    }
 }
 
 /// Rotation by `degrees` about x, then y, then z (meshes' and spheres' `rotate`).

@@ -136,29 +136,91 @@ fn enclosed(
 /// Warnings of one kind listed one by one before the rest go as a count.
 const MAX_LISTED_WARNINGS: usize = 5;
 
-/// Whether the camera is behind a textured polygon's plane, so it sees the polygon only from its
-/// back (the side its winding normal points away from) and the texture reads mirrored there.
-fn textured_back(camera: &Camera, poly: &Polygon, materials: &[Material]) -> bool {
-    let textured = materials.get(poly.material_ix).is_some_and(|m| m.kind == MaterialKind::Phong && m.texture_ix.is_some());
-    textured && (camera.position - poly.vertices[0]).dot(poly.normal) < 0.0
+/// Whether the camera is behind the plane through `point` with `normal` of a textured flat
+/// primitive, so it sees it only from its back (the side its normal points away from) and the
+/// texture reads mirrored there.
+fn textured_back(camera: &Camera, point: DVec3, normal: DVec3, material_ix: usize, materials: &[Material]) -> bool {
+    let textured = materials.get(material_ix).is_some_and(|m| m.kind == MaterialKind::Phong && m.texture_ix.is_some());
+    textured && (camera.position - point).dot(normal) < 0.0
 }
 
-/// The warnings for polygons seen from their back: `backs` holds (index, line) of each.
-fn back_warnings(backs: &[(usize, u32)], names: &[&str], polygons: &[Polygon], file: &str) -> Vec<String> {
+/// A textured flat primitive seen only from its back: its field (`polygons[3]`), line, material
+/// and what its normal is.
+struct Back {
+    field: String,
+    line: u32,
+    material_ix: usize,
+    normal_is: &'static str,
+}
+
+/// The warnings for flat primitives seen from their back.
+fn back_warnings(backs: &[Back], names: &[&str], file: &str) -> Vec<String> {
     let mut out: Vec<String> = backs
         .iter()
         .take(MAX_LISTED_WARNINGS)
-        .map(|&(i, line)| {
-            let name = names.get(polygons[i].material_ix).copied().unwrap_or("?");
+        .map(|b| {
+            let name = names.get(b.material_ix).copied().unwrap_or("?");
             format!(
-                "{file}:{line}: the camera sees polygons[{i}] (material `{name}`, textured) only from its back: its winding normal (right-hand rule over `vertices`) points away from the camera, so the texture reads mirrored; list the vertices in the other order"
+                "{file}:{}: the camera sees {} (material `{name}`, textured) only from its back: {} points away from the camera, so the texture reads mirrored",
+                b.line, b.field, b.normal_is
             )
         })
         .collect();
     if backs.len() > MAX_LISTED_WARNINGS {
-        out.push(format!("{file}: {} more textured polygons are seen only from their back", backs.len() - MAX_LISTED_WARNINGS));
+        out.push(format!("{file}: {} more textured primitives are seen only from their back", backs.len() - MAX_LISTED_WARNINGS));
     }
     out
+}
+
+/// The `[[discs]]`: validated, their textured backs noted in `backs`.
+fn parse_discs(
+    ctx: &Ctx,
+    raw: &[S<RawDisc>],
+    material_ix: &dyn Fn(&S<String>) -> Result<usize, SceneError>,
+    lines: &LineStarts,
+    backs: &mut Vec<Back>,
+    (camera, materials): (&Camera, &[Material]),
+) -> Result<Vec<Disc>, SceneError> {
+    let mut discs = Vec::new();
+    for (i, d) in raw.iter().enumerate() {
+        let d = d.get_ref();
+        let field = format!("discs[{i}]");
+        let center = ctx.coord(&d.center, &format!("{field}.center"))?;
+        let normal = ctx.vec3(&d.normal, &format!("{field}.normal"))?;
+        if !normal.normalize().is_finite() {
+            return Err(ctx.err(d.normal.span(), format!("`{field}.normal` must not be zero, got {:?}", d.normal.get_ref())));
+        }
+        let radius = *d.radius.get_ref();
+        if !(radius.is_finite() && radius > 0.0) || (center.abs() + radius).max_element() > MAX_COORD {
+            return Err(ctx.err(
+                d.radius.span(),
+                format!("`{field}.radius` must be positive and keep the disc within ±{MAX_COORD:e}, got {radius}"),
+            ));
+        }
+        let inner = ctx.number(&d.inner_radius, &format!("{field}.inner_radius"), 0.0)?;
+        if let Some(s) = &d.inner_radius {
+            if !(0.0..radius).contains(&inner) {
+                return Err(ctx.err(s.span(), format!("`{field}.inner_radius` must be in [0, radius = {radius}), got {inner}")));
+            }
+        }
+        let uv_scale = match &d.uv_scale {
+            Some(s) => {
+                let v = ctx.number(&d.uv_scale, &format!("{field}.uv_scale"), 1.0)?;
+                if v <= 0.0 {
+                    return Err(ctx.err(s.span(), format!("`{field}.uv_scale` must be positive, got {v}")));
+                }
+                Some(v)
+            }
+            None => None,
+        };
+        let disc = Disc::new(center, normal.normalize(), radius, inner, material_ix(&d.material)?, uv_scale);
+        if textured_back(camera, disc.center, disc.normal, disc.material_ix, materials) {
+            let line = lines.line(d.normal.span().start);
+            backs.push(Back { field, line, material_ix: disc.material_ix, normal_is: "its `normal`" });
+        }
+        discs.push(disc);
+    }
+    Ok(discs)
 }
 
 /// The byte offset where each line starts, for many offsets' line numbers in one pass.
@@ -531,12 +593,15 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         let material_ix = material_ix(&p.material)?;
         let poly = build_polygon(vertices, uvs, uv_scale, material_ix)
             .map_err(|m| ctx.err(p.vertices.span(), format!("`{field}.vertices`: {m}")))?;
-        if textured_back(&camera, &poly, &materials) {
-            backs.push((i, lines.line(p.vertices.span().start)));
+        if textured_back(&camera, poly.vertices[0], poly.normal, poly.material_ix, &materials) {
+            let line = lines.line(p.vertices.span().start);
+            let normal_is = "its winding normal (right-hand rule over `vertices`; list them in the other order)";
+            backs.push(Back { field, line, material_ix: poly.material_ix, normal_is });
         }
         polygons.push(poly);
     }
-    warnings.extend(back_warnings(&backs, &material_names, &polygons, file));
+    let discs = parse_discs(&ctx, &raw.discs, &material_ix, &lines, &mut backs, (&camera, &materials))?;
+    warnings.extend(back_warnings(&backs, &material_names, file));
 
     warnings.extend(enclosed(&camera, &lights, &spheres, &materials, &material_names, file));
     let mut scene = Scene {
@@ -547,6 +612,7 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         materials,
         spheres,
         polygons,
+        discs,
         triangles: Vec::new(),
         warnings,
         mesh_files: Vec::new(),

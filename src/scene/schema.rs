@@ -22,6 +22,8 @@ pub(super) struct RawScene {
     #[serde(default)]
     pub polygons: Vec<S<RawPolygon>>,
     #[serde(default)]
+    pub discs: Vec<S<RawDisc>>,
+    #[serde(default)]
     pub meshes: Vec<S<RawMesh>>,
 }
 
@@ -98,6 +100,17 @@ pub(super) struct RawSphere {
     pub radius: S<f64>,
     pub material: S<String>,
     pub rotate: Option<S<[f64; 3]>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawDisc {
+    pub center: S<[f64; 3]>,
+    pub normal: S<[f64; 3]>,
+    pub radius: S<f64>,
+    pub inner_radius: Option<S<f64>>,
+    pub material: S<String>,
+    pub uv_scale: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]

@@ -1,0 +1,152 @@
+//! Discs and annuli decided by geometry computed here, apart from the renderer: the pixel set an
+//! annulus covers, its texture's orientation, a disc ground against the same polygon ground, and
+//! bad `[[discs]]` entries.
+#![allow(clippy::unwrap_used)] // helpers of a test: a failed unwrap is a failed test
+
+mod common;
+
+use common::{gpu, render, scene_text};
+use glam::DVec3;
+use gpurt::image_io::Image;
+use gpurt::scene::Scene;
+
+const W: u32 = 120;
+const H: u32 = 90;
+
+/// A scene of one flat-lit disc on black, seen from the camera of `camera` (TOML).
+fn disc_scene(camera: &str, disc: &str, extra: &str) -> Scene {
+    scene_text(&format!(
+        "{camera}\n[render]\nwidth = {W}\nheight = {H}\nbackground = [0.0, 0.0, 0.0]\nambient = 1.0\n\n\
+         [materials.flat]\ntype = \"phong\"\nka = 1.0\nkd = 0.0\nks = 0.0\n{extra}\n[[discs]]\n{disc}\n"
+    ))
+}
+
+/// The direction of pixel (x, y)'s centre ray, from the camera's definition (docs/scene-format.md).
+fn pixel_dir(scene: &Scene, x: u32, y: u32) -> DVec3 {
+    let (right, up, forward) = scene.camera.basis();
+    let tan_half = (scene.camera.fov.to_radians() / 2.0).tan();
+    let sx = (2.0 * (x as f64 + 0.5) / W as f64 - 1.0) * tan_half * W as f64 / H as f64;
+    let sy = (1.0 - 2.0 * (y as f64 + 0.5) / H as f64) * tan_half;
+    (forward + sx * right + sy * up).normalize()
+}
+
+/// Every image of `scene`: the f64 reference's, and the GPU's where there is one.
+fn images(scene: &Scene) -> Vec<(&'static str, Image)> {
+    let mut out = vec![("f64 reference", common::cpu(scene).image)];
+    if let Some(ctx) = gpu() {
+        out.push(("GPU", render(ctx, scene).image));
+    }
+    out
+}
+
+#[test]
+fn a_tilted_annulus_covers_the_analytic_pixel_set() {
+    let (c, n, r, inner) = (DVec3::new(0.3, -0.2, 1.0), DVec3::new(0.4, 0.3, -1.0).normalize(), 1.2, 0.5);
+    let camera = "[camera]\nposition = [0.0, 0.0, -3.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 60.0";
+    let disc = format!(
+        "center = [{}, {}, {}]\nnormal = [0.4, 0.3, -1.0]\nradius = {r}\ninner_radius = {inner}\nmaterial = \"flat\"",
+        c.x, c.y, c.z
+    );
+    let scene = disc_scene(camera, &disc, "");
+    let eye = scene.camera.position;
+    for (who, image) in images(&scene) {
+        let (mut expected, mut unexplained) = (0, 0);
+        for y in 0..H {
+            for x in 0..W {
+                let d = pixel_dir(&scene, x, y);
+                let t = (c - eye).dot(n) / d.dot(n);
+                let dist = (eye + t * d - c).length();
+                let hit = t > 0.0 && dist <= r && dist >= inner;
+                expected += usize::from(hit);
+                // Within 1e-5 of a rim the two may round either way.
+                let margin = (dist - r).abs().min((dist - inner).abs());
+                if hit != (image.get(x, y) != [0.0; 3]) && margin > 1e-5 {
+                    unexplained += 1;
+                }
+            }
+        }
+        assert!(expected > 1000, "{who}: the annulus should fill part of the frame ({expected} px)");
+        assert_eq!(unexplained, 0, "{who}: pixels disagree with the analytic annulus away from its rims");
+    }
+}
+
+/// A 2 × 2 texture: red top-left, green top-right, blue bottom-left, white bottom-right.
+fn quadrants(dir: &std::path::Path) {
+    let img = image::RgbImage::from_fn(2, 2, |x, y| {
+        image::Rgb(match (x, y) {
+            (0, 0) => [255, 0, 0],
+            (1, 0) => [0, 255, 0],
+            (0, 1) => [0, 0, 255],
+            _ => [255, 255, 255],
+        })
+    });
+    img.save(dir.join("quadrants.png")).unwrap();
+}
+
+#[test]
+fn a_disc_texture_stands_upright_and_unmirrored() {
+    // Facing the camera, and lying flat seen from above with `up` along +z: in both the image
+    // spans the disc upright, its top-left quadrant at the view's top left.
+    let dir = tempfile::tempdir().unwrap();
+    quadrants(dir.path());
+    let texture = format!(
+        "[textures]\nq = \"{}\"\n[materials.tex]\ntype = \"phong\"\ntexture = \"q\"\nka = 1.0\nkd = 0.0\nks = 0.0\n",
+        dir.path().join("quadrants.png").display()
+    );
+    let views = [
+        ("[camera]\nposition = [0.0, 0.0, -3.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 50.0", "normal = [0.0, 0.0, -1.0]"),
+        (
+            "[camera]\nposition = [0.0, 3.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\nup = [0.0, 0.0, 1.0]\nfov = 50.0",
+            "normal = [0.0, 1.0, 0.0]",
+        ),
+    ];
+    for (camera, normal) in views {
+        let scene =
+            disc_scene(camera, &format!("center = [0.0, 0.0, 0.0]\n{normal}\nradius = 1.0\nmaterial = \"tex\""), &texture);
+        for (who, image) in images(&scene) {
+            let (cx, cy, d) = (W / 2, H / 2, 12);
+            let at = |x: u32, y: u32| image.get(x, y).map(|c| (c > 0.5) as u8);
+            let got = [at(cx - d, cy - d), at(cx + d, cy - d), at(cx - d, cy + d), at(cx + d, cy + d)];
+            assert_eq!(got, [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], "{who}, {normal}: quadrants as seen");
+        }
+    }
+}
+
+#[test]
+fn a_disc_ground_renders_as_the_same_polygon_ground() {
+    // The same plane, lit and shadowed alike, as a disc of radius 1e5 and as a polygon square:
+    // where both cover the view, the pictures agree.
+    let camera = "[camera]\nposition = [0.0, 0.05, -3.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 50.0";
+    let rest = "[[lights]]\nposition = [-2.0, 4.0, -3.0]\n[materials.ball]\ntype = \"phong\"\ncolor = [0.9, 0.2, 0.1]\n\
+                [[spheres]]\ncenter = [0.0, 0.3, 0.0]\nradius = 0.3\nmaterial = \"ball\"\n";
+    let base = |ground: &str| {
+        scene_text(&format!(
+            "{camera}\n[render]\nwidth = {W}\nheight = {H}\n[materials.ground]\ntype = \"phong\"\ncolor = [0.6, 0.7, 0.6]\n{rest}{ground}"
+        ))
+    };
+    let disc = base("[[discs]]\ncenter = [0.0, 0.0, 0.0]\nnormal = [0.0, 1.0, 0.0]\nradius = 100000.0\nmaterial = \"ground\"\n");
+    let square = base(
+        "[[polygons]]\nvertices = [[70000, 0, -70000], [-70000, 0, -70000], [-70000, 0, 70000], [70000, 0, 70000]]\nmaterial = \"ground\"\n",
+    );
+    for ((who, a), (_, b)) in images(&disc).into_iter().zip(images(&square)) {
+        let c = gpurt::compare::compare(&a, &b).unwrap();
+        assert!(c.over_2 == 0.0 && c.max <= 1, "{who}: {}", c.to_json());
+    }
+}
+
+#[test]
+fn bad_discs_are_refused_naming_the_field() {
+    let camera = "[camera]\nposition = [0.0, 0.0, -3.0]\nlook_at = [0.0, 0.0, 0.0]\n[materials.m]\ntype = \"phong\"\n";
+    let cases = [
+        ("normal = [0.0, 0.0, 0.0]\nradius = 1.0", "`discs[0].normal` must not be zero"),
+        ("normal = [0.0, 0.0, 1.0]\nradius = -1.0", "`discs[0].radius` must be positive"),
+        ("normal = [0.0, 0.0, 1.0]\nradius = 1.0\ninner_radius = 1.0", "`discs[0].inner_radius` must be in [0, radius"),
+        ("normal = [0.0, 0.0, 1.0]\nradius = 1.0\nuv_scale = 0.0", "`discs[0].uv_scale` must be positive"),
+        ("normal = [0.0, 0.0, 1.0]\nradius = 1.0\nrotate = [0.0, 1.0, 0.0]", "unknown field `rotate`"),
+    ];
+    for (body, needle) in cases {
+        let text = format!("{camera}[[discs]]\ncenter = [0.0, 0.0, 0.0]\n{body}\nmaterial = \"m\"\n");
+        let e = gpurt::scene::parse(&text, "d.toml", &gpurt::scene::Assets::Dir(common::repo().join("scenes"))).unwrap_err();
+        assert!(e.to_string().contains(needle) && e.line > 0, "{body}: {e}");
+    }
+}
