@@ -35,6 +35,9 @@ pub fn encoded_is_finite(e: &Encoded) -> bool {
             d.uv_offset,
         ])
     });
+    let planes = e.planes.iter().flat_map(|q| {
+        [q.origin, q.normal, q.u_axis, q.v_axis].into_iter().flatten().chain([q.uv_scale, q.uv_offset_u, q.uv_offset_v])
+    });
     let triangles = e.triangles.iter().flat_map(|t| [t.v0, t.v1, t.v2].into_iter().flatten());
     let shades = e.tri_shades.iter().flat_map(|t| [t.n0, t.n1, t.n2].into_iter().flatten().chain(t.uv01).chain(t.uv2));
     let lights = e.lights.iter().flat_map(|l| l.position.into_iter().chain(l.radiance));
@@ -45,6 +48,7 @@ pub fn encoded_is_finite(e: &Encoded) -> bool {
         && all_finite(polygons)
         && all_finite(poly_tris)
         && all_finite(discs)
+        && all_finite(planes)
         && all_finite(triangles)
         && all_finite(shades)
         && all_finite(lights)

@@ -47,11 +47,13 @@ var<private> n_spheres: u32;
 var<private> n_polygons: u32;
 var<private> n_discs: u32;
 var<private> n_triangles: u32;
+var<private> n_planes: u32;
 #else
 override n_spheres: u32 = 0u;
 override n_polygons: u32 = 0u;
 override n_discs: u32 = 0u;
 override n_triangles: u32 = 0u;
+override n_planes: u32 = 0u;
 #endif
 // first_<kind>_ix() and end_<kind>_ix(): where each kind lies in the primitive index.
 #include "kinds.wgsl"
@@ -98,6 +100,10 @@ struct Params {
     // would not).
     n_lanes: u32,
     n_discs: u32,
+    n_planes: u32,
+    _pad2: u32,
+    _pad3: u32,
+    _pad4: u32,
 }
 
 struct Status {
@@ -187,6 +193,19 @@ struct Disc {
     center: vec2<f32>,
     uv_offset: f32,
     _pad0: f32,
+}
+
+// An infinite plane through `origin`, its point nearest the camera, with its texture frame;
+// texture coordinates are uv_scale · local + (uv_offset_u, uv_offset_v).
+struct Plane {
+    origin: vec3<f32>,
+    material_ix: u32,
+    normal: vec3<f32>,
+    uv_scale: f32,
+    u_axis: vec3<f32>,
+    uv_offset_u: f32,
+    v_axis: vec3<f32>,
+    uv_offset_v: f32,
 }
 
 // A mesh triangle, camera-relative (the hot part: what intersection reads).
@@ -290,6 +309,13 @@ const UNIFORM_TABLE_BYTES: u32 = 65536u;
 @group(0) @binding(10) var<uniform> discs: array<Disc, UNIFORM_TABLE_BYTES / 80u>;
 #else
 @group(0) @binding(10) var<storage, read> discs: array<Disc>;
+#endif
+#endif
+#ifdef HAS_PLANES
+#ifdef HAS_UNIFORM_SCENE
+@group(0) @binding(17) var<uniform> planes: array<Plane, UNIFORM_TABLE_BYTES / 64u>;
+#else
+@group(0) @binding(17) var<storage, read> planes: array<Plane>;
 #endif
 #endif
 #ifdef HAS_AOV

@@ -63,6 +63,31 @@ fn hits_disc(disc: Disc, prim_ix: u32, ray: Ray, t_max: f32) -> vec3<f32> {
 }
 #endif
 
+#ifdef HAS_PLANES
+// A hit on the infinite plane nearer than t_max, (t, position in its frame), else t = INF; the
+// distance and position measured as a polygon's.
+fn hits_plane(plane: Plane, prim_ix: u32, ray: Ray, t_max: f32) -> vec3<f32> {
+    let denom = dot(ray.dir, plane.normal);
+    let rel = ray.origin - plane.origin;
+    let t = -dot(rel, plane.normal) / denom;
+    let q = rel + t * ray.dir;
+    let hit = prim_ix != ray.origin_prim_ix && t > 0.0 && t < t_max;
+    return select(vec3<f32>(INF, 0.0, 0.0), vec3<f32>(t, dot(q, plane.u_axis), dot(q, plane.v_axis)), hit);
+}
+
+// The nearest plane hit before `best` (planes are unbounded: outside the BVH, tested apart).
+fn closest_plane(ray: Ray, best: Hit) -> Hit {
+    var nearest = best;
+    for (var i = 0u; i < n_planes; i++) {
+        let hit = hits_plane(planes[i], first_plane_ix() + i, ray, nearest.t);
+        if hit.x < nearest.t {
+            nearest = Hit(hit.x, first_plane_ix() + i, hit.yz);
+        }
+    }
+    return nearest;
+}
+#endif
+
 #ifdef HAS_POLYGONS
 // Distance to the polygon's plane, and the hit's 2D position in the polygon frame.
 fn intersect_plane(poly: Polygon, ray: Ray) -> vec3<f32> {
@@ -318,7 +343,12 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
 fn closest_hit(ray: Ray) -> Hit {
 #ifdef HAS_BVH
     let found = bvh_trace(ray, INF, false);
-    return Hit(select(INF, found.t, found.prim_ix != NO_PRIM), found.prim_ix, found.local);
+    let best = Hit(select(INF, found.t, found.prim_ix != NO_PRIM), found.prim_ix, found.local);
+#ifdef HAS_PLANES
+    return closest_plane(ray, best);
+#else
+    return best;
+#endif
 #else
     var best = Hit(INF, NO_PRIM, vec2<f32>(0.0));
 #ifdef HAS_SPHERES
@@ -359,12 +389,22 @@ fn closest_hit(ray: Ray) -> Hit {
         }
     }
 #endif
+#ifdef HAS_PLANES
+    best = closest_plane(ray, best);
+#endif
     return best;
 #endif
 }
 
 // Whether anything blocks `ray` before distance t_max (shadow rays stop at the first hit).
 fn any_hit(ray: Ray, t_max: f32) -> bool {
+#ifdef HAS_PLANES
+    for (var i = 0u; i < n_planes; i++) {
+        if hits_plane(planes[i], first_plane_ix() + i, ray, t_max).x < t_max {
+            return true;
+        }
+    }
+#endif
 #ifdef HAS_BVH
     return bvh_trace(ray, t_max, true).prim_ix != NO_PRIM;
 #else

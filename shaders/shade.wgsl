@@ -66,6 +66,18 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
         return surf;
     }
 #endif
+#ifdef HAS_PLANES
+    if hit.prim_ix >= first_plane_ix() {
+        let plane = planes[hit.prim_ix - first_plane_ix()];
+        // On the plane by construction, as a polygon's hit.
+        surf.p = plane.origin + hit.local.x * plane.u_axis + hit.local.y * plane.v_axis;
+        surf.err = abs(plane.origin) + abs(hit.local.x * plane.u_axis) + abs(hit.local.y * plane.v_axis);
+        surf.n = plane.normal;
+        surf.ns = plane.normal;
+        surf.material_ix = plane.material_ix;
+        return surf;
+    }
+#endif
 #ifdef HAS_TRIANGLES
     let tri_ix = hit.prim_ix - first_triangle_ix();
     let tri = triangles[tri_ix];
@@ -137,6 +149,15 @@ fn surface_uv(surf: Surface, fp: Footprint) -> TexCoord {
         let across = quat_rotate(sphere.frame, fp.across);
         let along = quat_rotate(sphere.frame, fp.along);
         return TexCoord(uv, vec2<f32>(dot(grad_u, across), dot(grad_v, across)), vec2<f32>(dot(grad_u, along), dot(grad_v, along)), true);
+    }
+#endif
+#ifdef HAS_PLANES
+    if surf.prim_ix >= first_plane_ix() {
+        let plane = planes[surf.prim_ix - first_plane_ix()];
+        let uv = plane.uv_scale * surf.local + vec2<f32>(plane.uv_offset_u, plane.uv_offset_v);
+        let across = plane.uv_scale * vec2<f32>(dot(fp.across, plane.u_axis), dot(fp.across, plane.v_axis));
+        let along = plane.uv_scale * vec2<f32>(dot(fp.along, plane.u_axis), dot(fp.along, plane.v_axis));
+        return TexCoord(uv, across, along, false);
     }
 #endif
 #ifdef HAS_TRIANGLES

@@ -286,6 +286,7 @@ fn main(
     n_polygons = params.n_polygons;
     n_discs = params.n_discs;
     n_triangles = params.n_triangles;
+    n_planes = params.n_planes;
 #endif
     max_depth = params.max_depth;
     cutoff = params.cutoff;

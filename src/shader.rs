@@ -325,7 +325,7 @@ mod tests {
                     && implied(f.polygon_tris, f.polygons)
                     && implied(f.directional, f.lights)
                     && implied(f.glass, f.bounces)
-                    && [f.spheres, f.polygons, f.discs, f.triangles, f.lights, f.textures, f.bounces, f.bvh]
+                    && [f.spheres, f.polygons, f.discs, f.triangles, f.planes, f.lights, f.textures, f.bounces, f.bvh]
                         .iter()
                         .all(|&x| implied(x, f.objects))
             })

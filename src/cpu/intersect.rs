@@ -3,7 +3,7 @@
 use super::common::{Hit, Ray, INF, NO_PRIM};
 use super::Reference;
 use crate::bvh::{Bounds, Bvh};
-use crate::prepare::{Disc, Polygon};
+use crate::prepare::{Disc, Plane, Polygon};
 use glam::{DVec2, DVec3};
 
 /// Mirror of the WGSL struct `RayShear` (intersect.wgsl): the permuted axes and shear of the watertight test.
@@ -83,6 +83,15 @@ fn inside_disc(disc: &Disc, local: DVec2) -> bool {
 fn hits_disc(disc: &Disc, prim_ix: u32, ray: &Ray, t_max: f64) -> Option<(f64, DVec2)> {
     let (t, local) = intersect_disc(disc, ray);
     (prim_ix != ray.origin_prim_ix && t > 0.0 && t < t_max && inside_disc(disc, local)).then_some((t, local))
+}
+
+/// Twin of `hits_plane` (intersect.wgsl): the hit's (t, local), where there is one before t_max.
+fn hits_plane(plane: &Plane, prim_ix: u32, ray: &Ray, t_max: f64) -> Option<(f64, DVec2)> {
+    let denom = ray.dir.dot(plane.normal);
+    let rel = ray.origin - plane.origin;
+    let t = -rel.dot(plane.normal) / denom;
+    let q = rel + t * ray.dir;
+    (prim_ix != ray.origin_prim_ix && t > 0.0 && t < t_max).then(|| (t, DVec2::new(q.dot(plane.u_axis), q.dot(plane.v_axis))))
 }
 
 /// Twin of `intersect_plane` (intersect.wgsl): (t, local x, local y).
@@ -239,31 +248,51 @@ impl Reference<'_> {
         best
     }
 
-    fn n_prims(&self) -> u32 {
-        self.prep.n_prims() as u32
+    /// The primitives the BVH holds (or brute force tests one by one): all but the planes.
+    fn n_bounded(&self) -> u32 {
+        self.prep.ranges.bounded()
+    }
+
+    /// Twin of `closest_plane` (intersect.wgsl).
+    fn closest_plane(&self, ray: &Ray, best: Hit) -> Hit {
+        let mut nearest = best;
+        for (i, plane) in self.prep.planes.iter().enumerate() {
+            let prim_ix = self.first_plane_ix() + i as u32;
+            if let Some((t, local)) = hits_plane(plane, prim_ix, ray, nearest.t) {
+                nearest = Hit { t, prim_ix, local };
+            }
+        }
+        nearest
     }
 
     /// Twin of `closest_hit` (intersect.wgsl).
     pub(super) fn closest_hit(&self, ray: &Ray) -> Hit {
-        if let Some(bvh) = &self.prep.bvh {
-            return self.bvh_trace(bvh, ray, INF, false);
-        }
-        let sh = ray_shear(ray.dir);
-        let mut best = Hit { t: INF, prim_ix: NO_PRIM, local: DVec2::ZERO };
-        for prim_ix in 0..self.n_prims() {
-            self.test_prim(prim_ix, ray, &sh, &mut best);
-        }
-        best
+        let best = match &self.prep.bvh {
+            Some(bvh) => self.bvh_trace(bvh, ray, INF, false),
+            None => {
+                let sh = ray_shear(ray.dir);
+                let mut best = Hit { t: INF, prim_ix: NO_PRIM, local: DVec2::ZERO };
+                for prim_ix in 0..self.n_bounded() {
+                    self.test_prim(prim_ix, ray, &sh, &mut best);
+                }
+                best
+            }
+        };
+        self.closest_plane(ray, best)
     }
 
     /// Twin of `any_hit` (intersect.wgsl).
     pub(super) fn any_hit(&self, ray: &Ray, t_max: f64) -> bool {
+        let first_plane = self.first_plane_ix();
+        if self.prep.planes.iter().enumerate().any(|(i, p)| hits_plane(p, first_plane + i as u32, ray, t_max).is_some()) {
+            return true;
+        }
         if let Some(bvh) = &self.prep.bvh {
             return self.bvh_trace(bvh, ray, t_max, true).prim_ix != NO_PRIM;
         }
         let sh = ray_shear(ray.dir);
         let mut best = Hit { t: t_max, prim_ix: NO_PRIM, local: DVec2::ZERO };
-        (0..self.n_prims()).any(|prim_ix| {
+        (0..self.n_bounded()).any(|prim_ix| {
             self.test_prim(prim_ix, ray, &sh, &mut best);
             best.prim_ix != NO_PRIM
         })

@@ -39,10 +39,22 @@ impl Reference<'_> {
         self.prep.ranges.first(Kind::Triangle)
     }
 
-    /// Twin of `end_triangle_ix` (kinds.wgsl). Unused: the kernel and the reference test indices
-    /// against the ends of the kinds before the last.
+    /// Twin of `end_triangle_ix` (kinds.wgsl). Unused: the planes after the triangles are told
+    /// apart by their first index.
     #[allow(dead_code)]
     pub(super) fn end_triangle_ix(&self) -> u32 {
         self.prep.ranges.end(Kind::Triangle)
+    }
+
+    /// Twin of `first_plane_ix` (kinds.wgsl).
+    pub(super) fn first_plane_ix(&self) -> u32 {
+        self.prep.ranges.first(Kind::Plane)
+    }
+
+    /// Twin of `end_plane_ix` (kinds.wgsl). Unused: the kernel and the reference test indices
+    /// against the ends of the kinds before the last.
+    #[allow(dead_code)]
+    pub(super) fn end_plane_ix(&self) -> u32 {
+        self.prep.ranges.end(Kind::Plane)
     }
 }

@@ -134,6 +134,21 @@ impl Reference<'_> {
                 err: origin.abs() + (hit.local.x * disc.u_axis).abs() + (hit.local.y * disc.v_axis).abs(),
             };
         }
+        if hit.prim_ix >= self.first_plane_ix() {
+            let plane = &self.prep.planes[(hit.prim_ix - self.first_plane_ix()) as usize];
+            let origin = plane.origin;
+            return Surface {
+                p: origin + hit.local.x * plane.u_axis + hit.local.y * plane.v_axis,
+                n: plane.normal,
+                ns: plane.normal,
+                prim_ix: hit.prim_ix,
+                material_ix: plane.material_ix,
+                local: hit.local,
+                edge1: DVec3::ZERO,
+                edge2: DVec3::ZERO,
+                err: origin.abs() + (hit.local.x * plane.u_axis).abs() + (hit.local.y * plane.v_axis).abs(),
+            };
+        }
         let tri_ix = (hit.prim_ix - self.first_triangle_ix()) as usize;
         let [v0, v1, v2] = self.prep.triangles[tri_ix];
         let t = &self.prep.scene.triangles[tri_ix];
@@ -169,6 +184,12 @@ impl Reference<'_> {
             let along = quat_rotate(sphere.frame, fp.along);
             let project = |a: DVec3| DVec2::new(grad_u.dot(a), grad_v.dot(a));
             return TexCoord { uv, across: project(across), along: project(along), clamp_v: true };
+        }
+        if surf.prim_ix >= self.first_plane_ix() {
+            let plane = &self.prep.planes[(surf.prim_ix - self.first_plane_ix()) as usize];
+            let in_frame = |a: DVec3| plane.uv_scale * DVec2::new(a.dot(plane.u_axis), a.dot(plane.v_axis));
+            let uv = plane.uv_scale * surf.local + plane.uv_offset;
+            return TexCoord { uv, across: in_frame(fp.across), along: in_frame(fp.along), clamp_v: false };
         }
         if surf.prim_ix >= self.first_triangle_ix() {
             let t = &self.prep.scene.triangles[(surf.prim_ix - self.first_triangle_ix()) as usize];

@@ -21,6 +21,7 @@ pub struct Encoded {
     pub polygons: Vec<Polygon>,
     pub poly_tris: Vec<PolyTri>,
     pub discs: Vec<Disc>,
+    pub planes: Vec<Plane>,
     pub texture_infos: Vec<TextureInfo>,
     pub texels: Vec<[u32; 2]>,
     pub triangles: Vec<Triangle>,
@@ -51,6 +52,7 @@ impl Encoded {
             Kind::Sphere => self.spheres.len(),
             Kind::Polygon => self.polygons.len(),
             Kind::Disc => self.discs.len(),
+            Kind::Plane => self.planes.len(),
             Kind::Triangle => self.triangles.len(),
         }
     }
@@ -64,6 +66,7 @@ impl Encoded {
             "polygons" => bytemuck::cast_slice(&self.polygons),
             "poly_tris" => bytemuck::cast_slice(&self.poly_tris),
             "discs" => bytemuck::cast_slice(&self.discs),
+            "planes" => bytemuck::cast_slice(&self.planes),
             "triangles" => bytemuck::cast_slice(&self.triangles),
             "tri_shades" => bytemuck::cast_slice(&self.tri_shades),
             "bvh_nodes" => bytemuck::cast_slice(&self.bvh_nodes),
@@ -234,6 +237,10 @@ pub fn encode(prep: &Prepared) -> Encoded {
             sample_end: prep.sample_range.1,
             n_lanes: 1,
             n_discs: prep.discs.len() as u32,
+            n_planes: prep.planes.len() as u32,
+            _pad2: 0,
+            _pad3: 0,
+            _pad4: 0,
         },
         materials: if features.objects { materials } else { Vec::new() },
         lights: if features.lights { lights } else { Vec::new() },
@@ -241,6 +248,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
         polygons,
         poly_tris,
         discs: prep.discs.iter().map(encode_disc).collect(),
+        planes: prep.planes.iter().map(encode_plane).collect(),
         texture_infos,
         texels,
         triangles,
@@ -268,6 +276,19 @@ fn encode_disc(d: &crate::prepare::Disc) -> Disc {
         center: d.center.as_vec2().to_array(),
         uv_offset: d.uv_offset as f32,
         _pad0: 0.0,
+    }
+}
+
+fn encode_plane(p: &crate::prepare::Plane) -> Plane {
+    Plane {
+        origin: f3(p.origin),
+        material_ix: p.material_ix as u32,
+        normal: f3(p.normal),
+        uv_scale: p.uv_scale as f32,
+        u_axis: f3(p.u_axis),
+        uv_offset_u: p.uv_offset.x as f32,
+        v_axis: f3(p.v_axis),
+        uv_offset_v: p.uv_offset.y as f32,
     }
 }
 

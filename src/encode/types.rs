@@ -66,6 +66,10 @@ pub struct Params {
     pub sample_end: u32,
     pub n_lanes: u32,
     pub n_discs: u32,
+    pub n_planes: u32,
+    pub _pad2: u32,
+    pub _pad3: u32,
+    pub _pad4: u32,
 }
 
 #[repr(C)]
@@ -156,6 +160,19 @@ pub struct Disc {
     pub center: [f32; 2],
     pub uv_offset: f32,
     pub _pad0: f32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Plane {
+    pub origin: [f32; 3],
+    pub material_ix: u32,
+    pub normal: [f32; 3],
+    pub uv_scale: f32,
+    pub u_axis: [f32; 3],
+    pub uv_offset_u: f32,
+    pub v_axis: [f32; 3],
+    pub uv_offset_v: f32,
 }
 
 #[repr(C)]
@@ -262,7 +279,11 @@ mod tests {
                 sample_begin,
                 sample_end,
                 n_lanes,
-                n_discs
+                n_discs,
+                n_planes,
+                _pad2,
+                _pad3,
+                _pad4
             }
         );
         check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_cutoff, n_bvh_overflow, n_weight_range });
@@ -272,6 +293,7 @@ mod tests {
         check!(m, l, Polygon { origin, material_ix, normal, first_tri_ix, u_axis, n_tris, v_axis, flags, bbox });
         check!(m, l, PolyTri { l0, l1, l2, uv01, uv2, _pad0 });
         check!(m, l, Disc { origin, material_ix, normal, radius2, u_axis, inner2, v_axis, uv_mul, center, uv_offset, _pad0 });
+        check!(m, l, Plane { origin, material_ix, normal, uv_scale, u_axis, uv_offset_u, v_axis, uv_offset_v });
         check!(m, l, TextureInfo { offset, width, height, n_levels });
         check!(m, l, Triangle { v0, material_ix, v1, _pad0, v2, _pad1 });
         check!(m, l, TriShade { n0, _pad0, n1, _pad1, n2, _pad2, uv01, uv2, _pad3 });

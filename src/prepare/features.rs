@@ -32,6 +32,7 @@ features! {
     spheres => "HAS_SPHERES",
     polygons => "HAS_POLYGONS",
     discs => "HAS_DISCS",
+    planes => "HAS_PLANES",
     lights => "HAS_LIGHTS",
     textures => "HAS_TEXTURES",
     bounces => "HAS_BOUNCES",

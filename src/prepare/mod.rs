@@ -181,6 +181,38 @@ impl Disc {
     }
 }
 
+/// An infinite plane as the kernel sees it, camera-relative: through `origin`, its point nearest
+/// the camera, with the texture frame of `scene::texture_frame`; texture coordinates are
+/// `uv_scale · local + uv_offset`, `uv_offset` the world mapping's value at `origin` reduced to
+/// one period (so they keep their precision however far the camera is from the plane's `point`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plane {
+    pub origin: DVec3,
+    pub normal: DVec3,
+    pub u_axis: DVec3,
+    pub v_axis: DVec3,
+    pub material_ix: usize,
+    pub uv_scale: f64,
+    pub uv_offset: DVec2,
+}
+
+impl Plane {
+    fn new(p: &crate::scene::Plane, eye: DVec3) -> Plane {
+        let origin = p.normal * p.normal.dot(p.point - eye);
+        let from_point = eye + origin - p.point;
+        let at_origin = p.uv_scale * DVec2::new(from_point.dot(p.u_axis), from_point.dot(p.v_axis));
+        Plane {
+            origin,
+            normal: p.normal,
+            u_axis: p.u_axis,
+            v_axis: p.v_axis,
+            material_ix: p.material_ix,
+            uv_scale: p.uv_scale,
+            uv_offset: at_origin - at_origin.floor(),
+        }
+    }
+}
+
 /// A polygon as the kernel sees it: its plane's frame, camera-relative.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Polygon {
@@ -231,6 +263,7 @@ pub struct Prepared<'a> {
     pub discs: Vec<Disc>,
     /// Mesh triangle corners (normals and uvs are read from the scene).
     pub triangles: Vec<[DVec3; 3]>,
+    pub planes: Vec<Plane>,
     /// Where each kind of primitive lies in the primitive index (`scene::kinds`).
     pub ranges: PrimRanges,
     /// The samples this pass traces, begin..end of `settings.samples` (`RenderOptions::sample_range`).
@@ -383,6 +416,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         .collect();
     let discs: Vec<Disc> = scene.discs.iter().map(|d| Disc::new(d, eye)).collect();
     let triangles: Vec<[DVec3; 3]> = scene.triangles.iter().map(|t| t.v.map(|v| v - eye)).collect();
+    let planes: Vec<Plane> = scene.planes.iter().map(|p| Plane::new(p, eye)).collect();
     let lights: Vec<Light> = scene
         .lights
         .iter()
@@ -400,9 +434,11 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         used_materials[m] = true;
     }
 
-    let use_bvh = n_prims > 0
+    // Over the bounded primitives only: unbounded ones are tested apart from it.
+    let n_bounded = ranges.bounded() as usize;
+    let use_bvh = n_bounded > 0
         && match opts.bvh {
-            BvhChoice::Auto => !triangles.is_empty() || n_prims > BVH_THRESHOLD,
+            BvhChoice::Auto => !triangles.is_empty() || n_bounded > BVH_THRESHOLD,
             BvhChoice::Always => true,
             BvhChoice::Never => false,
         };
@@ -422,6 +458,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         spheres: !spheres.is_empty(),
         polygons: !polygons.is_empty(),
         discs: !discs.is_empty(),
+        planes: !planes.is_empty(),
         lights: lit,
         directional: lit && lights.iter().any(|l| matches!(l.kind, LightKind::Directional(_))),
         textures,
@@ -454,6 +491,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         polygons,
         discs,
         triangles,
+        planes,
         ranges,
         sample_range,
         lights,
@@ -479,6 +517,8 @@ fn prim_bounds(spheres: &[Sphere], discs: &[Disc], triangles: &[[DVec3; 3]], sce
             }
             Kind::Polygon => bounds.extend(scene.polygons.iter().map(|p| of_points(&mut p.vertices.iter().map(|v| *v - eye)))),
             Kind::Disc => bounds.extend(discs.iter().map(Disc::bounds)),
+            // Unbounded, and last: the BVH covers the indices before it.
+            Kind::Plane => {}
             Kind::Triangle => bounds.extend(triangles.iter().map(|t| of_points(&mut t.iter().copied()))),
         }
     }

@@ -12,12 +12,14 @@ pub enum Kind {
     Polygon,
     Disc,
     Triangle,
+    Plane,
 }
 
 /// Every kind, in the order of the primitive index (`prim_ix`): a kind's primitives take the
 /// indices after those of every kind before it. AOV ids, the BVH's leaves and the kernel's
-/// branches all follow it.
-pub const KINDS: [Kind; 4] = [Kind::Sphere, Kind::Polygon, Kind::Disc, Kind::Triangle];
+/// branches all follow it. Unbounded kinds come last: the BVH covers the indices before them
+/// (`bounded`), and they are tested apart from it.
+pub const KINDS: [Kind; 5] = [Kind::Sphere, Kind::Polygon, Kind::Disc, Kind::Triangle, Kind::Plane];
 
 impl Kind {
     /// Singular, as messages and the WGSL prelude's functions name it.
@@ -27,6 +29,7 @@ impl Kind {
             Kind::Polygon => "polygon",
             Kind::Disc => "disc",
             Kind::Triangle => "triangle",
+            Kind::Plane => "plane",
         }
     }
 
@@ -37,6 +40,7 @@ impl Kind {
             Kind::Polygon => "polygons",
             Kind::Disc => "discs",
             Kind::Triangle => "meshes",
+            Kind::Plane => "planes",
         }
     }
 
@@ -47,6 +51,7 @@ impl Kind {
             Kind::Polygon => "n_polygons",
             Kind::Disc => "n_discs",
             Kind::Triangle => "n_triangles",
+            Kind::Plane => "n_planes",
         }
     }
 
@@ -57,6 +62,7 @@ impl Kind {
             Kind::Polygon => scene.polygons.len(),
             Kind::Disc => scene.discs.len(),
             Kind::Triangle => scene.triangles.len(),
+            Kind::Plane => scene.planes.len(),
         }
     }
 
@@ -67,6 +73,16 @@ impl Kind {
             Kind::Polygon => Box::new(scene.polygons.iter().map(|p| p.material_ix)),
             Kind::Disc => Box::new(scene.discs.iter().map(|d| d.material_ix)),
             Kind::Triangle => Box::new(scene.triangles.iter().map(|t| t.material_ix)),
+            Kind::Plane => Box::new(scene.planes.iter().map(|p| p.material_ix)),
+        }
+    }
+
+    /// Whether its primitives have bounds (the BVH holds them); unbounded ones come last in
+    /// `KINDS`.
+    pub fn bounded(self) -> bool {
+        match self {
+            Kind::Sphere | Kind::Polygon | Kind::Disc | Kind::Triangle => true,
+            Kind::Plane => false,
         }
     }
 }
@@ -113,6 +129,11 @@ impl PrimRanges {
         self.starts[KINDS.len()]
     }
 
+    /// The primitives with bounds, the BVH's: every index before the first unbounded kind's.
+    pub fn bounded(&self) -> u32 {
+        KINDS.iter().find(|k| !k.bounded()).map_or(self.total(), |k| self.first(*k))
+    }
+
     /// The kind of primitive `prim_ix` and its index among that kind's, if it is one.
     pub fn kind_of(&self, prim_ix: u32) -> Option<(Kind, u32)> {
         KINDS.iter().find(|k| prim_ix < self.end(**k)).map(|k| (*k, prim_ix - self.first(*k)))
@@ -149,12 +170,18 @@ mod tests {
             Kind::Polygon => 0,
             Kind::Disc => 1,
             Kind::Triangle => 3,
+            Kind::Plane => 2,
         });
-        assert_eq!((r.first(Kind::Polygon), r.end(Kind::Polygon), r.first(Kind::Triangle), r.total()), (2, 2, 3, 6));
+        assert_eq!((r.first(Kind::Polygon), r.end(Kind::Polygon), r.first(Kind::Triangle), r.total()), (2, 2, 3, 8));
+        assert_eq!(r.bounded(), 6);
         assert_eq!(r.kind_of(1), Some((Kind::Sphere, 1)));
         assert_eq!(r.kind_of(2), Some((Kind::Disc, 0)));
         assert_eq!(r.kind_of(3), Some((Kind::Triangle, 0)));
-        assert_eq!(r.kind_of(6), None);
+        assert_eq!(r.kind_of(7), Some((Kind::Plane, 1)));
+        assert_eq!(r.kind_of(8), None);
+        // Unbounded kinds come last, so the BVH's primitives are one run of indices.
+        let first_unbounded = KINDS.iter().position(|k| !k.bounded()).unwrap_or(KINDS.len());
+        assert!(KINDS[first_unbounded..].iter().all(|k| !k.bounded()));
     }
 
     #[test]
@@ -163,6 +190,6 @@ mod tests {
         for k in KINDS {
             assert!(p.contains(&format!("fn first_{}_ix()", k.name())) && p.contains(&format!("fn end_{}_ix()", k.name())));
         }
-        assert!(p.contains("return n_spheres + n_polygons + n_discs + n_triangles;"), "{p}");
+        assert!(p.contains("return n_spheres + n_polygons + n_discs + n_triangles + n_planes;"), "{p}");
     }
 }

@@ -26,6 +26,7 @@ pub struct Scene {
     pub polygons: Vec<Polygon>,
     pub discs: Vec<Disc>,
     pub triangles: Vec<Triangle>,
+    pub planes: Vec<Plane>,
     /// Things worth telling the user that are not errors (e.g. a textured mesh without uvs).
     pub warnings: Vec<String>,
     /// Every mesh, MTL and MTL texture file the scene read (textures are in `textures`).
@@ -252,11 +253,31 @@ impl Disc {
     /// The disc in the plane through `center` with `normal` (unit), its texture frame by the rule
     /// of `u_axis`.
     pub fn new(center: DVec3, normal: DVec3, radius: f64, inner_radius: f64, material_ix: usize, uv_scale: Option<f64>) -> Disc {
-        let up = if normal.y.abs() > 0.999 { DVec3::Z } else { DVec3::Y };
-        let v_axis = (up - normal * normal.dot(up)).normalize();
-        let u_axis = v_axis.cross(normal);
+        let (u_axis, v_axis) = texture_frame(normal);
         Disc { center, normal, radius, inner_radius, material_ix, u_axis, v_axis, uv_scale }
     }
+}
+
+/// The texture frame (u_axis, v_axis) of a disc or plane with unit `normal`: `v_axis` is +y
+/// projected on the plane (+z within 2.6° of horizontal), `u_axis = v_axis × normal`, so
+/// `u_axis × v_axis = normal` and a texture stands upright and unmirrored seen from the front.
+pub fn texture_frame(normal: DVec3) -> (DVec3, DVec3) {
+    let up = if normal.y.abs() > 0.999 { DVec3::Z } else { DVec3::Y };
+    let v_axis = (up - normal * normal.dot(up)).normalize();
+    (v_axis.cross(normal), v_axis)
+}
+
+/// An infinite plane through `point`, textured by planar mapping: `uv = uv_scale · ((p − point)·u_axis,
+/// (p − point)·v_axis)` in the frame of `texture_frame`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plane {
+    pub point: DVec3,
+    /// Unit; the side the texture reads unmirrored from.
+    pub normal: DVec3,
+    pub material_ix: usize,
+    pub u_axis: DVec3,
+    pub v_axis: DVec3,
+    pub uv_scale: f64,
 }
 
 /// Rotation by `degrees` about x, then y, then z (meshes' and spheres' `rotate`).

@@ -172,6 +172,42 @@ fn back_warnings(backs: &[Back], names: &[&str], file: &str) -> Vec<String> {
     out
 }
 
+/// The `[[planes]]`: validated, their textured backs noted in `backs`.
+fn parse_planes(
+    ctx: &Ctx,
+    raw: &[S<RawPlane>],
+    material_ix: &dyn Fn(&S<String>) -> Result<usize, SceneError>,
+    lines: &LineStarts,
+    backs: &mut Vec<Back>,
+    (camera, materials): (&Camera, &[Material]),
+) -> Result<Vec<Plane>, SceneError> {
+    let mut planes = Vec::new();
+    for (i, p) in raw.iter().enumerate() {
+        let p = p.get_ref();
+        let field = format!("planes[{i}]");
+        let point = ctx.coord(&p.point, &format!("{field}.point"))?;
+        let normal = ctx.vec3(&p.normal, &format!("{field}.normal"))?;
+        if !normal.normalize().is_finite() {
+            return Err(ctx.err(p.normal.span(), format!("`{field}.normal` must not be zero, got {:?}", p.normal.get_ref())));
+        }
+        let uv_scale = ctx.number(&p.uv_scale, &format!("{field}.uv_scale"), 1.0)?;
+        if let Some(s) = &p.uv_scale {
+            if uv_scale <= 0.0 {
+                return Err(ctx.err(s.span(), format!("`{field}.uv_scale` must be positive, got {uv_scale}")));
+            }
+        }
+        let normal = normal.normalize();
+        let (u_axis, v_axis) = super::texture_frame(normal);
+        let plane = Plane { point, normal, material_ix: material_ix(&p.material)?, u_axis, v_axis, uv_scale };
+        if textured_back(camera, plane.point, plane.normal, plane.material_ix, materials) {
+            let line = lines.line(p.normal.span().start);
+            backs.push(Back { field, line, material_ix: plane.material_ix, normal_is: "its `normal`" });
+        }
+        planes.push(plane);
+    }
+    Ok(planes)
+}
+
 /// The `[[discs]]`: validated, their textured backs noted in `backs`.
 fn parse_discs(
     ctx: &Ctx,
@@ -601,6 +637,7 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         polygons.push(poly);
     }
     let discs = parse_discs(&ctx, &raw.discs, &material_ix, &lines, &mut backs, (&camera, &materials))?;
+    let planes = parse_planes(&ctx, &raw.planes, &material_ix, &lines, &mut backs, (&camera, &materials))?;
     warnings.extend(back_warnings(&backs, &material_names, file));
 
     warnings.extend(enclosed(&camera, &lights, &spheres, &materials, &material_names, file));
@@ -614,6 +651,7 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         polygons,
         discs,
         triangles: Vec::new(),
+        planes,
         warnings,
         mesh_files: Vec::new(),
         meshes: Vec::new(),

@@ -24,6 +24,8 @@ pub(super) struct RawScene {
     #[serde(default)]
     pub discs: Vec<S<RawDisc>>,
     #[serde(default)]
+    pub planes: Vec<S<RawPlane>>,
+    #[serde(default)]
     pub meshes: Vec<S<RawMesh>>,
 }
 
@@ -109,6 +111,15 @@ pub(super) struct RawDisc {
     pub normal: S<[f64; 3]>,
     pub radius: S<f64>,
     pub inner_radius: Option<S<f64>>,
+    pub material: S<String>,
+    pub uv_scale: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawPlane {
+    pub point: S<[f64; 3]>,
+    pub normal: S<[f64; 3]>,
     pub material: S<String>,
     pub uv_scale: Option<S<f64>>,
 }

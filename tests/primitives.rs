@@ -1,6 +1,6 @@
-//! Discs and annuli decided by geometry computed here, apart from the renderer: the pixel set an
-//! annulus covers, its texture's orientation, a disc ground against the same polygon ground, and
-//! bad `[[discs]]` entries.
+//! Discs, annuli and infinite planes decided by geometry computed here, apart from the renderer:
+//! the pixel sets they cover, their textures' orientation, a disc or plane ground against the same
+//! polygon ground, and bad `[[discs]]` and `[[planes]]` entries.
 #![allow(clippy::unwrap_used)] // helpers of a test: a failed unwrap is a failed test
 
 mod common;
@@ -13,12 +13,16 @@ use gpurt::scene::Scene;
 const W: u32 = 120;
 const H: u32 = 90;
 
-/// A scene of one flat-lit disc on black, seen from the camera of `camera` (TOML).
-fn disc_scene(camera: &str, disc: &str, extra: &str) -> Scene {
+/// A scene of one flat-lit primitive (`kind`: discs or planes) on black, seen from `camera` (TOML).
+fn flat_scene(camera: &str, kind: &str, entry: &str, extra: &str) -> Scene {
     scene_text(&format!(
         "{camera}\n[render]\nwidth = {W}\nheight = {H}\nbackground = [0.0, 0.0, 0.0]\nambient = 1.0\n\n\
-         [materials.flat]\ntype = \"phong\"\nka = 1.0\nkd = 0.0\nks = 0.0\n{extra}\n[[discs]]\n{disc}\n"
+         [materials.flat]\ntype = \"phong\"\nka = 1.0\nkd = 0.0\nks = 0.0\n{extra}\n[[{kind}]]\n{entry}\n"
     ))
+}
+
+fn disc_scene(camera: &str, disc: &str, extra: &str) -> Scene {
+    flat_scene(camera, "discs", disc, extra)
 }
 
 /// The direction of pixel (x, y)'s centre ray, from the camera's definition (docs/scene-format.md).
@@ -101,20 +105,62 @@ fn a_disc_texture_stands_upright_and_unmirrored() {
         ),
     ];
     for (camera, normal) in views {
-        let scene =
-            disc_scene(camera, &format!("center = [0.0, 0.0, 0.0]\n{normal}\nradius = 1.0\nmaterial = \"tex\""), &texture);
-        for (who, image) in images(&scene) {
-            let (cx, cy, d) = (W / 2, H / 2, 12);
-            let at = |x: u32, y: u32| image.get(x, y).map(|c| (c > 0.5) as u8);
-            let got = [at(cx - d, cy - d), at(cx + d, cy - d), at(cx - d, cy + d), at(cx + d, cy + d)];
-            assert_eq!(got, [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], "{who}, {normal}: quadrants as seen");
-        }
+        let disc = format!("center = [0.0, 0.0, 0.0]\n{normal}\nradius = 1.0\nmaterial = \"tex\"");
+        check_quadrants(&disc_scene(camera, &disc, &texture), normal);
+    }
+}
+
+/// The view shows the quadrants texture upright around the image's centre.
+fn check_quadrants(scene: &Scene, what: &str) {
+    for (who, image) in images(scene) {
+        let (cx, cy, d) = (W / 2, H / 2, 12);
+        let at = |x: u32, y: u32| image.get(x, y).map(|c| (c > 0.5) as u8);
+        let got = [at(cx - d, cy - d), at(cx + d, cy - d), at(cx - d, cy + d), at(cx + d, cy + d)];
+        assert_eq!(got, [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], "{who}, {what}: quadrants as seen");
     }
 }
 
 #[test]
-fn a_disc_ground_renders_as_the_same_polygon_ground() {
-    // The same plane, lit and shadowed alike, as a disc of radius 1e5 and as a polygon square:
+fn a_plane_covers_what_lies_below_its_horizon() {
+    // From 1 above the ground plane y = 0: a pixel's ray meets it exactly when it points down.
+    let camera = "[camera]\nposition = [0.0, 1.0, 0.0]\nlook_at = [0.0, 0.7, 5.0]\nfov = 60.0";
+    let scene = flat_scene(camera, "planes", "point = [3.0, 0.0, -7.0]\nnormal = [0.0, 1.0, 0.0]\nmaterial = \"flat\"", "");
+    for (who, image) in images(&scene) {
+        let (mut expected, mut unexplained) = (0, 0);
+        for y in 0..H {
+            for x in 0..W {
+                let d = pixel_dir(&scene, x, y);
+                expected += usize::from(d.y < 0.0);
+                if (d.y < 0.0) != (image.get(x, y) != [0.0; 3]) && d.y.abs() > 1e-5 {
+                    unexplained += 1;
+                }
+            }
+        }
+        assert!(expected > (W * H / 2) as usize, "{who}: {expected} px below the horizon");
+        assert_eq!(unexplained, 0, "{who}: pixels disagree with the analytic horizon");
+    }
+}
+
+#[test]
+fn a_plane_texture_stands_upright_and_unmirrored() {
+    // Facing the camera, its planar mapping's period (2 units at uv_scale 0.5) centred in view:
+    // the image's bottom-left corner is at `point`, one unit left of and below the centre as seen
+    // (the camera's right is -x, so its left is +x).
+    let dir = tempfile::tempdir().unwrap();
+    quadrants(dir.path());
+    let texture = format!(
+        "[textures]\nq = \"{}\"\n[materials.tex]\ntype = \"phong\"\ntexture = \"q\"\nka = 1.0\nkd = 0.0\nks = 0.0\n",
+        dir.path().join("quadrants.png").display()
+    );
+    let camera = "[camera]\nposition = [0.0, 0.0, -3.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 50.0";
+    let plane = "point = [1.0, -1.0, 0.0]\nnormal = [0.0, 0.0, -1.0]\nmaterial = \"tex\"\nuv_scale = 0.5";
+    check_quadrants(&flat_scene(camera, "planes", plane, &texture), "plane facing the camera");
+}
+
+#[test]
+fn disc_and_plane_grounds_render_as_the_same_polygon_ground() {
+    // The same plane, lit and shadowed alike, as a disc of radius 1e5, an infinite plane and a
+    // polygon square:
     // where both cover the view, the pictures agree.
     let camera = "[camera]\nposition = [0.0, 0.05, -3.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 50.0";
     let rest = "[[lights]]\nposition = [-2.0, 4.0, -3.0]\n[materials.ball]\ntype = \"phong\"\ncolor = [0.9, 0.2, 0.1]\n\
@@ -128,14 +174,17 @@ fn a_disc_ground_renders_as_the_same_polygon_ground() {
     let square = base(
         "[[polygons]]\nvertices = [[70000, 0, -70000], [-70000, 0, -70000], [-70000, 0, 70000], [70000, 0, 70000]]\nmaterial = \"ground\"\n",
     );
-    for ((who, a), (_, b)) in images(&disc).into_iter().zip(images(&square)) {
-        let c = gpurt::compare::compare(&a, &b).unwrap();
-        assert!(c.over_2 == 0.0 && c.max <= 1, "{who}: {}", c.to_json());
+    let plane = base("[[planes]]\npoint = [5.0, 0.0, 3.0]\nnormal = [0.0, 1.0, 0.0]\nmaterial = \"ground\"\n");
+    for ground in [disc, plane] {
+        for ((who, a), (_, b)) in images(&ground).into_iter().zip(images(&square)) {
+            let c = gpurt::compare::compare(&a, &b).unwrap();
+            assert!(c.over_2 == 0.0 && c.max <= 1, "{who}: {}", c.to_json());
+        }
     }
 }
 
 #[test]
-fn bad_discs_are_refused_naming_the_field() {
+fn bad_discs_and_planes_are_refused_naming_the_field() {
     let camera = "[camera]\nposition = [0.0, 0.0, -3.0]\nlook_at = [0.0, 0.0, 0.0]\n[materials.m]\ntype = \"phong\"\n";
     let cases = [
         ("normal = [0.0, 0.0, 0.0]\nradius = 1.0", "`discs[0].normal` must not be zero"),
@@ -144,8 +193,15 @@ fn bad_discs_are_refused_naming_the_field() {
         ("normal = [0.0, 0.0, 1.0]\nradius = 1.0\nuv_scale = 0.0", "`discs[0].uv_scale` must be positive"),
         ("normal = [0.0, 0.0, 1.0]\nradius = 1.0\nrotate = [0.0, 1.0, 0.0]", "unknown field `rotate`"),
     ];
-    for (body, needle) in cases {
-        let text = format!("{camera}[[discs]]\ncenter = [0.0, 0.0, 0.0]\n{body}\nmaterial = \"m\"\n");
+    let planes = [
+        ("point = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 0.0]", "`planes[0].normal` must not be zero"),
+        ("point = [0.0, 0.0, 0.0]\nnormal = [0.0, 1.0, 0.0]\nuv_scale = -1.0", "`planes[0].uv_scale` must be positive"),
+        ("point = [0.0, 1e30, 0.0]\nnormal = [0.0, 1.0, 0.0]", "`planes[0].point` is out of range"),
+        ("normal = [0.0, 1.0, 0.0]", "missing field `point`"),
+    ];
+    let discs = cases.map(|(b, n)| ("discs", format!("center = [0.0, 0.0, 0.0]\n{b}"), n));
+    for (kind, body, needle) in discs.into_iter().chain(planes.map(|(b, n)| ("planes", b.to_string(), n))) {
+        let text = format!("{camera}[[{kind}]]\n{body}\nmaterial = \"m\"\n");
         let e = gpurt::scene::parse(&text, "d.toml", &gpurt::scene::Assets::Dir(common::repo().join("scenes"))).unwrap_err();
         assert!(e.to_string().contains(needle) && e.line > 0, "{body}: {e}");
     }
