@@ -37,14 +37,20 @@ fn intersect_sphere(s: Sphere, sphere_ix: u32, ray: Ray) -> f32 {
 }
 #endif
 
-#ifdef HAS_DISCS
-// Distance to the disc's plane and the hit's position in its frame, measured as a polygon's.
-fn intersect_disc(disc: Disc, ray: Ray) -> vec3<f32> {
-    let denom = dot(ray.dir, disc.normal);
-    let rel = ray.origin - disc.origin;
-    let t = -dot(rel, disc.normal) / denom;
+// Distance along `ray` to the plane through `origin` with `normal`, and the hit's position in the
+// frame (u_axis, v_axis) from `origin` (polygons, discs, planes).
+fn plane_hit(origin: vec3<f32>, normal: vec3<f32>, u_axis: vec3<f32>, v_axis: vec3<f32>, ray: Ray) -> vec3<f32> {
+    let denom = dot(ray.dir, normal);
+    let rel = ray.origin - origin;
+    let t = -dot(rel, normal) / denom;
     let q = rel + t * ray.dir;
-    return vec3<f32>(t, dot(q, disc.u_axis), dot(q, disc.v_axis));
+    return vec3<f32>(t, dot(q, u_axis), dot(q, v_axis));
+}
+
+#ifdef HAS_DISCS
+// Distance to the disc's plane and the hit's position in its frame.
+fn intersect_disc(disc: Disc, ray: Ray) -> vec3<f32> {
+    return plane_hit(disc.origin, disc.normal, disc.u_axis, disc.v_axis, ray);
 }
 
 // Whether `local` lies on the disc: between the radii, both boundaries included.
@@ -67,12 +73,9 @@ fn hits_disc(disc: Disc, prim_ix: u32, ray: Ray, t_max: f32) -> vec3<f32> {
 // A hit on the infinite plane nearer than t_max, (t, position in its frame), else t = INF; the
 // distance and position measured as a polygon's.
 fn hits_plane(plane: Plane, prim_ix: u32, ray: Ray, t_max: f32) -> vec3<f32> {
-    let denom = dot(ray.dir, plane.normal);
-    let rel = ray.origin - plane.origin;
-    let t = -dot(rel, plane.normal) / denom;
-    let q = rel + t * ray.dir;
-    let hit = prim_ix != ray.origin_prim_ix && t > 0.0 && t < t_max;
-    return select(vec3<f32>(INF, 0.0, 0.0), vec3<f32>(t, dot(q, plane.u_axis), dot(q, plane.v_axis)), hit);
+    let found = plane_hit(plane.origin, plane.normal, plane.u_axis, plane.v_axis, ray);
+    let hit = prim_ix != ray.origin_prim_ix && found.x > 0.0 && found.x < t_max;
+    return select(vec3<f32>(INF, 0.0, 0.0), found, hit);
 }
 
 // The nearest plane hit before `best` (planes are unbounded: outside the BVH, tested apart).
@@ -91,11 +94,7 @@ fn closest_plane(ray: Ray, best: Hit) -> Hit {
 #ifdef HAS_POLYGONS
 // Distance to the polygon's plane, and the hit's 2D position in the polygon frame.
 fn intersect_plane(poly: Polygon, ray: Ray) -> vec3<f32> {
-    let denom = dot(ray.dir, poly.normal);
-    let rel = ray.origin - poly.origin;
-    let t = -dot(rel, poly.normal) / denom;
-    let q = rel + t * ray.dir;
-    return vec3<f32>(t, dot(q, poly.u_axis), dot(q, poly.v_axis));
+    return plane_hit(poly.origin, poly.normal, poly.u_axis, poly.v_axis, ray);
 }
 
 fn inside_tri(tri: PolyTri, local: vec2<f32>) -> bool {

@@ -25,6 +25,17 @@ fn offset_ray(p: vec3<f32>, n: vec3<f32>, err: vec3<f32>) -> vec3<f32> {
     return p + (OFFSET_ERR * dot(abs(n), err)) * n;
 }
 
+// A flat primitive's hit at `local` in its frame (origin, u_axis, v_axis): on the plane by
+// construction, whatever error the ray parameter carries (polygons, discs, planes).
+fn flat_surface(surf: ptr<function, Surface>, origin: vec3<f32>, normal: vec3<f32>, u_axis: vec3<f32>, v_axis: vec3<f32>, material_ix: u32) {
+    let local = (*surf).local;
+    (*surf).p = origin + local.x * u_axis + local.y * v_axis;
+    (*surf).err = abs(origin) + abs(local.x * u_axis) + abs(local.y * v_axis);
+    (*surf).n = normal;
+    (*surf).ns = normal;
+    (*surf).material_ix = material_ix;
+}
+
 fn surface_at(ray: Ray, hit: Hit) -> Surface {
     var surf: Surface;
     surf.prim_ix = hit.prim_ix;
@@ -45,36 +56,21 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
 #ifdef HAS_POLYGONS
     if hit.prim_ix < end_polygon_ix() {
         let poly = polygons[hit.prim_ix - first_polygon_ix()];
-        // On the plane by construction, whatever error the ray parameter carries.
-        surf.p = poly.origin + hit.local.x * poly.u_axis + hit.local.y * poly.v_axis;
-        surf.err = abs(poly.origin) + abs(hit.local.x * poly.u_axis) + abs(hit.local.y * poly.v_axis);
-        surf.n = poly.normal;
-        surf.ns = poly.normal;
-        surf.material_ix = poly.material_ix;
+        flat_surface(&surf, poly.origin, poly.normal, poly.u_axis, poly.v_axis, poly.material_ix);
         return surf;
     }
 #endif
 #ifdef HAS_DISCS
     if hit.prim_ix < end_disc_ix() {
         let disc = discs[hit.prim_ix - first_disc_ix()];
-        // On the plane by construction, as a polygon's hit.
-        surf.p = disc.origin + hit.local.x * disc.u_axis + hit.local.y * disc.v_axis;
-        surf.err = abs(disc.origin) + abs(hit.local.x * disc.u_axis) + abs(hit.local.y * disc.v_axis);
-        surf.n = disc.normal;
-        surf.ns = disc.normal;
-        surf.material_ix = disc.material_ix;
+        flat_surface(&surf, disc.origin, disc.normal, disc.u_axis, disc.v_axis, disc.material_ix);
         return surf;
     }
 #endif
 #ifdef HAS_PLANES
     if hit.prim_ix >= first_plane_ix() {
         let plane = planes[hit.prim_ix - first_plane_ix()];
-        // On the plane by construction, as a polygon's hit.
-        surf.p = plane.origin + hit.local.x * plane.u_axis + hit.local.y * plane.v_axis;
-        surf.err = abs(plane.origin) + abs(hit.local.x * plane.u_axis) + abs(hit.local.y * plane.v_axis);
-        surf.n = plane.normal;
-        surf.ns = plane.normal;
-        surf.material_ix = plane.material_ix;
+        flat_surface(&surf, plane.origin, plane.normal, plane.u_axis, plane.v_axis, plane.material_ix);
         return surf;
     }
 #endif

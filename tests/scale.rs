@@ -10,6 +10,7 @@ use common::{gpu, scene_file, scene_names};
 use glam::DVec3;
 use gpurt::compare::compare;
 use gpurt::image_io::Image;
+use gpurt::scene::kinds::{Kind, KINDS};
 use gpurt::scene::{LightKind, Scene};
 use gpurt::Renderer;
 
@@ -19,18 +20,26 @@ fn scaled(scene: &Scene, s: f64) -> Scene {
     let mut out = scene.clone();
     out.camera.position *= s;
     out.camera.look_at *= s;
-    for sp in &mut out.spheres {
-        sp.center *= s;
-        sp.radius *= s;
-    }
-    for p in &mut out.polygons {
-        for v in &mut p.vertices {
-            *v *= s;
-        }
-    }
-    for t in &mut out.triangles {
-        for v in &mut t.v {
-            *v *= s;
+    // Every kind (a kind left out here rendered unscaled, and its scene differed).
+    for kind in KINDS {
+        match kind {
+            Kind::Sphere => out.spheres.iter_mut().for_each(|sp| {
+                sp.center *= s;
+                sp.radius *= s;
+            }),
+            Kind::Polygon => out.polygons.iter_mut().flat_map(|p| &mut p.vertices).for_each(|v| *v *= s),
+            // A texture period in world units scales with the scene: uv per unit length inversely.
+            Kind::Disc => out.discs.iter_mut().for_each(|d| {
+                d.center *= s;
+                d.radius *= s;
+                d.inner_radius *= s;
+                d.uv_scale = d.uv_scale.map(|u| u / s);
+            }),
+            Kind::Triangle => out.triangles.iter_mut().flat_map(|t| &mut t.v).for_each(|v| *v *= s),
+            Kind::Plane => out.planes.iter_mut().for_each(|p| {
+                p.point *= s;
+                p.uv_scale /= s;
+            }),
         }
     }
     for l in &mut out.lights {

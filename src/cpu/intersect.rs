@@ -63,13 +63,18 @@ fn slab(b: &Bounds, ray: &Ray, inv: DVec3, t_max: f64) -> f64 {
     }
 }
 
+/// Twin of `plane_hit` (intersect.wgsl): (t, local).
+fn plane_hit(origin: DVec3, normal: DVec3, u_axis: DVec3, v_axis: DVec3, ray: &Ray) -> (f64, DVec2) {
+    let denom = ray.dir.dot(normal);
+    let rel = ray.origin - origin;
+    let t = -rel.dot(normal) / denom;
+    let q = rel + t * ray.dir;
+    (t, DVec2::new(q.dot(u_axis), q.dot(v_axis)))
+}
+
 /// Twin of `intersect_disc` (intersect.wgsl): (t, local x, local y).
 fn intersect_disc(disc: &Disc, ray: &Ray) -> (f64, DVec2) {
-    let denom = ray.dir.dot(disc.normal);
-    let rel = ray.origin - disc.origin;
-    let t = -rel.dot(disc.normal) / denom;
-    let q = rel + t * ray.dir;
-    (t, DVec2::new(q.dot(disc.u_axis), q.dot(disc.v_axis)))
+    plane_hit(disc.origin, disc.normal, disc.u_axis, disc.v_axis, ray)
 }
 
 /// Twin of `inside_disc` (intersect.wgsl).
@@ -87,20 +92,13 @@ fn hits_disc(disc: &Disc, prim_ix: u32, ray: &Ray, t_max: f64) -> Option<(f64, D
 
 /// Twin of `hits_plane` (intersect.wgsl): the hit's (t, local), where there is one before t_max.
 fn hits_plane(plane: &Plane, prim_ix: u32, ray: &Ray, t_max: f64) -> Option<(f64, DVec2)> {
-    let denom = ray.dir.dot(plane.normal);
-    let rel = ray.origin - plane.origin;
-    let t = -rel.dot(plane.normal) / denom;
-    let q = rel + t * ray.dir;
-    (prim_ix != ray.origin_prim_ix && t > 0.0 && t < t_max).then(|| (t, DVec2::new(q.dot(plane.u_axis), q.dot(plane.v_axis))))
+    let (t, local) = plane_hit(plane.origin, plane.normal, plane.u_axis, plane.v_axis, ray);
+    (prim_ix != ray.origin_prim_ix && t > 0.0 && t < t_max).then_some((t, local))
 }
 
 /// Twin of `intersect_plane` (intersect.wgsl): (t, local x, local y).
 fn intersect_plane(poly: &Polygon, ray: &Ray) -> (f64, DVec2) {
-    let denom = ray.dir.dot(poly.normal);
-    let rel = ray.origin - poly.frame.origin;
-    let t = -rel.dot(poly.normal) / denom;
-    let q = rel + t * ray.dir;
-    (t, DVec2::new(q.dot(poly.u_axis), q.dot(poly.v_axis)))
+    plane_hit(poly.frame.origin, poly.normal, poly.u_axis, poly.v_axis, ray)
 }
 
 /// Twin of `inside_tri` (intersect.wgsl).

@@ -67,6 +67,23 @@ pub(super) fn offset_ray(p: DVec3, n: DVec3, err: DVec3, k: f64) -> DVec3 {
     p + (k * n.abs().dot(err)) * n
 }
 
+/// Twin of `flat_surface` (shade.wgsl): the surface of `hit` at its position in the frame.
+fn flat_surface(hit: &Hit, origin: DVec3, normal: DVec3, axes: [DVec3; 2], material_ix: usize) -> Surface {
+    let [u_axis, v_axis] = axes;
+    let local = hit.local;
+    Surface {
+        p: origin + local.x * u_axis + local.y * v_axis,
+        n: normal,
+        ns: normal,
+        prim_ix: hit.prim_ix,
+        material_ix,
+        local,
+        edge1: DVec3::ZERO,
+        edge2: DVec3::ZERO,
+        err: origin.abs() + (local.x * u_axis).abs() + (local.y * v_axis).abs(),
+    }
+}
+
 /// Twin of `quat_rotate` (shade.wgsl).
 fn quat_rotate(q: DQuat, v: DVec3) -> DVec3 {
     let u = DVec3::new(q.x, q.y, q.z);
@@ -106,48 +123,15 @@ impl Reference<'_> {
         }
         if hit.prim_ix < self.end_polygon_ix() {
             let poly = &self.prep.polygons[(hit.prim_ix - self.first_polygon_ix()) as usize];
-            let origin = poly.frame.origin;
-            return Surface {
-                p: origin + hit.local.x * poly.u_axis + hit.local.y * poly.v_axis,
-                n: poly.normal,
-                ns: poly.normal,
-                prim_ix: hit.prim_ix,
-                material_ix: poly.material_ix,
-                local: hit.local,
-                edge1: DVec3::ZERO,
-                edge2: DVec3::ZERO,
-                err: origin.abs() + (hit.local.x * poly.u_axis).abs() + (hit.local.y * poly.v_axis).abs(),
-            };
+            return flat_surface(hit, poly.frame.origin, poly.normal, [poly.u_axis, poly.v_axis], poly.material_ix);
         }
         if hit.prim_ix < self.end_disc_ix() {
             let disc = &self.prep.discs[(hit.prim_ix - self.first_disc_ix()) as usize];
-            let origin = disc.origin;
-            return Surface {
-                p: origin + hit.local.x * disc.u_axis + hit.local.y * disc.v_axis,
-                n: disc.normal,
-                ns: disc.normal,
-                prim_ix: hit.prim_ix,
-                material_ix: disc.material_ix,
-                local: hit.local,
-                edge1: DVec3::ZERO,
-                edge2: DVec3::ZERO,
-                err: origin.abs() + (hit.local.x * disc.u_axis).abs() + (hit.local.y * disc.v_axis).abs(),
-            };
+            return flat_surface(hit, disc.origin, disc.normal, [disc.u_axis, disc.v_axis], disc.material_ix);
         }
         if hit.prim_ix >= self.first_plane_ix() {
             let plane = &self.prep.planes[(hit.prim_ix - self.first_plane_ix()) as usize];
-            let origin = plane.origin;
-            return Surface {
-                p: origin + hit.local.x * plane.u_axis + hit.local.y * plane.v_axis,
-                n: plane.normal,
-                ns: plane.normal,
-                prim_ix: hit.prim_ix,
-                material_ix: plane.material_ix,
-                local: hit.local,
-                edge1: DVec3::ZERO,
-                edge2: DVec3::ZERO,
-                err: origin.abs() + (hit.local.x * plane.u_axis).abs() + (hit.local.y * plane.v_axis).abs(),
-            };
+            return flat_surface(hit, plane.origin, plane.normal, [plane.u_axis, plane.v_axis], plane.material_ix);
         }
         let tri_ix = (hit.prim_ix - self.first_triangle_ix()) as usize;
         let [v0, v1, v2] = self.prep.triangles[tri_ix];

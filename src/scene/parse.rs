@@ -81,6 +81,25 @@ impl Ctx<'_> {
         Ok(x)
     }
 
+    /// A direction of any length but zero, made unit.
+    fn unit(&self, v: &S<[f64; 3]>, field: &str) -> Result<DVec3, SceneError> {
+        let d = self.vec3(v, field)?.normalize();
+        if !d.is_finite() {
+            return Err(self.err(v.span(), format!("`{field}` must not be zero, got {:?}", v.get_ref())));
+        }
+        Ok(d)
+    }
+
+    /// An optional number that must be positive where given.
+    fn positive(&self, v: &Option<S<f64>>, field: &str) -> Result<Option<f64>, SceneError> {
+        let Some(s) = v else { return Ok(None) };
+        let x = self.number(v, field, 1.0)?;
+        if x <= 0.0 {
+            return Err(self.err(s.span(), format!("`{field}` must be positive, got {x}")));
+        }
+        Ok(Some(x))
+    }
+
     fn non_negative(&self, v: &Option<S<f64>>, field: &str, default: f64) -> Result<f64, SceneError> {
         let x = self.number(v, field, default)?;
         match v {
@@ -186,17 +205,8 @@ fn parse_planes(
         let p = p.get_ref();
         let field = format!("planes[{i}]");
         let point = ctx.coord(&p.point, &format!("{field}.point"))?;
-        let normal = ctx.vec3(&p.normal, &format!("{field}.normal"))?;
-        if !normal.normalize().is_finite() {
-            return Err(ctx.err(p.normal.span(), format!("`{field}.normal` must not be zero, got {:?}", p.normal.get_ref())));
-        }
-        let uv_scale = ctx.number(&p.uv_scale, &format!("{field}.uv_scale"), 1.0)?;
-        if let Some(s) = &p.uv_scale {
-            if uv_scale <= 0.0 {
-                return Err(ctx.err(s.span(), format!("`{field}.uv_scale` must be positive, got {uv_scale}")));
-            }
-        }
-        let normal = normal.normalize();
+        let normal = ctx.unit(&p.normal, &format!("{field}.normal"))?;
+        let uv_scale = ctx.positive(&p.uv_scale, &format!("{field}.uv_scale"))?.unwrap_or(1.0);
         let (u_axis, v_axis) = super::texture_frame(normal);
         let plane = Plane { point, normal, material_ix: material_ix(&p.material)?, u_axis, v_axis, uv_scale };
         if textured_back(camera, plane.point, plane.normal, plane.material_ix, materials) {
@@ -222,10 +232,7 @@ fn parse_discs(
         let d = d.get_ref();
         let field = format!("discs[{i}]");
         let center = ctx.coord(&d.center, &format!("{field}.center"))?;
-        let normal = ctx.vec3(&d.normal, &format!("{field}.normal"))?;
-        if !normal.normalize().is_finite() {
-            return Err(ctx.err(d.normal.span(), format!("`{field}.normal` must not be zero, got {:?}", d.normal.get_ref())));
-        }
+        let normal = ctx.unit(&d.normal, &format!("{field}.normal"))?;
         let radius = *d.radius.get_ref();
         if !(radius.is_finite() && radius > 0.0) || (center.abs() + radius).max_element() > MAX_COORD {
             return Err(ctx.err(
@@ -239,17 +246,8 @@ fn parse_discs(
                 return Err(ctx.err(s.span(), format!("`{field}.inner_radius` must be in [0, radius = {radius}), got {inner}")));
             }
         }
-        let uv_scale = match &d.uv_scale {
-            Some(s) => {
-                let v = ctx.number(&d.uv_scale, &format!("{field}.uv_scale"), 1.0)?;
-                if v <= 0.0 {
-                    return Err(ctx.err(s.span(), format!("`{field}.uv_scale` must be positive, got {v}")));
-                }
-                Some(v)
-            }
-            None => None,
-        };
-        let disc = Disc::new(center, normal.normalize(), radius, inner, material_ix(&d.material)?, uv_scale);
+        let uv_scale = ctx.positive(&d.uv_scale, &format!("{field}.uv_scale"))?;
+        let disc = Disc::new(center, normal, radius, inner, material_ix(&d.material)?, uv_scale);
         if textured_back(camera, disc.center, disc.normal, disc.material_ix, materials) {
             let line = lines.line(d.normal.span().start);
             backs.push(Back { field, line, material_ix: disc.material_ix, normal_is: "its `normal`" });
