@@ -16,16 +16,21 @@ const SIZE: u32 = 32;
 /// the level chosen stays within 0.0005 of an integer.
 const FOV: f64 = 2.0;
 
-/// A texture of `n × n` pseudo-random texels, written as an 8-bit PNG; returns its linear texels
-/// (rows from the top) as the renderer decodes them.
-fn write_texture(dir: &Path, n: u32) -> Vec<[f32; 3]> {
-    let mut state = 0x2545_f491_4f6c_dd1d_u64;
-    let mut next = move || {
+/// Pseudo-random bytes (xorshift64) from `seed`: the same texture on every run.
+fn noise(seed: u64) -> impl FnMut() -> u8 {
+    let mut state = seed;
+    move || {
         state ^= state << 13;
         state ^= state >> 7;
         state ^= state << 17;
         (state >> 56) as u8
-    };
+    }
+}
+
+/// A texture of `n × n` pseudo-random texels, written as an 8-bit PNG; returns its linear texels
+/// (rows from the top) as the renderer decodes them.
+fn write_texture(dir: &Path, n: u32) -> Vec<[f32; 3]> {
+    let mut next = noise(0x2545_f491_4f6c_dd1d);
     let img = image::RgbImage::from_fn(n, n, |_, _| image::Rgb([next(), next(), next()]));
     img.save(dir.join("noise.png")).unwrap();
     let lut = gpurt::srgb::decode_table();
@@ -148,13 +153,7 @@ const BLUE: [f32; 3] = [0.0, 0.0, 1.0];
 /// side of the seam (u = 0 ≡ 1) green and noise between: a filter that reaches across a pole, wraps
 /// v at it, or falls to the coarsest level there shows the noise's and the other colours' mean.
 fn write_globe_texture(dir: &Path) {
-    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
-    let mut next = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 56) as u8
-    };
+    let mut next = noise(0x9e37_79b9_7f4a_7c15);
     let u8s = |c: [f32; 3]| image::Rgb(c.map(|v| (v * 255.0) as u8));
     let img = image::RgbImage::from_fn(128, 64, |x, y| match (x, y) {
         (_, 0..16) => u8s(RED),
