@@ -254,10 +254,11 @@ fn sample_level(info: TextureInfo, uv: vec2<f32>, clamp_v: bool) -> vec3<f32> {
 // (and near a sphere's pole, u's span is unbounded). Scaled before its length is taken, which
 // could overflow; one that overflowed (a sliver triangle's mapping) or is NaN spans a period.
 fn clamp_period(a: vec2<f32>) -> vec2<f32> {
-    let m = max(abs(a.x), abs(a.y));
-    if !(m <= 3.0e38) {
+    // Each component on its own: max() would pass over a NaN in one of them.
+    if !(abs(a.x) <= 3.0e38 && abs(a.y) <= 3.0e38) {
         return vec2<f32>(0.70710677);
     }
+    let m = max(abs(a.x), abs(a.y));
     let b = select(a, a / m, m > 1.0);
     let l = length(b);
     return select(b, b / l, l > 1.0);

@@ -457,10 +457,17 @@ fn exit_cleanly_on(signals: &[i32]) {
     match signal_hook::iterator::Signals::new(signals) {
         Ok(mut signals) => {
             std::thread::spawn(move || {
-                if let Some(sig) = signals.forever().next() {
-                    // A stop after the last outputs are renamed into place comes too late: the
-                    // command finishes with its own exit status.
-                    let Some(_no_renames) = gpurt::image_io::COMMITS.stop() else { return };
+                let mut late = false;
+                for sig in signals.forever() {
+                    // A first stop after the last outputs are renamed into place comes too late:
+                    // the command finishes with its own exit status. A second one stops it (the
+                    // handler stays, or the signal would be ignored from here on).
+                    let guard = gpurt::image_io::COMMITS.stop();
+                    if guard.is_none() && !late {
+                        late = true;
+                        continue;
+                    }
+                    let _no_renames = guard;
                     gpurt::image_io::remove_pending_temp_files();
                     if JSONL.load(std::sync::atomic::Ordering::SeqCst) {
                         let name = if sig == SIGTERM { "SIGTERM" } else { "SIGINT" };

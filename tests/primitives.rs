@@ -184,14 +184,41 @@ fn disc_and_plane_grounds_render_as_the_same_polygon_ground() {
 }
 
 #[test]
+fn normals_of_any_length_but_zero_are_directions() {
+    // A normal of 1e200 overflowed the length to a zero "unit" normal, accepted; 1e-200 was refused.
+    for n in ["1e200", "1e-200"] {
+        let text = format!(
+            "[camera]\nposition = [0.0, 0.0, -3.0]\nlook_at = [0.0, 0.0, 0.0]\n[materials.m]\ntype = \"phong\"\n\
+             [[discs]]\ncenter = [0.0, 0.0, 0.0]\nnormal = [0.0, {n}, 0.0]\nradius = 1.0\nmaterial = \"m\"\n\
+             [[planes]]\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, {n}, 0.0]\nmaterial = \"m\"\n"
+        );
+        let scene = scene_text(&text);
+        assert_eq!((scene.discs[0].normal, scene.planes[0].normal), (DVec3::Y, DVec3::Y), "{n}");
+    }
+}
+
+#[test]
+fn planes_are_limited_to_a_few() {
+    let plane = "[[planes]]\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 1.0, 0.0]\nmaterial = \"m\"\n";
+    let text = format!(
+        "[camera]\nposition = [0.0, 1.0, -3.0]\nlook_at = [0.0, 0.0, 0.0]\n[materials.m]\ntype = \"phong\"\n{}",
+        plane.repeat(65)
+    );
+    let e = gpurt::scene::parse(&text, "p.toml", &gpurt::scene::Assets::Dir(common::repo().join("scenes"))).unwrap_err();
+    assert!(e.to_string().contains("at most 64 `[[planes]]`"), "{e}");
+}
+
+#[test]
 fn bad_discs_and_planes_are_refused_naming_the_field() {
     let camera = "[camera]\nposition = [0.0, 0.0, -3.0]\nlook_at = [0.0, 0.0, 0.0]\n[materials.m]\ntype = \"phong\"\n";
     let cases = [
         ("normal = [0.0, 0.0, 0.0]\nradius = 1.0", "`discs[0].normal` must not be zero"),
-        ("normal = [0.0, 0.0, 1.0]\nradius = -1.0", "`discs[0].radius` must be positive"),
-        ("normal = [0.0, 0.0, 1.0]\nradius = 1.0\ninner_radius = 1.0", "`discs[0].inner_radius` must be in [0, radius"),
+        ("normal = [0.0, 0.0, 1.0]\nradius = -1.0", "`discs[0].radius` must be at least"),
+        ("normal = [0.0, 0.0, 1.0]\nradius = 1.0\ninner_radius = 1.0", "`discs[0].inner_radius` must be 0 or in [1e-15, radius"),
         ("normal = [0.0, 0.0, 1.0]\nradius = 1.0\nuv_scale = 0.0", "`discs[0].uv_scale` must be positive"),
         ("normal = [0.0, 0.0, 1.0]\nradius = 1.0\nrotate = [0.0, 1.0, 0.0]", "unknown field `rotate`"),
+        // Its square would be 0 in f32: the GPU would lose it where --cpu draws it.
+        ("normal = [0.0, 0.0, 1.0]\nradius = 1e-20", "`discs[0].radius` must be at least 1e-15"),
     ];
     let planes = [
         ("point = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 0.0]", "`planes[0].normal` must not be zero"),

@@ -47,10 +47,11 @@ fn cone_footprint(dir: DVec3, n: DVec3, width: f64) -> Footprint {
 
 /// Twin of `clamp_period` (shade.wgsl).
 fn clamp_period(a: DVec2) -> DVec2 {
-    let m = a.x.abs().max(a.y.abs());
-    if !m.is_finite() {
+    // The GPU's f32 bound, each component on its own (max() would pass over a NaN).
+    if a.x.is_nan() || a.y.is_nan() || a.x.abs() > 3.0e38 || a.y.abs() > 3.0e38 {
         return DVec2::splat(std::f64::consts::FRAC_1_SQRT_2);
     }
+    let m = a.x.abs().max(a.y.abs());
     let b = if m > 1.0 { a / m } else { a };
     let l = b.length();
     if l > 1.0 {

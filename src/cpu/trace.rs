@@ -256,24 +256,26 @@ fn output(prep: &Prepared, image: Image, aov: Vec<[f32; 4]>, mut stats: RenderSt
 type Row = (u32, Vec<[f32; 3]>, Vec<[f32; 4]>);
 
 /// Joins the worker threads of one render, calling `progress(done, total)` from this thread every
-/// quarter second while they run (the f64 reference can take minutes) and once at the end.
+/// quarter second while they run (the f64 reference can take minutes) and once when all have
+/// finished well. It looks every 5 ms, so a short render does not wait for the quarter.
 fn join_reporting<T>(
     handles: Vec<std::thread::ScopedJoinHandle<'_, T>>,
     done: &AtomicU32,
     total: u32,
     progress: &mut dyn FnMut(u32, u32),
 ) -> Vec<T> {
-    let mut shown = 0;
+    let (mut shown, mut last) = (0, Instant::now());
     while !handles.iter().all(|h| h.is_finished()) {
-        std::thread::sleep(Duration::from_millis(250));
+        std::thread::sleep(Duration::from_millis(5));
         let now = done.load(Ordering::Relaxed);
-        if now != shown && now < total {
+        if now != shown && now < total && last.elapsed() >= Duration::from_millis(250) {
             progress(now, total);
-            shown = now;
+            (shown, last) = (now, Instant::now());
         }
     }
+    let out = handles.into_iter().map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect();
     progress(total, total);
-    handles.into_iter().map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    out
 }
 
 /// The reference image (f64, rounded to f32 at the end) and its counters, on all CPU threads;

@@ -83,7 +83,9 @@ impl Ctx<'_> {
 
     /// A direction of any length but zero, made unit.
     fn unit(&self, v: &S<[f64; 3]>, field: &str) -> Result<DVec3, SceneError> {
-        let d = self.vec3(v, field)?.normalize();
+        // Scaled first, so neither a huge nor a tiny (but not zero) vector over- or underflows.
+        let d = self.vec3(v, field)?;
+        let d = (d / d.abs().max_element()).normalize();
         if !d.is_finite() {
             return Err(self.err(v.span(), format!("`{field}` must not be zero, got {:?}", v.get_ref())));
         }
@@ -191,6 +193,13 @@ fn back_warnings(backs: &[Back], names: &[&str], file: &str) -> Vec<String> {
     out
 }
 
+/// The smallest disc radius (and non-zero inner radius): its square, what the kernel compares,
+/// stays a normal f32, and the image's uv per unit length stays within MAX_FACTOR.
+const MIN_DISC_RADIUS: f64 = 1e-15;
+
+/// The most `[[planes]]`: unbounded, they are outside the BVH, so every ray tests every plane.
+const MAX_PLANES: usize = 64;
+
 /// The `[[planes]]`: validated, their textured backs noted in `backs`.
 fn parse_planes(
     ctx: &Ctx,
@@ -202,6 +211,12 @@ fn parse_planes(
 ) -> Result<Vec<Plane>, SceneError> {
     let mut planes = Vec::new();
     for (i, p) in raw.iter().enumerate() {
+        if i == MAX_PLANES {
+            return Err(ctx.err(
+                p.span(),
+                format!("at most {MAX_PLANES} `[[planes]]`: every ray tests every plane (they have no bounds for the BVH); use polygons or discs for more"),
+            ));
+        }
         let p = p.get_ref();
         let field = format!("planes[{i}]");
         let point = ctx.coord(&p.point, &format!("{field}.point"))?;
@@ -234,16 +249,21 @@ fn parse_discs(
         let center = ctx.coord(&d.center, &format!("{field}.center"))?;
         let normal = ctx.unit(&d.normal, &format!("{field}.normal"))?;
         let radius = *d.radius.get_ref();
-        if !(radius.is_finite() && radius > 0.0) || (center.abs() + radius).max_element() > MAX_COORD {
+        if !(radius.is_finite() && radius >= MIN_DISC_RADIUS) || (center.abs() + radius).max_element() > MAX_COORD {
             return Err(ctx.err(
                 d.radius.span(),
-                format!("`{field}.radius` must be positive and keep the disc within ±{MAX_COORD:e}, got {radius}"),
+                format!(
+                    "`{field}.radius` must be at least {MIN_DISC_RADIUS:e} (its square stays an f32) and keep the disc within ±{MAX_COORD:e}, got {radius}"
+                ),
             ));
         }
         let inner = ctx.number(&d.inner_radius, &format!("{field}.inner_radius"), 0.0)?;
         if let Some(s) = &d.inner_radius {
-            if !(0.0..radius).contains(&inner) {
-                return Err(ctx.err(s.span(), format!("`{field}.inner_radius` must be in [0, radius = {radius}), got {inner}")));
+            if !(inner == 0.0 || (MIN_DISC_RADIUS..radius).contains(&inner)) {
+                return Err(ctx.err(
+                    s.span(),
+                    format!("`{field}.inner_radius` must be 0 or in [{MIN_DISC_RADIUS:e}, radius = {radius}), got {inner}"),
+                ));
             }
         }
         let uv_scale = ctx.positive(&d.uv_scale, &format!("{field}.uv_scale"))?;
