@@ -48,11 +48,6 @@ fn plane_hit(origin: vec3<f32>, normal: vec3<f32>, u_axis: vec3<f32>, v_axis: ve
 }
 
 #ifdef HAS_DISCS
-// Distance to the disc's plane and the hit's position in its frame.
-fn intersect_disc(disc: Disc, ray: Ray) -> vec3<f32> {
-    return plane_hit(disc.origin, disc.normal, disc.u_axis, disc.v_axis, ray);
-}
-
 // Whether `local` lies on the disc: between the radii, both boundaries included.
 fn inside_disc(disc: Disc, local: vec2<f32>) -> bool {
     let d = local - disc.center;
@@ -63,7 +58,7 @@ fn inside_disc(disc: Disc, local: vec2<f32>) -> bool {
 // A disc hit nearer than t_max (a ray does not meet the disc it leaves; NaN, a ray parallel to
 // the plane, fails every comparison).
 fn hits_disc(disc: Disc, prim_ix: u32, ray: Ray, t_max: f32) -> vec3<f32> {
-    let plane = intersect_disc(disc, ray);
+    let plane = plane_hit(disc.origin, disc.normal, disc.u_axis, disc.v_axis, ray);
     let hit = prim_ix != ray.origin_prim_ix && plane.x > 0.0 && plane.x < t_max && inside_disc(disc, plane.yz);
     return select(vec3<f32>(INF, 0.0, 0.0), plane, hit);
 }

@@ -72,11 +72,6 @@ fn plane_hit(origin: DVec3, normal: DVec3, u_axis: DVec3, v_axis: DVec3, ray: &R
     (t, DVec2::new(q.dot(u_axis), q.dot(v_axis)))
 }
 
-/// Twin of `intersect_disc` (intersect.wgsl): (t, local x, local y).
-fn intersect_disc(disc: &Disc, ray: &Ray) -> (f64, DVec2) {
-    plane_hit(disc.origin, disc.normal, disc.u_axis, disc.v_axis, ray)
-}
-
 /// Twin of `inside_disc` (intersect.wgsl).
 fn inside_disc(disc: &Disc, local: DVec2) -> bool {
     let d = local - disc.center;
@@ -86,7 +81,7 @@ fn inside_disc(disc: &Disc, local: DVec2) -> bool {
 
 /// Twin of `hits_disc` (intersect.wgsl): the hit's (t, local), where there is one before t_max.
 fn hits_disc(disc: &Disc, prim_ix: u32, ray: &Ray, t_max: f64) -> Option<(f64, DVec2)> {
-    let (t, local) = intersect_disc(disc, ray);
+    let (t, local) = plane_hit(disc.origin, disc.normal, disc.u_axis, disc.v_axis, ray);
     (prim_ix != ray.origin_prim_ix && t > 0.0 && t < t_max && inside_disc(disc, local)).then_some((t, local))
 }
 
