@@ -38,6 +38,18 @@ pub fn encoded_is_finite(e: &Encoded) -> bool {
     let planes = e.planes.iter().flat_map(|q| {
         [q.origin, q.normal, q.u_axis, q.v_axis].into_iter().flatten().chain([q.uv_scale, q.uv_offset_u, q.uv_offset_v])
     });
+    let boxes = e
+        .boxes
+        .iter()
+        .flat_map(|b| [b.origin, b.x_axis, b.y_axis, b.z_axis, b.lo, b.hi, b.uv_mul, b.uv_lo, b.uv_hi].into_iter().flatten());
+    let cylinders = e.cylinders.iter().flat_map(|c| {
+        [c.origin, c.axis, c.x_axis, c.z_axis]
+            .into_iter()
+            .flatten()
+            .chain(c.cap_u)
+            .chain(c.cap_v)
+            .chain([c.radius, c.lo, c.hi, c.v_origin, c.inv_len])
+    });
     let triangles = e.triangles.iter().flat_map(|t| [t.v0, t.v1, t.v2].into_iter().flatten());
     let shades = e.tri_shades.iter().flat_map(|t| [t.n0, t.n1, t.n2].into_iter().flatten().chain(t.uv01).chain(t.uv2));
     let lights = e.lights.iter().flat_map(|l| l.position.into_iter().chain(l.radiance));
@@ -49,6 +61,8 @@ pub fn encoded_is_finite(e: &Encoded) -> bool {
         && all_finite(poly_tris)
         && all_finite(discs)
         && all_finite(planes)
+        && all_finite(boxes)
+        && all_finite(cylinders)
         && all_finite(triangles)
         && all_finite(shades)
         && all_finite(lights)

@@ -46,12 +46,16 @@ const OFFSET_ERR: f32 = 3.814697265625e-6;
 var<private> n_spheres: u32;
 var<private> n_polygons: u32;
 var<private> n_discs: u32;
+var<private> n_boxes: u32;
+var<private> n_cylinders: u32;
 var<private> n_triangles: u32;
 var<private> n_planes: u32;
 #else
 override n_spheres: u32 = 0u;
 override n_polygons: u32 = 0u;
 override n_discs: u32 = 0u;
+override n_boxes: u32 = 0u;
+override n_cylinders: u32 = 0u;
 override n_triangles: u32 = 0u;
 override n_planes: u32 = 0u;
 #endif
@@ -101,8 +105,8 @@ struct Params {
     n_lanes: u32,
     n_discs: u32,
     n_planes: u32,
-    _pad2: u32,
-    _pad3: u32,
+    n_boxes: u32,
+    n_cylinders: u32,
     _pad4: u32,
 }
 
@@ -193,6 +197,52 @@ struct Disc {
     center: vec2<f32>,
     uv_offset: f32,
     _pad0: f32,
+}
+
+// A box (Cuboid: one vocabulary with the host, where `Box` is Rust's) in its own frame (x_axis,
+// y_axis, z_axis) from `origin`, the box's point nearest the camera: it spans lo..hi there. On a
+// face whose u (or v) runs along +axis a, the coordinate is uv_lo[a] + uv_mul[a] · q[a], along
+// −axis a uv_hi[a] − uv_mul[a] · q[a], q the position in the frame (scene::box_face_frame).
+struct Cuboid {
+    origin: vec3<f32>,
+    material_ix: u32,
+    x_axis: vec3<f32>,
+    _pad0: f32,
+    y_axis: vec3<f32>,
+    _pad1: f32,
+    z_axis: vec3<f32>,
+    _pad2: f32,
+    lo: vec3<f32>,
+    _pad3: f32,
+    hi: vec3<f32>,
+    _pad4: f32,
+    uv_mul: vec3<f32>,
+    _pad5: f32,
+    uv_lo: vec3<f32>,
+    _pad6: f32,
+    uv_hi: vec3<f32>,
+    _pad7: f32,
+}
+
+// A cylinder in its frame (x_axis, axis, z_axis) from `origin`, the axis's point nearest the
+// camera: the tube of `radius` runs lo..hi along the axis, closed by discs there unless `open`.
+// Texture: the tube's v is v_origin + y · inv_len; a cap's (u, v) are 0.5 + (±cap_u, cap_v) ·
+// (x, z) / (2 radius), + on the top (the disc rule for its normal).
+struct Cylinder {
+    origin: vec3<f32>,
+    material_ix: u32,
+    axis: vec3<f32>,
+    radius: f32,
+    x_axis: vec3<f32>,
+    lo: f32,
+    z_axis: vec3<f32>,
+    hi: f32,
+    cap_u: vec2<f32>,
+    cap_v: vec2<f32>,
+    v_origin: f32,
+    inv_len: f32,
+    open: u32,
+    _pad0: u32,
 }
 
 // An infinite plane through `origin`, its point nearest the camera, with its texture frame;
@@ -309,6 +359,20 @@ const UNIFORM_TABLE_BYTES: u32 = 65536u;
 @group(0) @binding(10) var<uniform> discs: array<Disc, UNIFORM_TABLE_BYTES / 80u>;
 #else
 @group(0) @binding(10) var<storage, read> discs: array<Disc>;
+#endif
+#endif
+#ifdef HAS_BOXES
+#ifdef HAS_UNIFORM_SCENE
+@group(0) @binding(18) var<uniform> boxes: array<Cuboid, UNIFORM_TABLE_BYTES / 144u>;
+#else
+@group(0) @binding(18) var<storage, read> boxes: array<Cuboid>;
+#endif
+#endif
+#ifdef HAS_CYLINDERS
+#ifdef HAS_UNIFORM_SCENE
+@group(0) @binding(19) var<uniform> cylinders: array<Cylinder, UNIFORM_TABLE_BYTES / 96u>;
+#else
+@group(0) @binding(19) var<storage, read> cylinders: array<Cylinder>;
 #endif
 #endif
 #ifdef HAS_PLANES

@@ -64,6 +64,122 @@ fn hits_disc(disc: Disc, prim_ix: u32, ray: Ray, t_max: f32) -> vec3<f32> {
 }
 #endif
 
+// `v` in the frame (x, y, z): a box's or a cylinder's.
+fn to_frame(v: vec3<f32>, x: vec3<f32>, y: vec3<f32>, z: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>(dot(v, x), dot(v, y), dot(v, z));
+}
+
+// Where a line o + t·d (1D) lies in lo..hi: (t_near, t_far); along an axis it does not move
+// along, all t where o is inside (boundary included), else none: (INF, -INF).
+fn slab_span(lo: f32, hi: f32, o: f32, d: f32) -> vec2<f32> {
+    if d == 0.0 {
+        return select(vec2<f32>(INF, -INF), vec2<f32>(-INF, INF), o >= lo && o <= hi);
+    }
+    let t0 = (lo - o) / d;
+    let t1 = (hi - o) / d;
+    return vec2<f32>(min(t0, t1), max(t0, t1));
+}
+
+// The nearer hit of a convex solid whose span along the ray is (t_in, t_out) through faces
+// (face_in, face_out): (t, face), t = INF where there is none before t_max. A ray leaving the
+// solid's surface outward meets nothing of it; leaving inward, only its exit.
+fn convex_hit(span: vec4<f32>, own: bool, inward: bool, t_max: f32) -> vec2<f32> {
+    var hit = span.xz;
+    if own || !(span.x > 0.0) {
+        hit = span.yw;
+    }
+    let found = span.x <= span.y && (!own || inward) && hit.x > 0.0 && hit.x < t_max;
+    return select(vec2<f32>(INF, 0.0), hit, found);
+}
+
+#ifdef HAS_BOXES
+// Where the ray enters and leaves the box: (t_in, t_out, face_in, face_out), faces numbered
+// 2·axis, + 1 for the face towards −axis.
+fn box_span(b: Cuboid, ray: Ray) -> vec4<f32> {
+    let o = to_frame(ray.origin - b.origin, b.x_axis, b.y_axis, b.z_axis);
+    let d = to_frame(ray.dir, b.x_axis, b.y_axis, b.z_axis);
+    let sx = slab_span(b.lo.x, b.hi.x, o.x, d.x);
+    let sy = slab_span(b.lo.y, b.hi.y, o.y, d.y);
+    let sz = slab_span(b.lo.z, b.hi.z, o.z, d.z);
+    var k_in = 0u;
+    var t_in = sx.x;
+    if sy.x > t_in {
+        k_in = 1u;
+        t_in = sy.x;
+    }
+    if sz.x > t_in {
+        k_in = 2u;
+        t_in = sz.x;
+    }
+    var k_out = 0u;
+    var t_out = sx.y;
+    if sy.y < t_out {
+        k_out = 1u;
+        t_out = sy.y;
+    }
+    if sz.y < t_out {
+        k_out = 2u;
+        t_out = sz.y;
+    }
+    // A ray moving along +axis enters through the −axis face and leaves through the +axis one.
+    let face_in = 2u * k_in + select(0u, 1u, d[k_in] > 0.0);
+    let face_out = 2u * k_out + select(1u, 0u, d[k_out] > 0.0);
+    return vec4<f32>(t_in, t_out, f32(face_in), f32(face_out));
+}
+
+// A box hit nearer than t_max: (t, face), t = INF where there is none.
+fn hits_box(b: Cuboid, prim_ix: u32, ray: Ray, t_max: f32) -> vec2<f32> {
+    return convex_hit(box_span(b, ray), prim_ix == ray.origin_prim_ix, ray.inward, t_max);
+}
+#endif
+
+#ifdef HAS_CYLINDERS
+// Where the line o + t·d (2D, the cylinder's cross-section) lies within `radius` of the axis:
+// (t_near, t_far), (INF, -INF) for none; along the axis, all t or none. The stable form of the
+// sphere's test: the discriminant from the line's perpendicular offset, the near root from c / q.
+fn tube_span(o: vec2<f32>, d: vec2<f32>, radius: f32) -> vec2<f32> {
+    let a = dot(d, d);
+    let r2 = radius * radius;
+    if a == 0.0 {
+        return select(vec2<f32>(INF, -INF), vec2<f32>(-INF, INF), dot(o, o) <= r2);
+    }
+    let s = sqrt(a);
+    let e = d / s;
+    let b = -dot(o, e);
+    let perp = o + b * e;
+    let disc = r2 - dot(perp, perp);
+    if disc < 0.0 {
+        return vec2<f32>(INF, -INF);
+    }
+    let q = b + select(-1.0, 1.0, b >= 0.0) * sqrt(disc);
+    let t0 = select((dot(o, o) - r2) / q, 0.0, q == 0.0);
+    return vec2<f32>(min(t0, q), max(t0, q)) / s;
+}
+
+// A cylinder hit nearer than t_max: (t, face), faces 0 the tube, 1 the base cap, 2 the top.
+fn hits_cylinder(c: Cylinder, prim_ix: u32, ray: Ray, t_max: f32) -> vec2<f32> {
+    let o = to_frame(ray.origin - c.origin, c.x_axis, c.axis, c.z_axis);
+    let d = to_frame(ray.dir, c.x_axis, c.axis, c.z_axis);
+    let tube = tube_span(o.xz, d.xz, c.radius);
+    let own = prim_ix == ray.origin_prim_ix;
+    if c.open != 0u {
+        // The tube alone, each root where it lies between the ends: a ray leaving the tube
+        // meets only its other root, ahead of it where it leaves inward.
+        let y_near = o.y + tube.x * d.y;
+        let y_far = o.y + tube.y * d.y;
+        let near_ok = !own && tube.x > 0.0 && tube.x < t_max && y_near >= c.lo && y_near <= c.hi;
+        let far_ok = (!own || ray.inward) && tube.y > 0.0 && tube.y < t_max && y_far >= c.lo && y_far <= c.hi;
+        return select(select(vec2<f32>(INF, 0.0), vec2<f32>(tube.y, 0.0), far_ok), vec2<f32>(tube.x, 0.0), near_ok);
+    }
+    // Closed: the tube's span cut by the slab between the caps, a convex solid.
+    let caps = slab_span(c.lo, c.hi, o.y, d.y);
+    let face_in = select(select(2.0, 1.0, d.y > 0.0), 0.0, tube.x >= caps.x);
+    let face_out = select(select(1.0, 2.0, d.y > 0.0), 0.0, tube.y <= caps.y);
+    let span = vec4<f32>(max(tube.x, caps.x), min(tube.y, caps.y), face_in, face_out);
+    return convex_hit(span, own, ray.inward, t_max);
+}
+#endif
+
 #ifdef HAS_PLANES
 // A hit on the infinite plane nearer than t_max, (t, position in its frame), else t = INF; the
 // distance and position measured as a polygon's.
@@ -223,6 +339,24 @@ fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
         return;
     }
 #endif
+#ifdef HAS_BOXES
+    if prim_ix < end_box_ix() {
+        let hit = hits_box(boxes[prim_ix - first_box_ix()], prim_ix, ray, (*best).t);
+        if hit.x < (*best).t {
+            *best = Hit(hit.x, prim_ix, vec2<f32>(hit.y, 0.0));
+        }
+        return;
+    }
+#endif
+#ifdef HAS_CYLINDERS
+    if prim_ix < end_cylinder_ix() {
+        let hit = hits_cylinder(cylinders[prim_ix - first_cylinder_ix()], prim_ix, ray, (*best).t);
+        if hit.x < (*best).t {
+            *best = Hit(hit.x, prim_ix, vec2<f32>(hit.y, 0.0));
+        }
+        return;
+    }
+#endif
 #ifdef HAS_TRIANGLES
     let hit = intersect_triangle(triangles[prim_ix - first_triangle_ix()], prim_ix, ray, sh, (*best).t);
     if hit.x < (*best).t {
@@ -373,6 +507,24 @@ fn closest_hit(ray: Ray) -> Hit {
         }
     }
 #endif
+#ifdef HAS_BOXES
+    for (var i = 0u; i < n_boxes; i++) {
+        let prim_ix = first_box_ix() + i;
+        let hit = hits_box(boxes[i], prim_ix, ray, best.t);
+        if hit.x < best.t {
+            best = Hit(hit.x, prim_ix, vec2<f32>(hit.y, 0.0));
+        }
+    }
+#endif
+#ifdef HAS_CYLINDERS
+    for (var i = 0u; i < n_cylinders; i++) {
+        let prim_ix = first_cylinder_ix() + i;
+        let hit = hits_cylinder(cylinders[i], prim_ix, ray, best.t);
+        if hit.x < best.t {
+            best = Hit(hit.x, prim_ix, vec2<f32>(hit.y, 0.0));
+        }
+    }
+#endif
 #ifdef HAS_TRIANGLES
     let sh = ray_shear(ray.dir);
     for (var i = 0u; i < n_triangles; i++) {
@@ -421,6 +573,20 @@ fn any_hit(ray: Ray, t_max: f32) -> bool {
 #ifdef HAS_DISCS
     for (var i = 0u; i < n_discs; i++) {
         if hits_disc(discs[i], first_disc_ix() + i, ray, t_max).x < t_max {
+            return true;
+        }
+    }
+#endif
+#ifdef HAS_BOXES
+    for (var i = 0u; i < n_boxes; i++) {
+        if hits_box(boxes[i], first_box_ix() + i, ray, t_max).x < t_max {
+            return true;
+        }
+    }
+#endif
+#ifdef HAS_CYLINDERS
+    for (var i = 0u; i < n_cylinders; i++) {
+        if hits_cylinder(cylinders[i], first_cylinder_ix() + i, ray, t_max).x < t_max {
             return true;
         }
     }

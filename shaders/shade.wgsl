@@ -36,6 +36,55 @@ fn flat_surface(surf: ptr<function, Surface>, origin: vec3<f32>, normal: vec3<f3
     (*surf).material_ix = material_ix;
 }
 
+#ifdef HAS_BOXES
+// A box's hit on face `surf.local.x` (see box_span), placed on that face's plane and within the
+// box, whatever error the ray parameter carries.
+fn box_surface(surf: ptr<function, Surface>, b: Cuboid, ray: Ray, t: f32) {
+    let face = u32((*surf).local.x);
+    let k = face / 2u;
+    let outward = (face & 1u) == 0u;
+    let o = to_frame(ray.origin - b.origin, b.x_axis, b.y_axis, b.z_axis);
+    let d = to_frame(ray.dir, b.x_axis, b.y_axis, b.z_axis);
+    var q = clamp(o + t * d, b.lo, b.hi);
+    q[k] = select(b.lo[k], b.hi[k], outward);
+    (*surf).p = b.origin + q.x * b.x_axis + q.y * b.y_axis + q.z * b.z_axis;
+    (*surf).err = abs(b.origin) + abs(q.x * b.x_axis) + abs(q.y * b.y_axis) + abs(q.z * b.z_axis);
+    let axis = select(select(b.z_axis, b.y_axis, k == 1u), b.x_axis, k == 0u);
+    (*surf).n = select(-axis, axis, outward);
+    (*surf).ns = (*surf).n;
+    (*surf).material_ix = b.material_ix;
+}
+#endif
+
+#ifdef HAS_CYLINDERS
+// A cylinder's hit on face `surf.local.x` (0 the tube, 1 the base cap, 2 the top), projected
+// onto it: at `radius` from the axis on the tube (as a sphere's onto the sphere), on the cap's
+// plane and within its disc on a cap.
+fn cylinder_surface(surf: ptr<function, Surface>, c: Cylinder, ray: Ray, t: f32) {
+    let face = u32((*surf).local.x);
+    let o = to_frame(ray.origin - c.origin, c.x_axis, c.axis, c.z_axis);
+    let d = to_frame(ray.dir, c.x_axis, c.axis, c.z_axis);
+    var q = o + t * d;
+    let r_hit = length(q.xz);
+    if face == 0u {
+        let radial = select(q.xz / r_hit, vec2<f32>(1.0, 0.0), !(r_hit > 0.0));
+        let n = normalize(radial.x * c.x_axis + radial.y * c.z_axis);
+        let y = clamp(q.y, c.lo, c.hi);
+        (*surf).p = c.origin + c.radius * n + y * c.axis;
+        (*surf).err = abs(c.origin) + c.radius * abs(n) + abs(y * c.axis);
+        (*surf).n = n;
+    } else {
+        let y = select(c.lo, c.hi, face == 2u);
+        let xz = q.xz * min(1.0, c.radius / r_hit);
+        (*surf).p = c.origin + xz.x * c.x_axis + y * c.axis + xz.y * c.z_axis;
+        (*surf).err = abs(c.origin) + abs(xz.x * c.x_axis) + abs(y * c.axis) + abs(xz.y * c.z_axis);
+        (*surf).n = select(-c.axis, c.axis, face == 2u);
+    }
+    (*surf).ns = (*surf).n;
+    (*surf).material_ix = c.material_ix;
+}
+#endif
+
 fn surface_at(ray: Ray, hit: Hit) -> Surface {
     var surf: Surface;
     surf.prim_ix = hit.prim_ix;
@@ -64,6 +113,18 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
     if hit.prim_ix < end_disc_ix() {
         let disc = discs[hit.prim_ix - first_disc_ix()];
         flat_surface(&surf, disc.origin, disc.normal, disc.u_axis, disc.v_axis, disc.material_ix);
+        return surf;
+    }
+#endif
+#ifdef HAS_BOXES
+    if hit.prim_ix < end_box_ix() {
+        box_surface(&surf, boxes[hit.prim_ix - first_box_ix()], ray, hit.t);
+        return surf;
+    }
+#endif
+#ifdef HAS_CYLINDERS
+    if hit.prim_ix < end_cylinder_ix() {
+        cylinder_surface(&surf, cylinders[hit.prim_ix - first_cylinder_ix()], ray, hit.t);
         return surf;
     }
 #endif
@@ -126,6 +187,49 @@ struct TexCoord {
     clamp_v: bool,
 }
 
+#ifdef HAS_BOXES
+// A box face's planar mapping (scene::box_face_frame): u along ±axis ua, v along +axis va.
+fn box_uv(b: Cuboid, surf: Surface, fp: Footprint) -> TexCoord {
+    let q = to_frame(surf.p - b.origin, b.x_axis, b.y_axis, b.z_axis);
+    let face = u32(surf.local.x);
+    let k = face / 2u;
+    let ua = select(0u, 2u, k == 0u);
+    let va = select(1u, 2u, k == 1u);
+    let u_plus = (k == 2u) == ((face & 1u) == 0u);
+    let u_sign = select(-1.0, 1.0, u_plus);
+    let u = select(b.uv_hi[ua] - b.uv_mul[ua] * q[ua], b.uv_lo[ua] + b.uv_mul[ua] * q[ua], u_plus);
+    let v = b.uv_lo[va] + b.uv_mul[va] * q[va];
+    let fa = to_frame(fp.across, b.x_axis, b.y_axis, b.z_axis);
+    let fb = to_frame(fp.along, b.x_axis, b.y_axis, b.z_axis);
+    let mu = u_sign * b.uv_mul[ua];
+    let mv = b.uv_mul[va];
+    return TexCoord(vec2<f32>(u, v), vec2<f32>(mu * fa[ua], mv * fa[va]), vec2<f32>(mu * fb[ua], mv * fb[va]), false);
+}
+#endif
+
+#ifdef HAS_CYLINDERS
+// A cylinder's mapping: on the tube, the sphere's longitude about the axis (centre column
+// towards −z_axis) and v from base (0) to cap (1), clamped there; on a cap, the image spanning it.
+fn cylinder_uv(c: Cylinder, surf: Surface, fp: Footprint) -> TexCoord {
+    let q = to_frame(surf.p - c.origin, c.x_axis, c.axis, c.z_axis);
+    let fa = to_frame(fp.across, c.x_axis, c.axis, c.z_axis);
+    let fb = to_frame(fp.along, c.x_axis, c.axis, c.z_axis);
+    let face = u32(surf.local.x);
+    if face == 0u {
+        let uv = vec2<f32>(0.5 + atan2(-q.x, -q.z) / (2.0 * PI), c.v_origin + q.y * c.inv_len);
+        // u's gradient per unit of length around the tube, v's along it.
+        let grad_u = vec2<f32>(q.z, -q.x) / (2.0 * PI * c.radius * c.radius);
+        let across = vec2<f32>(dot(grad_u, fa.xz), fa.y * c.inv_len);
+        let along = vec2<f32>(dot(grad_u, fb.xz), fb.y * c.inv_len);
+        return TexCoord(uv, across, along, true);
+    }
+    let sign = select(-1.0, 1.0, face == 2u);
+    let m = 0.5 / c.radius;
+    let to_uv = mat2x2<f32>(sign * m * c.cap_u.x, m * c.cap_v.x, sign * m * c.cap_u.y, m * c.cap_v.y);
+    return TexCoord(vec2<f32>(0.5) + to_uv * q.xz, to_uv * fa.xz, to_uv * fb.xz, false);
+}
+#endif
+
 // Texture coordinates, computed only for textured materials, with the footprint in uv.
 fn surface_uv(surf: Surface, fp: Footprint) -> TexCoord {
 #ifdef HAS_SPHERES
@@ -173,6 +277,16 @@ fn surface_uv(surf: Surface, fp: Footprint) -> TexCoord {
         let xb = dot(fp.along, dual1);
         let yb = dot(fp.along, dual2);
         return TexCoord(uv, xa * duv1 + ya * duv2, xb * duv1 + yb * duv2, false);
+    }
+#endif
+#ifdef HAS_CYLINDERS
+    if surf.prim_ix >= first_cylinder_ix() {
+        return cylinder_uv(cylinders[surf.prim_ix - first_cylinder_ix()], surf, fp);
+    }
+#endif
+#ifdef HAS_BOXES
+    if surf.prim_ix >= first_box_ix() {
+        return box_uv(boxes[surf.prim_ix - first_box_ix()], surf, fp);
     }
 #endif
 #ifdef HAS_DISCS
@@ -313,6 +427,13 @@ fn surface_curvature(surf: Surface, front: bool) -> f32 {
 #ifdef HAS_SPHERES
     if surf.prim_ix < end_sphere_ix() {
         let k = 1.0 / spheres[surf.prim_ix - first_sphere_ix()].radius;
+        return select(-k, k, front);
+    }
+#endif
+#ifdef HAS_CYLINDERS
+    // The tube's mean curvature (1 / r around it, 0 along it), for the isotropic cone.
+    if surf.prim_ix >= first_cylinder_ix() && surf.prim_ix < end_cylinder_ix() && surf.local.x == 0.0 {
+        let k = 0.5 / cylinders[surf.prim_ix - first_cylinder_ix()].radius;
         return select(-k, k, front);
     }
 #endif

@@ -285,6 +285,8 @@ fn main(
     n_spheres = params.n_spheres;
     n_polygons = params.n_polygons;
     n_discs = params.n_discs;
+    n_boxes = params.n_boxes;
+    n_cylinders = params.n_cylinders;
     n_triangles = params.n_triangles;
     n_planes = params.n_planes;
 #endif

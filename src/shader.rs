@@ -308,26 +308,73 @@ mod tests {
         list.iter().map(|s| s.to_string()).collect()
     }
 
+    /// The features of the primitive kinds.
+    const KIND_FEATURES: &[&str] =
+        &["HAS_SPHERES", "HAS_POLYGONS", "HAS_DISCS", "HAS_BOXES", "HAS_CYLINDERS", "HAS_TRIANGLES", "HAS_PLANES"];
+
+    /// The features whose `#ifdef` blocks hold or surround a kind's code (checked by
+    /// `kind_code_is_steered_only_by_the_listed_features`): only these combine with the kinds.
+    const STEERS_KINDS: &[&str] = &[
+        "HAS_OBJECTS",
+        "HAS_UNIFORM_SCENE",
+        "HAS_UNIFORM_COUNTS",
+        "HAS_BVH",
+        "HAS_TEXTURES",
+        "HAS_POLYGON_TRIS",
+        "HAS_LIGHTS",
+        "HAS_BOUNCES",
+    ];
+
+    /// Whether the host can produce the variant: the workgroup stacks exist only with bounces
+    /// and a BVH, constant counts only without a BVH; and what prepare derives from another
+    /// feature comes with it (polygon triangles need polygons, directional lights lights, glass
+    /// bounces, and every primitive kind, light, texture, bounce and BVH some object: they come
+    /// from used materials).
+    fn producible(f: &crate::prepare::Features) -> bool {
+        let implied = |a: bool, b: bool| !a || b;
+        implied(f.workgroup_stack, f.bounces)
+            && implied(f.workgroup_bvh_stack, f.bvh)
+            && implied(f.bvh, f.uniform_counts)
+            && implied(f.polygon_tris, f.polygons)
+            && implied(f.directional, f.lights)
+            && implied(f.glass, f.bounces)
+            && [
+                f.spheres,
+                f.polygons,
+                f.discs,
+                f.boxes,
+                f.cylinders,
+                f.triangles,
+                f.planes,
+                f.lights,
+                f.textures,
+                f.bounces,
+                f.bvh,
+            ]
+            .iter()
+            .all(|&x| implied(x, f.objects))
+    }
+
+    fn bits(names: &[&str]) -> u32 {
+        FEATURES.iter().enumerate().filter(|(_, f)| names.contains(&f.name)).map(|(i, _)| 1 << i).sum()
+    }
+
     #[test]
     fn every_feature_combination_validates() {
-        // Every combination the host can produce: the workgroup stacks exist only with bounces and
-        // a BVH, constant counts only without a BVH; and what prepare derives from another
-        // feature comes with it (polygon triangles need polygons, directional lights lights,
-        // glass bounces, and every primitive kind, light, texture, bounce and BVH some object:
-        // they come from used materials). The masks are split over the cores.
+        // Every producible combination of the features with the kinds all on or all off, and
+        // every subset of the kinds with every combination of the features that steer kind code:
+        // a kind's code meets no other feature (2^21 combinations would take 15 minutes here).
+        let (kinds, steers) = (bits(KIND_FEATURES), bits(STEERS_KINDS));
+        assert_eq!(
+            kinds.count_ones() as usize,
+            crate::scene::kinds::KINDS.len(),
+            "a kind's feature is missing from KIND_FEATURES"
+        );
         let masks: Vec<u32> = (0u32..(1 << FEATURES.len()))
             .filter(|&m| {
-                let f = crate::prepare::Features::from_mask(m);
-                let implied = |a: bool, b: bool| !a || b;
-                implied(f.workgroup_stack, f.bounces)
-                    && implied(f.workgroup_bvh_stack, f.bvh)
-                    && implied(f.bvh, f.uniform_counts)
-                    && implied(f.polygon_tris, f.polygons)
-                    && implied(f.directional, f.lights)
-                    && implied(f.glass, f.bounces)
-                    && [f.spheres, f.polygons, f.discs, f.triangles, f.planes, f.lights, f.textures, f.bounces, f.bvh]
-                        .iter()
-                        .all(|&x| implied(x, f.objects))
+                let tied = m & kinds == 0 || m & kinds == kinds;
+                let steered = m & !(kinds | steers) == 0;
+                (tied || steered) && producible(&crate::prepare::Features::from_mask(m))
             })
             .collect();
         let n_threads = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -344,6 +391,25 @@ mod tests {
                 });
             }
         });
+    }
+
+    #[test]
+    fn kind_code_is_steered_only_by_the_listed_features() {
+        for (file, text) in EMBEDDED {
+            let mut open: Vec<&str> = Vec::new();
+            for (i, line) in text.lines().enumerate() {
+                let directive = line.trim_start();
+                if let Some(name) = directive.strip_prefix("#ifdef ").or_else(|| directive.strip_prefix("#ifndef ")) {
+                    open.push(name.trim());
+                } else if directive.starts_with("#endif") {
+                    open.pop();
+                }
+                if open.iter().any(|f| KIND_FEATURES.contains(f)) {
+                    let other = open.iter().find(|f| !KIND_FEATURES.contains(f) && !STEERS_KINDS.contains(f));
+                    assert!(other.is_none(), "{file}:{}: a kind's code within {other:?}: add it to STEERS_KINDS", i + 1);
+                }
+            }
+        }
     }
 
     #[test]

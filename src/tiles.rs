@@ -136,6 +136,10 @@ pub fn stamp(scene: &Scene, settings: &RenderSettings, engine: &str, bvh: crate:
             // Only where there are some: the stamps of scenes from before discs stay as they were.
             Kind::Disc if scene.discs.is_empty() => {}
             Kind::Disc => text(format!("{:?}", scene.discs)),
+            Kind::Box if scene.boxes.is_empty() => {}
+            Kind::Box => text(format!("{:?}", scene.boxes)),
+            Kind::Cylinder if scene.cylinders.is_empty() => {}
+            Kind::Cylinder => text(format!("{:?}", scene.cylinders)),
             Kind::Plane if scene.planes.is_empty() => {}
             Kind::Plane => text(format!("{:?}", scene.planes)),
             // Numbers in bulk, after the texels (below).
@@ -323,7 +327,9 @@ mod tests {
     fn the_stamp_sees_every_kind_of_primitive() {
         let text = format!(
             "{}\n[[meshes]]\nfile = \"models/cube.obj\"\n[[discs]]\ncenter = [0, 1, 0]\nnormal = [0, 0, -1]\nradius = 1\nmaterial = \"red\"\n\
-             [[planes]]\npoint = [0, -1, 0]\nnormal = [0, 1, 0]\nmaterial = \"red\"\n",
+             [[planes]]\npoint = [0, -1, 0]\nnormal = [0, 1, 0]\nmaterial = \"red\"\n\
+             [[boxes]]\nmin = [0, 0, 0]\nmax = [1, 1, 1]\nmaterial = \"red\"\n\
+             [[cylinders]]\nbase = [0, 0, 0]\ncap = [0, 1, 0]\nradius = 0.5\nmaterial = \"red\"\n",
             crate::scene::SHOWCASE_TOML
         );
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
@@ -337,6 +343,8 @@ mod tests {
                 Kind::Sphere => moved.spheres[0].radius *= 1.0 + 1e-12,
                 Kind::Polygon => moved.polygons[0].vertices[0].x += 1e-12,
                 Kind::Disc => moved.discs[0].radius *= 1.0 + 1e-12,
+                Kind::Box => moved.boxes[0].half.x *= 1.0 + 1e-12,
+                Kind::Cylinder => moved.cylinders[0].radius *= 1.0 + 1e-12,
                 Kind::Plane => moved.planes[0].point.y += 1e-12,
                 Kind::Triangle => moved.triangles[0].v[0].x += 1e-12,
             }

@@ -42,7 +42,7 @@ macro_rules! golden_tests {
     };
 }
 
-golden_tests!(discs, empty, glass, meshes, mirrors, planes, polygons, shadows, showcase, sphere, sunlight, textures);
+golden_tests!(discs, empty, glass, meshes, mirrors, planes, polygons, shadows, showcase, solids, sphere, sunlight, textures);
 
 #[test]
 fn every_committed_scene_has_a_golden_test() {

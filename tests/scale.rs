@@ -35,6 +35,14 @@ fn scaled(scene: &Scene, s: f64) -> Scene {
                 d.inner_radius *= s;
                 d.uv_scale = d.uv_scale.map(|u| u / s);
             }),
+            Kind::Box => out.boxes.iter_mut().for_each(|b| {
+                b.center *= s;
+                b.half *= s;
+                b.uv_scale = b.uv_scale.map(|u| u / s);
+            }),
+            Kind::Cylinder => out.cylinders.iter_mut().for_each(|c| {
+                *c = gpurt::scene::Cylinder::new(c.base * s, c.cap * s, c.radius * s, c.open, c.material_ix);
+            }),
             Kind::Triangle => out.triangles.iter_mut().flat_map(|t| &mut t.v).for_each(|v| *v *= s),
             Kind::Plane => out.planes.iter_mut().for_each(|p| {
                 p.point *= s;

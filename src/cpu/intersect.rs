@@ -1,9 +1,9 @@
-//! Twins of shaders/intersect.wgsl: ray against sphere, polygon, disc and triangle, the BVH walk, closest and any hit.
+//! Twins of shaders/intersect.wgsl: ray against sphere, polygon, disc, box, cylinder, triangle and plane, the BVH walk, closest and any hit.
 
 use super::common::{Hit, Ray, INF, NO_PRIM};
 use super::Reference;
 use crate::bvh::{Bounds, Bvh};
-use crate::prepare::{Disc, Plane, Polygon};
+use crate::prepare::{Cuboid, Cylinder, Disc, Plane, Polygon};
 use glam::{DVec2, DVec3};
 
 /// Mirror of the WGSL struct `RayShear` (intersect.wgsl): the permuted axes and shear of the watertight test.
@@ -83,6 +83,104 @@ fn inside_disc(disc: &Disc, local: DVec2) -> bool {
 fn hits_disc(disc: &Disc, prim_ix: u32, ray: &Ray, t_max: f64) -> Option<(f64, DVec2)> {
     let (t, local) = plane_hit(disc.origin, disc.normal, disc.u_axis, disc.v_axis, ray);
     (prim_ix != ray.origin_prim_ix && t > 0.0 && t < t_max && inside_disc(disc, local)).then_some((t, local))
+}
+
+/// Twin of `to_frame` (intersect.wgsl).
+pub(super) fn to_frame(v: DVec3, x: DVec3, y: DVec3, z: DVec3) -> DVec3 {
+    DVec3::new(v.dot(x), v.dot(y), v.dot(z))
+}
+
+/// Twin of `slab_span` (intersect.wgsl): (t_near, t_far).
+fn slab_span(lo: f64, hi: f64, o: f64, d: f64) -> DVec2 {
+    if d == 0.0 {
+        return if o >= lo && o <= hi { DVec2::new(-INF, INF) } else { DVec2::new(INF, -INF) };
+    }
+    let (t0, t1) = ((lo - o) / d, (hi - o) / d);
+    DVec2::new(t0.min(t1), t0.max(t1))
+}
+
+/// Twin of `convex_hit` (intersect.wgsl): `span` is (t_in, t_out, face_in, face_out); the hit's (t, face).
+fn convex_hit(span: [f64; 4], own: bool, inward: bool, t_max: f64) -> Option<(f64, f64)> {
+    let [t_in, t_out, face_in, face_out] = span;
+    // NaN takes the exit, as the WGSL's !(t_in > 0.0).
+    let hit = if own || t_in <= 0.0 || t_in.is_nan() { (t_out, face_out) } else { (t_in, face_in) };
+    (t_in <= t_out && (!own || inward) && hit.0 > 0.0 && hit.0 < t_max).then_some(hit)
+}
+
+/// Twin of `box_span` (intersect.wgsl): (t_in, t_out, face_in, face_out).
+fn box_span(b: &Cuboid, ray: &Ray) -> [f64; 4] {
+    let [x, y, z] = b.axes;
+    let o = to_frame(ray.origin - b.origin, x, y, z);
+    let d = to_frame(ray.dir, x, y, z);
+    let spans = [0, 1, 2].map(|k| slab_span(b.lo[k], b.hi[k], o[k], d[k]));
+    let (mut k_in, mut k_out) = (0, 0);
+    for k in 1..3 {
+        if spans[k].x > spans[k_in].x {
+            k_in = k;
+        }
+        if spans[k].y < spans[k_out].y {
+            k_out = k;
+        }
+    }
+    let face_in = 2 * k_in + usize::from(d[k_in] > 0.0);
+    let face_out = 2 * k_out + usize::from(d[k_out] <= 0.0 || d[k_out].is_nan());
+    [spans[k_in].x, spans[k_out].y, face_in as f64, face_out as f64]
+}
+
+/// Twin of `hits_box` (intersect.wgsl): the hit's (t, face).
+fn hits_box(b: &Cuboid, prim_ix: u32, ray: &Ray, t_max: f64) -> Option<(f64, f64)> {
+    convex_hit(box_span(b, ray), prim_ix == ray.origin_prim_ix, ray.inward, t_max)
+}
+
+/// Twin of `tube_span` (intersect.wgsl): (t_near, t_far).
+fn tube_span(o: DVec2, d: DVec2, radius: f64) -> DVec2 {
+    let a = d.dot(d);
+    let r2 = radius * radius;
+    if a == 0.0 {
+        return if o.dot(o) <= r2 { DVec2::new(-INF, INF) } else { DVec2::new(INF, -INF) };
+    }
+    let s = a.sqrt();
+    let e = d / s;
+    let b = -o.dot(e);
+    let perp = o + b * e;
+    let disc = r2 - perp.dot(perp);
+    if disc < 0.0 {
+        return DVec2::new(INF, -INF);
+    }
+    let q = b + if b >= 0.0 { 1.0 } else { -1.0 } * disc.sqrt();
+    let t0 = if q == 0.0 { 0.0 } else { (o.dot(o) - r2) / q };
+    DVec2::new(t0.min(q), t0.max(q)) / s
+}
+
+/// Twin of `hits_cylinder` (intersect.wgsl): the hit's (t, face).
+fn hits_cylinder(c: &Cylinder, prim_ix: u32, ray: &Ray, t_max: f64) -> Option<(f64, f64)> {
+    let o = to_frame(ray.origin - c.origin, c.x_axis, c.axis, c.z_axis);
+    let d = to_frame(ray.dir, c.x_axis, c.axis, c.z_axis);
+    let tube = tube_span(DVec2::new(o.x, o.z), DVec2::new(d.x, d.z), c.radius);
+    let own = prim_ix == ray.origin_prim_ix;
+    if c.open {
+        let within = |t: f64| t > 0.0 && t < t_max && (c.lo..=c.hi).contains(&(o.y + t * d.y));
+        if !own && within(tube.x) {
+            return Some((tube.x, 0.0));
+        }
+        return ((!own || ray.inward) && within(tube.y)).then_some((tube.y, 0.0));
+    }
+    let caps = slab_span(c.lo, c.hi, o.y, d.y);
+    let face_in = if tube.x >= caps.x {
+        0.0
+    } else if d.y > 0.0 {
+        1.0
+    } else {
+        2.0
+    };
+    let face_out = if tube.y <= caps.y {
+        0.0
+    } else if d.y > 0.0 {
+        2.0
+    } else {
+        1.0
+    };
+    convex_hit([tube.x.max(caps.x), tube.y.min(caps.y), face_in, face_out], own, ray.inward, t_max)
 }
 
 /// Twin of `hits_plane` (intersect.wgsl): the hit's (t, local), where there is one before t_max.
@@ -189,6 +287,16 @@ impl Reference<'_> {
             let disc = &self.prep.discs[(prim_ix - self.first_disc_ix()) as usize];
             if let Some((t, local)) = hits_disc(disc, prim_ix, ray, best.t) {
                 *best = Hit { t, prim_ix, local };
+            }
+        } else if prim_ix < self.end_box_ix() {
+            let b = &self.prep.boxes[(prim_ix - self.first_box_ix()) as usize];
+            if let Some((t, face)) = hits_box(b, prim_ix, ray, best.t) {
+                *best = Hit { t, prim_ix, local: DVec2::new(face, 0.0) };
+            }
+        } else if prim_ix < self.end_cylinder_ix() {
+            let c = &self.prep.cylinders[(prim_ix - self.first_cylinder_ix()) as usize];
+            if let Some((t, face)) = hits_cylinder(c, prim_ix, ray, best.t) {
+                *best = Hit { t, prim_ix, local: DVec2::new(face, 0.0) };
             }
         } else if let Some((t, local)) =
             self.intersect_triangle((prim_ix - self.first_triangle_ix()) as usize, prim_ix, ray, sh, best.t)

@@ -34,6 +34,26 @@ impl Reference<'_> {
         self.prep.ranges.end(Kind::Disc)
     }
 
+    /// Twin of `first_box_ix` (kinds.wgsl).
+    pub(super) fn first_box_ix(&self) -> u32 {
+        self.prep.ranges.first(Kind::Box)
+    }
+
+    /// Twin of `end_box_ix` (kinds.wgsl).
+    pub(super) fn end_box_ix(&self) -> u32 {
+        self.prep.ranges.end(Kind::Box)
+    }
+
+    /// Twin of `first_cylinder_ix` (kinds.wgsl).
+    pub(super) fn first_cylinder_ix(&self) -> u32 {
+        self.prep.ranges.first(Kind::Cylinder)
+    }
+
+    /// Twin of `end_cylinder_ix` (kinds.wgsl).
+    pub(super) fn end_cylinder_ix(&self) -> u32 {
+        self.prep.ranges.end(Kind::Cylinder)
+    }
+
     /// Twin of `first_triangle_ix` (kinds.wgsl).
     pub(super) fn first_triangle_ix(&self) -> u32 {
         self.prep.ranges.first(Kind::Triangle)

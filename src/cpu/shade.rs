@@ -1,9 +1,10 @@
 //! Twins of shaders/shade.wgsl: surface data at a hit, texture lookup, Phong, Fresnel and spawned-ray offsets.
 
 use super::common::{Counters, Hit, Ray, INF};
-use super::intersect::find_tri;
+use super::intersect::{find_tri, to_frame};
 use super::Reference;
 use crate::encode::MAX_ANISO;
+use crate::prepare::{Cuboid, Cylinder};
 use crate::scene::{LightKind, MaterialKind, TextureLevel};
 use glam::{DQuat, DVec2, DVec3};
 
@@ -85,6 +86,101 @@ fn flat_surface(hit: &Hit, origin: DVec3, normal: DVec3, axes: [DVec3; 2], mater
     }
 }
 
+/// Twin of `box_surface` (shade.wgsl).
+fn box_surface(hit: &Hit, b: &Cuboid, ray: &Ray) -> Surface {
+    let face = hit.local.x as usize;
+    let (k, outward) = (face / 2, face % 2 == 0);
+    let [x, y, z] = b.axes;
+    let o = to_frame(ray.origin - b.origin, x, y, z);
+    let d = to_frame(ray.dir, x, y, z);
+    let mut q = (o + hit.t * d).clamp(b.lo, b.hi);
+    q[k] = if outward { b.hi[k] } else { b.lo[k] };
+    let n = if outward { b.axes[k] } else { -b.axes[k] };
+    Surface {
+        p: b.origin + q.x * x + q.y * y + q.z * z,
+        n,
+        ns: n,
+        prim_ix: hit.prim_ix,
+        material_ix: b.material_ix,
+        local: hit.local,
+        edge1: DVec3::ZERO,
+        edge2: DVec3::ZERO,
+        err: b.origin.abs() + (q.x * x).abs() + (q.y * y).abs() + (q.z * z).abs(),
+    }
+}
+
+/// Twin of `cylinder_surface` (shade.wgsl).
+fn cylinder_surface(hit: &Hit, c: &Cylinder, ray: &Ray) -> Surface {
+    let face = hit.local.x as usize;
+    let o = to_frame(ray.origin - c.origin, c.x_axis, c.axis, c.z_axis);
+    let d = to_frame(ray.dir, c.x_axis, c.axis, c.z_axis);
+    let q = o + hit.t * d;
+    let xz = DVec2::new(q.x, q.z);
+    let r_hit = xz.length();
+    let (p, n, err) = if face == 0 {
+        let radial = if r_hit > 0.0 { xz / r_hit } else { DVec2::X };
+        let n = (radial.x * c.x_axis + radial.y * c.z_axis).normalize();
+        let y = q.y.clamp(c.lo, c.hi);
+        (c.origin + c.radius * n + y * c.axis, n, c.origin.abs() + c.radius * n.abs() + (y * c.axis).abs())
+    } else {
+        let y = if face == 2 { c.hi } else { c.lo };
+        let xz = xz * (c.radius / r_hit).min(1.0);
+        let p = c.origin + xz.x * c.x_axis + y * c.axis + xz.y * c.z_axis;
+        let err = c.origin.abs() + (xz.x * c.x_axis).abs() + (y * c.axis).abs() + (xz.y * c.z_axis).abs();
+        (p, if face == 2 { c.axis } else { -c.axis }, err)
+    };
+    Surface {
+        p,
+        n,
+        ns: n,
+        prim_ix: hit.prim_ix,
+        material_ix: c.material_ix,
+        local: hit.local,
+        edge1: DVec3::ZERO,
+        edge2: DVec3::ZERO,
+        err,
+    }
+}
+
+/// Twin of `box_uv` (shade.wgsl).
+fn box_uv(b: &Cuboid, surf: &Surface, fp: &Footprint) -> TexCoord {
+    let [x, y, z] = b.axes;
+    let q = to_frame(surf.p - b.origin, x, y, z);
+    let face = surf.local.x as usize;
+    let k = face / 2;
+    let ua = if k == 0 { 2 } else { 0 };
+    let va = if k == 1 { 2 } else { 1 };
+    let u_plus = (k == 2) == (face % 2 == 0);
+    let u = if u_plus { b.uv_lo[ua] + b.uv_mul[ua] * q[ua] } else { b.uv_hi[ua] - b.uv_mul[ua] * q[ua] };
+    let v = b.uv_lo[va] + b.uv_mul[va] * q[va];
+    let mu = if u_plus { 1.0 } else { -1.0 } * b.uv_mul[ua];
+    let mv = b.uv_mul[va];
+    let project = |a: DVec3| {
+        let f = to_frame(a, x, y, z);
+        DVec2::new(mu * f[ua], mv * f[va])
+    };
+    TexCoord { uv: DVec2::new(u, v), across: project(fp.across), along: project(fp.along), clamp_v: false }
+}
+
+/// Twin of `cylinder_uv` (shade.wgsl).
+fn cylinder_uv(c: &Cylinder, surf: &Surface, fp: &Footprint) -> TexCoord {
+    use std::f64::consts::PI;
+    let q = to_frame(surf.p - c.origin, c.x_axis, c.axis, c.z_axis);
+    let fa = to_frame(fp.across, c.x_axis, c.axis, c.z_axis);
+    let fb = to_frame(fp.along, c.x_axis, c.axis, c.z_axis);
+    let inv_len = 1.0 / (c.hi - c.lo);
+    if surf.local.x == 0.0 {
+        let uv = DVec2::new(0.5 + (-q.x).atan2(-q.z) / (2.0 * PI), c.v_origin + q.y * inv_len);
+        let grad_u = DVec2::new(q.z, -q.x) / (2.0 * PI * c.radius * c.radius);
+        let project = |f: DVec3| DVec2::new(grad_u.dot(DVec2::new(f.x, f.z)), f.y * inv_len);
+        return TexCoord { uv, across: project(fa), along: project(fb), clamp_v: true };
+    }
+    let sign = if surf.local.x == 2.0 { 1.0 } else { -1.0 };
+    let m = 0.5 / c.radius;
+    let to_uv = |f: DVec3| DVec2::new(sign * m * c.cap_u.dot(DVec2::new(f.x, f.z)), m * c.cap_v.dot(DVec2::new(f.x, f.z)));
+    TexCoord { uv: DVec2::splat(0.5) + to_uv(q), across: to_uv(fa), along: to_uv(fb), clamp_v: false }
+}
+
 /// Twin of `quat_rotate` (shade.wgsl).
 fn quat_rotate(q: DQuat, v: DVec3) -> DVec3 {
     let u = DVec3::new(q.x, q.y, q.z);
@@ -129,6 +225,12 @@ impl Reference<'_> {
         if hit.prim_ix < self.end_disc_ix() {
             let disc = &self.prep.discs[(hit.prim_ix - self.first_disc_ix()) as usize];
             return flat_surface(hit, disc.origin, disc.normal, [disc.u_axis, disc.v_axis], disc.material_ix);
+        }
+        if hit.prim_ix < self.end_box_ix() {
+            return box_surface(hit, &self.prep.boxes[(hit.prim_ix - self.first_box_ix()) as usize], ray);
+        }
+        if hit.prim_ix < self.end_cylinder_ix() {
+            return cylinder_surface(hit, &self.prep.cylinders[(hit.prim_ix - self.first_cylinder_ix()) as usize], ray);
         }
         if hit.prim_ix >= self.first_plane_ix() {
             let plane = &self.prep.planes[(hit.prim_ix - self.first_plane_ix()) as usize];
@@ -185,6 +287,12 @@ impl Reference<'_> {
             let (duv1, duv2) = (t.uv[1] - t.uv[0], t.uv[2] - t.uv[0]);
             let project = |a: DVec3| a.dot(dual1) * duv1 + a.dot(dual2) * duv2;
             return TexCoord { uv, across: project(fp.across), along: project(fp.along), clamp_v: false };
+        }
+        if surf.prim_ix >= self.first_cylinder_ix() {
+            return cylinder_uv(&self.prep.cylinders[(surf.prim_ix - self.first_cylinder_ix()) as usize], surf, fp);
+        }
+        if surf.prim_ix >= self.first_box_ix() {
+            return box_uv(&self.prep.boxes[(surf.prim_ix - self.first_box_ix()) as usize], surf, fp);
         }
         if surf.prim_ix >= self.first_disc_ix() {
             let disc = &self.prep.discs[(surf.prim_ix - self.first_disc_ix()) as usize];
@@ -290,6 +398,10 @@ impl Reference<'_> {
     pub(super) fn surface_curvature(&self, surf: &Surface, front: bool) -> f64 {
         if surf.prim_ix < self.end_sphere_ix() {
             let k = 1.0 / self.prep.spheres[(surf.prim_ix - self.first_sphere_ix()) as usize].radius;
+            return if front { k } else { -k };
+        }
+        if (self.first_cylinder_ix()..self.end_cylinder_ix()).contains(&surf.prim_ix) && surf.local.x == 0.0 {
+            let k = 0.5 / self.prep.cylinders[(surf.prim_ix - self.first_cylinder_ix()) as usize].radius;
             return if front { k } else { -k };
         }
         0.0

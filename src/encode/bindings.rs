@@ -52,6 +52,8 @@ pub const BINDINGS: &[Binding] = &[
     binding("polygons", Some("HAS_POLYGONS"), "Polygon", size_of::<Polygon>()).small(),
     binding("poly_tris", Some("HAS_POLYGONS"), "PolyTri", size_of::<PolyTri>()).small(),
     binding("discs", Some("HAS_DISCS"), "Disc", size_of::<Disc>()).small(),
+    binding("boxes", Some("HAS_BOXES"), "Cuboid", size_of::<Cuboid>()).small(),
+    binding("cylinders", Some("HAS_CYLINDERS"), "Cylinder", size_of::<Cylinder>()).small(),
     binding("planes", Some("HAS_PLANES"), "Plane", size_of::<Plane>()).small(),
     binding("triangles", Some("HAS_TRIANGLES"), "Triangle", size_of::<Triangle>()),
     binding("tri_shades", Some("HAS_TRIANGLES"), "TriShade", size_of::<TriShade>()),

@@ -22,6 +22,8 @@ pub struct Encoded {
     pub poly_tris: Vec<PolyTri>,
     pub discs: Vec<Disc>,
     pub planes: Vec<Plane>,
+    pub boxes: Vec<Cuboid>,
+    pub cylinders: Vec<Cylinder>,
     pub texture_infos: Vec<TextureInfo>,
     pub texels: Vec<[u32; 2]>,
     pub triangles: Vec<Triangle>,
@@ -52,6 +54,8 @@ impl Encoded {
             Kind::Sphere => self.spheres.len(),
             Kind::Polygon => self.polygons.len(),
             Kind::Disc => self.discs.len(),
+            Kind::Box => self.boxes.len(),
+            Kind::Cylinder => self.cylinders.len(),
             Kind::Plane => self.planes.len(),
             Kind::Triangle => self.triangles.len(),
         }
@@ -67,6 +71,8 @@ impl Encoded {
             "poly_tris" => bytemuck::cast_slice(&self.poly_tris),
             "discs" => bytemuck::cast_slice(&self.discs),
             "planes" => bytemuck::cast_slice(&self.planes),
+            "boxes" => bytemuck::cast_slice(&self.boxes),
+            "cylinders" => bytemuck::cast_slice(&self.cylinders),
             "triangles" => bytemuck::cast_slice(&self.triangles),
             "tri_shades" => bytemuck::cast_slice(&self.tri_shades),
             "bvh_nodes" => bytemuck::cast_slice(&self.bvh_nodes),
@@ -238,8 +244,8 @@ pub fn encode(prep: &Prepared) -> Encoded {
             n_lanes: 1,
             n_discs: prep.discs.len() as u32,
             n_planes: prep.planes.len() as u32,
-            _pad2: 0,
-            _pad3: 0,
+            n_boxes: prep.boxes.len() as u32,
+            n_cylinders: prep.cylinders.len() as u32,
             _pad4: 0,
         },
         materials: if features.objects { materials } else { Vec::new() },
@@ -249,6 +255,8 @@ pub fn encode(prep: &Prepared) -> Encoded {
         poly_tris,
         discs: prep.discs.iter().map(encode_disc).collect(),
         planes: prep.planes.iter().map(encode_plane).collect(),
+        boxes: prep.boxes.iter().map(encode_box).collect(),
+        cylinders: prep.cylinders.iter().map(encode_cylinder).collect(),
         texture_infos,
         texels,
         triangles,
@@ -276,6 +284,41 @@ fn encode_disc(d: &crate::prepare::Disc) -> Disc {
         center: d.center.as_vec2().to_array(),
         uv_offset: d.uv_offset as f32,
         _pad0: 0.0,
+    }
+}
+
+fn encode_box(b: &crate::prepare::Cuboid) -> Cuboid {
+    Cuboid {
+        origin: f3(b.origin),
+        material_ix: b.material_ix as u32,
+        x_axis: f3(b.axes[0]),
+        y_axis: f3(b.axes[1]),
+        z_axis: f3(b.axes[2]),
+        lo: f3(b.lo),
+        hi: f3(b.hi),
+        uv_mul: f3(b.uv_mul),
+        uv_lo: f3(b.uv_lo),
+        uv_hi: f3(b.uv_hi),
+        ..Cuboid::default()
+    }
+}
+
+fn encode_cylinder(c: &crate::prepare::Cylinder) -> Cylinder {
+    Cylinder {
+        origin: f3(c.origin),
+        material_ix: c.material_ix as u32,
+        axis: f3(c.axis),
+        radius: c.radius as f32,
+        x_axis: f3(c.x_axis),
+        lo: c.lo as f32,
+        z_axis: f3(c.z_axis),
+        hi: c.hi as f32,
+        cap_u: c.cap_u.as_vec2().to_array(),
+        cap_v: c.cap_v.as_vec2().to_array(),
+        v_origin: c.v_origin as f32,
+        inv_len: (1.0 / (c.hi - c.lo)) as f32,
+        open: u32::from(c.open),
+        _pad0: 0,
     }
 }
 

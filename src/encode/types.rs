@@ -67,8 +67,8 @@ pub struct Params {
     pub n_lanes: u32,
     pub n_discs: u32,
     pub n_planes: u32,
-    pub _pad2: u32,
-    pub _pad3: u32,
+    pub n_boxes: u32,
+    pub n_cylinders: u32,
     pub _pad4: u32,
 }
 
@@ -160,6 +160,49 @@ pub struct Disc {
     pub center: [f32; 2],
     pub uv_offset: f32,
     pub _pad0: f32,
+}
+
+/// A box (`Cuboid`: `Box` is Rust's).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Cuboid {
+    pub origin: [f32; 3],
+    pub material_ix: u32,
+    pub x_axis: [f32; 3],
+    pub _pad0: f32,
+    pub y_axis: [f32; 3],
+    pub _pad1: f32,
+    pub z_axis: [f32; 3],
+    pub _pad2: f32,
+    pub lo: [f32; 3],
+    pub _pad3: f32,
+    pub hi: [f32; 3],
+    pub _pad4: f32,
+    pub uv_mul: [f32; 3],
+    pub _pad5: f32,
+    pub uv_lo: [f32; 3],
+    pub _pad6: f32,
+    pub uv_hi: [f32; 3],
+    pub _pad7: f32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Cylinder {
+    pub origin: [f32; 3],
+    pub material_ix: u32,
+    pub axis: [f32; 3],
+    pub radius: f32,
+    pub x_axis: [f32; 3],
+    pub lo: f32,
+    pub z_axis: [f32; 3],
+    pub hi: f32,
+    pub cap_u: [f32; 2],
+    pub cap_v: [f32; 2],
+    pub v_origin: f32,
+    pub inv_len: f32,
+    pub open: u32,
+    pub _pad0: u32,
 }
 
 #[repr(C)]
@@ -281,8 +324,8 @@ mod tests {
                 n_lanes,
                 n_discs,
                 n_planes,
-                _pad2,
-                _pad3,
+                n_boxes,
+                n_cylinders,
                 _pad4
             }
         );
@@ -293,6 +336,35 @@ mod tests {
         check!(m, l, Polygon { origin, material_ix, normal, first_tri_ix, u_axis, n_tris, v_axis, flags, bbox });
         check!(m, l, PolyTri { l0, l1, l2, uv01, uv2, _pad0 });
         check!(m, l, Disc { origin, material_ix, normal, radius2, u_axis, inner2, v_axis, uv_mul, center, uv_offset, _pad0 });
+        check!(
+            m,
+            l,
+            Cuboid {
+                origin,
+                material_ix,
+                x_axis,
+                _pad0,
+                y_axis,
+                _pad1,
+                z_axis,
+                _pad2,
+                lo,
+                _pad3,
+                hi,
+                _pad4,
+                uv_mul,
+                _pad5,
+                uv_lo,
+                _pad6,
+                uv_hi,
+                _pad7
+            }
+        );
+        check!(
+            m,
+            l,
+            Cylinder { origin, material_ix, axis, radius, x_axis, lo, z_axis, hi, cap_u, cap_v, v_origin, inv_len, open, _pad0 }
+        );
         check!(m, l, Plane { origin, material_ix, normal, uv_scale, u_axis, uv_offset_u, v_axis, uv_offset_v });
         check!(m, l, TextureInfo { offset, width, height, n_levels });
         check!(m, l, Triangle { v0, material_ix, v1, _pad0, v2, _pad1 });

@@ -32,6 +32,8 @@ features! {
     spheres => "HAS_SPHERES",
     polygons => "HAS_POLYGONS",
     discs => "HAS_DISCS",
+    boxes => "HAS_BOXES",
+    cylinders => "HAS_CYLINDERS",
     planes => "HAS_PLANES",
     lights => "HAS_LIGHTS",
     textures => "HAS_TEXTURES",

@@ -1,8 +1,10 @@
 //! The one f64 preparation of a scene for a render: settings, camera basis, camera-relative frames, lights, BVH and kernel features, read by both the f32 packing and the CPU reference.
 
 pub mod features;
+mod solids;
 
 pub use features::Features;
+pub use solids::{Cuboid, Cylinder};
 
 use crate::bvh::{self, Bvh};
 use crate::limits::LimitError;
@@ -264,6 +266,8 @@ pub struct Prepared<'a> {
     /// Mesh triangle corners (normals and uvs are read from the scene).
     pub triangles: Vec<[DVec3; 3]>,
     pub planes: Vec<Plane>,
+    pub boxes: Vec<Cuboid>,
+    pub cylinders: Vec<Cylinder>,
     /// Where each kind of primitive lies in the primitive index (`scene::kinds`).
     pub ranges: PrimRanges,
     /// The samples this pass traces, begin..end of `settings.samples` (`RenderOptions::sample_range`).
@@ -417,6 +421,8 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
     let discs: Vec<Disc> = scene.discs.iter().map(|d| Disc::new(d, eye)).collect();
     let triangles: Vec<[DVec3; 3]> = scene.triangles.iter().map(|t| t.v.map(|v| v - eye)).collect();
     let planes: Vec<Plane> = scene.planes.iter().map(|p| Plane::new(p, eye)).collect();
+    let boxes: Vec<Cuboid> = scene.boxes.iter().map(|b| Cuboid::new(b, eye)).collect();
+    let cylinders: Vec<Cylinder> = scene.cylinders.iter().map(|c| Cylinder::new(c, eye)).collect();
     let lights: Vec<Light> = scene
         .lights
         .iter()
@@ -443,7 +449,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
             BvhChoice::Never => false,
         };
     let build_start = Instant::now();
-    let bvh = use_bvh.then(|| bvh::build(&prim_bounds(&spheres, &discs, &triangles, scene)));
+    let bvh = use_bvh.then(|| bvh::build(&prim_bounds(&spheres, &discs, (&boxes, &cylinders), &triangles, scene)));
     let bvh_build_time = if use_bvh { build_start.elapsed() } else { Duration::ZERO };
 
     let used =
@@ -458,6 +464,8 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         spheres: !spheres.is_empty(),
         polygons: !polygons.is_empty(),
         discs: !discs.is_empty(),
+        boxes: !boxes.is_empty(),
+        cylinders: !cylinders.is_empty(),
         planes: !planes.is_empty(),
         lights: lit,
         directional: lit && lights.iter().any(|l| matches!(l.kind, LightKind::Directional(_))),
@@ -492,6 +500,8 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         discs,
         triangles,
         planes,
+        boxes,
+        cylinders,
         ranges,
         sample_range,
         lights,
@@ -506,10 +516,16 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
 }
 
 /// Bounds of every primitive in prim_ix order (`KINDS`), camera-relative.
-fn prim_bounds(spheres: &[Sphere], discs: &[Disc], triangles: &[[DVec3; 3]], scene: &Scene) -> Vec<bvh::Bounds> {
+fn prim_bounds(
+    spheres: &[Sphere],
+    discs: &[Disc],
+    (boxes, cylinders): (&[Cuboid], &[Cylinder]),
+    triangles: &[[DVec3; 3]],
+    scene: &Scene,
+) -> Vec<bvh::Bounds> {
     let eye = scene.camera.position;
     let of_points = |pts: &mut dyn Iterator<Item = DVec3>| pts.fold(bvh::Bounds::EMPTY, |b, p| b.grow(p));
-    let mut bounds = Vec::with_capacity(spheres.len() + scene.polygons.len() + discs.len() + triangles.len());
+    let mut bounds = Vec::with_capacity(PrimRanges::of(scene).bounded() as usize);
     for kind in KINDS {
         match kind {
             Kind::Sphere => {
@@ -517,6 +533,8 @@ fn prim_bounds(spheres: &[Sphere], discs: &[Disc], triangles: &[[DVec3; 3]], sce
             }
             Kind::Polygon => bounds.extend(scene.polygons.iter().map(|p| of_points(&mut p.vertices.iter().map(|v| *v - eye)))),
             Kind::Disc => bounds.extend(discs.iter().map(Disc::bounds)),
+            Kind::Box => bounds.extend(boxes.iter().map(Cuboid::bounds)),
+            Kind::Cylinder => bounds.extend(cylinders.iter().map(Cylinder::bounds)),
             // Unbounded, and last: the BVH covers the indices before it.
             Kind::Plane => {}
             Kind::Triangle => bounds.extend(triangles.iter().map(|t| of_points(&mut t.iter().copied()))),

@@ -11,6 +11,9 @@ pub enum Kind {
     Sphere,
     Polygon,
     Disc,
+    /// A box; `Cuboid` in code, where `Box` is Rust's.
+    Box,
+    Cylinder,
     Triangle,
     Plane,
 }
@@ -19,7 +22,7 @@ pub enum Kind {
 /// indices after those of every kind before it. AOV ids, the BVH's leaves and the kernel's
 /// branches all follow it. Unbounded kinds come last: the BVH covers the indices before them
 /// (`bounded`), and they are tested apart from it.
-pub const KINDS: [Kind; 5] = [Kind::Sphere, Kind::Polygon, Kind::Disc, Kind::Triangle, Kind::Plane];
+pub const KINDS: [Kind; 7] = [Kind::Sphere, Kind::Polygon, Kind::Disc, Kind::Box, Kind::Cylinder, Kind::Triangle, Kind::Plane];
 
 impl Kind {
     /// Singular, as messages and the WGSL prelude's functions name it.
@@ -28,6 +31,8 @@ impl Kind {
             Kind::Sphere => "sphere",
             Kind::Polygon => "polygon",
             Kind::Disc => "disc",
+            Kind::Box => "box",
+            Kind::Cylinder => "cylinder",
             Kind::Triangle => "triangle",
             Kind::Plane => "plane",
         }
@@ -39,6 +44,8 @@ impl Kind {
             Kind::Sphere => "spheres",
             Kind::Polygon => "polygons",
             Kind::Disc => "discs",
+            Kind::Box => "boxes",
+            Kind::Cylinder => "cylinders",
             Kind::Triangle => "meshes",
             Kind::Plane => "planes",
         }
@@ -50,6 +57,8 @@ impl Kind {
             Kind::Sphere => "n_spheres",
             Kind::Polygon => "n_polygons",
             Kind::Disc => "n_discs",
+            Kind::Box => "n_boxes",
+            Kind::Cylinder => "n_cylinders",
             Kind::Triangle => "n_triangles",
             Kind::Plane => "n_planes",
         }
@@ -61,6 +70,8 @@ impl Kind {
             Kind::Sphere => scene.spheres.len(),
             Kind::Polygon => scene.polygons.len(),
             Kind::Disc => scene.discs.len(),
+            Kind::Box => scene.boxes.len(),
+            Kind::Cylinder => scene.cylinders.len(),
             Kind::Triangle => scene.triangles.len(),
             Kind::Plane => scene.planes.len(),
         }
@@ -72,6 +83,8 @@ impl Kind {
             Kind::Sphere => Box::new(scene.spheres.iter().map(|s| s.material_ix)),
             Kind::Polygon => Box::new(scene.polygons.iter().map(|p| p.material_ix)),
             Kind::Disc => Box::new(scene.discs.iter().map(|d| d.material_ix)),
+            Kind::Box => Box::new(scene.boxes.iter().map(|b| b.material_ix)),
+            Kind::Cylinder => Box::new(scene.cylinders.iter().map(|c| c.material_ix)),
             Kind::Triangle => Box::new(scene.triangles.iter().map(|t| t.material_ix)),
             Kind::Plane => Box::new(scene.planes.iter().map(|p| p.material_ix)),
         }
@@ -81,7 +94,7 @@ impl Kind {
     /// `KINDS`.
     pub fn bounded(self) -> bool {
         match self {
-            Kind::Sphere | Kind::Polygon | Kind::Disc | Kind::Triangle => true,
+            Kind::Sphere | Kind::Polygon | Kind::Disc | Kind::Box | Kind::Cylinder | Kind::Triangle => true,
             Kind::Plane => false,
         }
     }
@@ -169,6 +182,8 @@ mod tests {
             Kind::Sphere => 2,
             Kind::Polygon => 0,
             Kind::Disc => 1,
+            Kind::Box => 0,
+            Kind::Cylinder => 0,
             Kind::Triangle => 3,
             Kind::Plane => 2,
         });
@@ -190,6 +205,6 @@ mod tests {
         for k in KINDS {
             assert!(p.contains(&format!("fn first_{}_ix()", k.name())) && p.contains(&format!("fn end_{}_ix()", k.name())));
         }
-        assert!(p.contains("return n_spheres + n_polygons + n_discs + n_triangles + n_planes;"), "{p}");
+        assert!(p.contains("return n_spheres + n_polygons + n_discs + n_boxes + n_cylinders + n_triangles + n_planes;"), "{p}");
     }
 }

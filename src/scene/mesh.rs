@@ -69,35 +69,65 @@ fn open_glass_warning(
     ))
 }
 
-fn transform(raw: &RawMesh, field: &str, err: &dyn Fn(Range<usize>, String) -> SceneError) -> Result<(DMat3, DVec3), SceneError> {
+/// A `[[meshes]]` or `[[boxes]]` entry's `translate`, `rotate` and `scale`, validated, as the
+/// linear part (scale, then rotate x, y, z) and the translation.
+pub(super) struct Placement<'a> {
+    pub translate: &'a Option<toml::Spanned<[f64; 3]>>,
+    pub rotate: &'a Option<toml::Spanned<[f64; 3]>>,
+    pub scale: &'a Option<toml::Spanned<RawScale>>,
+}
+
+impl Placement<'_> {
+    pub(super) fn of_mesh(raw: &RawMesh) -> Placement<'_> {
+        Placement { translate: &raw.translate, rotate: &raw.rotate, scale: &raw.scale }
+    }
+}
+
+/// The scale vector of `placement` (non-zero, within ±MAX_FACTOR).
+pub(super) fn scale_of(
+    raw: &Placement,
+    field: &str,
+    err: &dyn Fn(Range<usize>, String) -> SceneError,
+) -> Result<DVec3, SceneError> {
+    let Some(s) = raw.scale else { return Ok(DVec3::ONE) };
+    let v = match s.get_ref() {
+        RawScale::Uniform(k) => DVec3::splat(*k),
+        RawScale::PerAxis(a) => DVec3::from_array(*a),
+    };
+    if !v.is_finite() || v.abs().min_element() == 0.0 || v.abs().max_element() > MAX_FACTOR {
+        return Err(err(s.span(), format!("`{field}.scale` must be non-zero and within ±{MAX_FACTOR:e}")));
+    }
+    Ok(v)
+}
+
+/// The rotation and translation of `placement` (degrees about x, then y, then z).
+pub(super) fn rigid_of(
+    raw: &Placement,
+    field: &str,
+    err: &dyn Fn(Range<usize>, String) -> SceneError,
+) -> Result<(DMat3, DVec3), SceneError> {
     let finite3 = |v: &toml::Spanned<[f64; 3]>, what: &str| -> Result<DVec3, SceneError> {
         if v.get_ref().iter().any(|c| !c.is_finite() || c.abs() > MAX_COORD) {
             return Err(err(v.span(), format!("`{field}.{what}` must be finite and within ±{MAX_COORD:e}")));
         }
         Ok(DVec3::from_array(*v.get_ref()))
     };
-    let scale = match &raw.scale {
-        None => DVec3::ONE,
-        Some(s) => {
-            let v = match s.get_ref() {
-                RawScale::Uniform(k) => DVec3::splat(*k),
-                RawScale::PerAxis(a) => DVec3::from_array(*a),
-            };
-            if !v.is_finite() || v.abs().min_element() == 0.0 || v.abs().max_element() > MAX_FACTOR {
-                return Err(err(s.span(), format!("`{field}.scale` must be non-zero and within ±{MAX_FACTOR:e}")));
-            }
-            v
-        }
-    };
-    let rotate = match &raw.rotate {
+    let rotate = match raw.rotate {
         Some(r) => finite3(r, "rotate")?,
         None => DVec3::ZERO,
     };
-    let translate = match &raw.translate {
+    let translate = match raw.translate {
         Some(t) => finite3(t, "translate")?,
         None => DVec3::ZERO,
     };
-    Ok((super::rotation_xyz(rotate) * DMat3::from_diagonal(scale), translate))
+    Ok((super::rotation_xyz(rotate), translate))
+}
+
+fn transform(raw: &RawMesh, field: &str, err: &dyn Fn(Range<usize>, String) -> SceneError) -> Result<(DMat3, DVec3), SceneError> {
+    let placement = Placement::of_mesh(raw);
+    let scale = scale_of(&placement, field, err)?;
+    let (rotation, translate) = rigid_of(&placement, field, err)?;
+    Ok((rotation * DMat3::from_diagonal(scale), translate))
 }
 
 pub(super) fn add_mesh(

@@ -27,6 +27,8 @@ pub struct Scene {
     pub discs: Vec<Disc>,
     pub triangles: Vec<Triangle>,
     pub planes: Vec<Plane>,
+    pub boxes: Vec<Cuboid>,
+    pub cylinders: Vec<Cylinder>,
     /// Things worth telling the user that are not errors (e.g. a textured mesh without uvs).
     pub warnings: Vec<String>,
     /// Every mesh, MTL and MTL texture file the scene read (textures are in `textures`).
@@ -278,6 +280,60 @@ pub struct Plane {
     pub u_axis: DVec3,
     pub v_axis: DVec3,
     pub uv_scale: f64,
+}
+
+/// A box (`[[boxes]]`; `Cuboid` in code, where `Box` is Rust's): centred on `center`, `half` its
+/// half-sizes along its own axes (unit, right-handed: the rotated x, y and z).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cuboid {
+    pub center: DVec3,
+    pub axes: [DVec3; 3],
+    pub half: DVec3,
+    pub material_ix: usize,
+    /// Planar mapping on every face repeating every 1/uv_scale units from its bottom-left corner;
+    /// None: the image spans each face.
+    pub uv_scale: Option<f64>,
+}
+
+/// The texture frame of face `face` of a box (`2·axis + 0` for the face towards +axis, `+ 1`
+/// towards −axis), in the box's own axes: (u's axis, u's sign, v's axis), v towards the box's +y
+/// (+z on its top and bottom), so `u × v` is the outward normal and each face reads upright and
+/// unmirrored from outside, as a disc with that normal would.
+pub fn box_face_frame(face: usize) -> (usize, f64, usize) {
+    let (k, sign) = (face / 2, if face % 2 == 0 { 1.0 } else { -1.0 });
+    let u_axis = if k == 0 { 2 } else { 0 };
+    let u_sign = if k == 2 { sign } else { -sign };
+    (u_axis, u_sign, if k == 1 { 2 } else { 1 })
+}
+
+/// A cylinder from `base` to `cap` (`[[cylinders]]`): a tube of `radius`, closed by two discs
+/// unless `open`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cylinder {
+    pub base: DVec3,
+    pub cap: DVec3,
+    pub radius: f64,
+    pub open: bool,
+    pub material_ix: usize,
+    /// Unit, from base to cap.
+    pub axis: DVec3,
+    pub length: f64,
+    /// The tube's texture frame with `axis`: (x_axis, axis, z_axis) right-handed, the image's
+    /// centre column towards −z_axis, which is −z across the axis (+y for an axis within 2.6°
+    /// of z), so a standing cylinder's texture faces a camera in front as a sphere's does.
+    pub x_axis: DVec3,
+    pub z_axis: DVec3,
+}
+
+impl Cylinder {
+    pub fn new(base: DVec3, cap: DVec3, radius: f64, open: bool, material_ix: usize) -> Cylinder {
+        let d = cap - base;
+        let length = d.length();
+        let axis = (d / d.abs().max_element()).normalize();
+        let back = if axis.z.abs() > 0.999 { DVec3::NEG_Y } else { DVec3::Z };
+        let z_axis = (back - axis * axis.dot(back)).normalize();
+        Cylinder { base, cap, radius, open, material_ix, axis, length, x_axis: axis.cross(z_axis), z_axis }
+    }
 }
 
 /// Rotation by `degrees` about x, then y, then z (meshes' and spheres' `rotate`).

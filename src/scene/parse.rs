@@ -1,5 +1,7 @@
 //! Scene files (TOML) to a validated [`Scene`]: every problem is an error at a line and column.
 
+mod solids;
+
 use super::assets::{load_texture, Assets, SHOWCASE_ASSETS, SHOWCASE_TOML};
 use super::polygon::build_polygon;
 use super::schema::*;
@@ -656,6 +658,8 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
     }
     let discs = parse_discs(&ctx, &raw.discs, &material_ix, &lines, &mut backs, (&camera, &materials))?;
     let planes = parse_planes(&ctx, &raw.planes, &material_ix, &lines, &mut backs, (&camera, &materials))?;
+    let boxes = solids::parse_boxes(&ctx, &raw.boxes, &material_ix)?;
+    let cylinders = solids::parse_cylinders(&ctx, &raw.cylinders, &material_ix)?;
     warnings.extend(back_warnings(&backs, &material_names, file));
 
     warnings.extend(enclosed(&camera, &lights, &spheres, &materials, &material_names, file));
@@ -670,6 +674,8 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         discs,
         triangles: Vec::new(),
         planes,
+        boxes,
+        cylinders,
         warnings,
         mesh_files: Vec::new(),
         meshes: Vec::new(),

@@ -26,6 +26,10 @@ pub(super) struct RawScene {
     #[serde(default)]
     pub planes: Vec<S<RawPlane>>,
     #[serde(default)]
+    pub boxes: Vec<S<RawBox>>,
+    #[serde(default)]
+    pub cylinders: Vec<S<RawCylinder>>,
+    #[serde(default)]
     pub meshes: Vec<S<RawMesh>>,
 }
 
@@ -113,6 +117,30 @@ pub(super) struct RawDisc {
     pub inner_radius: Option<S<f64>>,
     pub material: S<String>,
     pub uv_scale: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawBox {
+    pub min: Option<S<[f64; 3]>>,
+    pub max: Option<S<[f64; 3]>>,
+    pub center: Option<S<[f64; 3]>>,
+    pub size: Option<S<[f64; 3]>>,
+    pub material: S<String>,
+    pub translate: Option<S<[f64; 3]>>,
+    pub rotate: Option<S<[f64; 3]>>,
+    pub scale: Option<S<RawScale>>,
+    pub uv_scale: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawCylinder {
+    pub base: S<[f64; 3]>,
+    pub cap: S<[f64; 3]>,
+    pub radius: S<f64>,
+    pub open: Option<bool>,
+    pub material: S<String>,
 }
 
 #[derive(Deserialize)]
