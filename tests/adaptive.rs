@@ -75,6 +75,7 @@ fn check_pixels(name: &str, size: (u32, u32), a: Adaptive) -> usize {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn adaptive_pixels_are_centre_samples_or_the_full_pattern() {
     let centres = Adaptive { threshold: 0.05, max_samples: 9, min_samples: 1 };
     let four = Adaptive { threshold: 0.05, max_samples: 16, min_samples: 4 };
@@ -85,6 +86,7 @@ fn adaptive_pixels_are_centre_samples_or_the_full_pattern() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn refinement_spread_over_several_chunks_is_the_full_pattern() {
     // 4096 samples per refined pixel: a chunk holds 2^20 / 4096 = 256 pixels, so the refined
     // pixels of this image go to the device in several chunks.
@@ -93,6 +95,7 @@ fn refinement_spread_over_several_chunks_is_the_full_pattern() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn gpu_adaptive_matches_the_f64_reference() {
     let Some(ctx) = gpu() else { return };
     let a = Adaptive { threshold: 0.1, max_samples: 4, min_samples: 1 };

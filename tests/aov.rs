@@ -32,6 +32,7 @@ fn off_edge_mismatches(a: &[[f32; 4]], b: &[[f32; 4]], w: usize, h: usize, chann
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn hit_ids_and_shadows_match_the_reference_off_edges() {
     if gpu().is_none() {
         return;
@@ -57,6 +58,7 @@ fn hit_ids_and_shadows_match_the_reference_off_edges() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn cut_weight_bounds_the_truncation() {
     if gpu().is_none() {
         return;

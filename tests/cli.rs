@@ -12,7 +12,7 @@ fn stderr(o: &Output) -> String {
 }
 
 fn gpu_expected() -> bool {
-    !std::env::var("GPURT_NO_GPU").is_ok_and(|v| v == "1")
+    !cfg!(gpurt_no_gpu)
 }
 
 fn repo() -> PathBuf {
@@ -115,6 +115,7 @@ fn unknown_adapter_exits_1_and_lists_adapters() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn renders_png_and_exr() {
     if !gpu_expected() {
         return;
@@ -137,6 +138,7 @@ fn renders_png_and_exr() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn default_render_writes_the_showcase() {
     if !gpu_expected() {
         return;
@@ -177,6 +179,7 @@ fn sizes_and_samples_beyond_the_limits_exit_2_on_both_paths() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn info_names_the_chosen_adapter() {
     if !gpu_expected() {
         return;
@@ -224,6 +227,7 @@ fn compare_reports_and_rejects_size_mismatch() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn aov_files_beside_the_image() {
     if !gpu_expected() {
         return;
@@ -266,6 +270,7 @@ fn real_world_obj_warns_and_reports_placed_bounds() {
 /// A headless render prints only gpurt's own lines: no "XDG_RUNTIME_DIR is invalid" from the
 /// Vulkan device-selection layer looking for a display.
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn headless_render_prints_no_driver_noise() {
     if !gpu_expected() {
         return;
@@ -313,6 +318,7 @@ fn bench_times_in_process_and_names_the_xtask_for_moved_modes() {
 /// same bytes on the deepest trees (cut-off 0, depth 10: every branch of glass is traced; the mesh
 /// scene through its BVH), and no stack overflows (the ray stack holds MAX_DEPTH entries).
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn both_ray_stacks_give_the_same_bytes_without_overflow() {
     if !gpu_expected() {
         return;

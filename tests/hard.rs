@@ -27,6 +27,7 @@ fn against_reference(name: &str) -> Comparison {
 const ALLOWED_OVER_2: f64 = 0.001;
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn every_hard_case_against_the_f64_reference() {
     if gpu().is_none() {
         return;
@@ -51,6 +52,7 @@ fn gpu_image(name: &str) -> gpurt::image_io::Image {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn translated_and_scaled_scenes_render_like_the_original() {
     if gpu().is_none() {
         return;
@@ -63,6 +65,7 @@ fn translated_and_scaled_scenes_render_like_the_original() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn a_light_below_the_floor_adds_nothing() {
     let Some(ctx) = gpu() else { return };
     let scene = scene_file("hard/degenerate_lights.toml");
@@ -79,6 +82,7 @@ fn a_light_below_the_floor_adds_nothing() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn hall_of_mirrors_truncation_shrinks_with_the_depth_cap() {
     let Some(ctx) = gpu() else { return };
     let mut scene = scene_file("hard/hall_of_mirrors.toml");
@@ -112,6 +116,7 @@ fn hall_of_mirrors_truncation_shrinks_with_the_depth_cap() {
 /// The BVH (quantized nodes at 1e5, 1e-6, a 1e7 floor, a radius-1e4 ground...) finds the hits
 /// the brute-force loop finds, in every hard case.
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn bvh_and_brute_force_agree_on_every_hard_case() {
     let Some(ctx) = gpu() else { return };
     for name in scene_names("scenes/hard") {

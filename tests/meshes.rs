@@ -57,6 +57,7 @@ fn hits_ball(center: DVec3, radius: f64) -> impl Fn(DVec3, DVec3) -> bool {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn closed_icosphere_has_no_cracks_at_the_origin_and_far_from_it() {
     if gpu().is_none() {
         return;
@@ -87,6 +88,7 @@ fn hits_square(half: f64) -> impl Fn(DVec3, DVec3) -> bool {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn planar_grid_has_no_cracks_face_on_or_grazing() {
     if gpu().is_none() {
         return;
@@ -107,6 +109,7 @@ fn planar_grid_has_no_cracks_face_on_or_grazing() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn bvh_and_brute_force_agree() {
     let Some(ctx) = gpu() else { return };
     // The meshes scene without its torus: the brute-force loop over ~1300 triangles stays under
@@ -208,6 +211,7 @@ fn mesh_materials_transforms_and_normals() {
 /// corner, for every axis and direction: the BVH's slab test (origin on the slab planes, zero
 /// direction components) and the watertight triangle test must find every one.
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn axis_aligned_rays_find_cubes_touching_their_planes() {
     let Some(ctx) = gpu() else { return };
     let mut missed = Vec::new();

@@ -6,7 +6,7 @@ use std::process::{Command, Output};
 const SCENE: &str = "[camera]\nposition = [0, 0, -4]\nlook_at = [0, 0, 0]\n[render]\nwidth = 40\nheight = 30\n[materials.m]\ntype = \"phong\"\ncolor = [0.9, 0.4, 0.2]\n[[spheres]]\ncenter = [0, 0, 0]\nradius = 1\nmaterial = \"m\"\n[[lights]]\nposition = [3, 4, -5]\n";
 
 fn gpu_expected() -> bool {
-    !std::env::var("GPURT_NO_GPU").is_ok_and(|v| v == "1")
+    !cfg!(gpurt_no_gpu)
 }
 
 /// `gpurt render s.toml -o OUT --stats-json` with its own pipeline cache folder and Mesa's disk
@@ -44,6 +44,7 @@ fn setup() -> Option<tempfile::TempDir> {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn a_second_process_uses_the_cache_and_gives_the_same_bytes() {
     let Some(dir) = setup() else { return };
     let first = stats(&render(dir.path(), "a.exr"));
@@ -61,6 +62,7 @@ fn a_second_process_uses_the_cache_and_gives_the_same_bytes() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn truncated_foreign_and_garbage_files_are_ignored_with_a_note() {
     let Some(dir) = setup() else { return };
     let reference = stats(&render(dir.path(), "ref.exr"));
@@ -94,6 +96,7 @@ fn truncated_foreign_and_garbage_files_are_ignored_with_a_note() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn renders_writing_the_cache_at_once_leave_a_valid_file() {
     let Some(dir) = setup() else { return };
     let d = dir.path().to_path_buf();

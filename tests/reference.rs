@@ -6,6 +6,7 @@ mod common;
 use common::{gpu, render, scene_file, scene_names};
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn gpu_matches_the_f64_reference_on_every_committed_scene() {
     let Some(ctx) = gpu() else { return };
     let names = scene_names("scenes");
@@ -35,6 +36,7 @@ fn gpu_matches_the_f64_reference_on_every_committed_scene() {
 /// Many samples of a mesh scene: every sample is its own pass, so no invocation runs into
 /// lavapipe's cap on loop iterations (which broke whole-pixel loops at 64 spp).
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn many_samples_of_a_mesh_scene_match_the_reference() {
     let Some(ctx) = gpu() else { return };
     let mut scene = scene_file("meshes.toml");

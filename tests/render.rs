@@ -35,6 +35,7 @@ macro_rules! golden_tests {
         const GOLDEN_SCENES: &[&str] = &[$(stringify!($name)),*];
         mod golden {
             $(#[test]
+            #[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
             fn $name() {
                 super::golden(stringify!($name));
             })*
@@ -51,6 +52,7 @@ fn every_committed_scene_has_a_golden_test() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn empty_scene_is_background_everywhere() {
     let Some(ctx) = gpu() else { return };
     let scene = scene_file("empty.toml");
@@ -60,6 +62,7 @@ fn empty_scene_is_background_everywhere() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn lone_sphere_silhouette_matches_the_analytic_pixel_set() {
     let Some(ctx) = gpu() else { return };
     let scene = scene_file("sphere.toml");
@@ -122,6 +125,7 @@ uv_scale = 0.5
 "#;
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn glass_sphere_with_ior_one_is_invisible() {
     let Some(ctx) = gpu() else { return };
     let without = render(ctx, &scene_text(IOR_SCENE));
@@ -160,6 +164,7 @@ material = "mirror"
 "#;
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn max_depth_zero_shows_no_reflections() {
     let Some(ctx) = gpu() else { return };
     // The red sphere is behind the camera: only its reflection can be seen.
@@ -182,6 +187,7 @@ fn max_depth_zero_shows_no_reflections() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn renders_are_deterministic_and_counted() {
     let Some(ctx) = gpu() else { return };
     let mut scene = gpurt::scene::showcase().unwrap();
@@ -200,6 +206,7 @@ fn renders_are_deterministic_and_counted() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn large_images_render_in_several_bands() {
     let Some(ctx) = gpu() else { return };
     let mut scene = scene_file("sphere.toml");
@@ -212,6 +219,7 @@ fn large_images_render_in_several_bands() {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn throughput_cutoff_trades_rays_for_bounded_error() {
     let Some(ctx) = gpu() else { return };
     let mut scene = gpurt::scene::showcase().unwrap();
@@ -242,6 +250,7 @@ fn throughput_cutoff_trades_rays_for_bounded_error() {
 /// Sunlight is the limit of a point light moved far away along the light's direction: the same
 /// picture, shadows included (their rays run to infinity).
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn a_directional_light_is_the_limit_of_a_far_point_light() {
     let Some(ctx) = gpu() else { return };
     let sun = scene_file("sunlight.toml");
@@ -263,6 +272,7 @@ fn a_directional_light_is_the_limit_of_a_far_point_light() {
 /// every pixel brightens or stays, and the mirror ball's peak lies where its normal is the half
 /// vector of the light and the view, worth at most ks × the light's radiance.
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn highlights_on_mirrors_and_glass_add_only_the_phong_peak() {
     let Some(ctx) = gpu() else { return };
     let lit = scene_file("sunlight.toml");
@@ -313,6 +323,7 @@ fn highlights_on_mirrors_and_glass_add_only_the_phong_peak() {
 /// Uniform and storage scene tables (`--scene-tables`) give the same pixels, bit for bit, on every
 /// committed scene and the hard cases, and `--stats-json` reports which ran.
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn uniform_and_storage_scene_tables_give_the_same_pixels() {
     let Some(ctx) = gpu() else { return };
     let names = scene_names("scenes").into_iter().chain(scene_names("scenes/hard").into_iter().map(|n| format!("hard/{n}")));
@@ -334,6 +345,7 @@ fn uniform_and_storage_scene_tables_give_the_same_pixels() {
 /// Constant and uniform primitive counts (`--counts`) give the same pixels, bit for bit, on every
 /// committed scene: the choice by the render's size changes the speed, never the picture.
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn constant_and_uniform_counts_give_the_same_pixels() {
     let Some(ctx) = gpu() else { return };
     for name in scene_names("scenes") {

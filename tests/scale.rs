@@ -107,6 +107,7 @@ fn all_scenes() -> Vec<(String, Scene)> {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn every_scene_renders_alike_at_every_scale_with_near_and_far_lights() {
     let Some(ctx) = gpu() else { return };
     let mut failed = Vec::new();

@@ -19,7 +19,7 @@ fn stderr(o: &Output) -> String {
 }
 
 fn gpu_expected() -> bool {
-    !std::env::var("GPURT_NO_GPU").is_ok_and(|v| v == "1")
+    !cfg!(gpurt_no_gpu)
 }
 
 fn showcase() -> String {

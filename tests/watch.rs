@@ -96,8 +96,9 @@ fn save_by_rename(path: &Path, text: &str) {
 }
 
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn watch_rerenders_survives_errors_and_exits_cleanly() {
-    if std::env::var("GPURT_NO_GPU").is_ok_and(|v| v == "1") {
+    if cfg!(gpurt_no_gpu) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -175,8 +176,9 @@ fn watch_rerenders_survives_errors_and_exits_cleanly() {
 /// unchanged with an error; SIGTERM exits 143 and leaves no temporary file.
 #[cfg(unix)]
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn watch_never_overwrites_an_input() {
-    if std::env::var("GPURT_NO_GPU").is_ok_and(|v| v == "1") {
+    if cfg!(gpurt_no_gpu) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -224,8 +226,9 @@ fn watch_refuses_a_missing_or_irregular_scene_at_the_start() {
 
 /// The scene's folder deleted and made again: the watch keeps following the path.
 #[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn watch_follows_a_folder_deleted_and_recreated() {
-    if std::env::var("GPURT_NO_GPU").is_ok_and(|v| v == "1") {
+    if cfg!(gpurt_no_gpu) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

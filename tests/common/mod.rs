@@ -9,12 +9,13 @@ use gpurt::{RenderOptions, RenderOutput, Renderer};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-/// The test GPU renderer, or None when GPURT_NO_GPU=1 says no GPU is expected (CI never sets it).
+/// The test GPU renderer, or None where the tests were built with `GPURT_NO_GPU=1` (no GPU
+/// expected; CI never sets it): there the tests that need one are ignored, with that reason, and
+/// those that also check the f64 reference skip their GPU part.
 pub fn gpu() -> Option<&'static Renderer> {
     static GPU: OnceLock<Option<Renderer>> = OnceLock::new();
     GPU.get_or_init(|| {
-        if std::env::var("GPURT_NO_GPU").is_ok_and(|v| v == "1") {
-            eprintln!("GPURT_NO_GPU=1: skipping GPU test");
+        if cfg!(gpurt_no_gpu) {
             return None;
         }
         let renderer = Renderer::gpu(ShaderSource::Embedded);
