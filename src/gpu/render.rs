@@ -401,37 +401,41 @@ impl Kernel {
         pixels: &crate::tiles::Pixels,
         progress: &mut dyn FnMut(u32, u32),
     ) -> Result<RenderOutput, GpuError> {
-        let (width, height) = (enc.width, enc.height);
-        let (begin, end) = (enc.params.sample_begin, enc.params.sample_end);
-        // Invocations per listed pixel, and the passes of every band: one per sample, or one.
-        let (list, lanes, row_range) = match pixels {
-            crate::tiles::Pixels::List(l) => (Some(*l), 1, 0..height),
-            crate::tiles::Pixels::Samples(l) => (Some(*l), (end - begin).max(1), 0..height),
-            crate::tiles::Pixels::Rows(r) => (None, 1, r.start.min(height)..r.end.min(height)),
-        };
-        let pass_starts: Vec<u32> = if lanes > 1 { vec![begin] } else { (begin..end).collect() };
-        if list.is_some() != enc.features.pixel_list {
-            return Err(GpuError::Pipeline("a pixel list needs the HAS_PIXEL_LIST variant, and only it".into()));
-        }
-        if lanes > 1 && enc.features.aov {
-            return Err(GpuError::Pipeline("diagnostic images need a pass per sample".into()));
-        }
         let start = Instant::now();
-        check_size(ctx, width, height)?;
-        let rows = band_rows(ctx, width, height)?;
-        // A chunk of a list holds as many pixel-samples per pass as a band of rows holds pixels
-        // (one pixel's samples at least).
-        let band_slots = rows as usize * width as usize;
-        let chunk = (band_slots / lanes as usize).max(1);
-        let slots = band_slots.max(lanes as usize);
-        let n_bands = match list {
-            Some(l) => l.len().div_ceil(chunk) as u32,
-            None => row_range.len().div_ceil(rows as usize) as u32,
-        };
-        let device = &ctx.device;
+        let plan = Plan::new(ctx, enc, pixels)?;
+        self.check_bindings(ctx, enc)?;
+        let bufs = Buffers::new(&ctx.device, enc, &plan, ctx.timestamps);
+        let bind_group = self.bind_group(ctx, enc, &bufs)?;
+        let mut out = Readout::new(ctx, enc, &plan);
+        let n_passes = plan.pass_starts.len() as u32;
+        let per_submit = passes_per_submission(plan.slots as u64, n_passes);
+        let total = plan.n_bands * n_passes.div_ceil(per_submit);
+        let mut done = 0;
+        for band in 0..plan.n_bands {
+            let span = plan.band(band);
+            if let (Some(list), Some(buf)) = (plan.list, &bufs.list) {
+                ctx.queue.write_buffer(buf, 0, bytemuck::cast_slice(&list[span.first..span.first + span.n_pixels]));
+            }
+            let dispatched = Instant::now();
+            let submissions = self.submit_band(ctx, enc, &plan, &span, &bufs, &bind_group, per_submit);
+            for index in submissions {
+                wait_for(ctx, index)?;
+                done += 1;
+                progress(done, total);
+            }
+            let used_bytes = span.n_pixels as u64 * plan.lanes as u64 * PIXEL_BYTES;
+            map_readbacks(ctx, &bufs.readbacks(used_bytes))?;
+            let wall = dispatched.elapsed();
+            out.read_band(&bufs, &plan, &span, used_bytes, wall)?;
+        }
+        Ok(out.finish(&plan, start, ctx.timestamps))
+    }
+
+    /// Refuses a scene buffer beyond its binding's limit, from the same list the bind group is
+    /// built from.
+    fn check_bindings(&self, ctx: &GpuContext, enc: &Encoded) -> Result<(), GpuError> {
         let limits = ctx.limits();
         let max_binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
-        // Every buffer the kernel binds, from the same list the bind group is built from.
         for (_, b, bytes) in self.scene_data(enc) {
             let (max, kind) = match b.access_in(&self.features) {
                 Access::Uniform => (b.uniform_bytes() as u64, "uniform"),
@@ -445,254 +449,426 @@ impl Kernel {
                 });
             }
         }
-        let plain = |label: &str, size: u64, usage: wgpu::BufferUsages| {
-            device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
-        };
-        use wgpu::BufferUsages as U;
-        let band_bytes = slots as u64 * PIXEL_BYTES;
-        let params_buf = plain("params", size_of::<Params>() as u64, U::STORAGE | U::COPY_DST);
-        let status_buf = plain("status", size_of::<Status>() as u64, U::STORAGE | U::COPY_SRC | U::COPY_DST);
-        let frame_buf = plain("framebuffer", band_bytes, U::STORAGE | U::COPY_SRC);
-        let frame_read = plain("framebuffer readback", band_bytes, U::MAP_READ | U::COPY_DST);
-        let aov_bufs = enc.features.aov.then(|| {
-            (plain("aov", band_bytes, U::STORAGE | U::COPY_SRC), plain("aov readback", band_bytes, U::MAP_READ | U::COPY_DST))
-        });
-        let status_read = plain("status readback", size_of::<Status>() as u64, U::MAP_READ | U::COPY_DST);
-        let list_buf = list.map(|l| plain("pixel list", 4 * chunk.min(l.len()).max(1) as u64, U::STORAGE | U::COPY_DST));
+        Ok(())
+    }
 
+    /// The scene's buffers and this render's, bound as the variant declares them.
+    fn bind_group(&self, ctx: &GpuContext, enc: &Encoded, bufs: &Buffers) -> Result<wgpu::BindGroup, GpuError> {
+        let device = &ctx.device;
         let scene_bufs: Vec<(u32, wgpu::Buffer)> = self
             .scene_data(enc)
             .into_iter()
             .map(|(n, b, bytes)| (n, self.scene_buffer(device, b, Some(bytes), bytes.len())))
             .collect();
-        let mut per_render = vec![("params", &params_buf), ("status", &status_buf), ("framebuffer", &frame_buf)];
-        if let Some((aov_buf, _)) = &aov_bufs {
+        let mut per_render = vec![("params", &bufs.params), ("status", &bufs.status), ("framebuffer", &bufs.frame)];
+        if let Some((aov_buf, _)) = &bufs.aov {
             per_render.push(("aov", aov_buf));
         }
-        if let Some(buf) = &list_buf {
+        if let Some(buf) = &bufs.list {
             per_render.push(("pixel_list", buf));
         }
         let entries = self.entries(&per_render, &scene_bufs);
-        let bind_group = scoped(ctx, || {
+        scoped(ctx, || {
             device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("scene"), layout: &self.layout, entries: &entries })
         })
-        .map_err(GpuError::Pipeline)?;
+        .map_err(GpuError::Pipeline)
+    }
 
-        let timer = ctx.timestamps.then(|| {
-            let set = device.create_query_set(&wgpu::QuerySetDescriptor {
-                label: Some("trace time"),
-                ty: wgpu::QueryType::Timestamp,
-                count: 2,
-            });
-            let resolve = plain("timestamps", 16, U::QUERY_RESOLVE | U::COPY_SRC);
-            let read = plain("timestamps readback", 16, U::MAP_READ | U::COPY_DST);
-            (set, resolve, read)
+    /// Queues a band's passes in submissions of `per_submit`, all at once (the device never waits
+    /// on the host between them): one pass per sample (or one in all), each reading its own
+    /// parameters, copied into the params buffer right before it, so every invocation traces one
+    /// sample's ray tree per pass. The last submission copies the results to the readbacks.
+    #[allow(clippy::too_many_arguments)] // the render's parts, each named where it is used
+    fn submit_band(
+        &self,
+        ctx: &GpuContext,
+        enc: &Encoded,
+        plan: &Plan,
+        span: &BandSpan,
+        bufs: &Buffers,
+        bind_group: &wgpu::BindGroup,
+        per_submit: u32,
+    ) -> Vec<wgpu::SubmissionIndex> {
+        let device = &ctx.device;
+        let per_sample: Vec<Params> = plan
+            .pass_starts
+            .iter()
+            .map(|&s| Params {
+                band_y0: span.y0,
+                band_height: span.height,
+                width: enc.width,
+                sample_ix: s,
+                n_lanes: plan.lanes,
+                ..enc.params
+            })
+            .collect();
+        let params_src = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("per-sample params"),
+            contents: bytemuck::cast_slice(&per_sample),
+            usage: wgpu::BufferUsages::COPY_SRC,
         });
-        let period_ns = ctx.queue.get_timestamp_period() as f64;
-
-        let mut image = match list {
-            Some(l) => Image::new(l.len() as u32, 1),
-            None => Image::new(width, row_range.len() as u32),
-        };
-        let n_out = image.pixels.len();
-        let mut aov: Option<Vec<[f32; 4]>> = enc.features.aov.then(|| vec![[0.0; 4]; n_out]);
-        let mut stats = RenderStats::default();
-        let mut trace_time = Duration::ZERO;
-        let n_passes = pass_starts.len() as u32;
-        let per_submit = passes_per_submission(slots as u64, n_passes);
-        let total = n_bands * n_passes.div_ceil(per_submit);
-        let mut done = 0;
-        for band in 0..n_bands {
-            // The band's rows (y0, count) or list entries (first, count), the pixels it holds
-            // and its dispatch size.
-            let (y0, band_height, first, n_pixels, groups) = match list {
-                Some(l) => {
-                    let first = band as usize * chunk;
-                    let n = chunk.min(l.len() - first);
-                    ctx.queue.write_buffer(
-                        list_buf.as_ref().expect("made with the list"),
-                        0,
-                        bytemuck::cast_slice(&l[first..first + n]),
-                    );
-                    let n_slots = n as u32 * lanes;
-                    (0, n_slots, first, n, (n_slots.div_ceil(WORKGROUP_X * WORKGROUP_Y), 1))
-                }
-                None => {
-                    let y0 = row_range.start + band * rows;
-                    let h = rows.min(row_range.end - y0);
-                    let first = ((y0 - row_range.start) * width) as usize;
-                    (y0, h, first, (h * width) as usize, (width.div_ceil(WORKGROUP_X), h.div_ceil(WORKGROUP_Y)))
-                }
-            };
-            // One pass per sample (or one in all), each reading its own parameters, copied into the
-            // params buffer right before it: every invocation traces one sample's ray tree per pass.
-            let per_sample: Vec<Params> = pass_starts
-                .iter()
-                .map(|&s| Params { band_y0: y0, band_height, width, sample_ix: s, n_lanes: lanes, ..enc.params })
-                .collect();
-            let params_src = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("per-sample params"),
-                contents: bytemuck::cast_slice(&per_sample),
-                usage: U::COPY_SRC,
-            });
-            // The band's passes in submissions of `per_submit`, all queued at once (the device
-            // never waits on the host between them) and awaited in turn, each with the timeout.
-            let params_size = size_of::<Params>() as u64;
-            let used_bytes = n_pixels as u64 * lanes as u64 * PIXEL_BYTES;
-            let last = n_passes - 1;
-            let mut submissions = Vec::new();
-            let dispatched = Instant::now();
-            for first in (0..n_passes).step_by(per_submit as usize) {
-                let stop = (first + per_submit).min(n_passes);
-                let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("band") });
-                if first == 0 {
-                    encoder.clear_buffer(&status_buf, 0, None);
-                }
-                for p in first..stop {
-                    encoder.copy_buffer_to_buffer(&params_src, p as u64 * params_size, &params_buf, 0, params_size);
-                    let timed = p == 0 || p == last;
-                    let timestamp_writes = timer.as_ref().filter(|_| timed).map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
+        let params_size = size_of::<Params>() as u64;
+        let n_passes = plan.pass_starts.len() as u32;
+        let last = n_passes - 1;
+        let mut submissions = Vec::new();
+        for first in (0..n_passes).step_by(per_submit as usize) {
+            let stop = (first + per_submit).min(n_passes);
+            let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("band") });
+            if first == 0 {
+                encoder.clear_buffer(&bufs.status, 0, None);
+            }
+            for p in first..stop {
+                encoder.copy_buffer_to_buffer(&params_src, p as u64 * params_size, &bufs.params, 0, params_size);
+                let timed = p == 0 || p == last;
+                let timestamp_writes =
+                    bufs.timer.as_ref().filter(|_| timed).map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
                         query_set: set,
                         beginning_of_pass_write_index: (p == 0).then_some(0),
                         end_of_pass_write_index: (p == last).then_some(1),
                     });
-                    let mut pass =
-                        encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("trace"), timestamp_writes });
-                    pass.set_pipeline(&self.pipeline);
-                    pass.set_bind_group(0, &bind_group, &[]);
-                    pass.dispatch_workgroups(groups.0, groups.1, 1);
-                }
-                if stop == n_passes {
-                    encoder.copy_buffer_to_buffer(&frame_buf, 0, &frame_read, 0, used_bytes);
-                    if let Some((aov_buf, aov_read)) = &aov_bufs {
-                        encoder.copy_buffer_to_buffer(aov_buf, 0, aov_read, 0, used_bytes);
-                    }
-                    encoder.copy_buffer_to_buffer(&status_buf, 0, &status_read, 0, size_of::<Status>() as u64);
-                    if let Some((set, resolve, read)) = &timer {
-                        encoder.resolve_query_set(set, 0..2, resolve, 0);
-                        encoder.copy_buffer_to_buffer(resolve, 0, read, 0, 16);
-                    }
-                }
-                submissions.push(ctx.queue.submit([encoder.finish()]));
+                let mut pass =
+                    encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("trace"), timestamp_writes });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, bind_group, &[]);
+                pass.dispatch_workgroups(span.groups.0, span.groups.1, 1);
             }
-            let timeout = gpu_timeout();
-            // A submission the device rejected has its reason in the error log: report that.
-            ctx.take_error()?;
-            for index in submissions {
-                match device.poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: Some(timeout) }) {
-                    Ok(_) => {}
-                    Err(wgpu::PollError::Timeout) => return Err(GpuError::Timeout(timeout)),
-                    Err(e) => {
-                        ctx.take_error()?;
-                        return Err(GpuError::Device(e.to_string()));
-                    }
+            if stop == n_passes {
+                bufs.copy_to_readbacks(&mut encoder, span.n_pixels as u64 * plan.lanes as u64 * PIXEL_BYTES);
+            }
+            submissions.push(ctx.queue.submit([encoder.finish()]));
+        }
+        submissions
+    }
+}
+
+/// How a render's pixels fall into bands and passes.
+struct Plan<'a> {
+    /// The listed pixels (`Pixels::List` and `Pixels::Samples`), or None for rows.
+    list: Option<&'a [u32]>,
+    width: u32,
+    /// Invocations per listed pixel: one per sample for `Pixels::Samples`, else 1.
+    lanes: u32,
+    /// The rows a row render traces.
+    row_range: std::ops::Range<u32>,
+    /// The first sample of each pass of a band: one per sample, or one in all with lanes.
+    pass_starts: Vec<u32>,
+    /// Rows per band, list entries per band, and framebuffer slots per band.
+    rows: u32,
+    chunk: usize,
+    slots: usize,
+    n_bands: u32,
+}
+
+impl<'a> Plan<'a> {
+    fn new(ctx: &GpuContext, enc: &Encoded, pixels: &crate::tiles::Pixels<'a>) -> Result<Plan<'a>, GpuError> {
+        let (width, height) = (enc.width, enc.height);
+        let (begin, end) = (enc.params.sample_begin, enc.params.sample_end);
+        let (list, lanes, row_range) = match pixels {
+            crate::tiles::Pixels::List(l) => (Some(*l), 1, 0..height),
+            crate::tiles::Pixels::Samples(l) => (Some(*l), (end - begin).max(1), 0..height),
+            crate::tiles::Pixels::Rows(r) => (None, 1, r.start.min(height)..r.end.min(height)),
+        };
+        if list.is_some() != enc.features.pixel_list {
+            return Err(GpuError::Pipeline("a pixel list needs the HAS_PIXEL_LIST variant, and only it".into()));
+        }
+        if lanes > 1 && enc.features.aov {
+            return Err(GpuError::Pipeline("diagnostic images need a pass per sample".into()));
+        }
+        check_size(ctx, width, height)?;
+        let rows = band_rows(ctx, width, height)?;
+        // A chunk of a list holds as many pixel-samples per pass as a band of rows holds pixels
+        // (one pixel's samples at least).
+        let band_slots = rows as usize * width as usize;
+        let chunk = (band_slots / lanes as usize).max(1);
+        let n_bands = match list {
+            Some(l) => l.len().div_ceil(chunk) as u32,
+            None => row_range.len().div_ceil(rows as usize) as u32,
+        };
+        Ok(Plan {
+            list,
+            width,
+            lanes,
+            pass_starts: if lanes > 1 { vec![begin] } else { (begin..end).collect() },
+            row_range,
+            rows,
+            chunk,
+            slots: band_slots.max(lanes as usize),
+            n_bands,
+        })
+    }
+
+    /// Band `band`'s rows or list entries, the output pixels it fills and its dispatch size.
+    fn band(&self, band: u32) -> BandSpan {
+        match self.list {
+            Some(l) => {
+                let first = band as usize * self.chunk;
+                let n = self.chunk.min(l.len() - first);
+                let n_slots = n as u32 * self.lanes;
+                BandSpan { y0: 0, height: n_slots, first, n_pixels: n, groups: (n_slots.div_ceil(WORKGROUP_X * WORKGROUP_Y), 1) }
+            }
+            None => {
+                let width = self.width;
+                let y0 = self.row_range.start + band * self.rows;
+                let h = self.rows.min(self.row_range.end - y0);
+                let first = ((y0 - self.row_range.start) * width) as usize;
+                BandSpan {
+                    y0,
+                    height: h,
+                    first,
+                    n_pixels: (h * width) as usize,
+                    groups: (width.div_ceil(WORKGROUP_X), h.div_ceil(WORKGROUP_Y)),
                 }
-                done += 1;
-                progress(done, total);
-            }
-            let mut reads: Vec<(&wgpu::Buffer, u64)> =
-                vec![(&frame_read, used_bytes), (&status_read, size_of::<Status>() as u64)];
-            if let Some((_, aov_read)) = &aov_bufs {
-                reads.push((aov_read, used_bytes));
-            }
-            if let Some((_, _, read)) = &timer {
-                reads.push((read, 16));
-            }
-            // Map states: 0 pending, 1 mapped, 2 failed. Another thread polling the same device may
-            // be the one that runs the callbacks, so wait for the states, not only for the poll.
-            let mapped: Vec<Arc<AtomicU8>> = reads
-                .iter()
-                .map(|(buf, len)| {
-                    let state = Arc::new(AtomicU8::new(0));
-                    let flag = state.clone();
-                    buf.slice(..*len)
-                        .map_async(wgpu::MapMode::Read, move |r| flag.store(if r.is_ok() { 1 } else { 2 }, Ordering::SeqCst));
-                    state
-                })
-                .collect();
-            let waiting = Instant::now();
-            while mapped.iter().any(|m| m.load(Ordering::SeqCst) == 0) {
-                if waiting.elapsed() > timeout {
-                    return Err(GpuError::Timeout(timeout));
-                }
-                match device.poll(wgpu::PollType::Poll) {
-                    Ok(_) => std::thread::yield_now(),
-                    Err(e) => return Err(GpuError::Device(e.to_string())),
-                }
-            }
-            let wall = dispatched.elapsed();
-            ctx.take_error()?;
-            if mapped.iter().any(|m| m.load(Ordering::SeqCst) != 1) {
-                return Err(GpuError::Device("reading back the framebuffer failed".into()));
-            }
-            {
-                let view = frame_read.slice(..used_bytes).get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))?;
-                let texels: &[[f32; 4]] = bytemuck::cast_slice(&view);
-                let dst = &mut image.pixels[first..first + n_pixels];
-                // A pixel's samples in order, summed as the passes of a list or row render sum them.
-                for (d, samples) in dst.iter_mut().zip(texels.chunks_exact(lanes as usize)) {
-                    let mut sum = [samples[0][0], samples[0][1], samples[0][2]];
-                    stats.n_rays += samples[0][3].to_bits() as u64;
-                    for s in &samples[1..] {
-                        sum = [sum[0] + s[0], sum[1] + s[1], sum[2] + s[2]];
-                        stats.n_rays += s[3].to_bits() as u64;
-                    }
-                    *d = sum;
-                }
-            }
-            frame_read.unmap();
-            if let (Some((_, aov_read)), Some(aov)) = (&aov_bufs, aov.as_mut()) {
-                {
-                    let view = aov_read.slice(..used_bytes).get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))?;
-                    let band: &[[f32; 4]] = bytemuck::cast_slice(&view);
-                    aov[first..first + n_pixels].copy_from_slice(band);
-                }
-                aov_read.unmap();
-            }
-            {
-                let view = status_read.slice(..).get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))?;
-                let s: Status = bytemuck::pod_read_unaligned(&view);
-                // With lanes the kernel counts non-finite sample values; the pixels are counted below.
-                if lanes == 1 {
-                    stats.n_nan += s.n_nan as u64;
-                }
-                stats.n_stack_overflow += s.n_stack_overflow as u64;
-                stats.n_depth_cap += s.n_depth_cap as u64;
-                stats.n_cutoff += s.n_cutoff as u64;
-                stats.n_bvh_overflow += s.n_bvh_overflow as u64;
-                stats.n_weight_range += s.n_weight_range as u64;
-            }
-            status_read.unmap();
-            match &timer {
-                Some((_, _, read)) => {
-                    {
-                        let view = read.slice(..).get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))?;
-                        let t: [u64; 2] = bytemuck::pod_read_unaligned(&view);
-                        trace_time += Duration::from_nanos((t[1].saturating_sub(t[0]) as f64 * period_ns) as u64);
-                    }
-                    read.unmap();
-                }
-                None => trace_time += wall,
             }
         }
-        if lanes > 1 {
-            stats.n_nan = image.pixels.iter().filter(|p| p.iter().any(|c| !c.is_finite())).count() as u64;
+    }
+}
+
+/// One band: its first row and its height in rows (or, for a list, 0 and its slots), the first
+/// output pixel it fills and how many, and its dispatch size.
+struct BandSpan {
+    y0: u32,
+    height: u32,
+    first: usize,
+    n_pixels: usize,
+    groups: (u32, u32),
+}
+
+/// A render's buffers besides the scene's: parameters, status, framebuffer and diagnostics with
+/// their readbacks, the pixel list, and the timestamp queries where the adapter has them.
+struct Buffers {
+    params: wgpu::Buffer,
+    status: wgpu::Buffer,
+    status_read: wgpu::Buffer,
+    frame: wgpu::Buffer,
+    frame_read: wgpu::Buffer,
+    aov: Option<(wgpu::Buffer, wgpu::Buffer)>,
+    list: Option<wgpu::Buffer>,
+    timer: Option<(wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer)>,
+}
+
+impl Buffers {
+    fn new(device: &wgpu::Device, enc: &Encoded, plan: &Plan, timestamps: bool) -> Buffers {
+        use wgpu::BufferUsages as U;
+        let plain = |label: &str, size: u64, usage: wgpu::BufferUsages| {
+            device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+        };
+        let band_bytes = plan.slots as u64 * PIXEL_BYTES;
+        let status_bytes = size_of::<Status>() as u64;
+        Buffers {
+            params: plain("params", size_of::<Params>() as u64, U::STORAGE | U::COPY_DST),
+            status: plain("status", status_bytes, U::STORAGE | U::COPY_SRC | U::COPY_DST),
+            status_read: plain("status readback", status_bytes, U::MAP_READ | U::COPY_DST),
+            frame: plain("framebuffer", band_bytes, U::STORAGE | U::COPY_SRC),
+            frame_read: plain("framebuffer readback", band_bytes, U::MAP_READ | U::COPY_DST),
+            aov: enc.features.aov.then(|| {
+                (plain("aov", band_bytes, U::STORAGE | U::COPY_SRC), plain("aov readback", band_bytes, U::MAP_READ | U::COPY_DST))
+            }),
+            list: plan.list.map(|l| plain("pixel list", 4 * plan.chunk.min(l.len()).max(1) as u64, U::STORAGE | U::COPY_DST)),
+            timer: timestamps.then(|| {
+                let set = device.create_query_set(&wgpu::QuerySetDescriptor {
+                    label: Some("trace time"),
+                    ty: wgpu::QueryType::Timestamp,
+                    count: 2,
+                });
+                (
+                    set,
+                    plain("timestamps", 16, U::QUERY_RESOLVE | U::COPY_SRC),
+                    plain("timestamps readback", 16, U::MAP_READ | U::COPY_DST),
+                )
+            }),
         }
-        Ok(RenderOutput {
+    }
+
+    /// Copies a band's results (its first `used_bytes` of framebuffer and diagnostics, the
+    /// status and the timestamps) to the readbacks.
+    fn copy_to_readbacks(&self, encoder: &mut wgpu::CommandEncoder, used_bytes: u64) {
+        encoder.copy_buffer_to_buffer(&self.frame, 0, &self.frame_read, 0, used_bytes);
+        if let Some((aov, aov_read)) = &self.aov {
+            encoder.copy_buffer_to_buffer(aov, 0, aov_read, 0, used_bytes);
+        }
+        encoder.copy_buffer_to_buffer(&self.status, 0, &self.status_read, 0, size_of::<Status>() as u64);
+        if let Some((set, resolve, read)) = &self.timer {
+            encoder.resolve_query_set(set, 0..2, resolve, 0);
+            encoder.copy_buffer_to_buffer(resolve, 0, read, 0, 16);
+        }
+    }
+
+    /// The readbacks a band fills, with the bytes to map of each.
+    fn readbacks(&self, used_bytes: u64) -> Vec<(&wgpu::Buffer, u64)> {
+        let mut reads = vec![(&self.frame_read, used_bytes), (&self.status_read, size_of::<Status>() as u64)];
+        if let Some((_, aov_read)) = &self.aov {
+            reads.push((aov_read, used_bytes));
+        }
+        if let Some((_, _, read)) = &self.timer {
+            reads.push((read, 16));
+        }
+        reads
+    }
+}
+
+/// Waits for one submission, with the GPU timeout; a submission the device rejected has its
+/// reason in the error log, reported first.
+fn wait_for(ctx: &GpuContext, index: wgpu::SubmissionIndex) -> Result<(), GpuError> {
+    let timeout = gpu_timeout();
+    ctx.take_error()?;
+    match ctx.device.poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: Some(timeout) }) {
+        Ok(_) => Ok(()),
+        Err(wgpu::PollError::Timeout) => Err(GpuError::Timeout(timeout)),
+        Err(e) => {
+            ctx.take_error()?;
+            Err(GpuError::Device(e.to_string()))
+        }
+    }
+}
+
+/// Maps `reads` for reading and waits until every one is mapped. Map states: 0 pending, 1
+/// mapped, 2 failed; another thread polling the same device may be the one that runs the
+/// callbacks, so this waits for the states, not only for the poll.
+fn map_readbacks(ctx: &GpuContext, reads: &[(&wgpu::Buffer, u64)]) -> Result<(), GpuError> {
+    let timeout = gpu_timeout();
+    let mapped: Vec<Arc<AtomicU8>> = reads
+        .iter()
+        .map(|(buf, len)| {
+            let state = Arc::new(AtomicU8::new(0));
+            let flag = state.clone();
+            buf.slice(..*len)
+                .map_async(wgpu::MapMode::Read, move |r| flag.store(if r.is_ok() { 1 } else { 2 }, Ordering::SeqCst));
+            state
+        })
+        .collect();
+    let waiting = Instant::now();
+    while mapped.iter().any(|m| m.load(Ordering::SeqCst) == 0) {
+        if waiting.elapsed() > timeout {
+            return Err(GpuError::Timeout(timeout));
+        }
+        match ctx.device.poll(wgpu::PollType::Poll) {
+            Ok(_) => std::thread::yield_now(),
+            Err(e) => return Err(GpuError::Device(e.to_string())),
+        }
+    }
+    ctx.take_error()?;
+    if mapped.iter().any(|m| m.load(Ordering::SeqCst) != 1) {
+        return Err(GpuError::Device("reading back the framebuffer failed".into()));
+    }
+    Ok(())
+}
+
+/// What the bands read back, gathered into the render's output.
+struct Readout {
+    image: Image,
+    aov: Option<Vec<[f32; 4]>>,
+    stats: RenderStats,
+    trace_time: Duration,
+    period_ns: f64,
+}
+
+impl Readout {
+    fn new(ctx: &GpuContext, enc: &Encoded, plan: &Plan) -> Readout {
+        let image = match plan.list {
+            Some(l) => Image::new(l.len() as u32, 1),
+            None => Image::new(enc.width, plan.row_range.len() as u32),
+        };
+        let n_out = image.pixels.len();
+        Readout {
             image,
-            stats,
-            trace_time,
-            trace_timer: if timer.is_some() { "GPU timestamps" } else { "wall clock" },
+            aov: enc.features.aov.then(|| vec![[0.0; 4]; n_out]),
+            stats: RenderStats::default(),
+            trace_time: Duration::ZERO,
+            period_ns: ctx.queue.get_timestamp_period() as f64,
+        }
+    }
+
+    /// Reads a mapped band: its pixels (a pixel's samples summed in order, as the passes of a
+    /// list or row render sum them), diagnostics, status counters and trace time (`wall` where
+    /// the adapter has no timestamps).
+    fn read_band(
+        &mut self,
+        bufs: &Buffers,
+        plan: &Plan,
+        span: &BandSpan,
+        used_bytes: u64,
+        wall: Duration,
+    ) -> Result<(), GpuError> {
+        let mapped = |buf: &wgpu::Buffer, len: Option<u64>| {
+            let slice = match len {
+                Some(n) => buf.slice(..n),
+                None => buf.slice(..),
+            };
+            slice.get_mapped_range().map_err(|e| GpuError::Device(e.to_string()))
+        };
+        {
+            let view = mapped(&bufs.frame_read, Some(used_bytes))?;
+            let texels: &[[f32; 4]] = bytemuck::cast_slice(&view);
+            let dst = &mut self.image.pixels[span.first..span.first + span.n_pixels];
+            for (d, samples) in dst.iter_mut().zip(texels.chunks_exact(plan.lanes as usize)) {
+                let mut sum = [samples[0][0], samples[0][1], samples[0][2]];
+                self.stats.n_rays += samples[0][3].to_bits() as u64;
+                for s in &samples[1..] {
+                    sum = [sum[0] + s[0], sum[1] + s[1], sum[2] + s[2]];
+                    self.stats.n_rays += s[3].to_bits() as u64;
+                }
+                *d = sum;
+            }
+        }
+        bufs.frame_read.unmap();
+        if let (Some((_, aov_read)), Some(aov)) = (&bufs.aov, self.aov.as_mut()) {
+            {
+                let view = mapped(aov_read, Some(used_bytes))?;
+                aov[span.first..span.first + span.n_pixels].copy_from_slice(bytemuck::cast_slice(&view));
+            }
+            aov_read.unmap();
+        }
+        {
+            let view = mapped(&bufs.status_read, None)?;
+            self.add_status(bytemuck::pod_read_unaligned(&view), plan.lanes);
+        }
+        bufs.status_read.unmap();
+        match &bufs.timer {
+            Some((_, _, read)) => {
+                {
+                    let view = mapped(read, None)?;
+                    let t: [u64; 2] = bytemuck::pod_read_unaligned(&view);
+                    self.trace_time += Duration::from_nanos((t[1].saturating_sub(t[0]) as f64 * self.period_ns) as u64);
+                }
+                read.unmap();
+            }
+            None => self.trace_time += wall,
+        }
+        Ok(())
+    }
+
+    /// Adds a band's status counters. With lanes the kernel counts non-finite sample values;
+    /// the pixels are counted at the end.
+    fn add_status(&mut self, s: Status, lanes: u32) {
+        if lanes == 1 {
+            self.stats.n_nan += s.n_nan as u64;
+        }
+        self.stats.n_stack_overflow += s.n_stack_overflow as u64;
+        self.stats.n_depth_cap += s.n_depth_cap as u64;
+        self.stats.n_cutoff += s.n_cutoff as u64;
+        self.stats.n_bvh_overflow += s.n_bvh_overflow as u64;
+        self.stats.n_weight_range += s.n_weight_range as u64;
+    }
+
+    fn finish(mut self, plan: &Plan, start: Instant, timestamps: bool) -> RenderOutput {
+        if plan.lanes > 1 {
+            self.stats.n_nan = self.image.pixels.iter().filter(|p| p.iter().any(|c| !c.is_finite())).count() as u64;
+        }
+        RenderOutput {
+            image: self.image,
+            stats: self.stats,
+            trace_time: self.trace_time,
+            trace_timer: if timestamps { "GPU timestamps" } else { "wall clock" },
             total_time: start.elapsed(),
             prepare_time: Duration::ZERO,
             device_time: Duration::ZERO,
             compile_time: Duration::ZERO,
-            n_bands,
-            aov,
+            n_bands: plan.n_bands,
+            aov: self.aov,
             bvh: None,
             n_refined: 0,
             kernel: None,
-        })
+        }
     }
 }
 
