@@ -1,9 +1,10 @@
 //! Scene files (TOML) to a validated [`Scene`]: every problem is an error at a line and column.
 
+mod primitives;
+mod settings;
 mod solids;
 
 use super::assets::{load_texture, Assets, SHOWCASE_ASSETS, SHOWCASE_TOML};
-use super::polygon::build_polygon;
 use super::schema::*;
 use super::*;
 use crate::limits::{MAX_COORD, MAX_FACTOR};
@@ -195,90 +196,6 @@ fn back_warnings(backs: &[Back], names: &[&str], file: &str) -> Vec<String> {
     out
 }
 
-/// The smallest disc radius (and non-zero inner radius): its square, what the kernel compares,
-/// stays a normal f32, and the image's uv per unit length stays within MAX_FACTOR.
-const MIN_DISC_RADIUS: f64 = 1e-15;
-
-/// The most `[[planes]]`: unbounded, they are outside the BVH, so every ray tests every plane.
-const MAX_PLANES: usize = 64;
-
-/// The `[[planes]]`: validated, their textured backs noted in `backs`.
-fn parse_planes(
-    ctx: &Ctx,
-    raw: &[S<RawPlane>],
-    material_ix: &dyn Fn(&S<String>) -> Result<usize, SceneError>,
-    lines: &LineStarts,
-    backs: &mut Vec<Back>,
-    (camera, materials): (&Camera, &[Material]),
-) -> Result<Vec<Plane>, SceneError> {
-    let mut planes = Vec::new();
-    for (i, p) in raw.iter().enumerate() {
-        if i == MAX_PLANES {
-            return Err(ctx.err(
-                p.span(),
-                format!("at most {MAX_PLANES} `[[planes]]`: every ray tests every plane (they have no bounds for the BVH); use polygons or discs for more"),
-            ));
-        }
-        let p = p.get_ref();
-        let field = format!("planes[{i}]");
-        let point = ctx.coord(&p.point, &format!("{field}.point"))?;
-        let normal = ctx.unit(&p.normal, &format!("{field}.normal"))?;
-        let uv_scale = ctx.positive(&p.uv_scale, &format!("{field}.uv_scale"))?.unwrap_or(1.0);
-        let (u_axis, v_axis) = super::texture_frame(normal);
-        let plane = Plane { point, normal, material_ix: material_ix(&p.material)?, u_axis, v_axis, uv_scale };
-        if textured_back(camera, plane.point, plane.normal, plane.material_ix, materials) {
-            let line = lines.line(p.normal.span().start);
-            backs.push(Back { field, line, material_ix: plane.material_ix, normal_is: "its `normal`" });
-        }
-        planes.push(plane);
-    }
-    Ok(planes)
-}
-
-/// The `[[discs]]`: validated, their textured backs noted in `backs`.
-fn parse_discs(
-    ctx: &Ctx,
-    raw: &[S<RawDisc>],
-    material_ix: &dyn Fn(&S<String>) -> Result<usize, SceneError>,
-    lines: &LineStarts,
-    backs: &mut Vec<Back>,
-    (camera, materials): (&Camera, &[Material]),
-) -> Result<Vec<Disc>, SceneError> {
-    let mut discs = Vec::new();
-    for (i, d) in raw.iter().enumerate() {
-        let d = d.get_ref();
-        let field = format!("discs[{i}]");
-        let center = ctx.coord(&d.center, &format!("{field}.center"))?;
-        let normal = ctx.unit(&d.normal, &format!("{field}.normal"))?;
-        let radius = *d.radius.get_ref();
-        if !(radius.is_finite() && radius >= MIN_DISC_RADIUS) || (center.abs() + radius).max_element() > MAX_COORD {
-            return Err(ctx.err(
-                d.radius.span(),
-                format!(
-                    "`{field}.radius` must be at least {MIN_DISC_RADIUS:e} (its square stays an f32) and keep the disc within ±{MAX_COORD:e}, got {radius}"
-                ),
-            ));
-        }
-        let inner = ctx.number(&d.inner_radius, &format!("{field}.inner_radius"), 0.0)?;
-        if let Some(s) = &d.inner_radius {
-            if !(inner == 0.0 || (MIN_DISC_RADIUS..radius).contains(&inner)) {
-                return Err(ctx.err(
-                    s.span(),
-                    format!("`{field}.inner_radius` must be 0 or in [{MIN_DISC_RADIUS:e}, radius = {radius}), got {inner}"),
-                ));
-            }
-        }
-        let uv_scale = ctx.positive(&d.uv_scale, &format!("{field}.uv_scale"))?;
-        let disc = Disc::new(center, normal, radius, inner, material_ix(&d.material)?, uv_scale);
-        if textured_back(camera, disc.center, disc.normal, disc.material_ix, materials) {
-            let line = lines.line(d.normal.span().start);
-            backs.push(Back { field, line, material_ix: disc.material_ix, normal_is: "its `normal`" });
-        }
-        discs.push(disc);
-    }
-    Ok(discs)
-}
-
 /// The byte offset where each line starts, for many offsets' line numbers in one pass.
 struct LineStarts(Vec<usize>);
 
@@ -379,180 +296,18 @@ fn explain_toml_error(message: &str) -> String {
 /// Parses and validates scene text; `file` names it in errors, `assets` resolves its paths.
 pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneError> {
     let ctx = Ctx { file, text };
-    let raw: RawScene = toml::from_str(text).map_err(|e| {
-        let span = e.span().unwrap_or(0..0);
-        let message = explain_toml_error(e.message());
-        // serde names the type it wanted, not the field: name the field too.
-        let message = match (field_at(text, span.start), table_shape(text, span.start, &message)) {
-            (_, Some(shape)) => shape,
-            (Some(field), None) if message.starts_with("invalid ") => format!("`{field}`: {message}"),
-            _ => message,
-        };
-        ctx.err(span, message)
-    })?;
-
-    let cam = raw.camera.get_ref();
-    let position = ctx.coord(&cam.position, "camera.position")?;
-    let look_at = ctx.coord(&cam.look_at, "camera.look_at")?;
-    let up = match &cam.up {
-        Some(u) => ctx.vec3(u, "camera.up")?,
-        None => DVec3::Y,
-    };
-    let fov = ctx.number(&cam.fov, "camera.fov", 50.0)?;
-    if let Some(f) = &cam.fov {
-        if !(fov > 0.0 && fov < 180.0) {
-            return Err(ctx.err(f.span(), format!("`camera.fov` must be in (0, 180) degrees, got {fov}")));
-        }
-    }
-    let forward = look_at - position;
-    if forward.length() <= 1e-12 * position.length().max(1.0) {
-        return Err(ctx.err(cam.look_at.span(), "`camera.look_at` must differ from `camera.position`"));
-    }
-    // Without `up` the message points at the `[camera]` header (the table's span starts at 1:1).
-    let header = text.find("[camera]").map(|i| i..i + "[camera]".len());
-    let up_span = cam.up.as_ref().map_or_else(|| header.unwrap_or(raw.camera.span()), |u| u.span());
-    if up.length() == 0.0 {
-        return Err(ctx.err(up_span, "`camera.up` must not be zero"));
-    }
-    if forward.normalize().cross(up.normalize()).length() < 1e-9 {
-        let what = if cam.up.is_some() { "`camera.up`" } else { "`camera.up` (default [0, 1, 0]; set `up`)" };
-        return Err(ctx.err(up_span, format!("{what} must not be parallel to the view direction")));
-    }
-    let camera = Camera { position, look_at, up, fov };
-
-    let mut render = RenderSettings::default();
-    if let Some(r) = &raw.render {
-        let r = r.get_ref();
-        if let Some(w) = &r.width {
-            render.width = positive_int(&ctx, w, "render.width", crate::limits::MAX_DIMENSION)?;
-        }
-        if let Some(h) = &r.height {
-            render.height = positive_int(&ctx, h, "render.height", crate::limits::MAX_DIMENSION)?;
-        }
-        let adaptive = match &r.samples {
-            Some(s) => match s.get_ref() {
-                RawSamples::Count(n) => {
-                    let count = S::new(s.span(), *n);
-                    render.samples = positive_int(&ctx, &count, "render.samples", crate::limits::MAX_SAMPLES)?;
-                    false
-                }
-                RawSamples::Mode(m) if m == "adaptive" => true,
-                RawSamples::Mode(m) => {
-                    return Err(ctx.err(
-                        s.span(),
-                        format!("`render.samples` must be a count or \"adaptive\", got \"{m}\"{}", hint(m, &["adaptive"])),
-                    ))
-                }
-            },
-            None => false,
-        };
-        for (key, given) in [
-            ("aa_threshold", r.aa_threshold.as_ref().map(|s| s.span())),
-            ("spp_max", r.spp_max.as_ref().map(|s| s.span())),
-            ("spp_min", r.spp_min.as_ref().map(|s| s.span())),
-        ] {
-            if let (Some(span), false) = (given, adaptive) {
-                return Err(ctx.err(span, format!("`render.{key}` applies to `samples = \"adaptive\"` only")));
-            }
-        }
-        if adaptive {
-            let d = Adaptive::default();
-            let threshold = ctx.non_negative(&r.aa_threshold, "render.aa_threshold", d.threshold)?;
-            if let (Some(t), true) = (&r.aa_threshold, threshold > 1.0) {
-                return Err(ctx.err(t.span(), format!("`render.aa_threshold` must be in [0, 1], got {threshold}")));
-            }
-            let max_samples = match &r.spp_max {
-                Some(n) => positive_int(&ctx, n, "render.spp_max", crate::limits::MAX_SAMPLES)?,
-                None => d.max_samples,
-            };
-            let min_samples = match &r.spp_min {
-                Some(n) => positive_int(&ctx, n, "render.spp_min", crate::limits::MAX_SAMPLES)?,
-                None => d.min_samples,
-            };
-            if min_samples >= max_samples {
-                // Set in the file (the defaults are 1 and 16), so one of the two has a span.
-                let span = r.spp_min.as_ref().or(r.spp_max.as_ref()).map_or(0..0, |s| s.span());
-                return Err(
-                    ctx.err(span, format!("`render.spp_min` ({min_samples}) must be below `render.spp_max` ({max_samples})"))
-                );
-            }
-            render.adaptive = Some(Adaptive { threshold, max_samples, min_samples });
-        }
-        if let Some(d) = &r.max_depth {
-            if *d.get_ref() > MAX_DEPTH {
-                return Err(ctx.err(d.span(), format!("`render.max_depth` must be 0..={MAX_DEPTH}, got {}", d.get_ref())));
-            }
-            render.max_depth = *d.get_ref();
-        }
-        render.background = ctx.color(&r.background, "render.background", render.background)?;
-        render.ambient = ctx.non_negative(&r.ambient, "render.ambient", render.ambient)?;
-        render.cutoff = ctx.non_negative(&r.cutoff, "render.cutoff", render.cutoff)?;
-        if let (Some(c), true) = (&r.cutoff, render.cutoff >= 1.0) {
-            return Err(ctx.err(c.span(), format!("`render.cutoff` must be in [0, 1), got {}", render.cutoff)));
-        }
-    }
-
-    let mut lights = Vec::new();
-    for (i, span_l) in raw.lights.iter().enumerate() {
-        let l = span_l.get_ref();
-        let kind = match (&l.position, &l.direction) {
-            (Some(p), None) => LightKind::Point(ctx.coord(p, &format!("lights[{i}].position"))?),
-            (None, Some(d)) => {
-                let v = ctx.vec3(d, &format!("lights[{i}].direction"))?;
-                match v.try_normalize() {
-                    Some(v) => LightKind::Directional(v),
-                    None => return Err(ctx.err(d.span(), format!("`lights[{i}].direction` must not be zero"))),
-                }
-            }
-            (Some(_), Some(d)) => {
-                return Err(ctx.err(
-                    d.span(),
-                    format!("`lights[{i}]` takes `position` (a point light) or `direction` (a directional light), not both"),
-                ))
-            }
-            (None, None) => {
-                return Err(ctx.err(
-                    span_l.span(),
-                    format!("`lights[{i}]` needs `position` (a point light) or `direction` (a directional light)"),
-                ))
-            }
-        };
-        lights.push(Light {
-            kind,
-            color: ctx.color(&l.color, &format!("lights[{i}].color"), DVec3::ONE)?,
-            intensity: ctx.non_negative(&l.intensity, &format!("lights[{i}].intensity"), 1.0)?,
-        });
-    }
-
-    // Only textures some material names are read and decoded, within one texel budget checked
-    // from the image headers before any decoding.
-    let named: std::collections::BTreeSet<&str> =
-        raw.materials.values().filter_map(|m| m.get_ref().texture.as_ref().map(|t| t.get_ref().as_str())).collect();
-    let mut warnings = Vec::new();
-    let mut texels_left = crate::limits::MAX_TEXELS;
-    let mut textures = Vec::new();
+    let raw = parse_toml(&ctx)?;
+    let camera = settings::parse_camera(&ctx, &raw.camera)?;
+    let render = settings::parse_render(&ctx, &raw.render)?;
+    let lights = settings::parse_lights(&ctx, &raw.lights)?;
     // One pass over the text for every warning's line (a scan from the start per unused texture
     // took 12 s for 40,000 of them).
     let lines = LineStarts::new(text);
-    let mut unused = 0usize;
-    for (name, path) in &raw.textures {
-        if !named.contains(name.as_str()) {
-            // The first few by name and line; the rest as a count (40,000 were 40,000 lines).
-            unused += 1;
-            if unused <= MAX_LISTED_WARNINGS {
-                let line = lines.line(path.span().start);
-                warnings.push(format!("{file}:{line}: texture `{name}` is used by no material: not read"));
-            }
-            continue;
-        }
-        textures.push(load_texture(name, path.get_ref(), assets, &mut texels_left).map_err(|m| ctx.err(path.span(), m))?);
-    }
-    if unused > MAX_LISTED_WARNINGS {
-        warnings.push(format!("{file}: {} more textures are used by no material: not read", unused - MAX_LISTED_WARNINGS));
-    }
+    let mut warnings = Vec::new();
+    let mut texels_left = crate::limits::MAX_TEXELS;
+    let textures = load_textures(&ctx, &raw, assets, &lines, &mut warnings, &mut texels_left)?;
     let declared: Vec<&str> = raw.textures.keys().map(String::as_str).collect();
     let loaded: std::collections::HashMap<&str, usize> = textures.iter().enumerate().map(|(i, t)| (t.name.as_str(), i)).collect();
-
     let mut materials = Vec::new();
     for (name, m) in &raw.materials {
         materials.push(build_material(&ctx, name, m, &loaded, &declared)?);
@@ -570,94 +325,11 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
             ctx.err(m.span(), format!("unknown material `{}`{known}", m.get_ref()))
         })
     };
-
-    let mut spheres = Vec::new();
-    for (i, s) in raw.spheres.iter().enumerate() {
-        let s = s.get_ref();
-        let center = ctx.coord(&s.center, &format!("spheres[{i}].center"))?;
-        let radius = *s.radius.get_ref();
-        if !(radius.is_finite() && radius > 0.0) {
-            return Err(ctx.err(s.radius.span(), format!("`spheres[{i}].radius` must be positive and finite, got {radius}")));
-        }
-        if (center.abs() + radius).max_element() > MAX_COORD {
-            return Err(ctx.err(
-                s.radius.span(),
-                format!(
-                    "`spheres[{i}].radius` is out of range: {radius:e} (positions and lengths are limited to ±{MAX_COORD:e})"
-                ),
-            ));
-        }
-        let rotate = match &s.rotate {
-            Some(r) => ctx.vec3(r, &format!("spheres[{i}].rotate"))?,
-            None => DVec3::ZERO,
-        };
-        let rotation = if rotate == DVec3::ZERO { DQuat::IDENTITY } else { DQuat::from_mat3(&rotation_xyz(rotate)).normalize() };
-        spheres.push(Sphere { center, radius, material_ix: material_ix(&s.material)?, rotation });
-    }
-
-    let mut polygons = Vec::new();
+    let spheres = primitives::parse_spheres(&ctx, &raw.spheres, &material_ix)?;
     let mut backs = Vec::new();
-    for (i, p) in raw.polygons.iter().enumerate() {
-        let p = p.get_ref();
-        let field = format!("polygons[{i}]");
-        let mut vertices = Vec::new();
-        if p.vertices.get_ref().len() > crate::limits::MAX_POLYGON_VERTICES {
-            return Err(ctx.err(
-                p.vertices.span(),
-                format!(
-                    "`{field}.vertices` has {} vertices, more than the {} gpurt triangulates (use a mesh for larger shapes)",
-                    p.vertices.get_ref().len(),
-                    crate::limits::MAX_POLYGON_VERTICES
-                ),
-            ));
-        }
-        for v in p.vertices.get_ref() {
-            if v.iter().any(|c| !c.is_finite()) {
-                return Err(ctx.err(p.vertices.span(), format!("`{field}.vertices` must be finite, got {v:?}")));
-            }
-            if v.iter().any(|c| c.abs() > MAX_COORD) {
-                return Err(
-                    ctx.err(p.vertices.span(), format!("`{field}.vertices` is out of range: {v:?} (limited to ±{MAX_COORD:e})"))
-                );
-            }
-            vertices.push(DVec3::from_array(*v));
-        }
-        let uvs = match &p.uvs {
-            Some(uvs) => {
-                if p.uv_scale.is_some() {
-                    return Err(ctx.err(uvs.span(), format!("`{field}`: give either `uvs` or `uv_scale`, not both")));
-                }
-                if uvs.get_ref().len() != vertices.len() {
-                    return Err(ctx.err(
-                        uvs.span(),
-                        format!("`{field}.uvs` has {} entries but there are {} vertices", uvs.get_ref().len(), vertices.len()),
-                    ));
-                }
-                if uvs.get_ref().iter().flatten().any(|c| !c.is_finite() || c.abs() > MAX_FACTOR) {
-                    return Err(ctx.err(uvs.span(), format!("`{field}.uvs` must be finite and within ±{MAX_FACTOR:e}")));
-                }
-                Some(uvs.get_ref().iter().map(|uv| DVec2::from_array(*uv)).collect())
-            }
-            None => None,
-        };
-        let uv_scale = ctx.number(&p.uv_scale, &format!("{field}.uv_scale"), 1.0)?;
-        if let Some(s) = &p.uv_scale {
-            if uv_scale <= 0.0 {
-                return Err(ctx.err(s.span(), format!("`{field}.uv_scale` must be positive, got {uv_scale}")));
-            }
-        }
-        let material_ix = material_ix(&p.material)?;
-        let poly = build_polygon(vertices, uvs, uv_scale, material_ix)
-            .map_err(|m| ctx.err(p.vertices.span(), format!("`{field}.vertices`: {m}")))?;
-        if textured_back(&camera, poly.vertices[0], poly.normal, poly.material_ix, &materials) {
-            let line = lines.line(p.vertices.span().start);
-            let normal_is = "its winding normal (right-hand rule over `vertices`; list them in the other order)";
-            backs.push(Back { field, line, material_ix: poly.material_ix, normal_is });
-        }
-        polygons.push(poly);
-    }
-    let discs = parse_discs(&ctx, &raw.discs, &material_ix, &lines, &mut backs, (&camera, &materials))?;
-    let planes = parse_planes(&ctx, &raw.planes, &material_ix, &lines, &mut backs, (&camera, &materials))?;
+    let polygons = primitives::parse_polygons(&ctx, &raw.polygons, &material_ix, &lines, &mut backs, (&camera, &materials))?;
+    let discs = primitives::parse_discs(&ctx, &raw.discs, &material_ix, &lines, &mut backs, (&camera, &materials))?;
+    let planes = primitives::parse_planes(&ctx, &raw.planes, &material_ix, &lines, &mut backs, (&camera, &materials))?;
     let boxes = solids::parse_boxes(&ctx, &raw.boxes, &material_ix)?;
     let cylinders = solids::parse_cylinders(&ctx, &raw.cylinders, &material_ix)?;
     warnings.extend(back_warnings(&backs, &material_names, file));
@@ -690,6 +362,55 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         })?;
     }
     Ok(scene)
+}
+
+/// The scene text as TOML in gpurt's schema; an error names the field where serde names a type.
+fn parse_toml(ctx: &Ctx) -> Result<RawScene, SceneError> {
+    let text = ctx.text;
+    toml::from_str(text).map_err(|e| {
+        let span = e.span().unwrap_or(0..0);
+        let message = explain_toml_error(e.message());
+        // serde names the type it wanted, not the field: name the field too.
+        let message = match (field_at(text, span.start), table_shape(text, span.start, &message)) {
+            (_, Some(shape)) => shape,
+            (Some(field), None) if message.starts_with("invalid ") => format!("`{field}`: {message}"),
+            _ => message,
+        };
+        ctx.err(span, message)
+    })
+}
+
+/// The textures some material names, read and decoded within one texel budget checked from the
+/// image headers before any decoding; the others are warned of (the first few by name and
+/// line, the rest as a count: 40,000 were 40,000 lines).
+fn load_textures(
+    ctx: &Ctx,
+    raw: &RawScene,
+    assets: &Assets,
+    lines: &LineStarts,
+    warnings: &mut Vec<String>,
+    texels_left: &mut u64,
+) -> Result<Vec<Texture>, SceneError> {
+    let file = ctx.file;
+    let named: std::collections::BTreeSet<&str> =
+        raw.materials.values().filter_map(|m| m.get_ref().texture.as_ref().map(|t| t.get_ref().as_str())).collect();
+    let mut textures = Vec::new();
+    let mut unused = 0usize;
+    for (name, path) in &raw.textures {
+        if !named.contains(name.as_str()) {
+            unused += 1;
+            if unused <= MAX_LISTED_WARNINGS {
+                let line = lines.line(path.span().start);
+                warnings.push(format!("{file}:{line}: texture `{name}` is used by no material: not read"));
+            }
+            continue;
+        }
+        textures.push(load_texture(name, path.get_ref(), assets, texels_left).map_err(|m| ctx.err(path.span(), m))?);
+    }
+    if unused > MAX_LISTED_WARNINGS {
+        warnings.push(format!("{file}: {} more textures are used by no material: not read", unused - MAX_LISTED_WARNINGS));
+    }
+    Ok(textures)
 }
 
 fn positive_int(ctx: &Ctx, v: &S<u32>, field: &str, max: u32) -> Result<u32, SceneError> {

@@ -3,7 +3,8 @@
 use super::super::mesh::{rigid_of, scale_of, Placement};
 use super::super::schema::{RawBox, RawCylinder, S};
 use super::super::{Cuboid, Cylinder, SceneError};
-use super::{Ctx, MIN_DISC_RADIUS};
+use super::primitives::MIN_DISC_RADIUS;
+use super::Ctx;
 use crate::limits::MAX_COORD;
 use glam::DVec3;
 
