@@ -96,31 +96,70 @@ pub fn f16_bits(x: f32) -> u16 {
 /// Packs the prepared scene into the kernel's f32 structs: every value is computed in f64 by
 /// `prepare` and rounded once here.
 pub fn encode(prep: &Prepared) -> Encoded {
-    let scene = prep.scene;
-    let r = &prep.settings;
     let features = prep.features;
-    let [p00, du, dv] = prep.basis;
-    // Only textures a used material samples are uploaded.
+    let r = &prep.settings;
+    let (texture_slot, texture_infos, texels) = encode_textures(prep);
+    let (polygons, poly_tris) = encode_polygons(prep);
+    let (triangles, tri_shades) = encode_triangles(prep);
+    let (bvh_nodes, bvh_prims) = match &prep.bvh {
+        Some(tree) => (crate::bvh::pack(tree), tree.prims.clone()),
+        None => (Vec::new(), Vec::new()),
+    };
+    Encoded {
+        features,
+        params: encode_params(prep),
+        materials: if features.objects { encode_materials(prep, &texture_slot) } else { Vec::new() },
+        lights: if features.lights { prep.lights.iter().map(encode_light).collect() } else { Vec::new() },
+        spheres: prep.spheres.iter().map(encode_sphere).collect(),
+        polygons,
+        poly_tris,
+        discs: prep.discs.iter().map(encode_disc).collect(),
+        planes: prep.planes.iter().map(encode_plane).collect(),
+        boxes: prep.boxes.iter().map(encode_box).collect(),
+        cylinders: prep.cylinders.iter().map(encode_cylinder).collect(),
+        texture_infos,
+        texels,
+        triangles,
+        tri_shades,
+        bvh_nodes,
+        bvh_prims,
+        width: r.width,
+        height: r.height,
+        samples: r.samples,
+        max_depth: r.max_depth,
+        cutoff: r.cutoff as f32,
+    }
+}
+
+/// The textures a used Phong material samples (only those are uploaded): each one's slot in
+/// `texture_infos` by scene texture, its mip levels' infos, and their texels as halves.
+fn encode_textures(prep: &Prepared) -> (Vec<Option<u32>>, Vec<TextureInfo>, Vec<[u32; 2]>) {
+    let scene = prep.scene;
     let mut texture_slot = vec![None; scene.textures.len()];
     let mut texture_infos = Vec::new();
     let mut texels = Vec::new();
-    for (m, _) in scene.materials.iter().zip(&prep.used_materials).filter(|(m, used)| **used && m.kind == MaterialKind::Phong) {
-        if let Some(t) = m.texture_ix {
-            if texture_slot[t].is_none() {
-                let tex = &scene.textures[t];
-                texture_slot[t] = Some(texture_infos.len() as u32);
-                for level in &tex.levels {
-                    let (width, height, n_levels) = (level.width, level.height, tex.levels.len() as u32);
-                    texture_infos.push(TextureInfo { offset: texels.len() as u32, width, height, n_levels });
-                    texels.extend(level.texels.iter().map(|c| {
-                        let [r, g, b] = c.map(f16_bits);
-                        [u32::from(r) | (u32::from(g) << 16), u32::from(b)]
-                    }));
-                }
-            }
+    let used = scene.materials.iter().zip(&prep.used_materials).filter(|(m, used)| **used && m.kind == MaterialKind::Phong);
+    for t in used.filter_map(|(m, _)| m.texture_ix) {
+        if texture_slot[t].is_some() {
+            continue;
+        }
+        let tex = &scene.textures[t];
+        texture_slot[t] = Some(texture_infos.len() as u32);
+        for level in &tex.levels {
+            let (width, height, n_levels) = (level.width, level.height, tex.levels.len() as u32);
+            texture_infos.push(TextureInfo { offset: texels.len() as u32, width, height, n_levels });
+            texels.extend(level.texels.iter().map(|c| {
+                let [r, g, b] = c.map(f16_bits);
+                [u32::from(r) | (u32::from(g) << 16), u32::from(b)]
+            }));
         }
     }
-    let materials: Vec<Material> = scene
+    (texture_slot, texture_infos, texels)
+}
+
+/// Every material, its texture by its slot among the uploaded ones.
+fn encode_materials(prep: &Prepared, texture_slot: &[Option<u32>]) -> Vec<Material> {
+    prep.scene
         .materials
         .iter()
         .map(|m| Material {
@@ -139,22 +178,31 @@ pub fn encode(prep: &Prepared) -> Encoded {
             texture_ix: m.texture_ix.and_then(|t| texture_slot[t]).unwrap_or(NO_TEXTURE),
             _pad0: 0,
         })
-        .collect();
+        .collect()
+}
 
-    let spheres = prep
-        .spheres
-        .iter()
-        .map(|s| Sphere {
-            center: f3(s.center),
-            radius: s.radius as f32,
-            material_ix: s.material_ix as u32,
-            _pad0: 0,
-            _pad1: 0,
-            _pad2: 0,
-            frame: s.frame.as_quat().to_array(),
-        })
-        .collect::<Vec<_>>();
+fn encode_light(l: &crate::prepare::Light) -> Light {
+    let (position, kind) = match l.kind {
+        LightKind::Point(p) => (p, LIGHT_POINT),
+        LightKind::Directional(d) => (d, LIGHT_DIRECTIONAL),
+    };
+    Light { position: f3(position), kind, radiance: f3(l.radiance), _pad0: 0 }
+}
 
+fn encode_sphere(s: &crate::prepare::Sphere) -> Sphere {
+    Sphere {
+        center: f3(s.center),
+        radius: s.radius as f32,
+        material_ix: s.material_ix as u32,
+        _pad0: 0,
+        _pad1: 0,
+        _pad2: 0,
+        frame: s.frame.as_quat().to_array(),
+    }
+}
+
+/// The polygons and, after one another, their triangles' edge lines and uvs.
+fn encode_polygons(prep: &Prepared) -> (Vec<Polygon>, Vec<PolyTri>) {
     let mut polygons = Vec::new();
     let mut poly_tris = Vec::new();
     for p in &prep.polygons {
@@ -172,8 +220,13 @@ pub fn encode(prep: &Prepared) -> Encoded {
         });
         poly_tris.extend(p.uvs.iter().zip(&frame.tri_lines).map(|(uvs, lines)| encode_tri(uvs, lines)));
     }
+    (polygons, poly_tris)
+}
 
-    let triangles: Vec<Triangle> = prep
+/// Mesh triangles: the corners intersection reads, and the normals and uvs read at hits.
+fn encode_triangles(prep: &Prepared) -> (Vec<Triangle>, Vec<TriShade>) {
+    let scene = prep.scene;
+    let triangles = prep
         .triangles
         .iter()
         .zip(&scene.triangles)
@@ -186,7 +239,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
             _pad1: 0,
         })
         .collect();
-    let tri_shades: Vec<TriShade> = scene
+    let tri_shades = scene
         .triangles
         .iter()
         .map(|t| TriShade {
@@ -201,73 +254,43 @@ pub fn encode(prep: &Prepared) -> Encoded {
             _pad3: [0.0; 2],
         })
         .collect();
-    let (bvh_nodes, bvh_prims) = match &prep.bvh {
-        Some(tree) => (crate::bvh::pack(tree), tree.prims.clone()),
-        None => (Vec::new(), Vec::new()),
-    };
-    let lights: Vec<Light> = prep
-        .lights
-        .iter()
-        .map(|l| {
-            let (position, kind) = match l.kind {
-                LightKind::Point(p) => (p, LIGHT_POINT),
-                LightKind::Directional(d) => (d, LIGHT_DIRECTIONAL),
-            };
-            Light { position: f3(position), kind, radiance: f3(l.radiance), _pad0: 0 }
-        })
-        .collect();
-    Encoded {
-        features,
-        params: Params {
-            p00: f3(p00),
-            width: r.width,
-            du: f3(du),
-            height: r.height,
-            dv: f3(dv),
-            band_y0: 0,
-            background: f3(r.background),
-            ambient: r.ambient as f32,
-            band_height: r.height,
-            inv_samples: 1.0 / r.samples as f32,
-            sample_ix: 0,
-            n_spheres: spheres.len() as u32,
-            n_polygons: polygons.len() as u32,
-            n_triangles: triangles.len() as u32,
-            max_depth: r.max_depth,
-            cutoff: r.cutoff as f32,
-            n_samples: r.samples,
-            n_strata_x: prep.strata().0,
-            cone_spread: prep.cone_spread() as f32,
-            n_strata_y: prep.strata().1,
-            sample_begin: prep.sample_range.0,
-            sample_end: prep.sample_range.1,
-            n_lanes: 1,
-            n_discs: prep.discs.len() as u32,
-            n_planes: prep.planes.len() as u32,
-            n_boxes: prep.boxes.len() as u32,
-            n_cylinders: prep.cylinders.len() as u32,
-            _pad4: 0,
-        },
-        materials: if features.objects { materials } else { Vec::new() },
-        lights: if features.lights { lights } else { Vec::new() },
-        spheres,
-        polygons,
-        poly_tris,
-        discs: prep.discs.iter().map(encode_disc).collect(),
-        planes: prep.planes.iter().map(encode_plane).collect(),
-        boxes: prep.boxes.iter().map(encode_box).collect(),
-        cylinders: prep.cylinders.iter().map(encode_cylinder).collect(),
-        texture_infos,
-        texels,
-        triangles,
-        tri_shades,
-        bvh_nodes,
-        bvh_prims,
+    (triangles, tri_shades)
+}
+
+/// The render's parameters for the whole image; the band fields are set per dispatch.
+fn encode_params(prep: &Prepared) -> Params {
+    let r = &prep.settings;
+    let [p00, du, dv] = prep.basis;
+    let count = |k: Kind| prep.ranges.end(k) - prep.ranges.first(k);
+    Params {
+        p00: f3(p00),
         width: r.width,
+        du: f3(du),
         height: r.height,
-        samples: r.samples,
+        dv: f3(dv),
+        band_y0: 0,
+        background: f3(r.background),
+        ambient: r.ambient as f32,
+        band_height: r.height,
+        inv_samples: 1.0 / r.samples as f32,
+        sample_ix: 0,
+        n_spheres: count(Kind::Sphere),
+        n_polygons: count(Kind::Polygon),
+        n_triangles: count(Kind::Triangle),
         max_depth: r.max_depth,
         cutoff: r.cutoff as f32,
+        n_samples: r.samples,
+        n_strata_x: prep.strata().0,
+        cone_spread: prep.cone_spread() as f32,
+        n_strata_y: prep.strata().1,
+        sample_begin: prep.sample_range.0,
+        sample_end: prep.sample_range.1,
+        n_lanes: 1,
+        n_discs: count(Kind::Disc),
+        n_planes: count(Kind::Plane),
+        n_boxes: count(Kind::Box),
+        n_cylinders: count(Kind::Cylinder),
+        _pad4: 0,
     }
 }
 
