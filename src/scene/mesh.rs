@@ -2,7 +2,7 @@
 //! their MTL materials mapped onto gpurt's model.
 
 use super::assets::{decode_texture, Assets};
-use super::obj::{load_obj, MtlMaterial, ObjTriangle};
+use super::obj::{load_obj, MtlMaterial, ObjMesh, ObjTriangle};
 use super::schema::{RawMesh, RawScale};
 use super::{Material, MaterialKind, Scene, SceneError, Triangle};
 use crate::limits::{MAX_COORD, MAX_FACTOR};
@@ -150,104 +150,15 @@ pub(super) fn add_mesh(
     scene.mesh_files.extend(obj.mtl_files.iter().cloned());
     scene.mesh_files.extend(obj.materials.iter().filter_map(|m| m.map_kd.clone()));
     let (linear, translate) = transform(raw, &field, err)?;
-    let normal_matrix = linear.inverse().transpose();
-    // A mirroring transform reverses every winding: listing the corners the other way round keeps
-    // the winding normal (and so inside and outside) pointing out of the transformed mesh.
-    let corners: [usize; 3] = if linear.determinant() < 0.0 { [0, 2, 1] } else { [0, 1, 2] };
-    let triangles: Vec<ObjTriangle> = obj
-        .triangles
-        .iter()
-        .map(|t| ObjTriangle {
-            position: corners.map(|k| t.position[k]),
-            uv: corners.map(|k| t.uv[k]),
-            normal: corners.map(|k| t.normal[k]),
-            material: t.material,
-        })
-        .collect();
-
-    // Materials: the override, else one scene material per MTL material used, else a default.
-    let mut mtl_ix: Vec<usize> = Vec::new();
-    if material_override.is_none() {
-        for m in &obj.materials {
-            let texture_ix = match &m.map_kd {
-                Some(tex_path) => {
-                    let bytes = crate::limits::read_file(tex_path, crate::limits::MAX_IMAGE_FILE_BYTES)
-                        .map_err(|e| err(raw.file.span(), format!("`{field}`: material `{}`: {e}", m.name)))?;
-                    let name = format!("{file}:{}", m.name);
-                    let tex = decode_texture(&name, &tex_path.display().to_string(), &bytes, texels_left)
-                        .map_err(|e| err(raw.file.span(), format!("`{field}`: {e}")))?;
-                    scene.textures.push(tex);
-                    Some(scene.textures.len() - 1)
-                }
-                None => None,
-            };
-            scene.materials.push(map_mtl(m, format!("{file}:{}", m.name), texture_ix));
-            mtl_ix.push(scene.materials.len() - 1);
-        }
-    }
-    let needs_default = material_override.is_none() && triangles.iter().any(|t| t.material.is_none());
-    let default_ix = if needs_default {
-        scene.materials.push(map_mtl(&MtlMaterial::default(), format!("{file}:default"), None));
-        Some(scene.materials.len() - 1)
-    } else {
-        None
+    let triangles = wound(&obj, linear);
+    let materials = match material_override {
+        Some(m) => MeshMaterials { mtl: Vec::new(), default: None, given: Some(m) },
+        None => add_materials(scene, &obj, &triangles, (raw, &field), texels_left, err)?,
     };
-
-    let material_of = |t: &ObjTriangle| material_override.or_else(|| t.material.map(|m| mtl_ix[m])).or(default_ix).unwrap_or(0);
-
-    let positions: Vec<DVec3> = obj.positions.iter().map(|p| linear * *p + translate).collect();
-    // Placed vertices within ±MAX_COORD, so f32 can trace them (and the BVH encoder's boxes stay finite).
-    if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite() || p.abs().max_element() > MAX_COORD) {
-        return Err(err(
-            raw.file.span(),
-            format!(
-                "`{field}`: the vertex at {}:{} is {:?} after the transform, beyond the ±{MAX_COORD:e} gpurt can trace",
-                crate::console::shown(&path),
-                obj.position_lines[i],
-                p.to_array()
-            ),
-        ));
-    }
-    let smooth = raw.smooth.unwrap_or(true);
-    let has_file_normals = triangles.iter().all(|t| t.normal.iter().all(Option::is_some));
-    // Area-weighted vertex normals where the file gives none.
-    let mut computed = vec![DVec3::ZERO; positions.len()];
-    if smooth && !has_file_normals {
-        for t in &triangles {
-            let [a, b, c] = t.position.map(|i| positions[i]);
-            let n = (b - a).cross(c - a);
-            for i in t.position {
-                computed[i] += n;
-            }
-        }
-    }
-    let (mut degenerate, mut unmapped) = (0usize, 0usize);
+    let positions = place(&obj, linear, translate, &path).map_err(|m| err(raw.file.span(), format!("`{field}`: {m}")))?;
+    let normals = Normals::new(&triangles, &positions, linear, raw.smooth.unwrap_or(true));
     let first_triangle = scene.triangles.len();
-    for t in &triangles {
-        let v = t.position.map(|i| positions[i]);
-        let ng = (v[1] - v[0]).cross(v[2] - v[0]);
-        if ng.length().is_nan() || ng.length() <= 0.0 {
-            degenerate += 1;
-            continue;
-        }
-        let ng = ng.normalize();
-        let n = if !smooth {
-            [ng; 3]
-        } else if has_file_normals {
-            t.normal.map(|n| (normal_matrix * obj.normals[n.unwrap_or(0)]).try_normalize().unwrap_or(ng))
-        } else {
-            t.position.map(|i| computed[i].try_normalize().unwrap_or(ng))
-        };
-        let material_ix = material_of(t);
-        let uv = match t.uv {
-            [Some(a), Some(b), Some(c)] => [obj.uvs[a], obj.uvs[b], obj.uvs[c]],
-            _ => {
-                unmapped += usize::from(scene.materials[material_ix].texture_ix.is_some());
-                [DVec2::ZERO; 3]
-            }
-        };
-        scene.triangles.push(Triangle { v, n, uv, material_ix });
-    }
+    let (degenerate, unmapped) = push_triangles(scene, &obj, &triangles, &positions, &normals, &materials);
     let placed = &scene.triangles[first_triangle..];
     let (lo, hi) =
         placed.iter().flat_map(|t| t.v).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
@@ -255,7 +166,7 @@ pub(super) fn add_mesh(
     if degenerate > 0 {
         scene.warnings.push(format!("{file}: skipped {degenerate} degenerate (zero-area) triangles"));
     }
-    let is_glass = |t: &ObjTriangle| scene.materials[material_of(t)].kind == MaterialKind::Glass;
+    let is_glass = |t: &ObjTriangle| scene.materials[materials.of(t)].kind == MaterialKind::Glass;
     if let Some(w) = open_glass_warning(&triangles, is_glass, &positions, &path, &obj.position_lines) {
         scene.warnings.push(w);
     }
@@ -265,4 +176,152 @@ pub(super) fn add_mesh(
             .push(format!("{file}: {unmapped} textured faces have no texture coordinates; their texture is unmapped (uv 0, 0)"));
     }
     Ok(())
+}
+
+/// The file's triangles with their corners listed the other way round where the transform
+/// mirrors: that keeps the winding normal (and so inside and outside) pointing out of the
+/// transformed mesh.
+fn wound(obj: &ObjMesh, linear: DMat3) -> Vec<ObjTriangle> {
+    let corners: [usize; 3] = if linear.determinant() < 0.0 { [0, 2, 1] } else { [0, 1, 2] };
+    obj.triangles
+        .iter()
+        .map(|t| ObjTriangle {
+            position: corners.map(|k| t.position[k]),
+            uv: corners.map(|k| t.uv[k]),
+            normal: corners.map(|k| t.normal[k]),
+            material: t.material,
+        })
+        .collect()
+}
+
+/// Each triangle's scene material: the scene's override, else the scene material made for its
+/// MTL material, else one default material made for the mesh.
+struct MeshMaterials {
+    mtl: Vec<usize>,
+    default: Option<usize>,
+    given: Option<usize>,
+}
+
+impl MeshMaterials {
+    fn of(&self, t: &ObjTriangle) -> usize {
+        self.given.or_else(|| t.material.map(|m| self.mtl[m])).or(self.default).unwrap_or(0)
+    }
+}
+
+/// One scene material per MTL material (its `map_Kd` decoded within the texel budget), and a
+/// default one where some triangle has none.
+fn add_materials(
+    scene: &mut Scene,
+    obj: &ObjMesh,
+    triangles: &[ObjTriangle],
+    (raw, field): (&RawMesh, &str),
+    texels_left: &mut u64,
+    err: &dyn Fn(Range<usize>, String) -> SceneError,
+) -> Result<MeshMaterials, SceneError> {
+    let file = raw.file.get_ref();
+    let mut mtl = Vec::new();
+    for m in &obj.materials {
+        let texture_ix = match &m.map_kd {
+            Some(tex_path) => {
+                let bytes = crate::limits::read_file(tex_path, crate::limits::MAX_IMAGE_FILE_BYTES)
+                    .map_err(|e| err(raw.file.span(), format!("`{field}`: material `{}`: {e}", m.name)))?;
+                let name = format!("{file}:{}", m.name);
+                let tex = decode_texture(&name, &tex_path.display().to_string(), &bytes, texels_left)
+                    .map_err(|e| err(raw.file.span(), format!("`{field}`: {e}")))?;
+                scene.textures.push(tex);
+                Some(scene.textures.len() - 1)
+            }
+            None => None,
+        };
+        scene.materials.push(map_mtl(m, format!("{file}:{}", m.name), texture_ix));
+        mtl.push(scene.materials.len() - 1);
+    }
+    let default = triangles.iter().any(|t| t.material.is_none()).then(|| {
+        scene.materials.push(map_mtl(&MtlMaterial::default(), format!("{file}:default"), None));
+        scene.materials.len() - 1
+    });
+    Ok(MeshMaterials { mtl, default, given: None })
+}
+
+/// The vertices placed by the transform, each within ±MAX_COORD, so f32 can trace them (and the
+/// BVH encoder's boxes stay finite); an error names the OBJ line of the first that is not.
+fn place(obj: &ObjMesh, linear: DMat3, translate: DVec3, path: &std::path::Path) -> Result<Vec<DVec3>, String> {
+    let positions: Vec<DVec3> = obj.positions.iter().map(|p| linear * *p + translate).collect();
+    if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite() || p.abs().max_element() > MAX_COORD) {
+        return Err(format!(
+            "the vertex at {}:{} is {:?} after the transform, beyond the ±{MAX_COORD:e} gpurt can trace",
+            crate::console::shown(path),
+            obj.position_lines[i],
+            p.to_array()
+        ));
+    }
+    Ok(positions)
+}
+
+/// Where a mesh's shading normals come from: flat (`smooth = false`), the file's through the
+/// inverse transpose, or area-weighted vertex normals computed where the file gives none.
+struct Normals {
+    smooth: bool,
+    from_file: bool,
+    matrix: DMat3,
+    computed: Vec<DVec3>,
+}
+
+impl Normals {
+    fn new(triangles: &[ObjTriangle], positions: &[DVec3], linear: DMat3, smooth: bool) -> Normals {
+        let from_file = triangles.iter().all(|t| t.normal.iter().all(Option::is_some));
+        let mut computed = vec![DVec3::ZERO; positions.len()];
+        if smooth && !from_file {
+            for t in triangles {
+                let [a, b, c] = t.position.map(|i| positions[i]);
+                let n = (b - a).cross(c - a);
+                for i in t.position {
+                    computed[i] += n;
+                }
+            }
+        }
+        Normals { smooth, from_file, matrix: linear.inverse().transpose(), computed }
+    }
+
+    /// The corners' shading normals of `t`, whose geometric normal is `ng`.
+    fn of(&self, obj: &ObjMesh, t: &ObjTriangle, ng: DVec3) -> [DVec3; 3] {
+        if !self.smooth {
+            [ng; 3]
+        } else if self.from_file {
+            t.normal.map(|n| (self.matrix * obj.normals[n.unwrap_or(0)]).try_normalize().unwrap_or(ng))
+        } else {
+            t.position.map(|i| self.computed[i].try_normalize().unwrap_or(ng))
+        }
+    }
+}
+
+/// The mesh's triangles into the scene, zero-area ones skipped; (skipped, textured without uvs).
+fn push_triangles(
+    scene: &mut Scene,
+    obj: &ObjMesh,
+    triangles: &[ObjTriangle],
+    positions: &[DVec3],
+    normals: &Normals,
+    materials: &MeshMaterials,
+) -> (usize, usize) {
+    let (mut degenerate, mut unmapped) = (0usize, 0usize);
+    for t in triangles {
+        let v = t.position.map(|i| positions[i]);
+        let ng = (v[1] - v[0]).cross(v[2] - v[0]);
+        if ng.length().is_nan() || ng.length() <= 0.0 {
+            degenerate += 1;
+            continue;
+        }
+        let n = normals.of(obj, t, ng.normalize());
+        let material_ix = materials.of(t);
+        let uv = match t.uv {
+            [Some(a), Some(b), Some(c)] => [obj.uvs[a], obj.uvs[b], obj.uvs[c]],
+            _ => {
+                unmapped += usize::from(scene.materials[material_ix].texture_ix.is_some());
+                [DVec2::ZERO; 3]
+            }
+        };
+        scene.triangles.push(Triangle { v, n, uv, material_ix });
+    }
+    (degenerate, unmapped)
 }
