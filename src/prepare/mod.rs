@@ -383,23 +383,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
     let settings = opts.overrides.applied(&scene.render);
     check_settings(&settings, opts)?;
     let ranges = PrimRanges::of(scene);
-    let n_prims = ranges.total() as usize;
-    if opts.bvh == BvhChoice::Never && n_prims > BRUTE_FORCE_MAX_PRIMS {
-        return Err(LimitError {
-            what: format!("--bvh never with {n_prims} primitives"),
-            limit: format!(
-                "at most {BRUTE_FORCE_MAX_PRIMS}: brute force tests every primitive for every ray, and drivers such as \
-                 lavapipe stop an invocation after 65535 loop iterations (the picture would be wrong); use --bvh auto"
-            ),
-        });
-    }
-    let max_prims = (1usize << crate::encode::PRIM_IX_BITS) - 1;
-    if n_prims > max_prims {
-        return Err(LimitError {
-            what: format!("{n_prims} primitives"),
-            limit: format!("at most {max_prims}: the kernel packs a primitive index in {} bits", crate::encode::PRIM_IX_BITS),
-        });
-    }
+    check_prim_counts(&ranges, opts)?;
     let eye = scene.camera.position;
     let spheres: Vec<Sphere> = scene
         .spheres
@@ -423,22 +407,9 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
     let planes: Vec<Plane> = scene.planes.iter().map(|p| Plane::new(p, eye)).collect();
     let boxes: Vec<Cuboid> = scene.boxes.iter().map(|b| Cuboid::new(b, eye)).collect();
     let cylinders: Vec<Cylinder> = scene.cylinders.iter().map(|c| Cylinder::new(c, eye)).collect();
-    let lights: Vec<Light> = scene
-        .lights
-        .iter()
-        .map(|l| Light {
-            kind: match l.kind {
-                LightKind::Point(p) => LightKind::Point(p - eye),
-                LightKind::Directional(d) => LightKind::Directional(-d),
-            },
-            radiance: l.color * l.intensity,
-        })
-        .collect();
+    let lights = relative_lights(scene);
 
-    let mut used_materials = vec![false; scene.materials.len()];
-    for m in KINDS.iter().flat_map(|k| k.materials(scene)) {
-        used_materials[m] = true;
-    }
+    let used_materials = used_materials(scene);
 
     // Over the bounded primitives only: unbounded ones are tested apart from it.
     let n_bounded = ranges.bounded() as usize;
@@ -452,43 +423,13 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
     let bvh = use_bvh.then(|| bvh::build(&prim_bounds(&spheres, &discs, (&boxes, &cylinders), &triangles, scene)));
     let bvh_build_time = if use_bvh { build_start.elapsed() } else { Duration::ZERO };
 
-    let used =
-        |pred: &dyn Fn(&crate::scene::Material) -> bool| scene.materials.iter().zip(&used_materials).any(|(m, u)| *u && pred(m));
-    let phong = used(&|m| m.kind == MaterialKind::Phong);
-    // Mirrors and glass shade (their highlight) only where they have one.
-    let highlights = used(&|m| m.kind != MaterialKind::Phong && m.ks > 0.0);
-    let lit = !lights.is_empty() && (phong || highlights);
-    let textures = used(&|m| m.kind == MaterialKind::Phong && m.texture_ix.is_some());
-    let features = Features {
-        objects: n_prims > 0,
-        spheres: !spheres.is_empty(),
-        polygons: !polygons.is_empty(),
-        discs: !discs.is_empty(),
-        boxes: !boxes.is_empty(),
-        cylinders: !cylinders.is_empty(),
-        planes: !planes.is_empty(),
-        lights: lit,
-        directional: lit && lights.iter().any(|l| matches!(l.kind, LightKind::Directional(_))),
-        textures,
-        bounces: used(&|m| m.kind != MaterialKind::Phong || m.reflect > 0.0),
-        glass: used(&|m| m.kind == MaterialKind::Glass),
-        triangles: !triangles.is_empty(),
-        bvh: use_bvh,
-        aov: opts.aov,
-        polygon_tris: polygons.iter().any(|p| !p.frame.rect),
+    let features = features(
+        &Uses { scene, used_materials: &used_materials, ranges: &ranges, lights: &lights, polygons: &polygons },
+        use_bvh,
+        opts,
         pixel_list,
-        // The device's driver may decide otherwise (`gpu::tuning`); this is the default.
-        uniform_counts: crate::gpu::tuning::uniform_counts(
-            crate::gpu::tuning::DriverClass::Other,
-            opts.counts,
-            work(&settings),
-            use_bvh,
-        ),
-        workgroup_stack: false,
-        workgroup_bvh_stack: false,
-        // Chosen for the device by the GPU path (`gpu::tuning::uniform_scene`).
-        uniform_scene: false,
-    };
+        &settings,
+    );
     let sample_range = opts.sample_range.unwrap_or((0, settings.samples));
     let work = work(&settings);
     Ok(Prepared {
@@ -513,6 +454,108 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         tables: opts.tables,
         work,
     })
+}
+
+/// Refuses more primitives than brute force may test (`--bvh never`) or the kernel can index.
+fn check_prim_counts(ranges: &PrimRanges, opts: &RenderOptions) -> Result<(), LimitError> {
+    let n_prims = ranges.total() as usize;
+    if opts.bvh == BvhChoice::Never && n_prims > BRUTE_FORCE_MAX_PRIMS {
+        return Err(LimitError {
+            what: format!("--bvh never with {n_prims} primitives"),
+            limit: format!(
+                "at most {BRUTE_FORCE_MAX_PRIMS}: brute force tests every primitive for every ray, and drivers such as \
+                 lavapipe stop an invocation after 65535 loop iterations (the picture would be wrong); use --bvh auto"
+            ),
+        });
+    }
+    let max_prims = (1usize << crate::encode::PRIM_IX_BITS) - 1;
+    if n_prims > max_prims {
+        return Err(LimitError {
+            what: format!("{n_prims} primitives"),
+            limit: format!("at most {max_prims}: the kernel packs a primitive index in {} bits", crate::encode::PRIM_IX_BITS),
+        });
+    }
+    Ok(())
+}
+
+/// The lights, camera-relative: a point light's position or the unit direction towards a
+/// directional light, and its radiance.
+fn relative_lights(scene: &Scene) -> Vec<Light> {
+    let eye = scene.camera.position;
+    scene
+        .lights
+        .iter()
+        .map(|l| Light {
+            kind: match l.kind {
+                LightKind::Point(p) => LightKind::Point(p - eye),
+                LightKind::Directional(d) => LightKind::Directional(-d),
+            },
+            radiance: l.color * l.intensity,
+        })
+        .collect()
+}
+
+/// Whether some primitive uses each material (only used materials' textures are uploaded).
+fn used_materials(scene: &Scene) -> Vec<bool> {
+    let mut used = vec![false; scene.materials.len()];
+    for m in KINDS.iter().flat_map(|k| k.materials(scene)) {
+        used[m] = true;
+    }
+    used
+}
+
+/// What `features` reads of the scene and its preparation.
+struct Uses<'a> {
+    scene: &'a Scene,
+    used_materials: &'a [bool],
+    ranges: &'a PrimRanges,
+    lights: &'a [Light],
+    polygons: &'a [Polygon],
+}
+
+/// The kernel features the scene uses: its kinds, used materials' kinds, textures and bounces,
+/// lights, the BVH and the options'; the driver-chosen ones at their defaults.
+fn features(u: &Uses, use_bvh: bool, opts: &RenderOptions, pixel_list: bool, settings: &RenderSettings) -> Features {
+    let (scene, used_materials, lights, polygons) = (u.scene, u.used_materials, u.lights, u.polygons);
+    let has = |k: Kind| u.ranges.end(k) > u.ranges.first(k);
+    let n_prims = u.ranges.total();
+    let used =
+        |pred: &dyn Fn(&crate::scene::Material) -> bool| scene.materials.iter().zip(used_materials).any(|(m, u)| *u && pred(m));
+    let phong = used(&|m| m.kind == MaterialKind::Phong);
+    // Mirrors and glass shade (their highlight) only where they have one.
+    let highlights = used(&|m| m.kind != MaterialKind::Phong && m.ks > 0.0);
+    let lit = !lights.is_empty() && (phong || highlights);
+    let textures = used(&|m| m.kind == MaterialKind::Phong && m.texture_ix.is_some());
+    Features {
+        objects: n_prims > 0,
+        spheres: has(Kind::Sphere),
+        polygons: has(Kind::Polygon),
+        discs: has(Kind::Disc),
+        boxes: has(Kind::Box),
+        cylinders: has(Kind::Cylinder),
+        planes: has(Kind::Plane),
+        lights: lit,
+        directional: lit && lights.iter().any(|l| matches!(l.kind, LightKind::Directional(_))),
+        textures,
+        bounces: used(&|m| m.kind != MaterialKind::Phong || m.reflect > 0.0),
+        glass: used(&|m| m.kind == MaterialKind::Glass),
+        triangles: has(Kind::Triangle),
+        bvh: use_bvh,
+        aov: opts.aov,
+        polygon_tris: polygons.iter().any(|p| !p.frame.rect),
+        pixel_list,
+        // The device's driver may decide otherwise (`gpu::tuning`); this is the default.
+        uniform_counts: crate::gpu::tuning::uniform_counts(
+            crate::gpu::tuning::DriverClass::Other,
+            opts.counts,
+            work(settings),
+            use_bvh,
+        ),
+        workgroup_stack: false,
+        workgroup_bvh_stack: false,
+        // Chosen for the device by the GPU path (`gpu::tuning::uniform_scene`).
+        uniform_scene: false,
+    }
 }
 
 /// Bounds of every primitive in prim_ix order (`KINDS`), camera-relative.
