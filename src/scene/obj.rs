@@ -173,16 +173,10 @@ fn statements(text: &str) -> impl Iterator<Item = (u32, &str, Vec<&str>)> {
 pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
     let (text, shown, dir) = read_source(path, crate::limits::MAX_MESH_BYTES)?;
     let mut mesh = ObjMesh::default();
-    let mut library: Vec<MtlMaterial> = Vec::new();
-    // Name → index, so `usemtl` is a lookup, not a scan (100,000 materials took 50 s): the
-    // first library entry of a name wins, as a scan found it.
-    let mut library_ix: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
-    let mut used_ix: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
-    let mut missing_libs: Vec<String> = Vec::new();
+    let mut libs = Libraries::default();
     let mut current: Option<usize> = None;
     // Per skipped statement kind: its first line and how many there were.
     let mut skipped: Vec<(&str, u32, usize)> = Vec::new();
-    let mut defaulted: std::collections::HashSet<String> = std::collections::HashSet::new();
     for (line_no, tag, rest) in statements(&text) {
         let err = |message: String| ObjError { file: shown.clone(), line: line_no, message };
         match tag {
@@ -196,82 +190,9 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
                 mesh.uvs.push(DVec2::new(uv[0], v));
             }
             "vn" => mesh.normals.push(DVec3::from_array(numbers::<3>(&rest, &err, "vn")?)),
-            "f" => {
-                if rest.len() < 3 {
-                    return Err(err(format!("a face needs at least 3 corners, got {}", rest.len())));
-                }
-                let mut corners = Vec::with_capacity(rest.len());
-                for w in &rest {
-                    let mut parts = w.split('/');
-                    let p = resolve(parts.next().unwrap_or(""), mesh.positions.len(), "vertex", &err)?;
-                    let t = match parts.next() {
-                        Some("") | None => None,
-                        Some(s) => Some(resolve(s, mesh.uvs.len(), "texture coordinate", &err)?),
-                    };
-                    let n = match parts.next() {
-                        Some("") | None => None,
-                        Some(s) => Some(resolve(s, mesh.normals.len(), "normal", &err)?),
-                    };
-                    if parts.next().is_some() {
-                        return Err(err(format!("malformed face corner {}", quote(w))));
-                    }
-                    corners.push((p, t, n));
-                }
-                for k in 1..corners.len() - 1 {
-                    let c = [corners[0], corners[k], corners[k + 1]];
-                    mesh.triangles.push(ObjTriangle {
-                        position: c.map(|c| c.0),
-                        uv: c.map(|c| c.1),
-                        normal: c.map(|c| c.2),
-                        material: current,
-                    });
-                }
-            }
-            "mtllib" => {
-                for name in &rest {
-                    let lib = dir.join(name);
-                    // Only a library that does not exist is tolerated; one that exists but is no
-                    // regular file (a FIFO, /dev/zero), too large or malformed is an error.
-                    if !lib.exists() {
-                        missing_libs.push(format!("{} does not exist", crate::console::shown(&lib)));
-                        continue;
-                    }
-                    let mats = load_mtl(&lib).map_err(|e| if e.line == 0 { err(format!("mtllib: {e}")) } else { e })?;
-                    for m in mats {
-                        library_ix.entry(m.name.clone()).or_insert(library.len());
-                        library.push(m);
-                    }
-                    mesh.mtl_files.push(lib);
-                }
-            }
-            "usemtl" => {
-                let name = rest.join(" ");
-                current = match used_ix.get(&name) {
-                    Some(&ix) => Some(ix),
-                    None => match library_ix.get(&name).map(|&i| &library[i]) {
-                        Some(m) => {
-                            mesh.materials.push(m.clone());
-                            used_ix.insert(name, mesh.materials.len() - 1);
-                            Some(mesh.materials.len() - 1)
-                        }
-                        None if !missing_libs.is_empty() || library.is_empty() => {
-                            if !defaulted.contains(&name) {
-                                let why = if missing_libs.is_empty() {
-                                    "no mtllib names a material library".to_string()
-                                } else {
-                                    format!("its mtllib could not be read: {}", missing_libs.join("; "))
-                                };
-                                mesh.warnings.push(format!(
-                                    "{shown}:{line_no}: material `{name}` is not defined ({why}); its faces use the default material"
-                                ));
-                                defaulted.insert(name);
-                            }
-                            None
-                        }
-                        None => return Err(err(format!("unknown material {} (not in the mtllib files)", quote(&name)))),
-                    },
-                };
-            }
+            "f" => face(&mut mesh, &rest, current, &err)?,
+            "mtllib" => libs.read(&mut mesh, &rest, &dir, &err)?,
+            "usemtl" => current = libs.select(&mut mesh, rest.join(" "), (&shown, line_no), &err)?,
             "o" | "g" | "s" => {}
             other => match UNMODELLED.iter().find(|k| **k == other) {
                 Some(&kind) => match skipped.iter_mut().find(|s| s.0 == kind) {
@@ -289,6 +210,105 @@ pub fn load_obj(path: &Path) -> Result<ObjMesh, ObjError> {
         return Err(ObjError { file: shown, line: 0, message: "no faces".into() });
     }
     Ok(mesh)
+}
+
+/// An `f` statement: its corners (`v`, `v/vt`, `v//vn`, `v/vt/vn`, negative indices counting
+/// back) fan-triangulated with the current material.
+fn face(mesh: &mut ObjMesh, rest: &[&str], material: Option<usize>, err: &dyn Fn(String) -> ObjError) -> Result<(), ObjError> {
+    if rest.len() < 3 {
+        return Err(err(format!("a face needs at least 3 corners, got {}", rest.len())));
+    }
+    let mut corners = Vec::with_capacity(rest.len());
+    for w in rest {
+        let mut parts = w.split('/');
+        let p = resolve(parts.next().unwrap_or(""), mesh.positions.len(), "vertex", err)?;
+        let t = match parts.next() {
+            Some("") | None => None,
+            Some(s) => Some(resolve(s, mesh.uvs.len(), "texture coordinate", err)?),
+        };
+        let n = match parts.next() {
+            Some("") | None => None,
+            Some(s) => Some(resolve(s, mesh.normals.len(), "normal", err)?),
+        };
+        if parts.next().is_some() {
+            return Err(err(format!("malformed face corner {}", quote(w))));
+        }
+        corners.push((p, t, n));
+    }
+    for k in 1..corners.len() - 1 {
+        let c = [corners[0], corners[k], corners[k + 1]];
+        mesh.triangles.push(ObjTriangle { position: c.map(|c| c.0), uv: c.map(|c| c.1), normal: c.map(|c| c.2), material });
+    }
+    Ok(())
+}
+
+/// The MTL libraries an OBJ has named so far, and what `usemtl` has made of them.
+#[derive(Default)]
+struct Libraries {
+    library: Vec<MtlMaterial>,
+    /// Name → index, so `usemtl` is a lookup, not a scan (100,000 materials took 50 s): the
+    /// first library entry of a name wins, as a scan found it.
+    library_ix: std::collections::HashMap<String, usize>,
+    /// Name → index in the mesh's materials, for those used so far.
+    used_ix: std::collections::HashMap<String, usize>,
+    missing: Vec<String>,
+    /// Undefined materials already warned of.
+    defaulted: std::collections::HashSet<String>,
+}
+
+impl Libraries {
+    /// An `mtllib` statement. Only a library that does not exist is tolerated; one that exists
+    /// but is no regular file (a FIFO, /dev/zero), too large or malformed is an error.
+    fn read(&mut self, mesh: &mut ObjMesh, names: &[&str], dir: &Path, err: &dyn Fn(String) -> ObjError) -> Result<(), ObjError> {
+        for name in names {
+            let lib = dir.join(name);
+            if !lib.exists() {
+                self.missing.push(format!("{} does not exist", crate::console::shown(&lib)));
+                continue;
+            }
+            let mats = load_mtl(&lib).map_err(|e| if e.line == 0 { err(format!("mtllib: {e}")) } else { e })?;
+            for m in mats {
+                self.library_ix.entry(m.name.clone()).or_insert(self.library.len());
+                self.library.push(m);
+            }
+            mesh.mtl_files.push(lib);
+        }
+        Ok(())
+    }
+
+    /// A `usemtl` statement: the material's index in the mesh (copied from its library at its
+    /// first use), or None, with one warning per name, where its library is missing or none is
+    /// named; a name no library that was read defines is an error.
+    fn select(
+        &mut self,
+        mesh: &mut ObjMesh,
+        name: String,
+        (shown, line_no): (&str, u32),
+        err: &dyn Fn(String) -> ObjError,
+    ) -> Result<Option<usize>, ObjError> {
+        if let Some(&ix) = self.used_ix.get(&name) {
+            return Ok(Some(ix));
+        }
+        if let Some(m) = self.library_ix.get(&name).map(|&i| &self.library[i]) {
+            mesh.materials.push(m.clone());
+            self.used_ix.insert(name, mesh.materials.len() - 1);
+            return Ok(Some(mesh.materials.len() - 1));
+        }
+        if self.missing.is_empty() && !self.library.is_empty() {
+            return Err(err(format!("unknown material {} (not in the mtllib files)", quote(&name))));
+        }
+        if !self.defaulted.contains(&name) {
+            let why = if self.missing.is_empty() {
+                "no mtllib names a material library".to_string()
+            } else {
+                format!("its mtllib could not be read: {}", self.missing.join("; "))
+            };
+            mesh.warnings
+                .push(format!("{shown}:{line_no}: material `{name}` is not defined ({why}); its faces use the default material"));
+            self.defaulted.insert(name);
+        }
+        Ok(None)
+    }
 }
 
 /// Reads an MTL file.
