@@ -112,6 +112,42 @@ pub fn expand(source: &ShaderSource, entry: &str, defines: &BTreeSet<String>) ->
     Ok(out)
 }
 
+/// An `#ifdef`, `#ifndef`, `#else` or `#endif` applied to the open conditionals `conds` (each:
+/// this branch is active, some branch was taken, the line it opened at); `err(flag, message)`
+/// locates a bad one at its flag (None: the directive; message None: malformed).
+fn conditional(
+    conds: &mut Vec<(bool, bool, u32)>,
+    (word, arg): (&str, Option<&str>),
+    defines: &BTreeSet<String>,
+    line_no: u32,
+    err: &dyn Fn(Option<&str>, Option<String>) -> ShaderError,
+) -> Result<(), ShaderError> {
+    match (word, arg) {
+        ("ifdef" | "ifndef", Some(flag)) => {
+            if !is_feature(flag) {
+                let known: Vec<&str> = FEATURES.iter().map(|f| f.name).collect();
+                return Err(err(Some(flag), Some(format!("unknown feature `{flag}`; the features are {}", known.join(", ")))));
+            }
+            let on = defines.contains(flag) == (word == "ifdef");
+            conds.push((on, on, line_no));
+        }
+        ("else", None) => match conds.last_mut() {
+            Some(c) => {
+                c.0 = !c.1;
+                c.1 = true;
+            }
+            None => return Err(err(None, Some("`#else` without `#ifdef`".into()))),
+        },
+        ("endif", None) => {
+            if conds.pop().is_none() {
+                return Err(err(None, Some("`#endif` without `#ifdef`".into())));
+            }
+        }
+        _ => return Err(err(None, None)),
+    }
+    Ok(())
+}
+
 fn expand_file(
     source: &ShaderSource,
     name: &str,
@@ -156,31 +192,7 @@ fn expand_file(
         if let Some(directive) = trimmed.strip_prefix('#') {
             let mut words = directive.split_whitespace();
             let word = words.next().unwrap_or("");
-            let arg = words.next();
-            match (word, arg) {
-                ("ifdef" | "ifndef", Some(flag)) => {
-                    if !is_feature(flag) {
-                        let known: Vec<&str> = FEATURES.iter().map(|f| f.name).collect();
-                        return Err(err(
-                            raw.find(flag).unwrap_or(indent),
-                            format!("unknown feature `{flag}`; the features are {}", known.join(", ")),
-                        ));
-                    }
-                    let on = defines.contains(flag) == (word == "ifdef");
-                    conds.push((on, on, line_no));
-                }
-                ("else", None) => match conds.last_mut() {
-                    Some(c) => {
-                        c.0 = !c.1;
-                        c.1 = true;
-                    }
-                    None => return Err(err(indent, "`#else` without `#ifdef`".into())),
-                },
-                ("endif", None) => {
-                    if conds.pop().is_none() {
-                        return Err(err(indent, "`#endif` without `#ifdef`".into()));
-                    }
-                }
+            match (word, words.next()) {
                 ("include", Some(arg)) if active => {
                     let inc = arg.trim_matches('"');
                     if inc.len() + 2 != arg.len() || !arg.starts_with('"') {
@@ -189,7 +201,10 @@ fn expand_file(
                     expand_file(source, inc, defines, out, stack, Some(&origin))?;
                 }
                 ("include", Some(_)) => {}
-                _ => return Err(err(indent, format!("unknown or malformed directive `#{}`", directive.trim()))),
+                (word, arg) => conditional(&mut conds, (word, arg), defines, line_no, &|flag: Option<&str>, message| {
+                    let column = flag.and_then(|f| raw.find(f)).unwrap_or(indent);
+                    err(column, message.unwrap_or_else(|| format!("unknown or malformed directive `#{}`", directive.trim())))
+                })?,
             }
             continue;
         }
