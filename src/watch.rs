@@ -155,87 +155,113 @@ pub fn run(renderer: &Renderer, opts: WatchOptions, tx: Sender<Message>, rx: Rec
     let scene_path = absolute(&opts.scene);
     let mut session =
         Session { renderer, scene_files: BTreeSet::from([scene_path.clone()]), scene_path, shader_dir, opts, scene: None };
-    let events = tx.clone();
-    let mut debouncer = new_debouncer(DEBOUNCE, Some(Duration::from_millis(10)), move |result: DebounceEventResult| {
-        let msg = match result {
-            Ok(events) => Message::Changed(events.into_iter().flat_map(|e| e.event.paths).collect()),
-            Err(errors) => Message::WatchFailed(errors.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; ")),
-        };
-        let _ = events.send(msg);
-    })
-    .map_err(|e| Error::Watch(format!("cannot watch files: {e}")))?;
-
-    let mut watched: Vec<PathBuf> = Vec::new();
-    let mut watch_all = |session: &Session, watched: &mut Vec<PathBuf>, afresh: bool| {
-        if afresh {
-            // A folder went away or came back: its old watch is dead; watch every folder again.
-            for dir in watched.drain(..) {
-                let _ = debouncer.unwatch(&dir);
-            }
-        }
-        for (dir, mode) in session.watch_dirs() {
-            if !watched.contains(&dir) {
-                match debouncer.watch(&dir, mode) {
-                    Ok(()) => watched.push(dir),
-                    Err(e) => errln!("warning: cannot watch {}: {e}", dir.display()),
-                }
-            }
-        }
-    };
+    let mut watched = Watched::new(tx)?;
     let mut changed: Option<BTreeSet<PathBuf>> = None;
     let mut written = false;
     let mut rewatch = false;
     loop {
         // Watch before rendering, and again for files the new scene uses, before reporting: an
         // edit made right after a report is always seen.
-        watch_all(&session, &mut watched, std::mem::take(&mut rewatch));
+        watched.sync(&session, std::mem::take(&mut rewatch));
         let result = session.update(changed.as_ref());
-        watch_all(&session, &mut watched, false);
-        match result {
-            Ok(line) if !line.is_empty() => {
-                written = true;
-                outln!("{line}")
-            }
-            Ok(_) => {}
-            Err(Error::Gpu(e))
-                if !matches!(
-                    e,
-                    crate::gpu::GpuError::Shader(_) | crate::gpu::GpuError::Pipeline(_) | crate::gpu::GpuError::TooLarge { .. }
-                ) =>
-            {
-                return Err(Error::Gpu(e));
-            }
-            // An output render would refuse is refused at the start too (exit 2); later the last
-            // good image stays and watching goes on.
-            Err(e @ Error::Output(image_io::OutputError::Refused { .. })) if changed.is_none() => return Err(e),
-            Err(e) => errln!("error: {e}\n(watching; {})", last_image(&session.opts.output, written)),
+        watched.sync(&session, false);
+        report(result, changed.is_none(), &mut written, &session)?;
+        match next_batch(&rx, &session, &mut rewatch)? {
+            Some(batch) => changed = Some(batch),
+            None => return Ok(written),
         }
-        // Wait for a relevant change; a burst (or changes during the render) is one update.
-        let mut batch = BTreeSet::new();
-        let relevant = |p: &PathBuf, s: &Session| {
-            s.scene_files.contains(p)
-                || s.shader_dir.as_ref().is_some_and(|d| p.starts_with(d) && p.extension().is_some_and(|e| e == "wgsl"))
-        };
-        while batch.is_empty() {
-            let mut msgs = vec![rx.recv().map_err(|_| Error::Watch("the event channel closed".into()))?];
-            msgs.extend(rx.try_iter());
-            for msg in msgs {
-                match msg {
-                    Message::Quit => return Ok(written),
-                    Message::WatchFailed(e) => errln!("warning: file watching: {e}"),
-                    Message::Changed(paths) => {
-                        for p in paths.iter().map(|p| absolute(p)) {
-                            if session.holds_scene_files(&p) {
-                                rewatch = true;
-                                batch.insert(session.scene_path.clone());
-                            } else if relevant(&p, &session) {
-                                batch.insert(p);
-                            }
+    }
+}
+
+/// The file watcher (its events sent as `Message`s) and the folders it watches.
+struct Watched {
+    debouncer: notify_debouncer_full::Debouncer<notify::RecommendedWatcher, notify_debouncer_full::RecommendedCache>,
+    dirs: Vec<PathBuf>,
+}
+
+impl Watched {
+    fn new(tx: Sender<Message>) -> Result<Watched, Error> {
+        let debouncer = new_debouncer(DEBOUNCE, Some(Duration::from_millis(10)), move |result: DebounceEventResult| {
+            let msg = match result {
+                Ok(events) => Message::Changed(events.into_iter().flat_map(|e| e.event.paths).collect()),
+                Err(errors) => Message::WatchFailed(errors.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; ")),
+            };
+            let _ = tx.send(msg);
+        })
+        .map_err(|e| Error::Watch(format!("cannot watch files: {e}")))?;
+        Ok(Watched { debouncer, dirs: Vec::new() })
+    }
+
+    /// Watches every folder the session needs; `afresh` where a folder went away or came back:
+    /// its old watch is dead, so every folder is watched again.
+    fn sync(&mut self, session: &Session, afresh: bool) {
+        if afresh {
+            for dir in self.dirs.drain(..) {
+                let _ = self.debouncer.unwatch(&dir);
+            }
+        }
+        for (dir, mode) in session.watch_dirs() {
+            if !self.dirs.contains(&dir) {
+                match self.debouncer.watch(&dir, mode) {
+                    Ok(()) => self.dirs.push(dir),
+                    Err(e) => errln!("warning: cannot watch {}: {e}", dir.display()),
+                }
+            }
+        }
+    }
+}
+
+/// Reports one update: its line, or its error. A device failure ends the watch; an output render
+/// would refuse is refused at the start too (exit 2); otherwise the last good image stays and
+/// watching goes on.
+fn report(result: Result<String, Error>, first: bool, written: &mut bool, session: &Session) -> Result<(), Error> {
+    match result {
+        Ok(line) if !line.is_empty() => {
+            *written = true;
+            outln!("{line}")
+        }
+        Ok(_) => {}
+        Err(Error::Gpu(e))
+            if !matches!(
+                e,
+                crate::gpu::GpuError::Shader(_) | crate::gpu::GpuError::Pipeline(_) | crate::gpu::GpuError::TooLarge { .. }
+            ) =>
+        {
+            return Err(Error::Gpu(e));
+        }
+        Err(e @ Error::Output(image_io::OutputError::Refused { .. })) if first => return Err(e),
+        Err(e) => errln!("error: {e}\n(watching; {})", last_image(&session.opts.output, *written)),
+    }
+    Ok(())
+}
+
+/// Waits for a relevant change: a burst (or changes during the render) is one update. None:
+/// stop. `rewatch` is set where a folder holding the scene's files changed.
+fn next_batch(rx: &Receiver<Message>, session: &Session, rewatch: &mut bool) -> Result<Option<BTreeSet<PathBuf>>, Error> {
+    let relevant = |p: &PathBuf| {
+        session.scene_files.contains(p)
+            || session.shader_dir.as_ref().is_some_and(|d| p.starts_with(d) && p.extension().is_some_and(|e| e == "wgsl"))
+    };
+    let mut batch = BTreeSet::new();
+    while batch.is_empty() {
+        let mut msgs = vec![rx.recv().map_err(|_| Error::Watch("the event channel closed".into()))?];
+        msgs.extend(rx.try_iter());
+        for msg in msgs {
+            match msg {
+                Message::Quit => return Ok(None),
+                Message::WatchFailed(e) => errln!("warning: file watching: {e}"),
+                Message::Changed(paths) => {
+                    for p in paths.iter().map(|p| absolute(p)) {
+                        if session.holds_scene_files(&p) {
+                            *rewatch = true;
+                            batch.insert(session.scene_path.clone());
+                        } else if relevant(&p) {
+                            batch.insert(p);
                         }
                     }
                 }
             }
         }
-        changed = Some(batch);
     }
+    Ok(Some(batch))
 }
