@@ -433,6 +433,49 @@ fn build_material(
 ) -> Result<Material, SceneError> {
     let r = m.get_ref();
     let field = format!("materials.{name}");
+    let kind = material_kind(ctx, r, &field)?;
+    let texture_ix = match &r.texture {
+        Some(t) => Some(textures.get(t.get_ref().as_str()).copied().ok_or_else(|| {
+            ctx.err(t.span(), format!("unknown texture `{}` in `{field}.texture`{}", t.get_ref(), hint(t.get_ref(), declared)))
+        })?),
+        None => None,
+    };
+    let d = Material::defaults(kind);
+    let reflect = ctx.non_negative(&r.reflect, &format!("{field}.reflect"), d.reflect)?;
+    if let (Some(s), true) = (&r.reflect, reflect > 1.0) {
+        return Err(ctx.err(s.span(), format!("`{field}.reflect` must be in [0, 1], got {reflect}")));
+    }
+    let ior = ctx.number(&r.ior, &format!("{field}.ior"), d.ior)?;
+    if let (Some(s), true) = (&r.ior, ior <= 0.0) {
+        return Err(ctx.err(s.span(), format!("`{field}.ior` must be positive, got {ior}")));
+    }
+    let color = ctx.color(&r.color, &format!("{field}.color"), d.color)?;
+    if let (Some(c), true) = (&r.color, kind != MaterialKind::Phong && color.max_element() > 1.0) {
+        return Err(ctx.err(
+            c.span(),
+            format!(
+                "`{field}.color` of a {} material is a reflectance and must be at most 1, got {:?}",
+                r.kind.get_ref(),
+                c.get_ref()
+            ),
+        ));
+    }
+    Ok(Material {
+        name: name.to_string(),
+        kind,
+        color,
+        texture_ix,
+        ka: ctx.non_negative(&r.ka, &format!("{field}.ka"), d.ka)?,
+        kd: ctx.non_negative(&r.kd, &format!("{field}.kd"), d.kd)?,
+        ks: ctx.non_negative(&r.ks, &format!("{field}.ks"), d.ks)?,
+        shininess: ctx.non_negative(&r.shininess, &format!("{field}.shininess"), d.shininess)?,
+        reflect,
+        ior,
+    })
+}
+
+/// A material's `type`, and every key it gives checked to apply to that type.
+fn material_kind(ctx: &Ctx, r: &RawMaterial, field: &str) -> Result<MaterialKind, SceneError> {
     let kind = match r.kind.get_ref().as_str() {
         "phong" => MaterialKind::Phong,
         "mirror" => MaterialKind::Mirror,
@@ -476,44 +519,7 @@ fn build_material(
             }
         }
     }
-    let texture_ix = match &r.texture {
-        Some(t) => Some(textures.get(t.get_ref().as_str()).copied().ok_or_else(|| {
-            ctx.err(t.span(), format!("unknown texture `{}` in `{field}.texture`{}", t.get_ref(), hint(t.get_ref(), declared)))
-        })?),
-        None => None,
-    };
-    let d = Material::defaults(kind);
-    let reflect = ctx.non_negative(&r.reflect, &format!("{field}.reflect"), d.reflect)?;
-    if let (Some(s), true) = (&r.reflect, reflect > 1.0) {
-        return Err(ctx.err(s.span(), format!("`{field}.reflect` must be in [0, 1], got {reflect}")));
-    }
-    let ior = ctx.number(&r.ior, &format!("{field}.ior"), d.ior)?;
-    if let (Some(s), true) = (&r.ior, ior <= 0.0) {
-        return Err(ctx.err(s.span(), format!("`{field}.ior` must be positive, got {ior}")));
-    }
-    let color = ctx.color(&r.color, &format!("{field}.color"), d.color)?;
-    if let (Some(c), true) = (&r.color, kind != MaterialKind::Phong && color.max_element() > 1.0) {
-        return Err(ctx.err(
-            c.span(),
-            format!(
-                "`{field}.color` of a {} material is a reflectance and must be at most 1, got {:?}",
-                r.kind.get_ref(),
-                c.get_ref()
-            ),
-        ));
-    }
-    Ok(Material {
-        name: name.to_string(),
-        kind,
-        color,
-        texture_ix,
-        ka: ctx.non_negative(&r.ka, &format!("{field}.ka"), d.ka)?,
-        kd: ctx.non_negative(&r.kd, &format!("{field}.kd"), d.kd)?,
-        ks: ctx.non_negative(&r.ks, &format!("{field}.ks"), d.ks)?,
-        shininess: ctx.non_negative(&r.shininess, &format!("{field}.shininess"), d.shininess)?,
-        reflect,
-        ior,
-    })
+    Ok(kind)
 }
 
 #[cfg(test)]
