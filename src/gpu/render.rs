@@ -79,6 +79,15 @@ struct CacheFile {
     loaded: Vec<u8>,
 }
 
+impl CacheFile {
+    /// Writes what the driver added to the cache (a hit returns what it was given: nothing to
+    /// write); a note where that fails (the render goes on).
+    fn store(&self) -> Option<String> {
+        let data = self.cache.get_data().filter(|d| !d.is_empty() && *d != self.loaded)?;
+        super::pipeline_cache::store(&self.path, &self.key, &data).err()
+    }
+}
+
 impl CacheUse {
     fn open(ctx: &GpuContext, variant: &str) -> CacheUse {
         let none = |state| CacheUse { file: None, state, notes: Vec::new() };
@@ -259,23 +268,7 @@ impl Kernel {
             })
             .collect::<Result<_, _>>()?;
         let overrides = encoded.overrides();
-        let layout_entries: Vec<wgpu::BindGroupLayoutEntry> = bindings
-            .iter()
-            .map(|(b, number)| wgpu::BindGroupLayoutEntry {
-                binding: *number,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: match b.access_in(&encoded.features) {
-                        Access::Uniform => wgpu::BufferBindingType::Uniform,
-                        Access::Read => wgpu::BufferBindingType::Storage { read_only: true },
-                        Access::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
-                    },
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            })
-            .collect();
+        let layout_entries = layout_entries(&bindings, &encoded.features);
         let variant = format!("{} {overrides:?}", crate::tiles::hex(&sha2::Sha256::digest(expanded.code.as_bytes())));
         let cache = CacheUse::open(ctx, &variant);
         let (pipeline, layout) = scoped(ctx, || {
@@ -322,12 +315,7 @@ impl Kernel {
         kernel.warm_up(ctx, encoded)?;
         kernel.compile_time = start.elapsed();
         if let Some(f) = &cache.file {
-            // Only what the driver added is worth a write (a hit returns what it was given).
-            if let Some(data) = f.cache.get_data().filter(|d| !d.is_empty() && *d != f.loaded) {
-                if let Err(note) = super::pipeline_cache::store(&f.path, &f.key, &data) {
-                    kernel.notes.push(note);
-                }
-            }
+            kernel.notes.extend(f.store());
         }
         Ok(kernel)
     }
@@ -539,6 +527,27 @@ impl Kernel {
         }
         submissions
     }
+}
+
+/// The bind group layout of the variant's bindings, each as the variant declares it.
+fn layout_entries(bindings: &[(&'static Binding, u32)], features: &Features) -> Vec<wgpu::BindGroupLayoutEntry> {
+    bindings
+        .iter()
+        .map(|(b, number)| wgpu::BindGroupLayoutEntry {
+            binding: *number,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: match b.access_in(features) {
+                    Access::Uniform => wgpu::BufferBindingType::Uniform,
+                    Access::Read => wgpu::BufferBindingType::Storage { read_only: true },
+                    Access::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
+                },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        })
+        .collect()
 }
 
 /// How a render's pixels fall into bands and passes.
