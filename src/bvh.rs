@@ -56,6 +56,50 @@ pub struct Bvh {
 const BINS: usize = 12;
 const MAX_LEAF: usize = 4;
 
+/// The binned surface-area split of `items` (`BINS` bins of their centroids' box `cbounds` per
+/// axis): (cost, axis, position), None where no axis has extent or no split leaves both sides
+/// non-empty.
+fn best_split(items: &[u32], bounds: &[Bounds], centers: &[DVec3], cbounds: &Bounds) -> Option<(f64, usize, f64)> {
+    let extent = cbounds.hi - cbounds.lo;
+    let mut best: Option<(f64, usize, f64)> = None;
+    for axis in 0..3 {
+        if extent[axis].is_nan() || extent[axis] <= 0.0 {
+            continue;
+        }
+        let mut bin_bounds = [Bounds::EMPTY; BINS];
+        let mut bin_count = [0usize; BINS];
+        let scale = BINS as f64 / extent[axis];
+        let bin_of = |c: f64| (((c - cbounds.lo[axis]) * scale) as usize).min(BINS - 1);
+        for &p in items {
+            let b = bin_of(centers[p as usize][axis]);
+            bin_count[b] += 1;
+            bin_bounds[b] = bin_bounds[b].union(bounds[p as usize]);
+        }
+        let mut right_area = [0.0; BINS];
+        let mut right_count = [0usize; BINS];
+        let (mut acc, mut cnt) = (Bounds::EMPTY, 0);
+        for i in (1..BINS).rev() {
+            acc = acc.union(bin_bounds[i]);
+            cnt += bin_count[i];
+            right_area[i] = acc.area();
+            right_count[i] = cnt;
+        }
+        let (mut acc, mut cnt) = (Bounds::EMPTY, 0);
+        for i in 0..BINS - 1 {
+            acc = acc.union(bin_bounds[i]);
+            cnt += bin_count[i];
+            if cnt == 0 || right_count[i + 1] == 0 {
+                continue;
+            }
+            let cost = acc.area() * cnt as f64 + right_area[i + 1] * right_count[i + 1] as f64;
+            if best.is_none_or(|b| cost < b.0) {
+                best = Some((cost, axis, cbounds.lo[axis] + (i + 1) as f64 / scale));
+            }
+        }
+    }
+    best
+}
+
 /// Builds the hierarchy with binned SAH (12 bins per axis over centroid bounds).
 pub fn build(bounds: &[Bounds]) -> Bvh {
     let mut bvh = Bvh { nodes: Vec::new(), prims: (0..bounds.len() as u32).collect(), depth: 0 };
@@ -74,44 +118,7 @@ pub fn build(bounds: &[Bounds]) -> Bvh {
         bvh.nodes[node_ix].bounds = node_bounds;
         let n = items.len();
         let extent = cbounds.hi - cbounds.lo;
-        let mut best: Option<(f64, usize, f64)> = None; // (cost, axis, split position)
-        if n > MAX_LEAF {
-            for axis in 0..3 {
-                if extent[axis].is_nan() || extent[axis] <= 0.0 {
-                    continue;
-                }
-                let mut bin_bounds = [Bounds::EMPTY; BINS];
-                let mut bin_count = [0usize; BINS];
-                let scale = BINS as f64 / extent[axis];
-                let bin_of = |c: f64| (((c - cbounds.lo[axis]) * scale) as usize).min(BINS - 1);
-                for &p in items.iter() {
-                    let b = bin_of(centers[p as usize][axis]);
-                    bin_count[b] += 1;
-                    bin_bounds[b] = bin_bounds[b].union(bounds[p as usize]);
-                }
-                let mut right_area = [0.0; BINS];
-                let mut right_count = [0usize; BINS];
-                let (mut acc, mut cnt) = (Bounds::EMPTY, 0);
-                for i in (1..BINS).rev() {
-                    acc = acc.union(bin_bounds[i]);
-                    cnt += bin_count[i];
-                    right_area[i] = acc.area();
-                    right_count[i] = cnt;
-                }
-                let (mut acc, mut cnt) = (Bounds::EMPTY, 0);
-                for i in 0..BINS - 1 {
-                    acc = acc.union(bin_bounds[i]);
-                    cnt += bin_count[i];
-                    if cnt == 0 || right_count[i + 1] == 0 {
-                        continue;
-                    }
-                    let cost = acc.area() * cnt as f64 + right_area[i + 1] * right_count[i + 1] as f64;
-                    if best.is_none_or(|b| cost < b.0) {
-                        best = Some((cost, axis, cbounds.lo[axis] + (i + 1) as f64 / scale));
-                    }
-                }
-            }
-        }
+        let best = if n > MAX_LEAF { best_split(items, bounds, &centers, &cbounds) } else { None };
         // A leaf when small, when no split helps (cost of the leaf: n primitives over its area),
         // or when all centroids coincide.
         let leaf_cost = node_bounds.area() * n as f64;

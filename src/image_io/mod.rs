@@ -356,13 +356,11 @@ const TILE_STAMP: &str = "gpurt:stamp";
 /// An EXR attribute of a partial: begin,end,n of its samples.
 const TILE_SAMPLES: &str = "gpurt:samples";
 
-/// The placement and stamp of an image written by a render, an assembly or a merge (a PNG's text
-/// chunks, an EXR's attributes), without decoding its pixels.
-pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
+/// The text fields of a tile's header: a PNG's text chunks, or an EXR's text attributes with its
+/// placement (its data window inside its display window) as the region and image fields.
+fn tile_fields(path: &Path) -> Result<Vec<(String, String)>, OutputError> {
     let bad = |message: String| OutputError::Tile { path: path.to_path_buf(), message };
     let input = |message: String| OutputError::Input { path: path.to_path_buf(), message };
-    // Before opening: opening a FIFO for reading blocks until a writer comes.
-    crate::limits::check_regular_file(path).map_err(input)?;
     let open = || std::fs::File::open(path).map_err(|e| input(format!("{}: {e}", crate::console::shown(path))));
     let mut fields: Vec<(String, String)> = Vec::new();
     if check_output_path(path).ok() == Some(Format::Exr) {
@@ -389,6 +387,17 @@ pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
             png::Decoder::new(std::io::BufReader::new(open()?)).read_info().map_err(|e| bad(format!("not a PNG tile: {e}")))?;
         fields.extend(reader.info().uncompressed_latin1_text.iter().map(|c| (c.keyword.clone(), c.text.clone())));
     }
+    Ok(fields)
+}
+
+/// The placement and stamp of an image written by a render, an assembly or a merge (a PNG's text
+/// chunks, an EXR's attributes), without decoding its pixels.
+pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
+    let bad = |message: String| OutputError::Tile { path: path.to_path_buf(), message };
+    let input = |message: String| OutputError::Input { path: path.to_path_buf(), message };
+    // Before opening: opening a FIFO for reading blocks until a writer comes.
+    crate::limits::check_regular_file(path).map_err(input)?;
+    let fields = tile_fields(path)?;
     // gpurt writes each key once: a second one is a crafted or spliced file, not a choice.
     for key in [TILE_REGION, TILE_IMAGE, TILE_STAMP, TILE_SAMPLES] {
         if fields.iter().filter(|(k, _)| k == key).count() > 1 {
