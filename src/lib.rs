@@ -70,6 +70,7 @@ impl Error {
                     | image_io::OutputError::MissingDir { .. }
                     | image_io::OutputError::Read { .. }
                     | image_io::OutputError::Input { .. }
+                    | image_io::OutputError::File(_)
                     | image_io::OutputError::Refused { .. }
                     | image_io::OutputError::Tile { .. }
             ),

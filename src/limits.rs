@@ -2,7 +2,7 @@
 //! samples, the coordinate and radiance ranges f32 can trace, file sizes, texels, polygon size.
 
 use std::io::Read;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Pixels per image: 2^28 (16384 × 16384); the host holds 12 bytes per pixel (28 with `--aov`).
 pub const MAX_PIXELS: u64 = 1 << 28;
@@ -81,22 +81,36 @@ pub fn check_samples(samples: u32) -> Result<(), LimitError> {
     Ok(())
 }
 
+/// Why an input file was not read.
+#[derive(Debug, thiserror::Error)]
+pub enum FileError {
+    #[error("cannot read {}: {source}", .path.display())]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{} is not a regular file", .path.display())]
+    NotRegular { path: PathBuf },
+    #[error("{} is {size} bytes, more than the {cap} gpurt reads", .path.display())]
+    TooLarge { path: PathBuf, size: u64, cap: u64 },
+    #[error("{} is not UTF-8 text", .path.display())]
+    NotUtf8 { path: PathBuf },
+}
+
 /// A file's bytes, read only if it is a regular file (not a FIFO, a device such as /dev/zero or
 /// a folder) of at most `cap` bytes; never reads more than `cap` + 1 bytes.
-pub fn read_file(path: &Path, cap: u64) -> Result<Vec<u8>, String> {
+pub fn read_file(path: &Path, cap: u64) -> Result<Vec<u8>, FileError> {
     // Before opening: opening a FIFO for reading blocks until a writer comes.
     check_regular_file(path)?;
-    let file = std::fs::File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let meta = file.metadata().map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let io = |source| FileError::Io { path: path.to_path_buf(), source };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let meta = file.metadata().map_err(io)?;
     if !meta.is_file() {
-        return Err(format!("{} is not a regular file", path.display()));
+        return Err(FileError::NotRegular { path: path.to_path_buf() });
     }
-    let too_big = |n: u64| format!("{} is {n} bytes, more than the {cap} gpurt reads", path.display());
+    let too_big = |size: u64| FileError::TooLarge { path: path.to_path_buf(), size, cap };
     if meta.len() > cap {
         return Err(too_big(meta.len()));
     }
     let mut bytes = Vec::with_capacity(meta.len() as usize);
-    file.take(cap + 1).read_to_end(&mut bytes).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    file.take(cap + 1).read_to_end(&mut bytes).map_err(io)?;
     if bytes.len() as u64 > cap {
         return Err(too_big(bytes.len() as u64));
     }
@@ -104,17 +118,17 @@ pub fn read_file(path: &Path, cap: u64) -> Result<Vec<u8>, String> {
 }
 
 /// Whether `path` names a regular file (following symlinks), without opening it.
-pub fn check_regular_file(path: &Path) -> Result<(), String> {
-    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+pub fn check_regular_file(path: &Path) -> Result<(), FileError> {
+    let meta = std::fs::metadata(path).map_err(|source| FileError::Io { path: path.to_path_buf(), source })?;
     if !meta.is_file() {
-        return Err(format!("{} is not a regular file", path.display()));
+        return Err(FileError::NotRegular { path: path.to_path_buf() });
     }
     Ok(())
 }
 
 /// `read_file` as UTF-8 text.
-pub fn read_text(path: &Path, cap: u64) -> Result<String, String> {
-    String::from_utf8(read_file(path, cap)?).map_err(|_| format!("{} is not UTF-8 text", path.display()))
+pub fn read_text(path: &Path, cap: u64) -> Result<String, FileError> {
+    String::from_utf8(read_file(path, cap)?).map_err(|_| FileError::NotUtf8 { path: path.to_path_buf() })
 }
 
 #[cfg(test)]
@@ -137,9 +151,9 @@ mod tests {
         let p = dir.path().join("a.txt");
         std::fs::write(&p, b"hello").unwrap();
         assert_eq!(read_file(&p, 5).unwrap(), b"hello");
-        assert!(read_file(&p, 4).unwrap_err().contains("more than the 4"));
-        assert!(read_file(dir.path(), 100).unwrap_err().contains("not a regular file"));
-        assert!(read_file(Path::new("/dev/zero"), 100).unwrap_err().contains("not a regular file"));
-        assert!(read_file(&dir.path().join("none"), 100).unwrap_err().contains("cannot read"));
+        assert!(read_file(&p, 4).unwrap_err().to_string().contains("more than the 4"));
+        assert!(read_file(dir.path(), 100).unwrap_err().to_string().contains("not a regular file"));
+        assert!(read_file(Path::new("/dev/zero"), 100).unwrap_err().to_string().contains("not a regular file"));
+        assert!(read_file(&dir.path().join("none"), 100).unwrap_err().to_string().contains("cannot read"));
     }
 }

@@ -24,8 +24,17 @@ pub enum ShaderSource {
     Dir(PathBuf),
 }
 
+/// Why a shader file was not read.
+#[derive(Debug, thiserror::Error)]
+enum ReadError {
+    #[error("no embedded shader named `{0}`")]
+    NotEmbedded(String),
+    #[error(transparent)]
+    File(#[from] crate::limits::FileError),
+}
+
 impl ShaderSource {
-    fn read(&self, name: &str) -> Result<String, String> {
+    fn read(&self, name: &str) -> Result<String, ReadError> {
         // Generated from the primitive kinds' table, for both sources (hot reload included).
         if name == crate::scene::kinds::WGSL_PRELUDE {
             return Ok(crate::scene::kinds::wgsl_prelude());
@@ -35,10 +44,10 @@ impl ShaderSource {
                 .iter()
                 .find(|(n, _)| *n == name)
                 .map(|(_, s)| s.to_string())
-                .ok_or_else(|| format!("no embedded shader named `{name}`")),
+                .ok_or_else(|| ReadError::NotEmbedded(name.to_string())),
             ShaderSource::Dir(dir) => {
                 // A FIFO, /dev/zero or a huge file is refused, not waited on or read to the end.
-                crate::limits::read_text(&dir.join(name), crate::limits::MAX_SHADER_FILE_BYTES)
+                Ok(crate::limits::read_text(&dir.join(name), crate::limits::MAX_SHADER_FILE_BYTES)?)
             }
         }
     }
@@ -171,7 +180,7 @@ fn expand_file(
         let limit = crate::limits::MAX_INCLUDE_DEPTH;
         return Err(at_include(format!("`#include`s nest deeper than {limit} files (through {})", stack.join(" -> "))));
     }
-    let text = source.read(name).map_err(at_include)?;
+    let text = source.read(name).map_err(|e| at_include(e.to_string()))?;
     out.files.push(shown.clone());
     stack.push(name.to_string());
     // Each entry: (this branch is active, some branch of this #if was taken, where it opened).

@@ -29,22 +29,22 @@ impl Region {
     }
 
     /// `x0,y0,x1,y1` (as `--region` takes it).
-    pub fn parse(text: &str) -> Result<Region, String> {
+    pub fn parse(text: &str) -> Result<Region, RegionError> {
         let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-        let bad = || format!("`{text}`: expected x0,y0,x1,y1 (four whole numbers, half-open pixel coordinates)");
+        let bad = || RegionError::Malformed(text.to_string());
         let [x0, y0, x1, y1] = parts.as_slice() else { return Err(bad()) };
         let n = |s: &str| s.parse::<u32>().map_err(|_| bad());
         let r = Region { x0: n(x0)?, y0: n(y0)?, x1: n(x1)?, y1: n(y1)? };
         if r.x1 <= r.x0 || r.y1 <= r.y0 {
-            return Err(format!("`{text}`: the region is empty (x1 must exceed x0 and y1 must exceed y0)"));
+            return Err(RegionError::Empty(text.to_string()));
         }
         Ok(r)
     }
 
     /// Whether the region lies inside a `width × height` image.
-    pub fn check(&self, width: u32, height: u32) -> Result<(), String> {
+    pub fn check(&self, width: u32, height: u32) -> Result<(), RegionError> {
         if self.x1 > width || self.y1 > height {
-            return Err(format!("region {self} reaches outside the {width}×{height} image"));
+            return Err(RegionError::Outside { region: *self, width, height });
         }
         Ok(())
     }
@@ -59,6 +59,21 @@ impl fmt::Display for Region {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{},{},{},{}", self.x0, self.y0, self.x1, self.y1)
     }
+}
+
+/// A region or tile that does not parse or does not fit its image.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum RegionError {
+    #[error("`{0}`: expected x0,y0,x1,y1 (four whole numbers, half-open pixel coordinates)")]
+    Malformed(String),
+    #[error("`{0}`: the region is empty (x1 must exceed x0 and y1 must exceed y0)")]
+    Empty(String),
+    #[error("region {region} reaches outside the {width}×{height} image")]
+    Outside { region: Region, width: u32, height: u32 },
+    #[error("`{0}`: expected k/N with 0 <= k < N (tile k of N, counted from 0)")]
+    BadTile(String),
+    #[error("{n} tiles of a {height}-row image: a tile is at least one row (use at most {height})")]
+    TooManyTiles { n: u32, height: u32 },
 }
 
 /// The pixels one render pass traces: rows of the full image (all of them, or a tile's), or a list
@@ -76,8 +91,8 @@ pub enum Pixels<'a> {
 
 /// `k/N` (as `--tile` takes it): tile k of N, counted from 0 (Slurm's `$SLURM_ARRAY_TASK_ID` of
 /// an array `--array=0-(N-1)`).
-pub fn parse_tile(text: &str) -> Result<(u32, u32), String> {
-    let bad = || format!("`{text}`: expected k/N with 0 <= k < N (tile k of N, counted from 0)");
+pub fn parse_tile(text: &str) -> Result<(u32, u32), RegionError> {
+    let bad = || RegionError::BadTile(text.to_string());
     let (k, n) = text.split_once('/').ok_or_else(bad)?;
     let (k, n) = (k.trim().parse::<u32>().map_err(|_| bad())?, n.trim().parse::<u32>().map_err(|_| bad())?);
     if n == 0 || k >= n {
@@ -89,9 +104,9 @@ pub fn parse_tile(text: &str) -> Result<(u32, u32), String> {
 /// Tile k of N of a `width × height` image: full-width strips of rows, tile k holding rows
 /// ⌊k·height/N⌋ up to ⌊(k+1)·height/N⌋, so the N tiles cover the image exactly once and differ in
 /// height by at most one row.
-pub fn tile(k: u32, n: u32, width: u32, height: u32) -> Result<Region, String> {
+pub fn tile(k: u32, n: u32, width: u32, height: u32) -> Result<Region, RegionError> {
     if n > height {
-        return Err(format!("{n} tiles of a {height}-row image: a tile is at least one row (use at most {height})"));
+        return Err(RegionError::TooManyTiles { n, height });
     }
     let row = |i: u32| (i as u64 * height as u64 / n as u64) as u32;
     Ok(Region { x0: 0, y0: row(k), x1: width, y1: row(k + 1) })

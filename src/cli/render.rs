@@ -283,7 +283,7 @@ fn region(args: &RenderArgs, scene: &gpurt::scene::Scene) -> anyhow::Result<Opti
     let Some((k, n)) = args.tile else { return Ok(args.region) };
     let settings = args.settings.overrides().applied(&scene.render);
     let tile = gpurt::tiles::tile(k, n, settings.width, settings.height)
-        .map_err(|limit| gpurt::Error::from(gpurt::limits::LimitError { what: format!("--tile {k}/{n}"), limit }))?;
+        .map_err(|e| gpurt::Error::from(gpurt::limits::LimitError { what: format!("--tile {k}/{n}"), limit: e.to_string() }))?;
     Ok(Some(tile))
 }
 

@@ -56,6 +56,9 @@ pub enum OutputError {
     Read { path: PathBuf, source: image::ImageError },
     #[error("{message}")]
     Input { path: PathBuf, message: String },
+    /// An input image or tile that could not be read (no regular file, too large, unreadable).
+    #[error(transparent)]
+    File(#[from] crate::limits::FileError),
     #[error("{}: refused as an output: it {}", crate::console::shown(.path), crate::console::escaped(.why))]
     Refused { path: PathBuf, why: String },
     #[error("{}: {message}", crate::console::shown(.path))]
@@ -394,9 +397,8 @@ fn tile_fields(path: &Path) -> Result<Vec<(String, String)>, OutputError> {
 /// chunks, an EXR's attributes), without decoding its pixels.
 pub fn read_tile_info(path: &Path) -> Result<TileInfo, OutputError> {
     let bad = |message: String| OutputError::Tile { path: path.to_path_buf(), message };
-    let input = |message: String| OutputError::Input { path: path.to_path_buf(), message };
     // Before opening: opening a FIFO for reading blocks until a writer comes.
-    crate::limits::check_regular_file(path).map_err(input)?;
+    crate::limits::check_regular_file(path)?;
     let fields = tile_fields(path)?;
     // gpurt writes each key once: a second one is a crafted or spliced file, not a choice.
     for key in [TILE_REGION, TILE_IMAGE, TILE_STAMP, TILE_SAMPLES] {
@@ -652,8 +654,7 @@ pub fn save_diff(diff: &[u8], width: u32, height: u32, path: &Path) -> Result<()
 
 /// Reads a PNG (sRGB, decoded to linear) or EXR (linear) image.
 pub fn load(path: &Path) -> Result<Image, OutputError> {
-    let bytes = crate::limits::read_file(path, crate::limits::MAX_IMAGE_FILE_BYTES)
-        .map_err(|message| OutputError::Input { path: path.to_path_buf(), message })?;
+    let bytes = crate::limits::read_file(path, crate::limits::MAX_IMAGE_FILE_BYTES)?;
     let format = image::ImageFormat::from_path(path)
         .or_else(|_| image::guess_format(&bytes))
         .map_err(|source| OutputError::Read { path: path.to_path_buf(), source })?;

@@ -335,7 +335,8 @@ pub fn check_settings(settings: &RenderSettings, opts: &RenderOptions) -> Result
     crate::limits::check_dimensions(settings.width, settings.height)?;
     crate::limits::check_samples(settings.samples)?;
     if let Some(r) = opts.region {
-        r.check(settings.width, settings.height).map_err(|limit| LimitError { what: "--region/--tile".into(), limit })?;
+        r.check(settings.width, settings.height)
+            .map_err(|e| LimitError { what: "--region/--tile".into(), limit: e.to_string() })?;
     }
     let region = opts.region.unwrap_or(crate::tiles::Region::full(settings.width, settings.height));
     crate::limits::check_pixels(region.width(), region.height())?;

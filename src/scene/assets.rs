@@ -21,16 +21,37 @@ impl Assets {
         }
     }
 
-    pub(super) fn read(&self, rel: &str) -> Result<Vec<u8>, String> {
+    /// The bytes of texture `name`'s file `rel`.
+    fn read(&self, name: &str, rel: &str) -> Result<Vec<u8>, TextureError> {
         match self {
-            Assets::Dir(dir) => crate::limits::read_file(&dir.join(rel), crate::limits::MAX_IMAGE_FILE_BYTES),
+            Assets::Dir(dir) => crate::limits::read_file(&dir.join(rel), crate::limits::MAX_IMAGE_FILE_BYTES)
+                .map_err(|source| TextureError::Read { name: name.into(), source }),
             Assets::Embedded(files) => files
                 .iter()
-                .find(|(name, _)| *name == rel)
+                .find(|(file, _)| *file == rel)
                 .map(|(_, bytes)| bytes.to_vec())
-                .ok_or_else(|| format!("no embedded file `{rel}`")),
+                .ok_or_else(|| TextureError::NotEmbedded { name: name.into(), rel: rel.into() }),
         }
     }
+}
+
+/// Why a texture was not loaded; each names the texture and its file.
+#[derive(Debug, thiserror::Error)]
+pub enum TextureError {
+    #[error("texture `{name}`: {source}")]
+    Read { name: String, source: crate::limits::FileError },
+    #[error("texture `{name}`: no embedded file `{rel}`")]
+    NotEmbedded { name: String, rel: String },
+    #[error("texture `{name}`: {rel} is not a PNG or JPEG image")]
+    NotAnImage { name: String, rel: String },
+    #[error("texture `{name}`: {rel} is {format}; textures must be PNG or JPEG")]
+    Format { name: String, rel: String, format: String },
+    #[error("texture `{name}`: cannot decode {rel}: {source}")]
+    Decode { name: String, rel: String, source: image::ImageError },
+    #[error(
+        "texture `{name}`: {rel} is {width}×{height}; the scene's textures may hold at most {max} texels in all ({left} left)"
+    )]
+    TooManyTexels { name: String, rel: String, width: u32, height: u32, max: u64, left: u64 },
 }
 
 pub const SHOWCASE_TOML: &str = include_str!("../../scenes/showcase.toml");
@@ -39,33 +60,29 @@ pub const SHOWCASE_ASSETS: &[(&str, &[u8])] = &[
     ("textures/globe.png", include_bytes!("../../scenes/textures/globe.png")),
 ];
 
-pub(super) fn load_texture(name: &str, rel: &str, assets: &Assets, texels_left: &mut u64) -> Result<Texture, String> {
-    let bytes = assets.read(rel).map_err(|e| format!("texture `{name}`: {e}"))?;
+pub(super) fn load_texture(name: &str, rel: &str, assets: &Assets, texels_left: &mut u64) -> Result<Texture, TextureError> {
+    let bytes = assets.read(name, rel)?;
     decode_texture(name, rel, &bytes, texels_left)
 }
 
 /// Decodes a PNG or JPEG texture to linear RGB, if its size (read from the header first) fits
 /// in `texels_left`, which it then takes from.
-pub(super) fn decode_texture(name: &str, rel: &str, bytes: &[u8], texels_left: &mut u64) -> Result<Texture, String> {
-    let format = image::guess_format(bytes).map_err(|_| format!("texture `{name}`: {rel} is not a PNG or JPEG image"))?;
+pub(super) fn decode_texture(name: &str, rel: &str, bytes: &[u8], texels_left: &mut u64) -> Result<Texture, TextureError> {
+    let (name_, rel_) = (|| name.to_string(), || rel.to_string());
+    let decode = |source| TextureError::Decode { name: name_(), rel: rel_(), source };
+    let format = image::guess_format(bytes).map_err(|_| TextureError::NotAnImage { name: name_(), rel: rel_() })?;
     if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Jpeg) {
-        return Err(format!("texture `{name}`: {rel} is {format:?}; textures must be PNG or JPEG"));
+        return Err(TextureError::Format { name: name_(), rel: rel_(), format: format!("{format:?}") });
     }
-    let (w, h) = image::ImageReader::with_format(std::io::Cursor::new(bytes), format)
-        .into_dimensions()
-        .map_err(|e| format!("texture `{name}`: cannot decode {rel}: {e}"))?;
-    let texels = w as u64 * h as u64;
+    let (width, height) =
+        image::ImageReader::with_format(std::io::Cursor::new(bytes), format).into_dimensions().map_err(decode)?;
+    let texels = width as u64 * height as u64;
     if texels > *texels_left {
-        return Err(format!(
-            "texture `{name}`: {rel} is {w}×{h}; the scene's textures may hold at most {} texels in all ({} left)",
-            crate::limits::MAX_TEXELS,
-            *texels_left
-        ));
+        let (max, left) = (crate::limits::MAX_TEXELS, *texels_left);
+        return Err(TextureError::TooManyTexels { name: name_(), rel: rel_(), width, height, max, left });
     }
     *texels_left -= texels;
-    let img = image::load_from_memory_with_format(bytes, format)
-        .map_err(|e| format!("texture `{name}`: cannot decode {rel}: {e}"))?
-        .to_rgb8();
+    let img = image::load_from_memory_with_format(bytes, format).map_err(decode)?.to_rgb8();
     let lut = crate::srgb::decode_table();
     let texels = img.pixels().map(|p| [lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize]]).collect();
     let base = TextureLevel { width: img.width(), height: img.height(), texels };

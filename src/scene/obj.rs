@@ -152,7 +152,8 @@ fn resolve(word: &str, len: usize, kind: &str, err: &dyn Fn(String) -> ObjError)
 /// A file's text, its name as errors show it and its folder.
 fn read_source(path: &Path, cap: u64) -> Result<(String, String, PathBuf), ObjError> {
     let shown = crate::console::shown(path);
-    let text = crate::limits::read_text(path, cap).map_err(|e| ObjError { file: shown.clone(), line: 0, message: e })?;
+    let text =
+        crate::limits::read_text(path, cap).map_err(|e| ObjError { file: shown.clone(), line: 0, message: e.to_string() })?;
     // A UTF-8 byte-order mark, as some Windows tools write.
     let text = text.strip_prefix('\u{feff}').map(str::to_string).unwrap_or(text);
     Ok((text, shown, path.parent().map(Path::to_path_buf).unwrap_or_default()))

@@ -405,7 +405,7 @@ fn load_textures(
             }
             continue;
         }
-        textures.push(load_texture(name, path.get_ref(), assets, texels_left).map_err(|m| ctx.err(path.span(), m))?);
+        textures.push(load_texture(name, path.get_ref(), assets, texels_left).map_err(|e| ctx.err(path.span(), e.to_string()))?);
     }
     if unused > MAX_LISTED_WARNINGS {
         warnings.push(format!("{file}: {} more textures are used by no material: not read", unused - MAX_LISTED_WARNINGS));

@@ -26,6 +26,27 @@ fn segments_touch(a: DVec2, b: DVec2, c: DVec2, d: DVec2, eps: f64) -> bool {
     on(a, b, c, d1) || on(a, b, d, d2) || on(c, d, a, d3) || on(c, d, b, d4)
 }
 
+/// Why a polygon's vertices make no polygon gpurt can triangulate.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PolygonError {
+    #[error("a polygon needs at least 3 vertices, got {0}")]
+    TooFewVertices(usize),
+    #[error("the polygon encloses no net area: it is self-intersecting (its parts wind opposite ways, as a bowtie's)")]
+    NoNetArea,
+    #[error("the polygon has zero area")]
+    ZeroArea,
+    #[error("the vertices are not coplanar (vertex {vertex} is {off:.3e} off {plane})")]
+    NotCoplanar { vertex: usize, off: f64, plane: &'static str },
+    #[error("vertices {0} and {1} coincide")]
+    Coincide(usize, usize),
+    #[error("edges {0} and {1} overlap (the polygon is self-intersecting)")]
+    EdgesOverlap(usize, usize),
+    #[error("edges {0} and {1} intersect (the polygon is self-intersecting)")]
+    EdgesIntersect(usize, usize),
+    #[error("cannot triangulate the polygon (is it self-intersecting?)")]
+    NoTriangulation,
+}
+
 /// Validates a polygon and triangulates it. `uvs` are per-vertex texture coordinates; without
 /// them the planar mapping uv = uv_scale × (position in the polygon frame) is used.
 pub(super) fn build_polygon(
@@ -33,10 +54,10 @@ pub(super) fn build_polygon(
     uvs: Option<Vec<DVec2>>,
     uv_scale: f64,
     material_ix: usize,
-) -> Result<Polygon, String> {
+) -> Result<Polygon, PolygonError> {
     let n = vertices.len();
     if n < 3 {
-        return Err(format!("a polygon needs at least 3 vertices, got {n}"));
+        return Err(PolygonError::TooFewVertices(n));
     }
     let extent = vertices.iter().fold(0.0f64, |m, v| m.max((*v - vertices[0]).length()));
     // Newell's method: the area-weighted normal, right-handed about the winding.
@@ -52,11 +73,9 @@ pub(super) fn build_polygon(
         let spans =
             vertices.iter().any(|v| (*v - vertices[0]).cross(vertices[1] - vertices[0]).length() > 1e-9 * extent * extent);
         if spans && extent.is_finite() {
-            return Err(
-                "the polygon encloses no net area: it is self-intersecting (its parts wind opposite ways, as a bowtie's)".into(),
-            );
+            return Err(PolygonError::NoNetArea);
         }
-        return Err("the polygon has zero area".into());
+        return Err(PolygonError::ZeroArea);
     }
     let normal = newell / twice_area;
     if let Some(i) = (0..n).find(|&i| ((vertices[i] - vertices[0]).dot(normal)).abs() > 1e-5 * extent) {
@@ -67,7 +86,7 @@ pub(super) fn build_polygon(
     let first_edge = vertices[1] - vertices[0];
     let in_plane = first_edge - normal * first_edge.dot(normal);
     if first_edge.length() <= 1e-12 * extent || in_plane.length() <= 1e-9 * extent {
-        return Err("vertices 0 and 1 coincide".into());
+        return Err(PolygonError::Coincide(0, 1));
     }
     let u_axis = in_plane.normalize();
     let v_axis = normal.cross(u_axis);
@@ -77,7 +96,7 @@ pub(super) fn build_polygon(
     let eps = 1e-12 * extent * extent;
     for i in 0..n {
         if (local[(i + 1) % n] - local[i]).length() <= 1e-12 * extent {
-            return Err(format!("vertices {i} and {} coincide", (i + 1) % n));
+            return Err(PolygonError::Coincide(i, (i + 1) % n));
         }
     }
     for i in 0..n {
@@ -89,10 +108,10 @@ pub(super) fn build_polygon(
                 // Neighbouring edges meet at their shared vertex; they must not fold back on each other.
                 let (shared, p, q) = if j == i + 1 { (b, a, d) } else { (a, b, c) };
                 if cross2(p - shared, q - shared).abs() <= eps && (p - shared).dot(q - shared) > 0.0 {
-                    return Err(format!("edges {i} and {j} overlap (the polygon is self-intersecting)"));
+                    return Err(PolygonError::EdgesOverlap(i, j));
                 }
             } else if segments_touch(a, b, c, d, eps) {
-                return Err(format!("edges {i} and {j} intersect (the polygon is self-intersecting)"));
+                return Err(PolygonError::EdgesIntersect(i, j));
             }
         }
     }
@@ -106,7 +125,7 @@ pub(super) fn build_polygon(
 }
 
 /// Ear clipping of a simple counter-clockwise polygon; vertices on a straight line are dropped.
-fn ear_clip(p: &[DVec2], eps: f64) -> Result<Vec<[usize; 3]>, String> {
+fn ear_clip(p: &[DVec2], eps: f64) -> Result<Vec<[usize; 3]>, PolygonError> {
     let mut ring: Vec<usize> = (0..p.len()).collect();
     let mut tris = Vec::new();
     while ring.len() > 3 {
@@ -139,14 +158,14 @@ fn ear_clip(p: &[DVec2], eps: f64) -> Result<Vec<[usize; 3]>, String> {
             }
         }
         if !clipped {
-            return Err("cannot triangulate the polygon (is it self-intersecting?)".into());
+            return Err(PolygonError::NoTriangulation);
         }
     }
     if cross2(p[ring[1]] - p[ring[0]], p[ring[2]] - p[ring[0]]) > eps {
         tris.push([ring[0], ring[1], ring[2]]);
     }
     if tris.is_empty() {
-        return Err("the polygon has zero area".into());
+        return Err(PolygonError::ZeroArea);
     }
     Ok(tris)
 }
@@ -154,24 +173,24 @@ fn ear_clip(p: &[DVec2], eps: f64) -> Result<Vec<[usize; 3]>, String> {
 /// The message for vertices that are not coplanar: the vertex farthest from the plane of
 /// vertices 0, 1 and 2, as a user placed them, where those span one; else vertex `first` (the
 /// first off the area-weighted plane through vertex 0, which the test uses).
-fn off_plane(vertices: &[DVec3], first: usize, normal: DVec3) -> String {
+fn off_plane(vertices: &[DVec3], first: usize, normal: DVec3) -> PolygonError {
     let n3 = (vertices[1] - vertices[0]).cross(vertices[2] - vertices[0]);
     if n3.length() > 0.0 && n3.is_finite() {
         let n3 = n3.normalize();
         let dist = |v: &DVec3| (*v - vertices[0]).dot(n3).abs();
         if let Some((i, v)) = vertices.iter().enumerate().skip(3).max_by(|a, b| dist(a.1).total_cmp(&dist(b.1))) {
-            return format!("the vertices are not coplanar (vertex {i} is {:.3e} off the plane of vertices 0, 1 and 2)", dist(v));
+            return PolygonError::NotCoplanar { vertex: i, off: dist(v), plane: "the plane of vertices 0, 1 and 2" };
         }
     }
     let off = (vertices[first] - vertices[0]).dot(normal);
-    format!("the vertices are not coplanar (vertex {first} is {off:.3e} off the area-weighted plane through vertex 0)")
+    PolygonError::NotCoplanar { vertex: first, off, plane: "the area-weighted plane through vertex 0" }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn poly(v: &[[f64; 3]]) -> Result<Polygon, String> {
+    fn poly(v: &[[f64; 3]]) -> Result<Polygon, PolygonError> {
         build_polygon(v.iter().map(|a| DVec3::from_array(*a)).collect(), None, 1.0, 0)
     }
 
@@ -198,18 +217,18 @@ mod tests {
 
     #[test]
     fn bad_polygons() {
-        assert!(poly(&[[0., 0., 0.], [1., 0., 0.]]).unwrap_err().contains("at least 3"));
-        assert!(poly(&[[0., 0., 0.], [1., 0., 0.], [2., 0., 0.]]).unwrap_err().contains("zero area"));
-        assert!(poly(&[[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 1.]]).unwrap_err().contains("coplanar"));
-        let bowtie = poly(&[[0., 0., 0.], [2., 2., 0.], [2., 0., 0.], [0., 1., 0.]]).unwrap_err();
+        assert!(poly(&[[0., 0., 0.], [1., 0., 0.]]).unwrap_err().to_string().contains("at least 3"));
+        assert!(poly(&[[0., 0., 0.], [1., 0., 0.], [2., 0., 0.]]).unwrap_err().to_string().contains("zero area"));
+        assert!(poly(&[[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 1.]]).unwrap_err().to_string().contains("coplanar"));
+        let bowtie = poly(&[[0., 0., 0.], [2., 2., 0.], [2., 0., 0.], [0., 1., 0.]]).unwrap_err().to_string();
         assert!(bowtie.contains("self-intersecting"), "{bowtie}");
         // Symmetric: its lobes cancel (it was "zero area").
-        let symmetric = poly(&[[0., 0., 0.], [2., 2., 0.], [2., 0., 0.], [0., 2., 0.]]).unwrap_err();
+        let symmetric = poly(&[[0., 0., 0.], [2., 2., 0.], [2., 0., 0.], [0., 2., 0.]]).unwrap_err().to_string();
         assert!(symmetric.contains("self-intersecting"), "{symmetric}");
         // The vertex the user moved is named, measured from the plane of the first three.
-        let lifted = poly(&[[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0.5, 1.5, 0.], [0., 1., 0.3]]).unwrap_err();
+        let lifted = poly(&[[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0.5, 1.5, 0.], [0., 1., 0.3]]).unwrap_err().to_string();
         assert!(lifted.contains("vertex 4 is 3.000e-1 off the plane of vertices 0, 1 and 2"), "{lifted}");
-        assert!(poly(&[[0., 0., 0.], [0., 0., 0.], [1., 0., 0.], [1., 1., 0.]]).unwrap_err().contains("coincide"));
-        assert!(poly(&[[0., 0., 0.], [1., 0., 0.], [1., 0., 0.], [1., 1., 0.]]).unwrap_err().contains("coincide"));
+        assert!(poly(&[[0., 0., 0.], [0., 0., 0.], [1., 0., 0.], [1., 1., 0.]]).unwrap_err().to_string().contains("coincide"));
+        assert!(poly(&[[0., 0., 0.], [1., 0., 0.], [1., 0., 0.], [1., 1., 0.]]).unwrap_err().to_string().contains("coincide"));
     }
 }
