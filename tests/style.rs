@@ -1,6 +1,7 @@
 //! House style checked on the source: every Rust file in src/ opens with a `//!` line on its
-//! purpose, and no function there is longer than 80 lines unless a `// Long:` comment above it
-//! says why (the ones that were split into named steps stay split).
+//! purpose, no function there is longer than 80 lines unless a `// Long:` comment above it says
+//! why (the ones that were split into named steps stay split), and errors are typed (thiserror
+//! in the library and the command line, no `Result<_, String>`).
 #![allow(clippy::unwrap_used)] // helpers of a test: a failed unwrap is a failed test
 
 use std::path::{Path, PathBuf};
@@ -68,6 +69,11 @@ fn source_files_say_their_purpose_and_functions_stay_short() {
     for f in &files {
         let text = std::fs::read_to_string(f).unwrap();
         let shown = f.strip_prefix(env!("CARGO_MANIFEST_DIR")).unwrap_or(f).display().to_string();
+        for (i, line) in text.lines().enumerate() {
+            if line.contains("Result<") && line.contains(", String>") {
+                problems.push(format!("{shown}:{}: a `Result<_, String>`: give the error a type", i + 1));
+            }
+        }
         if !text.starts_with("//!") {
             problems.push(format!("{shown}: does not open with a `//!` line on its purpose"));
         }

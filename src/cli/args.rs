@@ -140,14 +140,6 @@ pub(crate) enum AaArg {
     Adaptive,
 }
 
-pub(crate) fn parse_unit(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
-        Ok(v) => Err(format!("must be in [0, 1], got {v}")),
-        Err(e) => Err(e.to_string()),
-    }
-}
-
 impl Settings {
     pub(crate) fn overrides(&self) -> gpurt::Overrides {
         gpurt::Overrides {
@@ -209,14 +201,6 @@ pub(crate) enum BvhArg {
     Auto,
     Always,
     Never,
-}
-
-pub(crate) fn parse_scale(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v > 0.0 && v <= 16.0 => Ok(v),
-        Ok(v) => Err(format!("must be in (0, 16], got {v}")),
-        Err(e) => Err(e.to_string()),
-    }
 }
 
 #[derive(clap::Args, Clone)]
@@ -299,31 +283,6 @@ pub(crate) enum ProgressArg {
     Jsonl,
 }
 
-pub(crate) fn parse_cutoff(s: &str) -> Result<f64, String> {
-    let v: f64 = match s.split_once('/') {
-        Some((a, b)) => {
-            a.trim().parse::<f64>().map_err(|e| e.to_string())? / b.trim().parse::<f64>().map_err(|e| e.to_string())?
-        }
-        None => s.parse().map_err(|e: std::num::ParseFloatError| e.to_string())?,
-    };
-    if (0.0..1.0).contains(&v) {
-        Ok(v)
-    } else {
-        Err(format!("must be in [0, 1), got {v}"))
-    }
-}
-
-/// `a..b` (as `--sample-range` takes it).
-pub(crate) fn parse_sample_range(text: &str) -> Result<(u32, u32), String> {
-    let bad = || format!("`{text}`: expected a..b, whole numbers with a < b (samples a to b-1 of the pattern)");
-    let (a, b) = text.split_once("..").ok_or_else(bad)?;
-    let (a, b) = (a.trim().parse::<u32>().map_err(|_| bad())?, b.trim().parse::<u32>().map_err(|_| bad())?);
-    if a >= b {
-        return Err(bad());
-    }
-    Ok((a, b))
-}
-
 impl From<BvhArg> for gpurt::BvhChoice {
     fn from(a: BvhArg) -> Self {
         match a {
@@ -352,4 +311,59 @@ impl From<TablesArg> for gpurt::TablesChoice {
             TablesArg::Storage => gpurt::TablesChoice::Storage,
         }
     }
+}
+
+/// A flag's value that does not parse or lies outside its range.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum ArgError {
+    #[error("{0}")]
+    Number(#[from] std::num::ParseFloatError),
+    #[error("must be in {range}, got {value}")]
+    Range { range: &'static str, value: f64 },
+    #[error("`{0}`: expected a..b, whole numbers with a < b (samples a to b-1 of the pattern)")]
+    SampleRange(String),
+}
+
+/// A number in [0, 1].
+pub(crate) fn parse_unit(s: &str) -> Result<f64, ArgError> {
+    let v = s.parse::<f64>()?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(ArgError::Range { range: "[0, 1]", value: v })
+    }
+}
+
+/// A preview scale in (0, 16].
+pub(crate) fn parse_scale(s: &str) -> Result<f64, ArgError> {
+    let v = s.parse::<f64>()?;
+    if v > 0.0 && v <= 16.0 {
+        Ok(v)
+    } else {
+        Err(ArgError::Range { range: "(0, 16]", value: v })
+    }
+}
+
+/// A cut-off in [0, 1), as a number or a fraction (`1/255`).
+pub(crate) fn parse_cutoff(s: &str) -> Result<f64, ArgError> {
+    let v: f64 = match s.split_once('/') {
+        Some((a, b)) => a.trim().parse::<f64>()? / b.trim().parse::<f64>()?,
+        None => s.parse()?,
+    };
+    if (0.0..1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(ArgError::Range { range: "[0, 1)", value: v })
+    }
+}
+
+/// `a..b` (as `--sample-range` takes it).
+pub(crate) fn parse_sample_range(text: &str) -> Result<(u32, u32), ArgError> {
+    let bad = || ArgError::SampleRange(text.to_string());
+    let (a, b) = text.split_once("..").ok_or_else(bad)?;
+    let (a, b) = (a.trim().parse::<u32>().map_err(|_| bad())?, b.trim().parse::<u32>().map_err(|_| bad())?);
+    if a >= b {
+        return Err(bad());
+    }
+    Ok((a, b))
 }

@@ -65,13 +65,18 @@ pub enum AdapterChoice {
 
 impl AdapterChoice {
     /// A number is an index, anything else a name.
-    pub fn parse(text: &str) -> Result<AdapterChoice, String> {
+    pub fn parse(text: &str) -> Result<AdapterChoice, NoAdapterChoice> {
         if text.trim().is_empty() {
-            return Err("an adapter index (see `gpurt info`) or part of its name".into());
+            return Err(NoAdapterChoice);
         }
         Ok(text.trim().parse().map(AdapterChoice::Index).unwrap_or_else(|_| AdapterChoice::Name(text.to_string())))
     }
 }
+
+/// An empty `--adapter`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("an adapter index (see `gpurt info`) or part of its name")]
+pub struct NoAdapterChoice;
 
 static CHOICE: OnceLock<AdapterChoice> = OnceLock::new();
 

@@ -116,29 +116,44 @@ fn split_u64(b: &[u8]) -> Option<(u64, &[u8])> {
     Some((u64::from_le_bytes(*head), rest))
 }
 
+/// A pipeline cache file not used or not written: a note, the render goes on.
+#[derive(Debug, thiserror::Error)]
+pub enum CacheNote {
+    #[error("pipeline cache {} ignored: not a regular file", .0.display())]
+    NotRegular(std::path::PathBuf),
+    #[error("pipeline cache {} ignored: {source}", .file.display())]
+    Unreadable { file: std::path::PathBuf, source: std::io::Error },
+    #[error("pipeline cache {} ignored: {why}", .file.display())]
+    Rejected { file: std::path::PathBuf, why: Rejected },
+    #[error("pipeline cache {} not written: it exists and is not a regular file", .0.display())]
+    NotWritable(std::path::PathBuf),
+    #[error("pipeline cache {} not written: {source}", .file.display())]
+    NotWritten { file: std::path::PathBuf, source: std::io::Error },
+}
+
 /// Reads the data for `key` from `file`: None when there is no file (the usual cold start),
 /// Err with a note when one exists but cannot be used.
-pub fn load(file: &Path, key: &str) -> Result<Option<Vec<u8>>, String> {
+pub fn load(file: &Path, key: &str) -> Result<Option<Vec<u8>>, CacheNote> {
     // Never open what is not a regular file (a FIFO would block the render).
     match std::fs::symlink_metadata(file) {
-        Ok(m) if !m.is_file() => return Err(format!("pipeline cache {} ignored: not a regular file", file.display())),
+        Ok(m) if !m.is_file() => return Err(CacheNote::NotRegular(file.to_path_buf())),
         _ => {}
     }
     let bytes = match std::fs::read(file) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(format!("pipeline cache {} ignored: {e}", file.display())),
+        Err(source) => return Err(CacheNote::Unreadable { file: file.to_path_buf(), source }),
     };
-    unpack(&bytes, key).map(|d| Some(d.to_vec())).map_err(|why| format!("pipeline cache {} ignored: {why}", file.display()))
+    unpack(&bytes, key).map(|d| Some(d.to_vec())).map_err(|why| CacheNote::Rejected { file: file.to_path_buf(), why })
 }
 
 /// Writes `data` for `key` to `file` through a temporary file in its folder and a rename, so a
 /// reader (another render) sees the old file or the new one, never a part.
-pub fn store(file: &Path, key: &str, data: &[u8]) -> Result<(), String> {
+pub fn store(file: &Path, key: &str, data: &[u8]) -> Result<(), CacheNote> {
     use std::io::Write;
-    let fail = |e: std::io::Error| format!("pipeline cache {} not written: {e}", file.display());
+    let fail = |source: std::io::Error| CacheNote::NotWritten { file: file.to_path_buf(), source };
     if std::fs::symlink_metadata(file).is_ok_and(|m| !m.is_file()) {
-        return Err(format!("pipeline cache {} not written: it exists and is not a regular file", file.display()));
+        return Err(CacheNote::NotWritable(file.to_path_buf()));
     }
     let dir = file.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(fail)?;
@@ -178,10 +193,10 @@ mod tests {
     fn store_then_load_round_trips_and_leaves_no_temporary_file() {
         let dir = tempfile::tempdir().unwrap();
         let file = path(dir.path(), "k");
-        assert_eq!(load(&file, "k"), Ok(None));
+        assert_eq!(load(&file, "k").unwrap(), None);
         store(&file, "k", b"abc").unwrap();
-        assert_eq!(load(&file, "k"), Ok(Some(b"abc".to_vec())));
-        assert!(load(&file, "other").unwrap_err().contains("another adapter"));
+        assert_eq!(load(&file, "k").unwrap(), Some(b"abc".to_vec()));
+        assert!(load(&file, "other").unwrap_err().to_string().contains("another adapter"));
         let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names.len(), 1, "{names:?}");
     }
@@ -191,15 +206,15 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let file = path(dir.path(), "k");
         std::fs::create_dir(&file).unwrap();
-        assert!(load(&file, "k").unwrap_err().contains("not a regular file"));
-        assert!(store(&file, "k", b"abc").unwrap_err().contains("not a regular file"));
+        assert!(load(&file, "k").unwrap_err().to_string().contains("not a regular file"));
+        assert!(store(&file, "k", b"abc").unwrap_err().to_string().contains("not a regular file"));
         assert!(file.is_dir());
         #[cfg(unix)]
         {
             let link = path(dir.path(), "l");
             std::os::unix::fs::symlink("/dev/null", &link).unwrap();
-            assert!(load(&link, "l").unwrap_err().contains("not a regular file"));
-            assert!(store(&link, "l", b"abc").unwrap_err().contains("not a regular file"));
+            assert!(load(&link, "l").unwrap_err().to_string().contains("not a regular file"));
+            assert!(store(&link, "l", b"abc").unwrap_err().to_string().contains("not a regular file"));
             assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
         }
     }

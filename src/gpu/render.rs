@@ -84,7 +84,7 @@ impl CacheFile {
     /// write); a note where that fails (the render goes on).
     fn store(&self) -> Option<String> {
         let data = self.cache.get_data().filter(|d| !d.is_empty() && *d != self.loaded)?;
-        super::pipeline_cache::store(&self.path, &self.key, &data).err()
+        super::pipeline_cache::store(&self.path, &self.key, &data).err().map(|note| note.to_string())
     }
 }
 
@@ -99,7 +99,7 @@ impl CacheUse {
         let path = super::pipeline_cache::path(&dir, &key);
         let mut notes = Vec::new();
         let loaded = super::pipeline_cache::load(&path, &key).unwrap_or_else(|note| {
-            notes.push(note);
+            notes.push(note.to_string());
             None
         });
         let state = if loaded.is_some() { CacheState::Hit } else { CacheState::Miss };
@@ -173,12 +173,12 @@ pub fn check_size(ctx: &GpuContext, width: u32, height: u32) -> Result<(), GpuEr
     band_rows(ctx, width, height).map(|_| ())
 }
 
-/// Runs `f` inside a validation error scope and returns its error, if any.
-fn scoped<T>(ctx: &GpuContext, f: impl FnOnce() -> T) -> Result<T, String> {
+/// Runs `f` inside a validation error scope and returns its error, if any, as a pipeline error.
+fn scoped<T>(ctx: &GpuContext, f: impl FnOnce() -> T) -> Result<T, GpuError> {
     let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
     let value = f();
     match pollster::block_on(scope.pop()) {
-        Some(e) => Err(e.to_string()),
+        Some(e) => Err(GpuError::Pipeline(e.to_string())),
         None => Ok(value),
     }
 }
@@ -301,8 +301,7 @@ impl Kernel {
                 cache: cache.file.as_ref().map(|f| &f.cache),
             });
             (pipeline, layout)
-        })
-        .map_err(GpuError::Pipeline)?;
+        })?;
         let mut kernel = Kernel {
             pipeline,
             layout,
@@ -354,8 +353,7 @@ impl Kernel {
                 layout: &self.layout,
                 entries: &entries,
             })
-        })
-        .map_err(GpuError::Pipeline)?;
+        })?;
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("warm-up") });
         {
             let mut pass =
@@ -459,7 +457,6 @@ impl Kernel {
         scoped(ctx, || {
             device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("scene"), layout: &self.layout, entries: &entries })
         })
-        .map_err(GpuError::Pipeline)
     }
 
     /// Queues a band's passes in submissions of `per_submit`, all at once (the device never waits

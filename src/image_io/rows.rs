@@ -266,7 +266,7 @@ impl PieceRows {
             }
             Source::Exr(exr) => {
                 if exr.next_y == exr.block_y + exr.block_rows {
-                    exr.read_block(self.width).map_err(bad)?;
+                    exr.read_block(self.width).map_err(|e| bad(e.to_string()))?;
                 }
                 let start = (exr.next_y - exr.block_y) * self.width * 3;
                 exr.next_y += 1;
@@ -276,22 +276,31 @@ impl PieceRows {
     }
 }
 
+/// Why an EXR piece's next block of rows is unusable.
+#[derive(Debug, thiserror::Error)]
+enum BlockError {
+    #[error("ends early")]
+    EndsEarly,
+    #[error("cannot decode: {0}")]
+    Decode(exr::error::Error),
+    #[error("holds a block at row {at} where row {next} comes next: its blocks are not top to bottom")]
+    Order { at: usize, next: usize },
+    #[error("holds a block of {bytes} bytes for {width}×{rows} pixels")]
+    Size { bytes: usize, width: usize, rows: usize },
+}
+
 impl ExrRows {
     /// Decodes the block holding row `next_y`; blocks must come top to bottom (gpurt writes them so).
-    fn read_block(&mut self, width: usize) -> Result<(), String> {
-        let chunk = self.chunks.next().ok_or("ends early")?.map_err(|e| format!("cannot decode: {e}"))?;
-        let block = exr::block::UncompressedBlock::decompress_chunk(chunk, self.chunks.meta_data(), true)
-            .map_err(|e| format!("cannot decode: {e}"))?;
+    fn read_block(&mut self, width: usize) -> Result<(), BlockError> {
+        let chunk = self.chunks.next().ok_or(BlockError::EndsEarly)?.map_err(BlockError::Decode)?;
+        let block =
+            exr::block::UncompressedBlock::decompress_chunk(chunk, self.chunks.meta_data(), true).map_err(BlockError::Decode)?;
         let (position, size) = (block.index.pixel_position, block.index.pixel_size);
         if position != Vec2(0, self.next_y) || size.x() != width || size.y() == 0 {
-            return Err(format!(
-                "holds a block at row {} where row {} comes next: its blocks are not top to bottom",
-                position.y(),
-                self.next_y
-            ));
+            return Err(BlockError::Order { at: position.y(), next: self.next_y });
         }
         if block.data.len() != size.y() * width * 12 {
-            return Err(format!("holds a block of {} bytes for {}×{} pixels", block.data.len(), width, size.y()));
+            return Err(BlockError::Size { bytes: block.data.len(), width, rows: size.y() });
         }
         self.block.resize(size.y() * width * 3, 0.0);
         for (row, bytes) in self.block.chunks_exact_mut(width * 3).zip(block.data.chunks_exact(width * 12)) {

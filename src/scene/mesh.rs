@@ -245,17 +245,23 @@ fn add_materials(
 
 /// The vertices placed by the transform, each within ±MAX_COORD, so f32 can trace them (and the
 /// BVH encoder's boxes stay finite); an error names the OBJ line of the first that is not.
-fn place(obj: &ObjMesh, linear: DMat3, translate: DVec3, path: &std::path::Path) -> Result<Vec<DVec3>, String> {
+fn place(obj: &ObjMesh, linear: DMat3, translate: DVec3, path: &std::path::Path) -> Result<Vec<DVec3>, OutOfReach> {
     let positions: Vec<DVec3> = obj.positions.iter().map(|p| linear * *p + translate).collect();
     if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite() || p.abs().max_element() > MAX_COORD) {
-        return Err(format!(
-            "the vertex at {}:{} is {:?} after the transform, beyond the ±{MAX_COORD:e} gpurt can trace",
-            crate::console::shown(path),
-            obj.position_lines[i],
-            p.to_array()
-        ));
+        let (file, line, at) = (crate::console::shown(path), obj.position_lines[i], p.to_array());
+        return Err(OutOfReach { file, line, at, max: MAX_COORD });
     }
     Ok(positions)
+}
+
+/// A placed vertex beyond what f32 can trace, at its OBJ line.
+#[derive(Debug, thiserror::Error)]
+#[error("the vertex at {file}:{line} is {at:?} after the transform, beyond the ±{max:e} gpurt can trace")]
+struct OutOfReach {
+    file: String,
+    line: u32,
+    at: [f64; 3],
+    max: f64,
 }
 
 /// Where a mesh's shading normals come from: flat (`smooth = false`), the file's through the
