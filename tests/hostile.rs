@@ -492,3 +492,26 @@ fn aovs_are_named_listed_and_written_with_the_image() {
     );
     assert_eq!(std::fs::read(d.join("out.png")).unwrap(), b"old");
 }
+
+/// An output that cannot be written in full (here a file-size limit, as a full disk or quota
+/// does it) is a runtime failure, exit 1, with the reason and the output's name once, and leaves
+/// no file behind, PNG and EXR alike.
+#[cfg(unix)]
+#[test]
+fn an_output_that_does_not_fit_exits_1_and_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    for out in ["big.png", "big.exr"] {
+        // SIGXFSZ ignored (the disposition survives exec): the write fails with EFBIG instead of
+        // killing the process. `ulimit -f` counts 512- or 1024-byte blocks: 16 is far below the
+        // image either way.
+        let script = format!("trap '' XFSZ; ulimit -f 16; exec \"$0\" render --cpu -q --width 320 --height 240 -o {out}");
+        let o =
+            Command::new("sh").arg("-c").arg(&script).arg(env!("CARGO_BIN_EXE_gpurt")).current_dir(dir.path()).output().unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{out}: {err}");
+        assert!(err.contains(out) && err.contains("too large"), "{out}: {err}");
+        assert_eq!(err.matches("too large").count(), 1, "{out}: the reason once: {err}");
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert!(left.is_empty(), "{out}: left behind {left:?}");
+    }
+}

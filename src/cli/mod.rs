@@ -37,13 +37,27 @@ pub fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            errln!("error: {e:#}");
+            let message = describe(&e);
+            errln!("error: {message}");
             let input = e.downcast_ref::<gpurt::Error>().is_some_and(gpurt::Error::is_input_error);
             let code = if input { 2 } else { 1 };
-            events.error(i32::from(code), &format!("{e:#}"));
+            events.error(i32::from(code), &message);
             ExitCode::from(code)
         }
     }
+}
+
+/// The error and its causes, each once: a message that already says its cause (most of gpurt's
+/// do: "out.png: No space left on device") is not followed by it again, as `{:#}` would.
+fn describe(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let cause = cause.to_string();
+        if !text.contains(&cause) {
+            text = format!("{text}: {cause}");
+        }
+    }
+    text
 }
 
 fn run(command: Command, events: Events) -> anyhow::Result<()> {
