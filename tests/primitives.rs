@@ -1,46 +1,17 @@
 //! Discs, annuli and infinite planes decided by geometry computed here, apart from the renderer:
-//! the pixel sets they cover, their textures' orientation, a disc or plane ground against the same
-//! polygon ground, and bad `[[discs]]` and `[[planes]]` entries.
+//! the pixel sets they cover, their textures' orientation, a disc, plane or box ground against the
+//! same polygon ground, and bad `[[discs]]` and `[[planes]]` entries.
 #![allow(clippy::unwrap_used)] // helpers of a test: a failed unwrap is a failed test
 
 mod common;
 
-use common::{gpu, render, scene_text};
+use common::scene_text;
+use common::views::{check_quadrants, flat_scene, images, pixel_dir, quadrants, H, W};
 use glam::DVec3;
-use gpurt::image_io::Image;
 use gpurt::scene::Scene;
-
-const W: u32 = 120;
-const H: u32 = 90;
-
-/// A scene of one flat-lit primitive (`kind`: discs or planes) on black, seen from `camera` (TOML).
-fn flat_scene(camera: &str, kind: &str, entry: &str, extra: &str) -> Scene {
-    scene_text(&format!(
-        "{camera}\n[render]\nwidth = {W}\nheight = {H}\nbackground = [0.0, 0.0, 0.0]\nambient = 1.0\n\n\
-         [materials.flat]\ntype = \"phong\"\nka = 1.0\nkd = 0.0\nks = 0.0\n{extra}\n[[{kind}]]\n{entry}\n"
-    ))
-}
 
 fn disc_scene(camera: &str, disc: &str, extra: &str) -> Scene {
     flat_scene(camera, "discs", disc, extra)
-}
-
-/// The direction of pixel (x, y)'s centre ray, from the camera's definition (docs/scene-format.md).
-fn pixel_dir(scene: &Scene, x: u32, y: u32) -> DVec3 {
-    let (right, up, forward) = scene.camera.basis();
-    let tan_half = (scene.camera.fov.to_radians() / 2.0).tan();
-    let sx = (2.0 * (x as f64 + 0.5) / W as f64 - 1.0) * tan_half * W as f64 / H as f64;
-    let sy = (1.0 - 2.0 * (y as f64 + 0.5) / H as f64) * tan_half;
-    (forward + sx * right + sy * up).normalize()
-}
-
-/// Every image of `scene`: the f64 reference's, and the GPU's where there is one.
-fn images(scene: &Scene) -> Vec<(&'static str, Image)> {
-    let mut out = vec![("f64 reference", common::cpu(scene).image)];
-    if let Some(ctx) = gpu() {
-        out.push(("GPU", render(ctx, scene).image));
-    }
-    out
 }
 
 #[test]
@@ -74,29 +45,12 @@ fn a_tilted_annulus_covers_the_analytic_pixel_set() {
     }
 }
 
-/// A 2 × 2 texture: red top-left, green top-right, blue bottom-left, white bottom-right.
-fn quadrants(dir: &std::path::Path) {
-    let img = image::RgbImage::from_fn(2, 2, |x, y| {
-        image::Rgb(match (x, y) {
-            (0, 0) => [255, 0, 0],
-            (1, 0) => [0, 255, 0],
-            (0, 1) => [0, 0, 255],
-            _ => [255, 255, 255],
-        })
-    });
-    img.save(dir.join("quadrants.png")).unwrap();
-}
-
 #[test]
 fn a_disc_texture_stands_upright_and_unmirrored() {
     // Facing the camera, and lying flat seen from above with `up` along +z: in both the image
     // spans the disc upright, its top-left quadrant at the view's top left.
     let dir = tempfile::tempdir().unwrap();
-    quadrants(dir.path());
-    let texture = format!(
-        "[textures]\nq = \"{}\"\n[materials.tex]\ntype = \"phong\"\ntexture = \"q\"\nka = 1.0\nkd = 0.0\nks = 0.0\n",
-        dir.path().join("quadrants.png").display()
-    );
+    let texture = quadrants(dir.path());
     let views = [
         ("[camera]\nposition = [0.0, 0.0, -3.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 50.0", "normal = [0.0, 0.0, -1.0]"),
         (
@@ -107,16 +61,6 @@ fn a_disc_texture_stands_upright_and_unmirrored() {
     for (camera, normal) in views {
         let disc = format!("center = [0.0, 0.0, 0.0]\n{normal}\nradius = 1.0\nmaterial = \"tex\"");
         check_quadrants(&disc_scene(camera, &disc, &texture), normal);
-    }
-}
-
-/// The view shows the quadrants texture upright around the image's centre.
-fn check_quadrants(scene: &Scene, what: &str) {
-    for (who, image) in images(scene) {
-        let (cx, cy, d) = (W / 2, H / 2, 12);
-        let at = |x: u32, y: u32| image.get(x, y).map(|c| (c > 0.5) as u8);
-        let got = [at(cx - d, cy - d), at(cx + d, cy - d), at(cx - d, cy + d), at(cx + d, cy + d)];
-        assert_eq!(got, [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], "{who}, {what}: quadrants as seen");
     }
 }
 
@@ -147,21 +91,17 @@ fn a_plane_texture_stands_upright_and_unmirrored() {
     // the image's bottom-left corner is at `point`, one unit left of and below the centre as seen
     // (the camera's right is -x, so its left is +x).
     let dir = tempfile::tempdir().unwrap();
-    quadrants(dir.path());
-    let texture = format!(
-        "[textures]\nq = \"{}\"\n[materials.tex]\ntype = \"phong\"\ntexture = \"q\"\nka = 1.0\nkd = 0.0\nks = 0.0\n",
-        dir.path().join("quadrants.png").display()
-    );
+    let texture = quadrants(dir.path());
     let camera = "[camera]\nposition = [0.0, 0.0, -3.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 50.0";
     let plane = "point = [1.0, -1.0, 0.0]\nnormal = [0.0, 0.0, -1.0]\nmaterial = \"tex\"\nuv_scale = 0.5";
     check_quadrants(&flat_scene(camera, "planes", plane, &texture), "plane facing the camera");
 }
 
 #[test]
-fn disc_and_plane_grounds_render_as_the_same_polygon_ground() {
-    // The same plane, lit and shadowed alike, as a disc of radius 1e5, an infinite plane and a
-    // polygon square:
-    // where both cover the view, the pictures agree.
+fn disc_plane_and_box_grounds_render_as_the_same_polygon_ground() {
+    // The same plane, lit and shadowed alike, as a disc of radius 1e5, an infinite plane, the top
+    // of a 2e5-wide box (its frame starts under the camera, so its top keeps the camera's
+    // precision) and a polygon square: where both cover the view, the pictures agree.
     let camera = "[camera]\nposition = [0.0, 0.05, -3.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 50.0";
     let rest = "[[lights]]\nposition = [-2.0, 4.0, -3.0]\n[materials.ball]\ntype = \"phong\"\ncolor = [0.9, 0.2, 0.1]\n\
                 [[spheres]]\ncenter = [0.0, 0.3, 0.0]\nradius = 0.3\nmaterial = \"ball\"\n";
@@ -175,7 +115,8 @@ fn disc_and_plane_grounds_render_as_the_same_polygon_ground() {
         "[[polygons]]\nvertices = [[70000, 0, -70000], [-70000, 0, -70000], [-70000, 0, 70000], [70000, 0, 70000]]\nmaterial = \"ground\"\n",
     );
     let plane = base("[[planes]]\npoint = [5.0, 0.0, 3.0]\nnormal = [0.0, 1.0, 0.0]\nmaterial = \"ground\"\n");
-    for ground in [disc, plane] {
+    let solid = base("[[boxes]]\nmin = [-100000.0, -30.0, -100000.0]\nmax = [100000.0, 0.0, 100000.0]\nmaterial = \"ground\"\n");
+    for ground in [disc, plane, solid] {
         for ((who, a), (_, b)) in images(&ground).into_iter().zip(images(&square)) {
             let c = gpurt::compare::compare(&a, &b).unwrap();
             assert!(c.over_2 == 0.0 && c.max <= 1, "{who}: {}", c.to_json());

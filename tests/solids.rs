@@ -1,43 +1,13 @@
 //! Boxes and cylinders decided by geometry computed here, apart from the renderer: the pixel sets
-//! a turned, scaled box and tilted cylinders (capped and open) cover, their textures' orientation,
-//! a box ground against the same polygon ground, and bad `[[boxes]]` and `[[cylinders]]` entries.
+//! a turned, scaled box and tilted cylinders (capped and open) cover, their textures' orientation
+//! and bad `[[boxes]]` and `[[cylinders]]` entries (a box ground: tests/primitives.rs).
 #![allow(clippy::unwrap_used)] // helpers of a test: a failed unwrap is a failed test
 
 mod common;
 
-use common::{gpu, render, scene_text};
+use common::views::{check_quadrants, flat_scene, images, pixel_dir, quadrants, H, W};
 use glam::{DMat3, DVec2, DVec3};
-use gpurt::image_io::Image;
 use gpurt::scene::Scene;
-
-const W: u32 = 120;
-const H: u32 = 90;
-
-/// A scene of one flat-lit solid (`kind`: boxes or cylinders) on black, seen from `camera` (TOML).
-fn flat_scene(camera: &str, kind: &str, entry: &str, extra: &str) -> Scene {
-    scene_text(&format!(
-        "{camera}\n[render]\nwidth = {W}\nheight = {H}\nbackground = [0.0, 0.0, 0.0]\nambient = 1.0\n\n\
-         [materials.flat]\ntype = \"phong\"\nka = 1.0\nkd = 0.0\nks = 0.0\n{extra}\n[[{kind}]]\n{entry}\n"
-    ))
-}
-
-/// The direction of pixel (x, y)'s centre ray, from the camera's definition (docs/scene-format.md).
-fn pixel_dir(scene: &Scene, x: u32, y: u32) -> DVec3 {
-    let (right, up, forward) = scene.camera.basis();
-    let tan_half = (scene.camera.fov.to_radians() / 2.0).tan();
-    let sx = (2.0 * (x as f64 + 0.5) / W as f64 - 1.0) * tan_half * W as f64 / H as f64;
-    let sy = (1.0 - 2.0 * (y as f64 + 0.5) / H as f64) * tan_half;
-    (forward + sx * right + sy * up).normalize()
-}
-
-/// Every image of `scene`: the f64 reference's, and the GPU's where there is one.
-fn images(scene: &Scene) -> Vec<(&'static str, Image)> {
-    let mut out = vec![("f64 reference", common::cpu(scene).image)];
-    if let Some(ctx) = gpu() {
-        out.push(("GPU", render(ctx, scene).image));
-    }
-    out
-}
 
 /// The least of a convex function on [0, t_max] (ternary search): a convex solid's signed
 /// distance along a ray, whose least value is below zero exactly where the ray meets the solid.
@@ -155,33 +125,6 @@ fn tilted_cylinders_capped_and_open_cover_the_analytic_pixel_sets() {
     }
 }
 
-/// A 2 × 2 texture: red top-left, green top-right, blue bottom-left, white bottom-right.
-fn quadrants(dir: &std::path::Path) -> String {
-    let img = image::RgbImage::from_fn(2, 2, |x, y| {
-        image::Rgb(match (x, y) {
-            (0, 0) => [255, 0, 0],
-            (1, 0) => [0, 255, 0],
-            (0, 1) => [0, 0, 255],
-            _ => [255, 255, 255],
-        })
-    });
-    img.save(dir.join("quadrants.png")).unwrap();
-    format!(
-        "[textures]\nq = \"{}\"\n[materials.tex]\ntype = \"phong\"\ntexture = \"q\"\nka = 1.0\nkd = 0.0\nks = 0.0\n",
-        dir.join("quadrants.png").display()
-    )
-}
-
-/// The view shows the quadrants texture upright around the image's centre.
-fn check_quadrants(scene: &Scene, what: &str) {
-    for (who, image) in images(scene) {
-        let (cx, cy, d) = (W / 2, H / 2, 12);
-        let at = |x: u32, y: u32| image.get(x, y).map(|c| (c > 0.5) as u8);
-        let got = [at(cx - d, cy - d), at(cx + d, cy - d), at(cx - d, cy + d), at(cx + d, cy + d)];
-        assert_eq!(got, [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], "{who}, {what}: quadrants as seen");
-    }
-}
-
 const FRONT: &str = "[camera]\nposition = [0.0, 0.0, -4.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 50.0";
 const ABOVE: &str = "[camera]\nposition = [0.0, 4.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\nup = [0.0, 0.0, 1.0]\nfov = 50.0";
 
@@ -212,28 +155,6 @@ fn a_cylinder_texture_faces_the_camera_and_its_caps_read_as_discs() {
     let standing = "base = [0.0, -1.0, 0.0]\ncap = [0.0, 1.0, 0.0]\nradius = 1.0\nmaterial = \"tex\"";
     check_quadrants(&flat_scene(FRONT, "cylinders", standing, &texture), "the tube");
     check_quadrants(&flat_scene(ABOVE, "cylinders", standing, &texture), "the top cap");
-}
-
-#[test]
-fn a_box_ground_renders_as_the_same_polygon_ground() {
-    // The top of a 2e5-wide box seen from 0.05 above, lit and shadowed as a polygon square there:
-    // the box's frame starts under the camera, so its top keeps the camera's precision.
-    let camera = "[camera]\nposition = [0.0, 0.05, -3.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 50.0";
-    let rest = "[[lights]]\nposition = [-2.0, 4.0, -3.0]\n[materials.ball]\ntype = \"phong\"\ncolor = [0.9, 0.2, 0.1]\n\
-                [[spheres]]\ncenter = [0.0, 0.3, 0.0]\nradius = 0.3\nmaterial = \"ball\"\n";
-    let base = |ground: &str| {
-        scene_text(&format!(
-            "{camera}\n[render]\nwidth = {W}\nheight = {H}\n[materials.ground]\ntype = \"phong\"\ncolor = [0.6, 0.7, 0.6]\n{rest}{ground}"
-        ))
-    };
-    let solid = base("[[boxes]]\nmin = [-100000.0, -30.0, -100000.0]\nmax = [100000.0, 0.0, 100000.0]\nmaterial = \"ground\"\n");
-    let square = base(
-        "[[polygons]]\nvertices = [[70000, 0, -70000], [-70000, 0, -70000], [-70000, 0, 70000], [70000, 0, 70000]]\nmaterial = \"ground\"\n",
-    );
-    for ((who, a), (_, b)) in images(&solid).into_iter().zip(images(&square)) {
-        let c = gpurt::compare::compare(&a, &b).unwrap();
-        assert!(c.over_2 == 0.0 && c.max <= 1, "{who}: {}", c.to_json());
-    }
 }
 
 #[test]

@@ -1,6 +1,8 @@
 //! Shared helpers for the GPU tests: one renderer (device and pipeline cache) per test binary, renders, golden-image checks.
 #![allow(dead_code, clippy::unwrap_used)]
 
+pub mod views;
+
 use gpurt::cpu::Offsets;
 use gpurt::image_io::Image;
 use gpurt::scene::Scene;
