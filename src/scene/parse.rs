@@ -121,28 +121,62 @@ fn line_col(text: &str, offset: usize) -> (u32, u32) {
     (line, column)
 }
 
-/// Warnings for a point light inside a sphere (shadow rays stop at every surface, glass
+/// A closed solid that a point can be inside of, for `enclosed`: its field, its kind's name and
+/// material, and whether a point lies strictly inside it.
+struct Solid<'a> {
+    field: String,
+    kind: &'static str,
+    material_ix: usize,
+    inside: Box<dyn Fn(DVec3) -> bool + 'a>,
+}
+
+/// The closed solids: spheres, boxes and capped cylinders (an open tube has no inside).
+fn solids<'a>(spheres: &'a [Sphere], boxes: &'a [Cuboid], cylinders: &'a [Cylinder]) -> Vec<Solid<'a>> {
+    let mut out: Vec<Solid> = Vec::new();
+    for (i, s) in spheres.iter().enumerate() {
+        let inside = Box::new(move |p: DVec3| (p - s.center).length() < s.radius);
+        out.push(Solid { field: format!("spheres[{i}]"), kind: "sphere", material_ix: s.material_ix, inside });
+    }
+    for (i, b) in boxes.iter().enumerate() {
+        let inside = Box::new(move |p: DVec3| {
+            let d = p - b.center;
+            DVec3::new(d.dot(b.axes[0]), d.dot(b.axes[1]), d.dot(b.axes[2])).abs().cmplt(b.half).all()
+        });
+        out.push(Solid { field: format!("boxes[{i}]"), kind: "box", material_ix: b.material_ix, inside });
+    }
+    for (i, c) in cylinders.iter().enumerate().filter(|(_, c)| !c.open) {
+        let inside = Box::new(move |p: DVec3| {
+            let d = p - c.base;
+            let h = d.dot(c.axis);
+            h > 0.0 && h < c.length && (d - c.axis * h).length() < c.radius
+        });
+        out.push(Solid { field: format!("cylinders[{i}]"), kind: "cylinder", material_ix: c.material_ix, inside });
+    }
+    out
+}
+
+/// Warnings for a point light inside a closed solid (shadow rays stop at every surface, glass
 /// included, so it lights nothing outside: a lamp in a glass globe) and for a camera inside an
-/// opaque sphere (it sees the inside, one colour). Spheres only: a mesh or polygons have no inside
-/// that is cheap to know.
+/// opaque one (it sees the inside, one colour). Spheres, boxes and capped cylinders only: a mesh
+/// or polygons have no inside that is cheap to know.
 fn enclosed(
     camera: &Camera,
     lights: &[Light],
-    spheres: &[Sphere],
+    solids: &[Solid],
     materials: &[Material],
     names: &[&str],
     file: &str,
 ) -> Vec<String> {
-    let inside = |p: DVec3, s: &Sphere| (p - s.center).length() < s.radius;
     let mut out = Vec::new();
-    for (i, s) in spheres.iter().enumerate() {
+    for s in solids {
         let name = names.get(s.material_ix).copied().unwrap_or("?");
-        let seen_from_inside = inside(camera.position, s);
+        let seen_from_inside = (s.inside)(camera.position);
         for (k, l) in lights.iter().enumerate() {
             // With the camera inside too, lighting the inside is the point (mirror_inside).
-            if !seen_from_inside && matches!(l.kind, LightKind::Point(p) if inside(p, s)) {
+            if !seen_from_inside && matches!(l.kind, LightKind::Point(p) if (s.inside)(p)) {
                 out.push(format!(
-                    "{file}: lights[{k}] is inside spheres[{i}] (material `{name}`): shadow rays stop at its surface (glass too), so it lights nothing outside it"
+                    "{file}: lights[{k}] is inside {} (material `{name}`): shadow rays stop at its surface (glass too), so it lights nothing outside it",
+                    s.field
                 ));
             }
         }
@@ -150,7 +184,8 @@ fn enclosed(
         let plain = materials.get(s.material_ix).is_some_and(|m| m.kind == MaterialKind::Phong && m.reflect == 0.0);
         if plain && seen_from_inside {
             out.push(format!(
-                "{file}: the camera is inside spheres[{i}] (material `{name}`, opaque): it sees only the sphere's inside"
+                "{file}: the camera is inside {} (material `{name}`, opaque): it sees only the {}'s inside",
+                s.field, s.kind
             ));
         }
     }
@@ -334,7 +369,7 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
     let cylinders = solids::parse_cylinders(&ctx, &raw.cylinders, &material_ix)?;
     warnings.extend(back_warnings(&backs, &material_names, file));
 
-    warnings.extend(enclosed(&camera, &lights, &spheres, &materials, &material_names, file));
+    warnings.extend(enclosed(&camera, &lights, &solids(&spheres, &boxes, &cylinders), &materials, &material_names, file));
     let mut scene = Scene {
         camera,
         render,
@@ -567,6 +602,23 @@ mod tests {
         assert!(w.contains("lights[0] is inside spheres[0] (material `glass`)"), "{w}");
         assert!(w.contains("the camera is inside spheres[1] (material `m`, opaque)"), "{w}");
         assert_eq!(scene.warnings.len(), 2, "{w}");
+        // Boxes (turned, in their own frame) and capped cylinders have an inside too; open
+        // tubes do not.
+        let solids = "[camera]\nposition = [0, 0, -4]\nlook_at = [0, 0, 0]\n[[lights]]\nposition = [5, 0.2, 0]\n\
+                      [[lights]]\nposition = [0, 5, 0.1]\n[materials.glass]\ntype = \"glass\"\n[materials.m]\ntype = \"phong\"\n\
+                      [[boxes]]\ncenter = [0, 0, 0]\nsize = [2, 1, 0.5]\nrotate = [0, 90, 0]\ntranslate = [5, 0, 0]\nmaterial = \"glass\"\n\
+                      [[cylinders]]\nbase = [0, 4, 0]\ncap = [0, 6, 0]\nradius = 0.5\nmaterial = \"glass\"\n\
+                      [[cylinders]]\nbase = [0, 0, -5]\ncap = [0, 0, -3]\nradius = 0.5\nmaterial = \"m\"\n\
+                      [[cylinders]]\nbase = [0, 0, -5]\ncap = [0, 0, -3]\nradius = 0.6\nopen = true\nmaterial = \"m\"\n";
+        let scene = parse(solids, "s.toml", &Assets::Dir(std::path::PathBuf::new())).unwrap();
+        let w = scene.warnings.join("\n");
+        assert!(w.contains("lights[0] is inside boxes[0] (material `glass`)"), "{w}");
+        assert!(w.contains("lights[1] is inside cylinders[0] (material `glass`)"), "{w}");
+        assert!(
+            w.contains("the camera is inside cylinders[1] (material `m`, opaque): it sees only the cylinder's inside"),
+            "{w}"
+        );
+        assert_eq!(scene.warnings.len(), 3, "{w}");
     }
 
     #[test]
