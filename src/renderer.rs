@@ -116,12 +116,7 @@ impl Renderer {
         let Engine::Gpu(gpu) = &self.engine else { return Ok(None) };
         let settings = opts.overrides.applied(&scene.render);
         crate::prepare::check_settings(&settings, opts)?;
-        let full = crate::tiles::Region::full(settings.width, settings.height);
-        let region = opts.region.filter(|r| *r != full);
-        let prep = match settings.adaptive {
-            Some(a) => prepare_pass(scene, &first_pass(opts, a), true)?,
-            None => prepare_pass(scene, opts, region.is_some_and(|r| (r.x0, r.x1) != (0, settings.width)))?,
-        };
+        let prep = first_prepared(scene, opts, &settings)?;
         let enc = gpu.tuned(encode(&prep), &prep)?;
         let (kernel, time) = gpu.kernel(&enc)?;
         let fresh = time > Duration::ZERO;
@@ -144,18 +139,18 @@ impl Renderer {
         if let Some(r) = region {
             // Full-width rows by the row kernel, other shapes as a list of pixels: both trace each
             // pixel exactly as a full render does, so the tile equals the same crop of it.
-            let mut out = if (r.x0, r.x1) == (0, settings.width) {
-                self.render_pass(&prepare_pass(scene, opts, false)?, Pixels::Rows(r.y0..r.y1), start, progress)?
+            let prep = first_prepared(scene, opts, &settings)?;
+            let mut out = if prep.features.pixel_list {
+                self.render_pass(&prep, Pixels::List(&r.pixels(settings.width)), start, progress)?
             } else {
-                let list = r.pixels(settings.width);
-                self.render_pass(&prepare_pass(scene, opts, true)?, Pixels::List(&list), start, progress)?
+                self.render_pass(&prep, Pixels::Rows(r.y0..r.y1), start, progress)?
             };
             (out.image.width, out.image.height) = (r.width(), r.height());
             return Ok(out);
         }
         match settings.adaptive {
             Some(a) => self.render_adaptive(scene, opts, a, Region::full(settings.width, settings.height), progress),
-            None => self.render_pass(&prepare_pass(scene, opts, false)?, Pixels::Rows(0..settings.height), start, progress),
+            None => self.render_pass(&first_prepared(scene, opts, &settings)?, Pixels::Rows(0..settings.height), start, progress),
         }
     }
 
@@ -202,7 +197,7 @@ impl Renderer {
     ) -> Result<RenderOutput, Error> {
         let settings = opts.overrides.applied(&scene.render);
         let start = Instant::now();
-        let mut prep = prepare_pass(scene, &first_pass(opts, a), true)?;
+        let mut prep = first_prepared(scene, opts, &settings)?;
         let apron = Region {
             x0: region.x0.saturating_sub(1),
             y0: region.y0.saturating_sub(1),
@@ -253,6 +248,21 @@ impl Renderer {
         out.n_refined = refined.len() as u64;
         out.image = image;
         Ok(out)
+    }
+}
+
+/// The preparation of a render's first pass, which decides the kernel it compiles (`warm`
+/// compiles the same): an adaptive render's first pass (every pixel at `min_samples`) and a
+/// region narrower than the image trace a list of pixels, everything else rows.
+fn first_prepared<'a>(
+    scene: &'a Scene,
+    opts: &RenderOptions,
+    settings: &crate::scene::RenderSettings,
+) -> Result<Prepared<'a>, crate::limits::LimitError> {
+    let region = opts.region.filter(|r| *r != Region::full(settings.width, settings.height));
+    match settings.adaptive {
+        Some(a) => prepare_pass(scene, &first_pass(opts, a), true),
+        None => prepare_pass(scene, opts, region.is_some_and(|r| (r.x0, r.x1) != (0, settings.width))),
     }
 }
 

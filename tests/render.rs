@@ -3,8 +3,10 @@
 
 mod common;
 
-use common::{check_golden, gpu, render, scene_file, scene_names, scene_text, Tolerance};
+use common::{check_golden, gpu, render, render_with, scene_file, scene_names, scene_text, Tolerance};
 use glam::DVec3;
+use gpurt::tiles::Region;
+use gpurt::RenderOptions;
 
 /// The per-scene tolerance, with its reason.
 fn tolerance(scene: &str) -> Tolerance {
@@ -354,5 +356,29 @@ fn constant_and_uniform_counts_give_the_same_pixels() {
         let (constant, uniform) = (run(gpurt::CountsChoice::Constant), run(gpurt::CountsChoice::Uniform));
         let bits = |o: &gpurt::RenderOutput| o.image.pixels.iter().flatten().map(|c| c.to_bits()).collect::<Vec<u32>>();
         assert!(bits(&constant) == bits(&uniform), "{name}: the two kernels differ");
+    }
+}
+
+/// `gpurt warm` compiles the kernel a render's first pass uses, whatever the pass: rows, a
+/// region narrower than the image (a pixel list), adaptive sampling, an adaptive tile. After
+/// `warm`, the render compiles nothing.
+#[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
+fn warm_compiles_the_kernel_the_render_uses() {
+    let ctx = gpu().expect("a GPU");
+    let mut scene = scene_file("shadows.toml");
+    (scene.render.width, scene.render.height) = (48, 32);
+    let narrow = Region { x0: 8, y0: 4, x1: 24, y1: 20 };
+    let adaptive = gpurt::Overrides { adaptive: Some(true), ..Default::default() };
+    let cases = [
+        ("rows", RenderOptions::default()),
+        ("a narrow region", RenderOptions { region: Some(narrow), ..Default::default() }),
+        ("adaptive", RenderOptions { overrides: adaptive, ..Default::default() }),
+        ("an adaptive tile", RenderOptions { overrides: adaptive, region: Some(narrow), ..Default::default() }),
+    ];
+    for (what, opts) in cases {
+        ctx.warm(&scene, &opts).unwrap();
+        let out = render_with(ctx, &scene, &opts);
+        assert_eq!(out.compile_time, std::time::Duration::ZERO, "{what}: the render compiled after warm");
     }
 }
