@@ -9,6 +9,11 @@ use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"GPURTPC1";
+/// The most cache files kept, and their most bytes in all: beyond either, the least recently
+/// used go (every write and every hit refreshes a file's time). One file per kernel variant,
+/// driver and gpurt version, so a folder kept for years would otherwise only grow.
+pub const MAX_FILES: usize = 256;
+pub const MAX_BYTES: u64 = 512 << 20;
 /// Bytes of a file besides its key and data: magic, key length, data length, digest.
 const FIXED: usize = 8 + 4 + 8 + 32;
 
@@ -144,7 +149,42 @@ pub fn load(file: &Path, key: &str) -> Result<Option<Vec<u8>>, CacheNote> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(source) => return Err(CacheNote::Unreadable { file: file.to_path_buf(), source }),
     };
-    unpack(&bytes, key).map(|d| Some(d.to_vec())).map_err(|why| CacheNote::Rejected { file: file.to_path_buf(), why })
+    let data = unpack(&bytes, key).map_err(|why| CacheNote::Rejected { file: file.to_path_buf(), why })?.to_vec();
+    // A hit is a use: the file is the most recent for `prune` (a failure only makes it older).
+    let _ = std::fs::File::options().append(true).open(file).and_then(|f| f.set_modified(std::time::SystemTime::now()));
+    Ok(Some(data))
+}
+
+/// Removes the least recently used cache files of `dir` beyond `max_files` or `max_bytes` in
+/// all, never `keep` (the one just written); returns how many went. Only gpurt's own files
+/// (`pipeline-*.bin`, regular) are counted or removed; a file another process removes or replaces
+/// meanwhile is passed over.
+pub fn prune(dir: &Path, keep: &Path, max_files: usize, max_bytes: u64) -> usize {
+    let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
+    let mut files: Vec<(std::time::SystemTime, u64, PathBuf)> = entries
+        .filter_map(|e| {
+            let e = e.ok()?;
+            let name = e.file_name();
+            let name = name.to_str()?;
+            if !(name.starts_with("pipeline-") && name.ends_with(".bin")) {
+                return None;
+            }
+            let meta = std::fs::symlink_metadata(e.path()).ok().filter(std::fs::Metadata::is_file)?;
+            Some((meta.modified().ok()?, meta.len(), e.path()))
+        })
+        .collect();
+    // Newest first; the file just written first of all.
+    files.sort_by(|a, b| (b.2 == keep).cmp(&(a.2 == keep)).then(b.0.cmp(&a.0)));
+    let (mut kept, mut bytes, mut removed) = (0usize, 0u64, 0usize);
+    for (_, len, path) in files {
+        if path == keep || (kept < max_files && bytes + len <= max_bytes) {
+            kept += 1;
+            bytes += len;
+        } else if std::fs::remove_file(&path).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
 }
 
 /// Writes `data` for `key` to `file` through a temporary file in its folder and a rename, so a
@@ -161,12 +201,48 @@ pub fn store(file: &Path, key: &str, data: &[u8]) -> Result<(), CacheNote> {
     tmp.write_all(&pack(key, data)).map_err(fail)?;
     tmp.as_file().sync_data().map_err(fail)?;
     tmp.persist(file).map_err(|e| fail(e.error))?;
+    prune(dir, file, MAX_FILES, MAX_BYTES);
     Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_least_recently_used_files_go_beyond_the_limits() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let now = std::time::SystemTime::now();
+        let file = |i: u64, len: usize| {
+            let p = d.join(format!("pipeline-{i:04}.bin"));
+            std::fs::write(&p, vec![0u8; len]).unwrap();
+            let f = std::fs::File::options().append(true).open(&p).unwrap();
+            f.set_modified(now - std::time::Duration::from_secs(1000 - i)).unwrap();
+            p
+        };
+        // Ten files, 0 the oldest; a stranger and a temporary file beside them.
+        let paths: Vec<PathBuf> = (0..10).map(|i| file(i, 100)).collect();
+        std::fs::write(d.join("notes.txt"), b"mine").unwrap();
+        std::fs::write(d.join(".pipeline-x.tmp"), b"being written").unwrap();
+        // At most 6 files: the 4 oldest go, except the one just written (the oldest here).
+        assert_eq!(prune(d, &paths[0], 6, u64::MAX), 4);
+        let left = |p: &PathBuf| p.exists();
+        assert!(left(&paths[0]) && !left(&paths[1]) && !left(&paths[4]) && left(&paths[5]) && left(&paths[9]));
+        assert!(d.join("notes.txt").exists() && d.join(".pipeline-x.tmp").exists());
+        // At most 250 bytes: the file just written (100) and the newest other (100) stay; 7, 6, 5
+        // and 0 go.
+        assert_eq!(prune(d, &paths[9], 100, 250), 4);
+        assert!(left(&paths[9]) && left(&paths[8]) && !left(&paths[7]) && !left(&paths[0]));
+        // A hit refreshes a file's time: the one loaded outlives a newer one.
+        let (a, b) = (d.join("pipeline-a.bin"), d.join("pipeline-b.bin"));
+        store(&a, "a", b"x").unwrap();
+        store(&b, "b", b"y").unwrap();
+        std::fs::File::options().append(true).open(&a).unwrap().set_modified(now - std::time::Duration::from_secs(5000)).unwrap();
+        assert!(load(&a, "a").unwrap().is_some());
+        prune(d, &paths[9], 2, u64::MAX);
+        assert!(a.exists() && !b.exists() && !paths[8].exists());
+    }
 
     #[test]
     fn a_whole_file_gives_its_data_and_every_damage_is_named() {
