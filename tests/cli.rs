@@ -117,9 +117,6 @@ fn unknown_adapter_exits_1_and_lists_adapters() {
 #[test]
 #[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn renders_png_and_exr() {
-    if !gpu_expected() {
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
     for out in ["a.png", "a.exr"] {
@@ -140,9 +137,6 @@ fn renders_png_and_exr() {
 #[test]
 #[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn default_render_writes_the_showcase() {
-    if !gpu_expected() {
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
     let o = gpurt(&["render", "--width", "64", "--height", "48"], dir.path());
     assert!(o.status.success(), "{}", stderr(&o));
@@ -181,9 +175,6 @@ fn sizes_and_samples_beyond_the_limits_exit_2_on_both_paths() {
 #[test]
 #[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn info_names_the_chosen_adapter() {
-    if !gpu_expected() {
-        return;
-    }
     let o = gpurt(&["info"], &repo());
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(String::from_utf8_lossy(&o.stdout).contains("chosen:"));
@@ -229,9 +220,6 @@ fn compare_reports_and_rejects_size_mismatch() {
 #[test]
 #[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn aov_files_beside_the_image() {
-    if !gpu_expected() {
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
     let o = gpurt(&["render", "s.toml", "-o", "out.png", "--aov", "hit_id,cut"], dir.path());
@@ -272,9 +260,6 @@ fn real_world_obj_warns_and_reports_placed_bounds() {
 #[test]
 #[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn headless_render_prints_no_driver_noise() {
-    if !gpu_expected() {
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_gpurt"))
@@ -293,9 +278,8 @@ fn headless_render_prints_no_driver_noise() {
 }
 
 #[test]
-fn bench_times_in_process_and_names_the_xtask_for_moved_modes() {
+fn bench_names_the_xtask_for_moved_modes() {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
     for (flag, task) in
         [("--sweep", "cargo xtask sweep"), ("--meshes", "cargo xtask meshes"), ("--watch", "cargo xtask watch-latency")]
     {
@@ -303,9 +287,13 @@ fn bench_times_in_process_and_names_the_xtask_for_moved_modes() {
         assert_eq!(o.status.code(), Some(2), "{flag}: {}", stderr(&o));
         assert!(stderr(&o).contains(task), "{flag}: {}", stderr(&o));
     }
-    if !gpu_expected() {
-        return;
-    }
+}
+
+#[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
+fn bench_times_in_process() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
     let o = gpurt(&["bench", "s.toml", "--runs", "2"], dir.path());
     assert!(o.status.success(), "{}", stderr(&o));
     let table = String::from_utf8_lossy(&o.stdout);
@@ -320,9 +308,6 @@ fn bench_times_in_process_and_names_the_xtask_for_moved_modes() {
 #[test]
 #[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn both_ray_stacks_give_the_same_bytes_without_overflow() {
-    if !gpu_expected() {
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
     let scenes = [
         "glass.toml",

@@ -98,9 +98,6 @@ fn save_by_rename(path: &Path, text: &str) {
 #[test]
 #[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn watch_rerenders_survives_errors_and_exits_cleanly() {
-    if cfg!(gpurt_no_gpu) {
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
     let shaders = dir.path().join("shaders");
     std::fs::create_dir(&shaders).unwrap();
@@ -178,9 +175,6 @@ fn watch_rerenders_survives_errors_and_exits_cleanly() {
 #[test]
 #[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn watch_never_overwrites_an_input() {
-    if cfg!(gpurt_no_gpu) {
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     image::RgbImage::from_pixel(2, 2, image::Rgb([10, 200, 30])).save(d.join("tex.png")).unwrap();
@@ -228,9 +222,6 @@ fn watch_refuses_a_missing_or_irregular_scene_at_the_start() {
 #[test]
 #[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn watch_follows_a_folder_deleted_and_recreated() {
-    if cfg!(gpurt_no_gpu) {
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
     let sub = dir.path().join("sub");
     std::fs::create_dir(&sub).unwrap();
