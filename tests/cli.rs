@@ -350,3 +350,27 @@ fn both_ray_stacks_give_the_same_bytes_without_overflow() {
         assert!(outputs[0] == outputs[1], "{scene}: the two ray stacks differ");
     }
 }
+
+/// `gpurt warm` compiles several scenes at once (a thread and a device per core) and reports
+/// them in the order given; a scene that does not load fails it with exit 2.
+#[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
+fn warm_reports_every_scene_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
+    let scenes = repo().join("scenes");
+    let (a, b) = (scenes.join("shadows.toml"), scenes.join("empty.toml"));
+    let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let o = gpurt(&["warm", a, "s.toml", b], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let lines: Vec<&str> = out.lines().collect();
+    assert!(lines.len() >= 4, "{out}");
+    for (line, name) in lines.iter().zip([a, "s.toml", b]) {
+        assert!(line.starts_with(&format!("{name}: ")), "{out}");
+    }
+    assert!(lines[3].starts_with("on "), "{out}");
+    let bad = gpurt(&["warm", a, "missing.toml"], dir.path());
+    assert_eq!(bad.status.code(), Some(2), "{}", stderr(&bad));
+    assert!(stderr(&bad).contains("missing.toml"), "{}", stderr(&bad));
+}
