@@ -202,7 +202,7 @@ struct Disc {
 // A box (Cuboid: one vocabulary with the host, where `Box` is Rust's) in its own frame (x_axis,
 // y_axis, z_axis) from `origin`, the box's point nearest the camera: it spans lo..hi there. On a
 // face whose u (or v) runs along +axis a, the coordinate is uv_lo[a] + uv_mul[a] · q[a], along
-// −axis a uv_hi[a] − uv_mul[a] · q[a], q the position in the frame (scene::box_face_frame).
+// −axis a uv_hi[a] − uv_mul[a] · q[a], q the position in the frame (box_uv, shade.wgsl).
 struct Cuboid {
     origin: vec3<f32>,
     material_ix: u32,

@@ -188,7 +188,9 @@ struct TexCoord {
 }
 
 #ifdef HAS_BOXES
-// A box face's planar mapping (scene::box_face_frame): u along ±axis ua, v along +axis va.
+// A box face's planar mapping, the disc rule in the box's frame: v along the box's +y (+z on
+// its top and bottom, the faces k = 1), u = v × normal, so u runs along ±axis ua, v along +axis
+// va, and each face reads upright and unmirrored from outside.
 fn box_uv(b: Cuboid, surf: Surface, fp: Footprint) -> TexCoord {
     let q = to_frame(surf.p - b.origin, b.x_axis, b.y_axis, b.z_axis);
     let face = u32(surf.local.x);

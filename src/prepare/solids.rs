@@ -13,7 +13,7 @@ pub struct Cuboid {
     pub lo: DVec3,
     pub hi: DVec3,
     pub material_ix: usize,
-    /// On a face whose u (or v) runs along +axis a (`scene::box_face_frame`), the coordinate is
+    /// On a face whose u (or v) runs along +axis a (`box_uv` in shaders/shade.wgsl: v along the box's +y, +z on its top and bottom, `u = v × normal`), the coordinate is
     /// `uv_lo[a] + uv_mul[a]·q[a]`, along −axis a `uv_hi[a] − uv_mul[a]·q[a]`, q the position in
     /// the frame; repeating mappings are reduced to one period at `origin`.
     pub uv_mul: DVec3,

@@ -295,17 +295,6 @@ pub struct Cuboid {
     pub uv_scale: Option<f64>,
 }
 
-/// The texture frame of face `face` of a box (`2·axis + 0` for the face towards +axis, `+ 1`
-/// towards −axis), in the box's own axes: (u's axis, u's sign, v's axis), v towards the box's +y
-/// (+z on its top and bottom), so `u × v` is the outward normal and each face reads upright and
-/// unmirrored from outside, as a disc with that normal would.
-pub fn box_face_frame(face: usize) -> (usize, f64, usize) {
-    let (k, sign) = (face / 2, if face % 2 == 0 { 1.0 } else { -1.0 });
-    let u_axis = if k == 0 { 2 } else { 0 };
-    let u_sign = if k == 2 { sign } else { -sign };
-    (u_axis, u_sign, if k == 1 { 2 } else { 1 })
-}
-
 /// A cylinder from `base` to `cap` (`[[cylinders]]`): a tube of `radius`, closed by two discs
 /// unless `open`.
 #[derive(Debug, Clone, PartialEq)]
