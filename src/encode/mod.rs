@@ -261,7 +261,7 @@ fn encode_triangles(prep: &Prepared) -> (Vec<Triangle>, Vec<TriShade>) {
 fn encode_params(prep: &Prepared) -> Params {
     let r = &prep.settings;
     let [p00, du, dv] = prep.basis;
-    let count = |k: Kind| prep.ranges.end(k) - prep.ranges.first(k);
+    let count = |k: Kind| prep.ranges.count(k);
     Params {
         p00: f3(p00),
         width: r.width,

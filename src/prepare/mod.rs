@@ -421,7 +421,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
             BvhChoice::Never => false,
         };
     let build_start = Instant::now();
-    let bvh = use_bvh.then(|| bvh::build(&prim_bounds(&spheres, &discs, (&boxes, &cylinders), &triangles, scene)));
+    let bvh = use_bvh.then(|| bvh::build(&prim_bounds(&spheres, &discs, (&boxes, &cylinders), &triangles, (scene, &ranges))));
     let bvh_build_time = if use_bvh { build_start.elapsed() } else { Duration::ZERO };
 
     let features = features(
@@ -518,7 +518,7 @@ struct Uses<'a> {
 /// lights, the BVH and the options'; the driver-chosen ones at their defaults.
 fn features(u: &Uses, use_bvh: bool, opts: &RenderOptions, pixel_list: bool, settings: &RenderSettings) -> Features {
     let (scene, used_materials, lights, polygons) = (u.scene, u.used_materials, u.lights, u.polygons);
-    let has = |k: Kind| u.ranges.end(k) > u.ranges.first(k);
+    let has = |k: Kind| u.ranges.count(k) > 0;
     let n_prims = u.ranges.total();
     let used =
         |pred: &dyn Fn(&crate::scene::Material) -> bool| scene.materials.iter().zip(used_materials).any(|(m, u)| *u && pred(m));
@@ -565,11 +565,11 @@ fn prim_bounds(
     discs: &[Disc],
     (boxes, cylinders): (&[Cuboid], &[Cylinder]),
     triangles: &[[DVec3; 3]],
-    scene: &Scene,
+    (scene, ranges): (&Scene, &PrimRanges),
 ) -> Vec<bvh::Bounds> {
     let eye = scene.camera.position;
     let of_points = |pts: &mut dyn Iterator<Item = DVec3>| pts.fold(bvh::Bounds::EMPTY, |b, p| b.grow(p));
-    let mut bounds = Vec::with_capacity(PrimRanges::of(scene).bounded() as usize);
+    let mut bounds = Vec::with_capacity(ranges.bounded() as usize);
     for kind in KINDS {
         match kind {
             Kind::Sphere => {

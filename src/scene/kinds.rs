@@ -137,6 +137,11 @@ impl PrimRanges {
         self.starts[Self::position(kind) + 1]
     }
 
+    /// How many primitives of `kind` there are.
+    pub fn count(&self, kind: Kind) -> u32 {
+        self.end(kind) - self.first(kind)
+    }
+
     /// Every primitive.
     pub fn total(&self) -> u32 {
         self.starts[KINDS.len()]
