@@ -92,12 +92,7 @@ pub(super) fn parse_polygons(
             }
             None => None,
         };
-        let uv_scale = ctx.number(&p.uv_scale, &format!("{field}.uv_scale"), 1.0)?;
-        if let Some(s) = &p.uv_scale {
-            if uv_scale <= 0.0 {
-                return Err(ctx.err(s.span(), format!("`{field}.uv_scale` must be positive, got {uv_scale}")));
-            }
-        }
+        let uv_scale = ctx.positive(&p.uv_scale, &format!("{field}.uv_scale"))?.unwrap_or(1.0);
         let material_ix = material_ix(&p.material)?;
         let poly = build_polygon(vertices, uvs, uv_scale, material_ix)
             .map_err(|m| ctx.err(p.vertices.span(), format!("`{field}.vertices`: {m}")))?;
