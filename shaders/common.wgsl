@@ -400,6 +400,11 @@ const UNIFORM_TABLE_BYTES: u32 = 65536u;
 @group(0) @binding(13) var<storage, read> bvh_nodes: array<BvhNode>;
 @group(0) @binding(14) var<storage, read> bvh_prims: array<u32>;
 #endif
+#ifdef HAS_RAY_QUERY
+// The driver's acceleration structure (gpu/accel.rs): the bounded primitives before the
+// triangles as boxes (primitive k is prim_ix k), the triangles as triangles.
+@group(0) @binding(20) var accel: acceleration_structure;
+#endif
 #ifdef HAS_TEXTURES
 #ifdef HAS_UNIFORM_SCENE
 @group(0) @binding(8) var<uniform> texture_infos: array<TextureInfo, UNIFORM_TABLE_BYTES / 16u>;

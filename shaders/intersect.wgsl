@@ -307,8 +307,8 @@ fn intersect_triangle(tri: Triangle, tri_prim_ix: u32, ray: Ray, sh: RayShear, t
 }
 #endif
 
-#ifdef HAS_BVH
-// Tests primitive `prim_ix` (in the order of scene::kinds::KINDS) and keeps the nearer hit.
+// Tests primitive `prim_ix` (in the order of scene::kinds::KINDS) and keeps the nearer hit (the
+// BVH's leaves and the ray query's boxes).
 fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
 #ifdef HAS_SPHERES
     if prim_ix < end_sphere_ix() {
@@ -365,6 +365,7 @@ fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
 #endif
 }
 
+#ifdef HAS_BVH
 // 1 / d with zero components replaced by a tiny value of the same sign (no 1 / 0); `slab`
 // decides those axes by the origin alone.
 fn safe_inv(d: vec3<f32>) -> vec3<f32> {
@@ -468,7 +469,51 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
 }
 #endif
 
+#ifdef HAS_RAY_QUERY
+// The nearest hit before t_max through the driver's acceleration structure, or the first one
+// found (`any`, shadow rays). Boxes are candidates that gpurt's own test decides (its offsets
+// and error bounds unchanged); triangles are decided by the driver's test, reported as
+// candidates (the geometry is not opaque) so that a ray never meets the triangle it leaves.
+fn query_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
+    var best = Hit(t_max, NO_PRIM, vec2<f32>(0.0));
+    let sh = ray_shear(ray.dir);
+    var rq: ray_query;
+    let flags = select(0u, RAY_FLAG_TERMINATE_ON_FIRST_HIT, any);
+    rayQueryInitialize(&rq, accel, RayDesc(flags, 0xFFu, 0.0, t_max, ray.origin, ray.dir));
+    while rayQueryProceed(&rq) {
+        let c = rayQueryGetCandidateIntersection(&rq);
+        if c.kind == RAY_QUERY_INTERSECTION_AABB {
+            test_prim(c.primitive_index, ray, sh, &best);
+            if best.prim_ix == c.primitive_index {
+                // Through a `let`: naga 30 emits a load in the call's argument after the call
+                // (tests/ray_queries.rs, `naga_emits_a_generated_hits_distance_late`).
+                let t = best.t;
+                rayQueryGenerateIntersection(&rq, t);
+            }
+        } else {
+#ifdef HAS_TRIANGLES
+            let prim_ix = first_triangle_ix() + c.primitive_index;
+            if prim_ix != ray.origin_prim_ix && c.t > 0.0 && c.t < best.t {
+                best = Hit(c.t, prim_ix, c.barycentrics);
+                rayQueryConfirmIntersection(&rq);
+            }
+#endif
+        }
+    }
+    return best;
+}
+#endif
+
 fn closest_hit(ray: Ray) -> Hit {
+#ifdef HAS_RAY_QUERY
+    let found = query_trace(ray, INF, false);
+    let best = Hit(select(INF, found.t, found.prim_ix != NO_PRIM), found.prim_ix, found.local);
+#ifdef HAS_PLANES
+    return closest_plane(ray, best);
+#else
+    return best;
+#endif
+#else
 #ifdef HAS_BVH
     let found = bvh_trace(ray, INF, false);
     let best = Hit(select(INF, found.t, found.prim_ix != NO_PRIM), found.prim_ix, found.local);
@@ -540,6 +585,7 @@ fn closest_hit(ray: Ray) -> Hit {
 #endif
     return best;
 #endif
+#endif
 }
 
 // Whether anything blocks `ray` before distance t_max (shadow rays stop at the first hit).
@@ -551,6 +597,9 @@ fn any_hit(ray: Ray, t_max: f32) -> bool {
         }
     }
 #endif
+#ifdef HAS_RAY_QUERY
+    return query_trace(ray, t_max, true).prim_ix != NO_PRIM;
+#else
 #ifdef HAS_BVH
     return bvh_trace(ray, t_max, true).prim_ix != NO_PRIM;
 #else
@@ -600,5 +649,6 @@ fn any_hit(ray: Ray, t_max: f32) -> bool {
     }
 #endif
     return false;
+#endif
 #endif
 }

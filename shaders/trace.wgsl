@@ -1,5 +1,9 @@
 // trace.wgsl — the Whitted kernel: one invocation traces one sample (one pass) of one pixel of a band.
 
+#ifdef HAS_RAY_QUERY
+enable wgpu_ray_query;
+#endif
+
 #include "common.wgsl"
 #include "intersect.wgsl"
 #include "shade.wgsl"

@@ -63,7 +63,9 @@ impl Error {
     pub fn is_input_error(&self) -> bool {
         match self {
             Error::Scene(_) | Error::Shader(_) => true,
-            Error::Gpu(g) => matches!(g, gpu::GpuError::TooLarge { .. } | gpu::GpuError::Shader(_)),
+            Error::Gpu(g) => {
+                matches!(g, gpu::GpuError::TooLarge { .. } | gpu::GpuError::Shader(_) | gpu::GpuError::NoRayQueries { .. })
+            }
             Error::Output(o) => matches!(
                 o,
                 image_io::OutputError::Extension { .. }

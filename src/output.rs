@@ -70,6 +70,8 @@ pub struct KernelReport {
     pub pipeline_cache: &'static str,
     /// Cache files that could not be used or written (the render went on without them).
     pub notes: Vec<String>,
+    /// "hardware" (the driver's acceleration structure, `HAS_RAY_QUERY`) or "software".
+    pub accel: &'static str,
 }
 
 pub struct RenderOutput {
@@ -89,6 +91,8 @@ pub struct RenderOutput {
     pub device_time: Duration,
     /// Pipeline creation for this render (zero when the variant was cached).
     pub compile_time: Duration,
+    /// Building the driver's acceleration structure (zero on the software path).
+    pub accel_build_time: Duration,
     pub n_bands: u32,
     pub bvh: Option<BvhSummary>,
     /// Pixels adaptive sampling refined (0 for uniform sampling).

@@ -233,6 +233,7 @@ impl Renderer {
             out.total_time += second.total_time;
             out.prepare_time += second.prepare_time;
             out.compile_time += second.compile_time;
+            out.accel_build_time += second.accel_build_time;
             out.device_time += second.device_time;
             out.n_bands += second.n_bands;
         }
@@ -307,6 +308,15 @@ impl Gpu {
         use crate::gpu::tuning;
         let ctx = self.context_for(&enc)?;
         let class = tuning::DriverClass::of(&ctx.info);
+        let bounded = prep.ranges.bounded() > 0;
+        let adapter = crate::gpu::describe(&ctx.info);
+        if tuning::ray_queries(class, (ctx.ray_queries, &adapter), prep.settings.accel, bounded)? {
+            enc.features.ray_query = true;
+            enc.features.bvh = false;
+            enc.bvh_nodes = Vec::new();
+            enc.bvh_prims = Vec::new();
+            enc.aabbs = crate::encode::aabbs(prep);
+        }
         enc.features.uniform_counts = tuning::uniform_counts(class, prep.counts, prep.work, enc.features.bvh);
         let fits = crate::encode::bindings::small_tables_fit(&enc);
         enc.features.uniform_scene = tuning::uniform_scene(class, &ctx.limits(), fits, prep.tables);
@@ -362,6 +372,7 @@ impl Gpu {
             driver: crate::gpu::tuning::DriverClass::of(&self.context()?.info).name(),
             pipeline_cache: if fresh { kernel.cache.name() } else { "memory" },
             notes: if fresh { kernel.notes.clone() } else { Vec::new() },
+            accel: if enc.features.ray_query { "hardware" } else { "software" },
         })
     }
 
@@ -376,7 +387,7 @@ impl Gpu {
         let mut out = kernel.render(ctx, &enc, &pixels, progress)?;
         (out.prepare_time, out.device_time, out.compile_time) = (prepare_time, device_time, compile_time);
         out.kernel = Some(self.report(&enc, &kernel, compile_time > Duration::ZERO)?);
-        out.bvh = prep.bvh.as_ref().map(|_| BvhSummary {
+        out.bvh = prep.bvh.as_ref().filter(|_| enc.features.bvh).map(|_| BvhSummary {
             n_nodes: enc.bvh_nodes.len(),
             n_prims: enc.bvh_prims.len(),
             bytes: std::mem::size_of_val(enc.bvh_nodes.as_slice()) + std::mem::size_of_val(enc.bvh_prims.as_slice()),

@@ -343,6 +343,7 @@ mod tests {
         "HAS_UNIFORM_SCENE",
         "HAS_UNIFORM_COUNTS",
         "HAS_BVH",
+        "HAS_RAY_QUERY",
         "HAS_TEXTURES",
         "HAS_POLYGON_TRIS",
         "HAS_LIGHTS",
@@ -350,7 +351,7 @@ mod tests {
     ];
 
     /// Whether the host can produce the variant: the workgroup stacks exist only with bounces
-    /// and a BVH, constant counts only without a BVH; and what prepare derives from another
+    /// and a BVH, constant counts only without a BVH, ray queries only without a BVH; and what prepare derives from another
     /// feature comes with it (polygon triangles need polygons, directional lights lights, glass
     /// bounces, and every primitive kind, light, texture, bounce and BVH some object: they come
     /// from used materials).
@@ -359,6 +360,7 @@ mod tests {
         implied(f.workgroup_stack, f.bounces)
             && implied(f.workgroup_bvh_stack, f.bvh)
             && implied(f.bvh, f.uniform_counts)
+            && implied(f.ray_query, !f.bvh)
             && implied(f.polygon_tris, f.polygons)
             && implied(f.directional, f.lights)
             && implied(f.glass, f.bounces)
@@ -374,6 +376,7 @@ mod tests {
                 f.textures,
                 f.bounces,
                 f.bvh,
+                f.ray_query,
             ]
             .iter()
             .all(|&x| implied(x, f.objects))

@@ -18,21 +18,27 @@ fn crack_scene(camera: [f64; 3], look_at: [f64; 3], mesh: &str, extra: &str, siz
     )
 }
 
-/// Pixels whose f64 centre ray certainly hits (per `inside`) but that show the background.
+/// Pixels whose f64 centre ray certainly hits (per `inside`) but that show the background, the
+/// most of gpurt's triangle test and (where the adapter has ray queries) the driver's.
 fn cracks(scene_toml: &str, inside: impl Fn(DVec3, DVec3) -> bool) -> (usize, usize) {
     let Some(ctx) = gpu() else { return (0, 1) };
     let scene = scene_text(scene_toml);
-    let out = render(ctx, &scene);
     let [p00, du, dv] = gpurt::prepare::pixel_basis(&scene.camera, &scene.render);
     let (mut holes, mut covered) = (0, 0);
-    for y in 0..scene.render.height {
-        for x in 0..scene.render.width {
-            let d = (p00 + (x as f64 + 0.5) * du + (y as f64 + 0.5) * dv).normalize();
-            if inside(scene.camera.position, d) {
-                covered += 1;
-                holes += usize::from(out.image.get(x, y) == MAGENTA);
+    for accel in common::accels(ctx) {
+        let out = common::render_with(ctx, &scene, &common::with_accel(accel));
+        let (mut here, mut seen) = (0, 0);
+        for y in 0..scene.render.height {
+            for x in 0..scene.render.width {
+                let d = (p00 + (x as f64 + 0.5) * du + (y as f64 + 0.5) * dv).normalize();
+                if inside(scene.camera.position, d) {
+                    seen += 1;
+                    here += usize::from(out.image.get(x, y) == MAGENTA);
+                }
             }
         }
+        eprintln!("{accel:?}: {here} holes in {seen} covered pixels");
+        (holes, covered) = (holes.max(here), seen);
     }
     (holes, covered)
 }

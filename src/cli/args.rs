@@ -132,6 +132,29 @@ pub(crate) struct Settings {
     /// centre). More find the edges and texture detail one centre sample misses.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=gpurt::limits::MAX_SAMPLES as i64))]
     pub(crate) spp_min: Option<u32>,
+    /// Acceleration structure on the GPU: `hardware` (the driver's, through ray queries: an
+    /// error where the adapter has none, see `gpurt info`), `software` (gpurt's BVH walked in the
+    /// kernel) or `auto` (whichever measured faster for the adapter: BENCHMARKS.md).
+    /// Default: the scene's `accel`, else auto.
+    #[arg(long, value_enum)]
+    pub(crate) accel: Option<AccelArg>,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub(crate) enum AccelArg {
+    Auto,
+    Hardware,
+    Software,
+}
+
+impl From<AccelArg> for gpurt::scene::AccelChoice {
+    fn from(a: AccelArg) -> Self {
+        match a {
+            AccelArg::Auto => gpurt::scene::AccelChoice::Auto,
+            AccelArg::Hardware => gpurt::scene::AccelChoice::Hardware,
+            AccelArg::Software => gpurt::scene::AccelChoice::Software,
+        }
+    }
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -152,6 +175,7 @@ impl Settings {
             aa_threshold: self.aa_threshold,
             spp_max: self.spp_max,
             spp_min: self.spp_min,
+            accel: self.accel.map(Into::into),
         }
     }
 }

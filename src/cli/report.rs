@@ -114,6 +114,8 @@ pub(crate) fn stats_json(out: &RenderOutput, total: Duration, renderer: &Rendere
         "scene_tables": out.kernel.as_ref().map(|k| k.scene_tables),
         "driver_class": out.kernel.as_ref().map(|k| k.driver),
         "pipeline_cache": out.kernel.as_ref().map(|k| k.pipeline_cache),
+        "accel": out.kernel.as_ref().map(|k| k.accel),
+        "accel_build_s": out.accel_build_time.as_secs_f64(),
         "lavapipe_vector_bits": std::env::var("LP_NATIVE_VECTOR_WIDTH").ok(),
     });
     outln!("{json}");

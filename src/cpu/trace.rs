@@ -245,6 +245,7 @@ fn output(prep: &Prepared, image: Image, aov: Vec<[f32; 4]>, mut stats: RenderSt
         prepare_time: Duration::ZERO,
         device_time: Duration::ZERO,
         compile_time: Duration::ZERO,
+        accel_build_time: Duration::ZERO,
         n_bands: 1,
         bvh: None,
         n_refined: 0,

@@ -30,6 +30,10 @@ pub struct Encoded {
     pub tri_shades: Vec<TriShade>,
     pub bvh_nodes: Vec<BvhNode>,
     pub bvh_prims: Vec<u32>,
+    /// Boxes of the bounded primitives before the triangles, in prim_ix order (min xyz, max
+    /// xyz, rounded outward and padded): the procedural geometry of the driver's acceleration
+    /// structure, filled only for `HAS_RAY_QUERY` (`aabbs`).
+    pub aabbs: Vec<[f32; 6]>,
     pub width: u32,
     pub height: u32,
     pub samples: u32,
@@ -123,6 +127,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
         tri_shades,
         bvh_nodes,
         bvh_prims,
+        aabbs: Vec::new(),
         width: r.width,
         height: r.height,
         samples: r.samples,
@@ -387,5 +392,43 @@ mod tests {
         assert_eq!(f16_bits(f32::from_bits(0x3f80_3000)), 0x3c02, "halfway rounds to even (odd case)");
         assert_eq!(f16_bits(5.960_464_5e-8), 0x0001, "smallest subnormal");
         assert_eq!(f16_bits(6.103_515_6e-5), 0x0400, "smallest normal");
+    }
+}
+
+/// The boxes the driver's acceleration structure tests before gpurt's exact test of each
+/// primitive: every bounded primitive before the triangles (which it tests itself), rounded
+/// outward to f32 and widened by 2^-20 of the box's size and 2^-22 of its distance, so a flat
+/// box (a polygon, a disc) has thickness and the driver's own rounding cannot drop a ray that
+/// grazes it.
+pub fn aabbs(prep: &Prepared) -> Vec<[f32; 6]> {
+    let n = prep.ranges.first(Kind::Triangle) as usize;
+    prep.prim_bounds()[..n]
+        .iter()
+        .map(|b| {
+            let pad = (b.hi - b.lo).max_element() * (1.0 / (1u64 << 20) as f64)
+                + b.lo.abs().max(b.hi.abs()).max_element() * (1.0 / (1u64 << 22) as f64);
+            let (lo, hi) = (b.lo - pad, b.hi + pad);
+            [down(lo.x), down(lo.y), down(lo.z), up(hi.x), up(hi.y), up(hi.z)]
+        })
+        .collect()
+}
+
+/// The largest f32 at most `x`.
+fn down(x: f64) -> f32 {
+    let f = x as f32;
+    if f as f64 > x {
+        f.next_down()
+    } else {
+        f
+    }
+}
+
+/// The smallest f32 at least `x`.
+fn up(x: f64) -> f32 {
+    let f = x as f32;
+    if (f as f64) < x {
+        f.next_up()
+    } else {
+        f
     }
 }

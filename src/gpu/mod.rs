@@ -1,5 +1,6 @@
 //! Everything wgpu: adapter selection, the device, the tracing pipeline and tiled dispatch.
 
+mod accel;
 pub mod pipeline_cache;
 mod render;
 pub mod tuning;
@@ -28,6 +29,11 @@ pub enum GpuError {
     Timeout(Duration),
     #[error("GPU failure: {0}")]
     Device(String),
+    #[error(
+        "accel = \"hardware\" needs ray queries, which {adapter} does not have (see `gpurt info`); \
+         use `--accel software` or `auto`"
+    )]
+    NoRayQueries { adapter: String },
     #[error("{field} = {value} is beyond what the adapter can hold ({limit})")]
     TooLarge { field: &'static str, value: u64, limit: String },
 }
@@ -41,6 +47,8 @@ pub struct GpuContext {
     pub timestamps: bool,
     /// The device can create pipeline caches (`gpu::pipeline_cache`).
     pub pipeline_cache: bool,
+    /// The device has ray queries (`--accel hardware`, `gpu::accel`).
+    pub ray_queries: bool,
     /// Errors the device reported outside an error scope (e.g. device loss), newest last.
     errors: Arc<Mutex<Vec<String>>>,
 }
@@ -138,6 +146,8 @@ impl GpuContext {
         let mut required_features = wgpu::Features::empty();
         required_features.set(wgpu::Features::TIMESTAMP_QUERY, timestamps);
         required_features.set(wgpu::Features::PIPELINE_CACHE, pipeline_cache);
+        let ray_queries = adapter.features().contains(wgpu::Features::EXPERIMENTAL_RAY_QUERY);
+        required_features.set(wgpu::Features::EXPERIMENTAL_RAY_QUERY, ray_queries);
         // WebGPU defaults (so every adapter behaves alike), but all the buffer room the adapter has.
         let adapter_limits = adapter.limits();
         let limits = wgpu::Limits {
@@ -147,8 +157,21 @@ impl GpuContext {
             max_compute_workgroup_storage_size: adapter_limits.max_compute_workgroup_storage_size,
             ..wgpu::Limits::default()
         };
-        let desc =
-            wgpu::DeviceDescriptor { label: Some("gpurt"), required_features, required_limits: limits, ..Default::default() };
+        let limits = if ray_queries { limits.using_acceleration_structure_values(adapter_limits) } else { limits };
+        let desc = wgpu::DeviceDescriptor {
+            label: Some("gpurt"),
+            required_features,
+            required_limits: limits,
+            // SAFETY: wgpu's ray queries are experimental (possible bugs, not a contract); they
+            // run only where a render asks for the hardware structure (`tuning::ray_queries`),
+            // and the software BVH stays the default where they were not measured faster.
+            experimental_features: if ray_queries {
+                unsafe { wgpu::ExperimentalFeatures::enabled() }
+            } else {
+                wgpu::ExperimentalFeatures::disabled()
+            },
+            ..Default::default()
+        };
         let (device, queue) = pollster::block_on(adapter.request_device(&desc))
             .map_err(|e| GpuError::RequestDevice { adapter: describe(&info), message: e.to_string() })?;
         let errors = Arc::new(Mutex::new(Vec::new()));
@@ -158,7 +181,7 @@ impl GpuContext {
                 list.push(e.to_string());
             }
         }));
-        Ok(GpuContext { adapter, device, queue, info, timestamps, pipeline_cache, errors })
+        Ok(GpuContext { adapter, device, queue, info, timestamps, pipeline_cache, ray_queries, errors })
     }
 
     /// Fails with the first error the device reported since the last call.

@@ -1,5 +1,6 @@
 //! The tracing pipeline for one scene variant, and a render dispatched in bands of rows.
 
+use super::accel::Accel;
 use super::{gpu_timeout, GpuContext, GpuError};
 use crate::encode::bindings::{Access, Binding};
 use crate::encode::{Encoded, Params, Status};
@@ -23,6 +24,8 @@ const WORKGROUP_Y: u32 = WORKGROUP_SIZE[1];
 /// a band's samples go in submissions of as many passes as fit the budget.
 const BAND_BUDGET: u64 = 1 << 20;
 const PIXEL_BYTES: u64 = 16;
+/// The WGSL name of the acceleration structure's binding (shaders/common.wgsl), which is no buffer.
+pub const ACCEL: &str = "accel";
 
 /// A compiled kernel variant for one scene's features and override constants.
 pub struct Kernel {
@@ -30,6 +33,8 @@ pub struct Kernel {
     layout: wgpu::BindGroupLayout,
     /// The bindings the kernel variant uses, with the numbers its WGSL gives them.
     bindings: Vec<(&'static Binding, u32)>,
+    /// The number of the acceleration structure's binding (`HAS_RAY_QUERY`).
+    accel_binding: Option<u32>,
     /// The variant's features (which tables are uniform arrays, `Binding::access_in`).
     features: Features,
     pub compile_time: Duration,
@@ -174,7 +179,7 @@ pub fn check_size(ctx: &GpuContext, width: u32, height: u32) -> Result<(), GpuEr
 }
 
 /// Runs `f` inside a validation error scope and returns its error, if any, as a pipeline error.
-fn scoped<T>(ctx: &GpuContext, f: impl FnOnce() -> T) -> Result<T, GpuError> {
+pub(super) fn scoped<T>(ctx: &GpuContext, f: impl FnOnce() -> T) -> Result<T, GpuError> {
     let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
     let value = f();
     match pollster::block_on(scope.pop()) {
@@ -213,6 +218,10 @@ impl Kernel {
     fn scene_buffer(&self, device: &wgpu::Device, b: &Binding, bytes: Option<&[u8]>, size: usize) -> wgpu::Buffer {
         let (usage, size) = match b.access_in(&self.features) {
             Access::Uniform => (wgpu::BufferUsages::UNIFORM, b.uniform_bytes()),
+            // The triangles are also the vertices of the driver's structure (`gpu::accel`).
+            _ if b.name == "triangles" && self.features.ray_query => {
+                (wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::BLAS_INPUT, size)
+            }
             _ => (wgpu::BufferUsages::STORAGE, size),
         };
         let Some(bytes) = bytes else {
@@ -238,11 +247,13 @@ impl Kernel {
         self.bindings.iter().find(|(b, _)| b.name == name).map(|(_, n)| *n)
     }
 
-    /// Bind group entries: the per-render buffers by name, then the scene's.
+    /// Bind group entries: the per-render buffers by name, then the scene's, then the
+    /// acceleration structure where the variant binds one.
     fn entries<'a>(
         &self,
         per_render: &[(&str, &'a wgpu::Buffer)],
         scene: &'a [(u32, wgpu::Buffer)],
+        accel: Option<&'a Accel>,
     ) -> Vec<wgpu::BindGroupEntry<'a>> {
         let mut entries: Vec<wgpu::BindGroupEntry> = per_render
             .iter()
@@ -253,14 +264,19 @@ impl Kernel {
         entries.extend(
             scene.iter().map(|(binding, buf)| wgpu::BindGroupEntry { binding: *binding, resource: buf.as_entire_binding() }),
         );
+        if let (Some(binding), Some(accel)) = (self.accel_binding, accel) {
+            entries.push(wgpu::BindGroupEntry { binding, resource: accel.tlas.as_binding() });
+        }
         entries
     }
 
     /// Compiles a validated variant (`bindings`: what naga found its entry point uses).
     pub fn new(ctx: &GpuContext, expanded: &Expanded, used: &[(String, u32)], encoded: &Encoded) -> Result<Self, GpuError> {
         let start = Instant::now();
+        let accel_binding = used.iter().find(|(name, _)| name == ACCEL).map(|(_, n)| *n);
         let bindings: Vec<(&'static Binding, u32)> = used
             .iter()
+            .filter(|(name, _)| name != ACCEL)
             .map(|(name, number)| {
                 crate::encode::bindings::find(name).map(|b| (b, *number)).ok_or_else(|| {
                     GpuError::Pipeline(format!("the kernel binds `{name}`, which encode::bindings::BINDINGS does not list"))
@@ -268,7 +284,7 @@ impl Kernel {
             })
             .collect::<Result<_, _>>()?;
         let overrides = encoded.overrides();
-        let layout_entries = layout_entries(&bindings, &encoded.features);
+        let layout_entries = layout_entries(&bindings, accel_binding, &encoded.features);
         let variant = format!("{} {overrides:?}", crate::tiles::hex(&sha2::Sha256::digest(expanded.code.as_bytes())));
         let cache = CacheUse::open(ctx, &variant);
         let (pipeline, layout) = scoped(ctx, || {
@@ -306,6 +322,7 @@ impl Kernel {
             pipeline,
             layout,
             bindings,
+            accel_binding,
             features: encoded.features,
             compile_time: Duration::ZERO,
             cache: cache.state,
@@ -343,9 +360,11 @@ impl Kernel {
             .into_iter()
             .map(|(binding, b, bytes)| (binding, self.scene_buffer(device, b, None, bytes.len().clamp(4, 4096))))
             .collect();
+        let accel = self.accel_binding.map(|_| Accel::empty(ctx)).transpose()?;
         let entries = self.entries(
             &[("params", &params_buf), ("status", &status), ("framebuffer", &frame), ("aov", &aov), ("pixel_list", &list)],
             &scene,
+            accel.as_ref(),
         );
         let bind_group = scoped(ctx, || {
             device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -391,7 +410,7 @@ impl Kernel {
         let plan = Plan::new(ctx, enc, pixels)?;
         self.check_bindings(ctx, enc)?;
         let bufs = Buffers::new(&ctx.device, enc, &plan, ctx.timestamps);
-        let bind_group = self.bind_group(ctx, enc, &bufs)?;
+        let (bind_group, accel) = self.bind_group(ctx, enc, &bufs)?;
         let mut out = Readout::new(ctx, enc, &plan);
         let n_passes = plan.pass_starts.len() as u32;
         let per_submit = passes_per_submission(plan.slots as u64, n_passes);
@@ -414,7 +433,9 @@ impl Kernel {
             let wall = dispatched.elapsed();
             out.read_band(&bufs, &plan, &span, used_bytes, wall)?;
         }
-        Ok(out.finish(&plan, start, ctx.timestamps))
+        let mut out = out.finish(&plan, start, ctx.timestamps);
+        out.accel_build_time = accel.map_or(Duration::ZERO, |a| a.build_time);
+        Ok(out)
     }
 
     /// Refuses a scene buffer beyond its binding's limit, from the same list the bind group is
@@ -438,8 +459,9 @@ impl Kernel {
         Ok(())
     }
 
-    /// The scene's buffers and this render's, bound as the variant declares them.
-    fn bind_group(&self, ctx: &GpuContext, enc: &Encoded, bufs: &Buffers) -> Result<wgpu::BindGroup, GpuError> {
+    /// The scene's buffers and this render's, bound as the variant declares them, and the
+    /// driver's acceleration structure over them where the variant traces one.
+    fn bind_group(&self, ctx: &GpuContext, enc: &Encoded, bufs: &Buffers) -> Result<(wgpu::BindGroup, Option<Accel>), GpuError> {
         let device = &ctx.device;
         let scene_bufs: Vec<(u32, wgpu::Buffer)> = self
             .scene_data(enc)
@@ -453,10 +475,18 @@ impl Kernel {
         if let Some(buf) = &bufs.list {
             per_render.push(("pixel_list", buf));
         }
-        let entries = self.entries(&per_render, &scene_bufs);
-        scoped(ctx, || {
+        let accel = match self.accel_binding {
+            Some(_) => {
+                let triangles = self.number("triangles").and_then(|n| scene_bufs.iter().find(|(m, _)| *m == n));
+                Some(Accel::build(ctx, &enc.aabbs, triangles.map(|(_, buf)| (buf, enc.triangles.len())))?)
+            }
+            None => None,
+        };
+        let entries = self.entries(&per_render, &scene_bufs, accel.as_ref());
+        let group = scoped(ctx, || {
             device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("scene"), layout: &self.layout, entries: &entries })
-        })
+        })?;
+        Ok((group, accel))
     }
 
     /// Queues a band's passes in submissions of `per_submit`, all at once (the device never waits
@@ -527,7 +557,17 @@ impl Kernel {
 }
 
 /// The bind group layout of the variant's bindings, each as the variant declares it.
-fn layout_entries(bindings: &[(&'static Binding, u32)], features: &Features) -> Vec<wgpu::BindGroupLayoutEntry> {
+fn layout_entries(
+    bindings: &[(&'static Binding, u32)],
+    accel: Option<u32>,
+    features: &Features,
+) -> Vec<wgpu::BindGroupLayoutEntry> {
+    let accel = accel.map(|binding| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::AccelerationStructure { vertex_return: false },
+        count: None,
+    });
     bindings
         .iter()
         .map(|(b, number)| wgpu::BindGroupLayoutEntry {
@@ -544,6 +584,7 @@ fn layout_entries(bindings: &[(&'static Binding, u32)], features: &Features) -> 
             },
             count: None,
         })
+        .chain(accel)
         .collect()
 }
 
@@ -714,7 +755,7 @@ impl Buffers {
 
 /// Waits for one submission, with the GPU timeout; a submission the device rejected has its
 /// reason in the error log, reported first.
-fn wait_for(ctx: &GpuContext, index: wgpu::SubmissionIndex) -> Result<(), GpuError> {
+pub(super) fn wait_for(ctx: &GpuContext, index: wgpu::SubmissionIndex) -> Result<(), GpuError> {
     let timeout = gpu_timeout();
     ctx.take_error()?;
     match ctx.device.poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: Some(timeout) }) {
@@ -869,6 +910,7 @@ impl Readout {
             prepare_time: Duration::ZERO,
             device_time: Duration::ZERO,
             compile_time: Duration::ZERO,
+            accel_build_time: Duration::ZERO,
             n_bands: plan.n_bands,
             aov: self.aov,
             bvh: None,

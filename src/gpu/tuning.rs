@@ -1,6 +1,7 @@
 //! Defaults that depend on the driver, each chosen by what was measured faster on it (BENCHMARKS.md, "Today's lavapipe").
 
 use crate::prepare::{CountsChoice, TablesChoice};
+use crate::scene::AccelChoice;
 
 /// Which kind of driver the defaults are chosen for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -90,6 +91,25 @@ pub fn uniform_scene(class: DriverClass, limits: &wgpu::Limits, fits: bool, choi
     wanted && room && fits
 }
 
+/// Whether a render traces the driver's acceleration structure (`HAS_RAY_QUERY`) instead of
+/// gpurt's BVH: `Hardware` wherever the device has ray queries (else an error naming the
+/// adapter), `Software` never, `Auto` where it measured faster. On lavapipe (Mesa 25.0.7) the
+/// software BVH traced every measured scene faster (BENCHMARKS.md, "Ray queries"); no other
+/// adapter is measured yet, so `Auto` keeps the software path everywhere until one is.
+/// Without bounded primitives there is nothing to accelerate.
+pub fn ray_queries(
+    _class: DriverClass,
+    (has_ray_queries, adapter): (bool, &str),
+    choice: AccelChoice,
+    bounded: bool,
+) -> Result<bool, super::GpuError> {
+    match choice {
+        AccelChoice::Hardware if !has_ray_queries => Err(super::GpuError::NoRayQueries { adapter: adapter.to_string() }),
+        AccelChoice::Hardware => Ok(bounded),
+        AccelChoice::Software | AccelChoice::Auto => Ok(false),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -130,5 +150,17 @@ mod tests {
         assert!(uniform_scene(DriverClass::Other, &limits, true, TablesChoice::Uniform));
         let small = wgpu::Limits::downlevel_webgl2_defaults();
         assert!(!uniform_scene(DriverClass::Lavapipe, &small, true, TablesChoice::Uniform));
+    }
+
+    #[test]
+    fn ray_queries_run_where_asked_and_present() {
+        let class = DriverClass::Lavapipe;
+        assert!(ray_queries(class, (true, "a"), AccelChoice::Hardware, true).unwrap());
+        assert!(!ray_queries(class, (true, "a"), AccelChoice::Hardware, false).unwrap(), "nothing bounded");
+        assert!(!ray_queries(class, (true, "a"), AccelChoice::Software, true).unwrap());
+        assert!(!ray_queries(class, (true, "a"), AccelChoice::Auto, true).unwrap());
+        let e = ray_queries(class, (false, "llvmpipe (Vulkan, Cpu)"), AccelChoice::Hardware, true).unwrap_err();
+        assert!(e.to_string().contains("llvmpipe (Vulkan, Cpu) does not have"), "{e}");
+        assert!(!ray_queries(class, (false, "a"), AccelChoice::Auto, true).unwrap());
     }
 }

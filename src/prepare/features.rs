@@ -61,6 +61,10 @@ features! {
     /// texture infos) are fixed-size uniform arrays: chosen by the GPU path for the driver when
     /// they fit (`gpu::tuning::uniform_scene`), never by the scene.
     uniform_scene => "HAS_UNIFORM_SCENE",
+    /// Rays find the bounded primitives through the driver's acceleration structure (ray
+    /// queries) instead of the BVH: chosen by the GPU path for `accel` and the adapter
+    /// (`gpu::tuning::ray_queries`), never by the scene; `bvh` is off with it.
+    ray_query => "HAS_RAY_QUERY",
 }
 
 impl Features {

@@ -27,6 +27,8 @@ pub struct Overrides {
     pub aa_threshold: Option<f64>,
     pub spp_max: Option<u32>,
     pub spp_min: Option<u32>,
+    /// `--accel`.
+    pub accel: Option<crate::scene::AccelChoice>,
 }
 
 impl Overrides {
@@ -40,6 +42,7 @@ impl Overrides {
             samples: self.samples.unwrap_or(r.samples),
             max_depth: self.max_depth.unwrap_or(r.max_depth),
             cutoff: self.cutoff.unwrap_or(r.cutoff),
+            accel: self.accel.unwrap_or(r.accel),
             adaptive: adaptive.then(|| Adaptive {
                 threshold: self.aa_threshold.unwrap_or(base.threshold),
                 max_samples: self.spp_max.unwrap_or(base.max_samples),
@@ -288,6 +291,13 @@ pub struct Prepared<'a> {
 }
 
 impl Prepared<'_> {
+    /// Bounds of every bounded primitive in prim_ix order (`KINDS`), camera-relative: what the
+    /// BVH and the driver's acceleration structure are built over.
+    pub fn prim_bounds(&self) -> Vec<bvh::Bounds> {
+        let p = self;
+        prim_bounds(&p.spheres, &p.discs, (&p.boxes, &p.cylinders), &p.triangles, (p.scene, &p.ranges))
+    }
+
     /// The sample pattern's grid of strata, (columns, rows): exactly `samples` cells, as square as
     /// the count allows (rows = its largest divisor ≤ √samples: 4 × 4 for 16, 2 × 1 for 2, 7 × 1
     /// for 7), so every sample has a cell of the pixel's area / samples and the cells tile the
@@ -556,6 +566,8 @@ fn features(u: &Uses, use_bvh: bool, opts: &RenderOptions, pixel_list: bool, set
         workgroup_bvh_stack: false,
         // Chosen for the device by the GPU path (`gpu::tuning::uniform_scene`).
         uniform_scene: false,
+        // Chosen for the device and `accel` by the GPU path (`gpu::tuning::ray_queries`).
+        ray_query: false,
     }
 }
 

@@ -105,6 +105,41 @@ pub struct RenderSettings {
     pub cutoff: f64,
     /// Adaptive sampling instead of `samples` per pixel everywhere (`samples = "adaptive"`).
     pub adaptive: Option<Adaptive>,
+    /// Which acceleration structure the GPU traces (`accel`; `--accel` overrides it).
+    pub accel: AccelChoice,
+}
+
+/// The acceleration structure a GPU render traces: the driver's through ray queries
+/// (`Hardware`, where the adapter has them), gpurt's BVH walked in the kernel (`Software`), or
+/// whichever measured faster for the adapter (`Auto`, `gpu::tuning::ray_queries`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AccelChoice {
+    #[default]
+    Auto,
+    Hardware,
+    Software,
+}
+
+impl AccelChoice {
+    /// The names `accel` and `--accel` take.
+    pub const NAMES: [&'static str; 3] = ["auto", "hardware", "software"];
+
+    pub fn parse(name: &str) -> Option<AccelChoice> {
+        match name {
+            "auto" => Some(AccelChoice::Auto),
+            "hardware" => Some(AccelChoice::Hardware),
+            "software" => Some(AccelChoice::Software),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            AccelChoice::Auto => "auto",
+            AccelChoice::Hardware => "hardware",
+            AccelChoice::Software => "software",
+        }
+    }
 }
 
 /// Adaptive anti-aliasing: `min_samples` at every pixel (the pattern of `samples =
@@ -136,6 +171,7 @@ impl Default for RenderSettings {
             ambient: 0.1,
             cutoff: DEFAULT_CUTOFF,
             adaptive: None,
+            accel: AccelChoice::Auto,
         }
     }
 }

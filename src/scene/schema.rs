@@ -73,6 +73,7 @@ pub(super) struct RawRender {
     pub background: Option<S<[f64; 3]>>,
     pub ambient: Option<S<f64>>,
     pub cutoff: Option<S<f64>>,
+    pub accel: Option<S<String>>,
 }
 
 #[derive(Deserialize)]

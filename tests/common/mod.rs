@@ -76,6 +76,30 @@ pub fn render_with(renderer: &Renderer, scene: &Scene, opts: &RenderOptions) -> 
     out
 }
 
+/// Whether the test adapter has ray queries (`--accel hardware`). Where it has none, the tests
+/// of the hardware path check the refusal instead, unless `GPURT_REQUIRE_RAY_QUERIES=1` (CI on
+/// Mesa 25 lavapipe) makes their absence a failure.
+pub fn ray_queries(renderer: &Renderer) -> bool {
+    let has = renderer.open().ok().flatten().is_some_and(|ctx| ctx.ray_queries);
+    let required = std::env::var("GPURT_REQUIRE_RAY_QUERIES").is_ok_and(|v| v == "1");
+    assert!(has || !required, "GPURT_REQUIRE_RAY_QUERIES=1, but {} has no ray queries", renderer.device());
+    has
+}
+
+/// The accelerations the test adapter traces: software, and hardware where it has ray queries.
+pub fn accels(renderer: &Renderer) -> Vec<gpurt::scene::AccelChoice> {
+    let mut list = vec![gpurt::scene::AccelChoice::Software];
+    if ray_queries(renderer) {
+        list.push(gpurt::scene::AccelChoice::Hardware);
+    }
+    list
+}
+
+/// Options that trace with `accel`.
+pub fn with_accel(accel: gpurt::scene::AccelChoice) -> RenderOptions {
+    RenderOptions { overrides: gpurt::Overrides { accel: Some(accel), ..Default::default() }, ..Default::default() }
+}
+
 /// How far a render may stray from its golden image, in 8-bit sRGB code values.
 #[derive(Debug, Clone, Copy)]
 pub struct Tolerance {

@@ -1,7 +1,7 @@
 //! `[camera]`, `[render]` and `[[lights]]` to validated settings: every problem names the field.
 
 use super::super::schema::{RawCamera, RawLight, RawRender, RawSamples, S};
-use super::super::{Adaptive, Camera, Light, LightKind, RenderSettings, SceneError, MAX_DEPTH};
+use super::super::{AccelChoice, Adaptive, Camera, Light, LightKind, RenderSettings, SceneError, MAX_DEPTH};
 use super::{hint, positive_int, Ctx};
 use glam::DVec3;
 
@@ -61,6 +61,12 @@ pub(super) fn parse_render(ctx: &Ctx, raw: &Option<S<RawRender>>) -> Result<Rend
         render.cutoff = ctx.non_negative(&r.cutoff, "render.cutoff", render.cutoff)?;
         if let (Some(c), true) = (&r.cutoff, render.cutoff >= 1.0) {
             return Err(ctx.err(c.span(), format!("`render.cutoff` must be in [0, 1), got {}", render.cutoff)));
+        }
+        if let Some(a) = &r.accel {
+            render.accel = AccelChoice::parse(a.get_ref()).ok_or_else(|| {
+                let names = AccelChoice::NAMES.map(|n| format!("\"{n}\"")).join(", ");
+                ctx.err(a.span(), format!("`render.accel` must be one of {names}, got {:?}", a.get_ref()))
+            })?;
         }
     }
     Ok(render)
