@@ -402,8 +402,10 @@ const UNIFORM_TABLE_BYTES: u32 = 65536u;
 #endif
 #ifdef HAS_RAY_QUERY
 // The driver's acceleration structure (gpu/accel.rs): the bounded primitives before the
-// triangles as boxes (primitive k is prim_ix k), the triangles as triangles.
+// triangles as boxes, the triangles as triangles, both in spatial order; box k is prim_ix
+// accel_prims[k], triangle k prim_ix accel_prims[first_triangle_ix() + k].
 @group(0) @binding(20) var accel: acceleration_structure;
+@group(0) @binding(21) var<storage, read> accel_prims: array<u32>;
 #endif
 #ifdef HAS_TEXTURES
 #ifdef HAS_UNIFORM_SCENE

@@ -483,8 +483,9 @@ fn query_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
     while rayQueryProceed(&rq) {
         let c = rayQueryGetCandidateIntersection(&rq);
         if c.kind == RAY_QUERY_INTERSECTION_AABB {
-            test_prim(c.primitive_index, ray, sh, &best);
-            if best.prim_ix == c.primitive_index {
+            let prim_ix = accel_prims[c.primitive_index];
+            test_prim(prim_ix, ray, sh, &best);
+            if best.prim_ix == prim_ix {
                 // Through a `let`: naga 30 emits a load in the call's argument after the call
                 // (tests/ray_queries.rs, `naga_emits_a_generated_hits_distance_late`).
                 let t = best.t;
@@ -492,7 +493,7 @@ fn query_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
             }
         } else {
 #ifdef HAS_TRIANGLES
-            let prim_ix = first_triangle_ix() + c.primitive_index;
+            let prim_ix = accel_prims[first_triangle_ix() + c.primitive_index];
             if prim_ix != ray.origin_prim_ix && c.t > 0.0 && c.t < best.t {
                 best = Hit(c.t, prim_ix, c.barycentrics);
                 rayQueryConfirmIntersection(&rq);

@@ -315,7 +315,7 @@ impl Gpu {
             enc.features.bvh = false;
             enc.bvh_nodes = Vec::new();
             enc.bvh_prims = Vec::new();
-            enc.aabbs = crate::encode::aabbs(prep);
+            (enc.aabbs, enc.accel_indices, enc.accel_prims) = crate::encode::accel_inputs(prep);
         }
         enc.features.uniform_counts = tuning::uniform_counts(class, prep.counts, prep.work, enc.features.bvh);
         let fits = crate::encode::bindings::small_tables_fit(&enc);
@@ -387,7 +387,8 @@ impl Gpu {
         let mut out = kernel.render(ctx, &enc, &pixels, progress)?;
         (out.prepare_time, out.device_time, out.compile_time) = (prepare_time, device_time, compile_time);
         out.kernel = Some(self.report(&enc, &kernel, compile_time > Duration::ZERO)?);
-        out.bvh = prep.bvh.as_ref().filter(|_| enc.features.bvh).map(|_| BvhSummary {
+        // With ray queries the BVH is not traced, but its leaf order is the driver's build order.
+        out.bvh = prep.bvh.as_ref().map(|_| BvhSummary {
             n_nodes: enc.bvh_nodes.len(),
             n_prims: enc.bvh_prims.len(),
             bytes: std::mem::size_of_val(enc.bvh_nodes.as_slice()) + std::mem::size_of_val(enc.bvh_prims.as_slice()),

@@ -374,3 +374,26 @@ fn warm_reports_every_scene_in_order() {
     assert_eq!(bad.status.code(), Some(2), "{}", stderr(&bad));
     assert!(stderr(&bad).contains("missing.toml"), "{}", stderr(&bad));
 }
+
+/// `--accel hardware` renders through ray queries where `gpurt info` says the adapter has them
+/// (and `--stats-json` says so), and exits 2 naming the adapter where it has none; a bad value
+/// of the flag exits 2 too.
+#[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
+fn accel_hardware_renders_or_exits_2_as_info_says() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
+    let info = String::from_utf8_lossy(&gpurt(&["info"], &repo()).stdout).into_owned();
+    let has = info.contains("ray queries: yes");
+    let o = gpurt(&["render", "s.toml", "-o", "s.png", "--accel", "hardware", "--stats-json", "-q"], dir.path());
+    if has {
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(String::from_utf8_lossy(&o.stdout).contains("\"accel\":\"hardware\""));
+    } else {
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains("needs ray queries"), "{}", stderr(&o));
+        assert!(!dir.path().join("s.png").exists());
+    }
+    let o = gpurt(&["render", "s.toml", "--accel", "fast"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -209,9 +209,8 @@ pub(crate) fn info() -> anyhow::Result<()> {
     outln!("  max storage buffers per stage: {}", l.max_storage_buffers_per_shader_stage);
     outln!("  max workgroups per dimension: {}", l.max_compute_workgroups_per_dimension);
     outln!("  max invocations per workgroup: {}", l.max_compute_invocations_per_workgroup);
-    let features = ctx.adapter.features();
     outln!("  pipeline cache: {}", if ctx.pipeline_cache { "yes" } else { "no" });
-    outln!("  ray queries: {}", if features.contains(wgpu::Features::EXPERIMENTAL_RAY_QUERY) { "yes" } else { "no" });
+    outln!("  ray queries: {}", if ctx.ray_queries { "yes (`--accel hardware`)" } else { "no (`--accel software` only)" });
     let class = gpurt::gpu::tuning::DriverClass::of(&ctx.info);
     outln!("  defaults chosen for: {}", class.name());
     if class == gpurt::gpu::tuning::DriverClass::OldLavapipe {

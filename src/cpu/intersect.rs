@@ -305,8 +305,10 @@ impl Reference<'_> {
         }
     }
 
-    /// Twin of `bvh_trace` (intersect.wgsl), in f64 on the tree's exact boxes, where the GPU
-    /// decodes its quantized ones (wider by at most a grid step: more boxes entered, same hits).
+    /// Twin of `bvh_trace` and `query_trace` (intersect.wgsl), in f64 on the tree's exact boxes,
+    /// where the GPU decodes its quantized ones (wider by at most a grid step: more boxes
+    /// entered, same hits), or searches the driver's structure (its boxes decided by `test_prim`
+    /// as here, its triangles by the driver's own test).
     fn bvh_trace(&self, bvh: &Bvh, ray: &Ray, t_max: f64, any: bool) -> Hit {
         let mut best = Hit { t: t_max, prim_ix: NO_PRIM, local: DVec2::ZERO };
         let inv = safe_inv(ray.dir);

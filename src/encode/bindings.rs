@@ -59,6 +59,7 @@ pub const BINDINGS: &[Binding] = &[
     binding("tri_shades", Some("HAS_TRIANGLES"), "TriShade", size_of::<TriShade>()),
     binding("bvh_nodes", Some("HAS_BVH"), "BvhNode", size_of::<BvhNode>()),
     binding("bvh_prims", Some("HAS_BVH"), "u32", 4),
+    binding("accel_prims", Some("HAS_RAY_QUERY"), "u32", 4),
     binding("texture_infos", Some("HAS_TEXTURES"), "TextureInfo", size_of::<TextureInfo>()).small(),
     binding("texels", Some("HAS_TEXTURES"), "vec2<u32>", 8),
 ];
@@ -147,6 +148,11 @@ mod tests {
             .filter_map(|(_, v)| {
                 let b = v.binding.as_ref()?;
                 assert_eq!(b.group, 0);
+                // The acceleration structure is no buffer (`gpu::render::ACCEL`, bound apart).
+                if matches!(module.types[v.ty].inner, naga::TypeInner::AccelerationStructure { .. }) {
+                    assert_eq!(v.name.as_deref(), Some("accel"));
+                    return None;
+                }
                 let (element, stride, count) = match &module.types[v.ty].inner {
                     naga::TypeInner::Array { base, stride, size } => {
                         let count = match size {

@@ -30,10 +30,13 @@ pub struct Encoded {
     pub tri_shades: Vec<TriShade>,
     pub bvh_nodes: Vec<BvhNode>,
     pub bvh_prims: Vec<u32>,
-    /// Boxes of the bounded primitives before the triangles, in prim_ix order (min xyz, max
-    /// xyz, rounded outward and padded): the procedural geometry of the driver's acceleration
-    /// structure, filled only for `HAS_RAY_QUERY` (`aabbs`).
+    /// The driver's acceleration structure's inputs, filled only for `HAS_RAY_QUERY`
+    /// (`accel_inputs`): the boxes of the bounded primitives before the triangles (min xyz, max
+    /// xyz, rounded outward and padded), the triangles' corner indices, both in spatial order,
+    /// and each one's prim_ix (boxes first, then triangles).
     pub aabbs: Vec<[f32; 6]>,
+    pub accel_indices: Vec<u32>,
+    pub accel_prims: Vec<u32>,
     pub width: u32,
     pub height: u32,
     pub samples: u32,
@@ -81,6 +84,7 @@ impl Encoded {
             "tri_shades" => bytemuck::cast_slice(&self.tri_shades),
             "bvh_nodes" => bytemuck::cast_slice(&self.bvh_nodes),
             "bvh_prims" => bytemuck::cast_slice(&self.bvh_prims),
+            "accel_prims" => bytemuck::cast_slice(&self.accel_prims),
             "texture_infos" => bytemuck::cast_slice(&self.texture_infos),
             "texels" => bytemuck::cast_slice(&self.texels),
             _ => return None,
@@ -128,6 +132,8 @@ pub fn encode(prep: &Prepared) -> Encoded {
         bvh_nodes,
         bvh_prims,
         aabbs: Vec::new(),
+        accel_indices: Vec::new(),
+        accel_prims: Vec::new(),
         width: r.width,
         height: r.height,
         samples: r.samples,
@@ -377,40 +383,34 @@ fn encode_tri(uvs: &[glam::DVec2; 3], lines: &[[f64; 4]; 3]) -> PolyTri {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn half_floats_round_to_nearest_even() {
-        assert_eq!(f16_bits(0.0), 0);
-        assert_eq!(f16_bits(1.0), 0x3c00);
-        assert_eq!(f16_bits(0.5), 0x3800);
-        assert_eq!(f16_bits(65504.0), 0x7bff);
-        assert_eq!(f16_bits(1e6), 0x7c00);
-        assert_eq!(f16_bits(f32::from_bits(0x3f80_1000)), 0x3c00, "halfway rounds to even");
-        assert_eq!(f16_bits(f32::from_bits(0x3f80_3000)), 0x3c02, "halfway rounds to even (odd case)");
-        assert_eq!(f16_bits(5.960_464_5e-8), 0x0001, "smallest subnormal");
-        assert_eq!(f16_bits(6.103_515_6e-5), 0x0400, "smallest normal");
-    }
+/// The inputs of the driver's acceleration structure, in the spatial order of gpurt's BVH where
+/// the scene has one (lavapipe's builder splits its input at the middle, in the order given, so
+/// a model's file order made its tree useless: BENCHMARKS.md, "Ray queries"): (boxes, triangle
+/// corner indices, prim_ix of each box and then of each triangle).
+///
+/// The boxes are those of every bounded primitive before the triangles (the driver tests the
+/// triangles itself), rounded outward to f32 and widened by 2^-20 of the box's size and 2^-22 of
+/// its distance, so a flat box (a polygon, a disc) has thickness and the driver's rounding cannot
+/// drop a ray that grazes it. A triangle's corners are vertices 3t..3t + 3 of the triangle buffer.
+pub fn accel_inputs(prep: &Prepared) -> (Vec<[f32; 6]>, Vec<u32>, Vec<u32>) {
+    let first_triangle = prep.ranges.first(Kind::Triangle);
+    let order: Vec<u32> = match &prep.bvh {
+        Some(tree) => tree.prims.clone(),
+        None => (0..prep.ranges.bounded()).collect(),
+    };
+    let (mut prims, triangles): (Vec<u32>, Vec<u32>) = order.into_iter().partition(|&p| p < first_triangle);
+    let bounds = prep.prim_bounds();
+    let aabbs = prims.iter().map(|&p| padded_box(&bounds[p as usize])).collect();
+    let indices = triangles.iter().flat_map(|&p| (0..3).map(move |k| 3 * (p - first_triangle) + k)).collect();
+    prims.extend(triangles);
+    (aabbs, indices, prims)
 }
 
-/// The boxes the driver's acceleration structure tests before gpurt's exact test of each
-/// primitive: every bounded primitive before the triangles (which it tests itself), rounded
-/// outward to f32 and widened by 2^-20 of the box's size and 2^-22 of its distance, so a flat
-/// box (a polygon, a disc) has thickness and the driver's own rounding cannot drop a ray that
-/// grazes it.
-pub fn aabbs(prep: &Prepared) -> Vec<[f32; 6]> {
-    let n = prep.ranges.first(Kind::Triangle) as usize;
-    prep.prim_bounds()[..n]
-        .iter()
-        .map(|b| {
-            let pad = (b.hi - b.lo).max_element() * (1.0 / (1u64 << 20) as f64)
-                + b.lo.abs().max(b.hi.abs()).max_element() * (1.0 / (1u64 << 22) as f64);
-            let (lo, hi) = (b.lo - pad, b.hi + pad);
-            [down(lo.x), down(lo.y), down(lo.z), up(hi.x), up(hi.y), up(hi.z)]
-        })
-        .collect()
+fn padded_box(b: &crate::bvh::Bounds) -> [f32; 6] {
+    let pad = (b.hi - b.lo).max_element() * (1.0 / (1u64 << 20) as f64)
+        + b.lo.abs().max(b.hi.abs()).max_element() * (1.0 / (1u64 << 22) as f64);
+    let (lo, hi) = (b.lo - pad, b.hi + pad);
+    [down(lo.x), down(lo.y), down(lo.z), up(hi.x), up(hi.y), up(hi.z)]
 }
 
 /// The largest f32 at most `x`.
@@ -430,5 +430,23 @@ fn up(x: f64) -> f32 {
         f.next_up()
     } else {
         f
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn half_floats_round_to_nearest_even() {
+        assert_eq!(f16_bits(0.0), 0);
+        assert_eq!(f16_bits(1.0), 0x3c00);
+        assert_eq!(f16_bits(0.5), 0x3800);
+        assert_eq!(f16_bits(65504.0), 0x7bff);
+        assert_eq!(f16_bits(1e6), 0x7c00);
+        assert_eq!(f16_bits(f32::from_bits(0x3f80_1000)), 0x3c00, "halfway rounds to even");
+        assert_eq!(f16_bits(f32::from_bits(0x3f80_3000)), 0x3c02, "halfway rounds to even (odd case)");
+        assert_eq!(f16_bits(5.960_464_5e-8), 0x0001, "smallest subnormal");
+        assert_eq!(f16_bits(6.103_515_6e-5), 0x0400, "smallest normal");
     }
 }

@@ -7,9 +7,9 @@ use wgpu::util::DeviceExt;
 /// A built TLAS and what it instances.
 pub struct Accel {
     pub tlas: wgpu::Tlas,
-    /// The bottom levels and the box buffer, alive as long as the TLAS that instances them.
+    /// The bottom levels and their inputs, alive as long as the TLAS that instances them.
     _blases: Vec<wgpu::Blas>,
-    _boxes: Option<wgpu::Buffer>,
+    _inputs: [Option<wgpu::Buffer>; 2],
     /// Host time from recording the build to the device finishing it. (wgpu 30 does not
     /// report the driver's structures' sizes.)
     pub build_time: Duration,
@@ -36,12 +36,25 @@ fn blas_descriptor() -> wgpu::CreateBlasDescriptor<'static> {
 
 impl Accel {
     /// Builds the structure over `aabbs` (`Encoded::aabbs`) and `triangles`: the kernel's triangle
-    /// buffer (created with `BLAS_INPUT`) and how many it holds; waits for it, so its time is
-    /// apart from the trace's.
-    pub fn build(ctx: &GpuContext, aabbs: &[[f32; 6]], triangles: Option<(&wgpu::Buffer, usize)>) -> Result<Accel, GpuError> {
+    /// buffer (created with `BLAS_INPUT`), how many it holds, and their corners' indices in the
+    /// order to build in (`Encoded::accel_indices`); waits for it, so its time is apart from the
+    /// trace's.
+    pub fn build(
+        ctx: &GpuContext,
+        aabbs: &[[f32; 6]],
+        triangles: Option<(&wgpu::Buffer, usize, &[u32])>,
+    ) -> Result<Accel, GpuError> {
         let start = Instant::now();
         let device = &ctx.device;
         let n_triangles = triangles.map_or(0, |t| t.1);
+        let indices = triangles.map(|t| t.2).filter(|i| !i.is_empty()).map(|i| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("accel triangle corners"),
+                contents: bytemuck::cast_slice(i),
+                usage: wgpu::BufferUsages::BLAS_INPUT,
+            })
+        });
+        let n_indices = triangles.map_or(0, |t| t.2.len());
         let triangles = triangles.map(|t| t.0);
         let limit = ctx.limits().max_blas_primitive_count as usize;
         for (field, n) in [("boxes of the acceleration structure", aabbs.len()), ("triangles", n_triangles)] {
@@ -59,14 +72,14 @@ impl Accel {
         let tri_size = wgpu::BlasTriangleGeometrySizeDescriptor {
             vertex_format: wgpu::VertexFormat::Float32x3,
             vertex_count: 3 * n_triangles as u32,
-            index_format: None,
-            index_count: None,
+            index_format: Some(wgpu::IndexFormat::Uint32),
+            index_count: Some(n_indices as u32),
             flags: wgpu::AccelerationStructureGeometryFlags::empty(),
         };
         let boxes = (!aabbs.is_empty()).then(|| {
             device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("accel boxes"),
-                contents: bytemuck::cast_slice(&aabbs),
+                contents: bytemuck::cast_slice(aabbs),
                 usage: wgpu::BufferUsages::BLAS_INPUT,
             })
         });
@@ -74,7 +87,7 @@ impl Accel {
             device
                 .create_blas(&blas_descriptor(), wgpu::BlasGeometrySizeDescriptors::AABBs { descriptors: vec![box_size.clone()] })
         });
-        let tri_blas = triangles.filter(|_| n_triangles > 0).map(|_| {
+        let tri_blas = triangles.filter(|_| indices.is_some()).map(|_| {
             device.create_blas(
                 &blas_descriptor(),
                 wgpu::BlasGeometrySizeDescriptors::Triangles { descriptors: vec![tri_size.clone()] },
@@ -85,14 +98,14 @@ impl Accel {
             let geometry = wgpu::BlasAabbGeometry { size: &box_size, aabb_buffer: buf, stride: BOX_STRIDE, primitive_offset: 0 };
             entries.push(wgpu::BlasBuildEntry { blas, geometry: wgpu::BlasGeometries::AabbGeometries(vec![geometry]) });
         }
-        if let (Some(blas), Some(buf)) = (&tri_blas, triangles) {
+        if let (Some(blas), Some(buf), Some(index_buffer)) = (&tri_blas, triangles, &indices) {
             let geometry = wgpu::BlasTriangleGeometry {
                 size: &tri_size,
                 vertex_buffer: buf,
                 first_vertex: 0,
                 vertex_stride: VERTEX_STRIDE,
-                index_buffer: None,
-                first_index: None,
+                index_buffer: Some(index_buffer),
+                first_index: Some(0),
                 transform_buffer: None,
                 transform_buffer_offset: None,
             };
@@ -117,7 +130,7 @@ impl Accel {
         let blases: Vec<wgpu::Blas> = box_blas.into_iter().chain(tri_blas).collect();
         let (tlas, index) = tlas;
         super::render::wait_for(ctx, index)?;
-        Ok(Accel { tlas, _blases: blases, _boxes: boxes, build_time: start.elapsed() })
+        Ok(Accel { tlas, _blases: blases, _inputs: [boxes, indices], build_time: start.elapsed() })
     }
 
     /// A TLAS with no instances, for the warm-up dispatch (no invocation traces a ray).

@@ -162,10 +162,11 @@ impl GpuContext {
             label: Some("gpurt"),
             required_features,
             required_limits: limits,
-            // SAFETY: wgpu's ray queries are experimental (possible bugs, not a contract); they
-            // run only where a render asks for the hardware structure (`tuning::ray_queries`),
-            // and the software BVH stays the default where they were not measured faster.
             experimental_features: if ray_queries {
+                // SAFETY: wgpu's ray queries are experimental (possible bugs, not a contract);
+                // they run only where a render asks for the hardware structure
+                // (`tuning::ray_queries`), and the software BVH stays the default where they
+                // were not measured faster.
                 unsafe { wgpu::ExperimentalFeatures::enabled() }
             } else {
                 wgpu::ExperimentalFeatures::disabled()

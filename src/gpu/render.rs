@@ -478,7 +478,8 @@ impl Kernel {
         let accel = match self.accel_binding {
             Some(_) => {
                 let triangles = self.number("triangles").and_then(|n| scene_bufs.iter().find(|(m, _)| *m == n));
-                Some(Accel::build(ctx, &enc.aabbs, triangles.map(|(_, buf)| (buf, enc.triangles.len())))?)
+                let triangles = triangles.map(|(_, buf)| (buf, enc.triangles.len(), enc.accel_indices.as_slice()));
+                Some(Accel::build(ctx, &enc.aabbs, triangles)?)
             }
             None => None,
         };

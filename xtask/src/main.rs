@@ -1,5 +1,6 @@
 //! `cargo xtask <task>`: gpurt's benchmarks and reports, with every input path given explicitly (defaults relative to the repository, never to the working directory).
 
+mod accel;
 mod front;
 mod loads;
 mod meshes;
@@ -42,6 +43,9 @@ enum Task {
     /// Dependent random loads from a storage buffer against a texture, on the adapter gpurt
     /// picks: whether a BVH in textures would pay there.
     Loads(loads::Args),
+    /// The driver's acceleration structure (`--accel hardware`, ray queries) against gpurt's
+    /// BVH: trace times, rays per second, build and cold compile times, interleaved.
+    Accel(accel::Args),
 }
 
 /// Options every task that runs the gpurt binary shares.
@@ -62,6 +66,7 @@ fn main() -> ExitCode {
         Task::Front(a) => front::run(a),
         Task::Scaling(a) => scaling::run(a),
         Task::Loads(a) => loads::run(a),
+        Task::Accel(a) => accel::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

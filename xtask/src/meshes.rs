@@ -22,7 +22,7 @@ pub struct Args {
 }
 
 /// A unit icosphere subdivided `levels` times (20·4^levels triangles), as OBJ text.
-fn icosphere_obj(levels: u32) -> String {
+pub(crate) fn icosphere_obj(levels: u32) -> String {
     let t = (1.0 + 5f64.sqrt()) / 2.0;
     let norm = |v: [f64; 3]| {
         let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
