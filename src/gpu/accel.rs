@@ -7,9 +7,8 @@ use wgpu::util::DeviceExt;
 /// A built TLAS and what it instances.
 pub struct Accel {
     pub tlas: wgpu::Tlas,
-    /// The bottom levels and their inputs, alive as long as the TLAS that instances them.
-    _blases: Vec<wgpu::Blas>,
-    _inputs: [Option<wgpu::Buffer>; 2],
+    /// The bottom levels, alive as long as the TLAS that instances them.
+    _levels: Vec<Level>,
     /// Host time from recording the build to the device finishing it. (wgpu 30 does not
     /// report the driver's structures' sizes.)
     pub build_time: Duration,
@@ -45,96 +44,132 @@ impl Accel {
         triangles: Option<(&wgpu::Buffer, usize, &[u32])>,
     ) -> Result<Accel, GpuError> {
         let start = Instant::now();
-        let device = &ctx.device;
         let n_triangles = triangles.map_or(0, |t| t.1);
-        let indices = triangles.map(|t| t.2).filter(|i| !i.is_empty()).map(|i| {
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("accel triangle corners"),
-                contents: bytemuck::cast_slice(i),
-                usage: wgpu::BufferUsages::BLAS_INPUT,
-            })
-        });
-        let n_indices = triangles.map_or(0, |t| t.2.len());
-        let triangles = triangles.map(|t| t.0);
-        let limit = ctx.limits().max_blas_primitive_count as usize;
-        for (field, n) in [("boxes of the acceleration structure", aabbs.len()), ("triangles", n_triangles)] {
-            if n > limit {
-                let limit = format!("primitives in one bottom-level structure; the adapter allows {limit}");
-                return Err(GpuError::TooLarge { field, value: n as u64, limit });
-            }
-        }
-        let box_size = wgpu::BlasAABBGeometrySizeDescriptor {
-            primitive_count: aabbs.len() as u32,
-            flags: wgpu::AccelerationStructureGeometryFlags::OPAQUE,
-        };
-        // Not opaque: each triangle the driver's test finds comes back as a candidate, so the
-        // kernel can refuse the one a ray leaves.
-        let tri_size = wgpu::BlasTriangleGeometrySizeDescriptor {
-            vertex_format: wgpu::VertexFormat::Float32x3,
-            vertex_count: 3 * n_triangles as u32,
-            index_format: Some(wgpu::IndexFormat::Uint32),
-            index_count: Some(n_indices as u32),
-            flags: wgpu::AccelerationStructureGeometryFlags::empty(),
-        };
-        let boxes = (!aabbs.is_empty()).then(|| {
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("accel boxes"),
-                contents: bytemuck::cast_slice(aabbs),
-                usage: wgpu::BufferUsages::BLAS_INPUT,
-            })
-        });
-        let box_blas = boxes.as_ref().map(|_| {
-            device
-                .create_blas(&blas_descriptor(), wgpu::BlasGeometrySizeDescriptors::AABBs { descriptors: vec![box_size.clone()] })
-        });
-        let tri_blas = triangles.filter(|_| indices.is_some()).map(|_| {
-            device.create_blas(
-                &blas_descriptor(),
-                wgpu::BlasGeometrySizeDescriptors::Triangles { descriptors: vec![tri_size.clone()] },
-            )
-        });
-        let mut entries = Vec::new();
-        if let (Some(blas), Some(buf)) = (&box_blas, &boxes) {
-            let geometry = wgpu::BlasAabbGeometry { size: &box_size, aabb_buffer: buf, stride: BOX_STRIDE, primitive_offset: 0 };
-            entries.push(wgpu::BlasBuildEntry { blas, geometry: wgpu::BlasGeometries::AabbGeometries(vec![geometry]) });
-        }
-        if let (Some(blas), Some(buf), Some(index_buffer)) = (&tri_blas, triangles, &indices) {
-            let geometry = wgpu::BlasTriangleGeometry {
-                size: &tri_size,
-                vertex_buffer: buf,
-                first_vertex: 0,
-                vertex_stride: VERTEX_STRIDE,
-                index_buffer: Some(index_buffer),
-                first_index: Some(0),
-                transform_buffer: None,
-                transform_buffer_offset: None,
-            };
-            entries.push(wgpu::BlasBuildEntry { blas, geometry: wgpu::BlasGeometries::TriangleGeometries(vec![geometry]) });
-        }
-        let instanced: Vec<&wgpu::Blas> = box_blas.iter().chain(&tri_blas).collect();
-        let tlas = super::render::scoped(ctx, || {
+        check_limits(ctx, aabbs.len(), n_triangles)?;
+        let device = &ctx.device;
+        let levels: Vec<Level> =
+            [Level::boxes(device, aabbs), triangles.and_then(|(_, n, indices)| Level::triangles(device, n, indices))]
+                .into_iter()
+                .flatten()
+                .collect();
+        let vertices = triangles.map(|t| t.0);
+        let (tlas, index) = super::render::scoped(ctx, || {
             let mut tlas = device.create_tlas(&wgpu::CreateTlasDescriptor {
                 label: Some("gpurt"),
                 flags: wgpu::AccelerationStructureFlags::PREFER_FAST_TRACE,
                 update_mode: wgpu::AccelerationStructureUpdateMode::Build,
-                max_instances: instanced.len().max(1) as u32,
+                max_instances: levels.len().max(1) as u32,
             });
-            for (i, blas) in instanced.iter().enumerate() {
-                tlas[i] = Some(wgpu::TlasInstance::new(blas, IDENTITY, 0, 0xff));
+            for (i, level) in levels.iter().enumerate() {
+                tlas[i] = Some(wgpu::TlasInstance::new(&level.blas, IDENTITY, 0, 0xff));
             }
+            let entries: Vec<wgpu::BlasBuildEntry> = levels.iter().filter_map(|l| l.entry(vertices)).collect();
             let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("accel") });
             encoder.build_acceleration_structures(entries.iter(), [&tlas]);
             (tlas, ctx.queue.submit([encoder.finish()]))
         })?;
-        drop(entries);
-        let blases: Vec<wgpu::Blas> = box_blas.into_iter().chain(tri_blas).collect();
-        let (tlas, index) = tlas;
         super::render::wait_for(ctx, index)?;
-        Ok(Accel { tlas, _blases: blases, _inputs: [boxes, indices], build_time: start.elapsed() })
+        Ok(Accel { tlas, _levels: levels, build_time: start.elapsed() })
     }
 
     /// A TLAS with no instances, for the warm-up dispatch (no invocation traces a ray).
     pub fn empty(ctx: &GpuContext) -> Result<Accel, GpuError> {
         Accel::build(ctx, &[], None)
+    }
+}
+
+/// Refuses more boxes or triangles than one bottom level may hold on this device.
+fn check_limits(ctx: &GpuContext, n_boxes: usize, n_triangles: usize) -> Result<(), GpuError> {
+    let limit = ctx.limits().max_blas_primitive_count as usize;
+    for (field, n) in [("boxes of the acceleration structure", n_boxes), ("triangles", n_triangles)] {
+        if n > limit {
+            let limit = format!("primitives in one bottom-level structure; the adapter allows {limit}");
+            return Err(GpuError::TooLarge { field, value: n as u64, limit });
+        }
+    }
+    Ok(())
+}
+
+/// One bottom level, the buffer its build reads (the boxes, or the triangles' corner indices)
+/// and its geometry's size.
+struct Level {
+    blas: wgpu::Blas,
+    input: wgpu::Buffer,
+    size: LevelSize,
+}
+
+enum LevelSize {
+    Boxes(wgpu::BlasAABBGeometrySizeDescriptor),
+    Triangles(wgpu::BlasTriangleGeometrySizeDescriptor),
+}
+
+fn input_buffer(device: &wgpu::Device, label: &str, contents: &[u8]) -> wgpu::Buffer {
+    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(label),
+        contents,
+        usage: wgpu::BufferUsages::BLAS_INPUT,
+    })
+}
+
+impl Level {
+    /// The procedural level of `aabbs` (None without any).
+    fn boxes(device: &wgpu::Device, aabbs: &[[f32; 6]]) -> Option<Level> {
+        if aabbs.is_empty() {
+            return None;
+        }
+        let size = wgpu::BlasAABBGeometrySizeDescriptor {
+            primitive_count: aabbs.len() as u32,
+            flags: wgpu::AccelerationStructureGeometryFlags::OPAQUE,
+        };
+        let descriptors = vec![size.clone()];
+        let blas = device.create_blas(&blas_descriptor(), wgpu::BlasGeometrySizeDescriptors::AABBs { descriptors });
+        Some(Level {
+            blas,
+            input: input_buffer(device, "accel boxes", bytemuck::cast_slice(aabbs)),
+            size: LevelSize::Boxes(size),
+        })
+    }
+
+    /// The triangle level over the `n_triangles` of the triangle buffer, built in the order of
+    /// `indices` (None without any). Not opaque: each triangle the driver's test finds comes
+    /// back as a candidate, so the kernel can refuse the one a ray leaves.
+    fn triangles(device: &wgpu::Device, n_triangles: usize, indices: &[u32]) -> Option<Level> {
+        if indices.is_empty() {
+            return None;
+        }
+        let size = wgpu::BlasTriangleGeometrySizeDescriptor {
+            vertex_format: wgpu::VertexFormat::Float32x3,
+            vertex_count: 3 * n_triangles as u32,
+            index_format: Some(wgpu::IndexFormat::Uint32),
+            index_count: Some(indices.len() as u32),
+            flags: wgpu::AccelerationStructureGeometryFlags::empty(),
+        };
+        let descriptors = vec![size.clone()];
+        let blas = device.create_blas(&blas_descriptor(), wgpu::BlasGeometrySizeDescriptors::Triangles { descriptors });
+        let input = input_buffer(device, "accel triangle corners", bytemuck::cast_slice(indices));
+        Some(Level { blas, input, size: LevelSize::Triangles(size) })
+    }
+
+    /// The build of this level (a triangle level reads its corners from `vertices`).
+    fn entry<'a>(&'a self, vertices: Option<&'a wgpu::Buffer>) -> Option<wgpu::BlasBuildEntry<'a>> {
+        let geometry = match &self.size {
+            LevelSize::Boxes(size) => wgpu::BlasGeometries::AabbGeometries(vec![wgpu::BlasAabbGeometry {
+                size,
+                aabb_buffer: &self.input,
+                stride: BOX_STRIDE,
+                primitive_offset: 0,
+            }]),
+            LevelSize::Triangles(size) => wgpu::BlasGeometries::TriangleGeometries(vec![wgpu::BlasTriangleGeometry {
+                size,
+                vertex_buffer: vertices?,
+                first_vertex: 0,
+                vertex_stride: VERTEX_STRIDE,
+                index_buffer: Some(&self.input),
+                first_index: Some(0),
+                transform_buffer: None,
+                transform_buffer_offset: None,
+            }]),
+        };
+        Some(wgpu::BlasBuildEntry { blas: &self.blas, geometry })
     }
 }
