@@ -442,6 +442,53 @@ fn surface_curvature(surf: Surface, front: bool) -> f32 {
     return 0.0;
 }
 
+#ifdef HAS_GLASS_SHADOWS
+// The most glass surfaces a shadow ray passes; one more and it counts as blocked (eight
+// spheres in a row: `glass_grid` needs four).
+const MAX_SHADOW_INTERFACES: u32 = 16u;
+
+// The share of a light's radiance that reaches along `ray` before t_max: 0 where anything but
+// glass is in the way; at each glass surface crossed, its tint where the ray enters and
+// 1 - Fresnel reflectance there, the ray going on unbent (POV-Ray's filter, not physics: no
+// refraction, no caustic). Fresnel as the refracted child's in shade_hit (about the shading
+// normal turned to the ray's side, eta by the geometric one); total internal reflection passes
+// nothing.
+fn shadow_transmittance(ray: Ray, t_max: f32) -> vec3<f32> {
+#ifdef HAS_OBJECTS
+    var seen = vec3<f32>(1.0);
+    var r = ray;
+    var left = t_max;
+    for (var i = 0u; i <= MAX_SHADOW_INTERFACES; i++) {
+        let hit = closest_hit(r);
+        if hit.prim_ix == NO_PRIM || hit.t >= left {
+            return seen;
+        }
+        let surf = surface_at(r, hit);
+        let mat = materials[surf.material_ix];
+        if mat.kind != MATERIAL_GLASS || i == MAX_SHADOW_INTERFACES {
+            return vec3<f32>(0.0);
+        }
+        let front = dot(r.dir, surf.n) < 0.0;
+        let ng_f = select(-surf.n, surf.n, front);
+        let c = abs(dot(r.dir, surf.ns));
+        let eta = select(mat.ior, 1.0 / mat.ior, front);
+        let eta2 = eta * eta;
+        let cos2_t = (1.0 - eta2) + eta2 * (c * c);
+        if cos2_t <= 0.0 {
+            return vec3<f32>(0.0);
+        }
+        let f = fresnel(c, sqrt(cos2_t), eta);
+        seen *= (1.0 - f) * select(vec3<f32>(1.0), mat.color, front);
+        r = Ray(offset_ray(surf.p, -ng_f, surf.err), r.dir, hit.prim_ix, front);
+        left -= hit.t;
+    }
+    return vec3<f32>(0.0);
+#else
+    return vec3<f32>(1.0);
+#endif
+}
+#endif
+
 // Ambient plus, for every light on the lit side of n_f (the shading normal facing the viewer;
 // ng_f is the geometric one) and not blocked, diffuse and specular. A directional light's shadow
 // ray runs to infinity. Mirrors and glass come here only for their highlights (ka = kd = 0).
@@ -473,7 +520,13 @@ fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, vi
         }
         n_rays += 1u;
         let shadow = Ray(shadow_origin, l, prim_ix, dot(l, surf.n) < 0.0);
+#ifdef HAS_GLASS_SHADOWS
+        let seen = shadow_transmittance(shadow, dist);
+        let blocked = all(seen == vec3<f32>(0.0));
+#else
+        let seen = vec3<f32>(1.0);
         let blocked = any_hit(shadow, dist);
+#endif
 #ifdef HAS_AOV
         if aov_primary {
             aov_lit += 1u;
@@ -489,7 +542,7 @@ fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, vi
         if rv > 0.0 {
             spec = mat.ks * pow(rv, mat.shininess);
         }
-        c += (mat.kd * ndl * base + spec) * light.radiance;
+        c += (mat.kd * ndl * base + spec) * (light.radiance * seen);
     }
 #endif
     return c;

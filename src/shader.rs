@@ -364,6 +364,7 @@ mod tests {
             && implied(f.polygon_tris, f.polygons)
             && implied(f.directional, f.lights)
             && implied(f.glass, f.bounces)
+            && implied(f.glass_shadows, f.glass && f.lights)
             && [
                 f.spheres,
                 f.polygons,
@@ -390,7 +391,7 @@ mod tests {
     fn every_feature_combination_validates() {
         // Every producible combination of the features with the kinds all on or all off, and
         // every subset of the kinds with every combination of the features that steer kind code:
-        // a kind's code meets no other feature (2^21 combinations would take 15 minutes here).
+        // a kind's code meets no other feature (all 2^23 combinations would take an hour here).
         let (kinds, steers) = (bits(KIND_FEATURES), bits(STEERS_KINDS));
         assert_eq!(
             kinds.count_ones() as usize,

@@ -13,7 +13,7 @@ fn tolerance(scene: &str) -> Tolerance {
     match scene {
         // Recursive reflections repeat every silhouette several times, so f32 rounding differences
         // between adapters (FMA contraction, sqrt/division precision) flip more edge pixels.
-        "mirrors" | "showcase" | "glass" => Tolerance { threshold: 2, max_off_fraction: 0.01 },
+        "mirrors" | "showcase" | "glass" | "glass_shadows" => Tolerance { threshold: 2, max_off_fraction: 0.01 },
         // Single-bounce scenes: only primary silhouettes and shadow edges can flip between adapters;
         // on the pinned Mesa lavapipe of CI the images match exactly.
         _ => Tolerance { threshold: 2, max_off_fraction: 0.003 },
@@ -45,7 +45,22 @@ macro_rules! golden_tests {
     };
 }
 
-golden_tests!(discs, empty, glass, meshes, mirrors, planes, polygons, shadows, showcase, solids, sphere, sunlight, textures);
+golden_tests!(
+    discs,
+    empty,
+    glass,
+    glass_shadows,
+    meshes,
+    mirrors,
+    planes,
+    polygons,
+    shadows,
+    showcase,
+    solids,
+    sphere,
+    sunlight,
+    textures
+);
 
 #[test]
 fn every_committed_scene_has_a_golden_test() {

@@ -138,6 +138,26 @@ pub(crate) struct Settings {
     /// Default: the scene's `accel`, else auto.
     #[arg(long, value_enum)]
     pub(crate) accel: Option<AccelArg>,
+    /// Shadows of glass: `opaque` (a shadow ray stops at glass) or `filter` (it passes on,
+    /// tinted where it enters glass and weighted by 1 − Fresnel reflectance at each surface it
+    /// crosses, unbent: POV-Ray's filter). Default: the scene's `glass_shadows`, else opaque.
+    #[arg(long, value_enum)]
+    pub(crate) glass_shadows: Option<GlassShadowsArg>,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub(crate) enum GlassShadowsArg {
+    Opaque,
+    Filter,
+}
+
+impl From<GlassShadowsArg> for gpurt::scene::GlassShadows {
+    fn from(a: GlassShadowsArg) -> Self {
+        match a {
+            GlassShadowsArg::Opaque => gpurt::scene::GlassShadows::Opaque,
+            GlassShadowsArg::Filter => gpurt::scene::GlassShadows::Filter,
+        }
+    }
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -176,6 +196,7 @@ impl Settings {
             spp_max: self.spp_max,
             spp_min: self.spp_min,
             accel: self.accel.map(Into::into),
+            glass_shadows: self.glass_shadows.map(Into::into),
         }
     }
 }

@@ -1,9 +1,9 @@
 //! Twins of shaders/shade.wgsl: surface data at a hit, texture lookup, Phong, Fresnel and spawned-ray offsets.
 
-use super::common::{Counters, Hit, Ray, INF};
+use super::common::{Counters, Hit, Ray, INF, NO_PRIM};
 use super::intersect::{find_tri, to_frame};
 use super::Reference;
-use crate::encode::MAX_ANISO;
+use crate::encode::{MAX_ANISO, MAX_SHADOW_INTERFACES};
 use crate::prepare::{Cuboid, Cylinder};
 use crate::scene::{LightKind, MaterialKind, TextureLevel};
 use glam::{DQuat, DVec2, DVec3};
@@ -407,6 +407,43 @@ impl Reference<'_> {
         0.0
     }
 
+    /// Twin of `shadow_transmittance` (shade.wgsl).
+    pub(super) fn shadow_transmittance(&self, ray: &Ray, t_max: f64) -> DVec3 {
+        let mut seen = DVec3::ONE;
+        let mut r = *ray;
+        let mut left = t_max;
+        for i in 0..=MAX_SHADOW_INTERFACES {
+            let hit = self.closest_hit(&r);
+            if hit.prim_ix == NO_PRIM || hit.t >= left {
+                return seen;
+            }
+            let surf = self.surface_at(&r, &hit);
+            let mat = &self.prep.scene.materials[surf.material_ix];
+            if mat.kind != MaterialKind::Glass || i == MAX_SHADOW_INTERFACES {
+                return DVec3::ZERO;
+            }
+            let front = r.dir.dot(surf.n) < 0.0;
+            let ng_f = if front { surf.n } else { -surf.n };
+            let c = r.dir.dot(surf.ns).abs();
+            let eta = if front { 1.0 / mat.ior } else { mat.ior };
+            let eta2 = eta * eta;
+            let cos2_t = (1.0 - eta2) + eta2 * (c * c);
+            if cos2_t <= 0.0 {
+                return DVec3::ZERO;
+            }
+            let f = fresnel(c, cos2_t.sqrt(), eta);
+            seen *= (1.0 - f) * if front { mat.color } else { DVec3::ONE };
+            r = Ray {
+                origin: offset_ray(surf.p, -ng_f, surf.err, self.offset_err),
+                dir: r.dir,
+                origin_prim_ix: hit.prim_ix,
+                inward: front,
+            };
+            left -= hit.t;
+        }
+        DVec3::ZERO
+    }
+
     /// Twin of `shade_phong` (shade.wgsl).
     pub(super) fn shade_phong(
         &self,
@@ -440,7 +477,12 @@ impl Reference<'_> {
             }
             counters.n_rays += 1;
             let shadow = Ray { origin: shadow_origin, dir: l, origin_prim_ix: surf.prim_ix, inward: l.dot(surf.n) < 0.0 };
-            let blocked = self.any_hit(&shadow, dist);
+            let (seen, blocked) = if self.prep.features.glass_shadows {
+                let seen = self.shadow_transmittance(&shadow, dist);
+                (seen, seen == DVec3::ZERO)
+            } else {
+                (DVec3::ONE, self.any_hit(&shadow, dist))
+            };
             if counters.aov_primary {
                 counters.aov_lit += 1;
                 counters.aov_visible += u32::from(!blocked);
@@ -451,7 +493,7 @@ impl Reference<'_> {
             let r = 2.0 * ndl * n_f - l;
             let rv = r.dot(view);
             let spec = if rv > 0.0 { mat.ks * rv.powf(mat.shininess) } else { 0.0 };
-            c += (mat.kd * ndl * base + DVec3::splat(spec)) * light.radiance;
+            c += (mat.kd * ndl * base + DVec3::splat(spec)) * (light.radiance * seen);
         }
         c
     }

@@ -24,6 +24,8 @@ pub const LIGHT_DIRECTIONAL: u32 = 1;
 pub const NO_TEXTURE: u32 = u32::MAX;
 pub const NO_PRIM: u32 = u32::MAX;
 pub const BVH_STACK_SIZE: u32 = 64;
+/// Glass surfaces a filtered shadow ray passes before it counts as blocked (shade.wgsl).
+pub const MAX_SHADOW_INTERFACES: u32 = 16;
 pub const BVH_LEAF: u32 = 1 << 31;
 pub const BVH_LEAF_COUNT_SHIFT: u32 = 27;
 pub const BVH_LEAF_FIRST_MASK: u32 = (1 << BVH_LEAF_COUNT_SHIFT) - 1;
@@ -398,6 +400,7 @@ mod tests {
         assert_eq!(value("LIGHT_DIRECTIONAL"), LIGHT_DIRECTIONAL);
         assert_eq!(value("NO_PRIM"), NO_PRIM);
         assert_eq!(value("BVH_STACK_SIZE"), BVH_STACK_SIZE);
+        assert_eq!(value("MAX_SHADOW_INTERFACES"), MAX_SHADOW_INTERFACES);
         assert_eq!(value("BVH_LEAF"), BVH_LEAF);
         assert_eq!(value("BVH_LEAF_COUNT_SHIFT"), BVH_LEAF_COUNT_SHIFT);
         assert_eq!(value("BVH_LEAF_FIRST_MASK"), BVH_LEAF_FIRST_MASK);

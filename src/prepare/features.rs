@@ -39,6 +39,8 @@ features! {
     textures => "HAS_TEXTURES",
     bounces => "HAS_BOUNCES",
     glass => "HAS_GLASS",
+    /// Shadow rays pass through glass, filtered (`glass_shadows = "filter"`, with lights and glass).
+    glass_shadows => "HAS_GLASS_SHADOWS",
     triangles => "HAS_TRIANGLES",
     bvh => "HAS_BVH",
     /// Diagnostic buffers (hit id, shadow share, depth, cut weight).

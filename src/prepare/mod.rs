@@ -29,6 +29,8 @@ pub struct Overrides {
     pub spp_min: Option<u32>,
     /// `--accel`.
     pub accel: Option<crate::scene::AccelChoice>,
+    /// `--glass-shadows`.
+    pub glass_shadows: Option<crate::scene::GlassShadows>,
 }
 
 impl Overrides {
@@ -43,6 +45,7 @@ impl Overrides {
             max_depth: self.max_depth.unwrap_or(r.max_depth),
             cutoff: self.cutoff.unwrap_or(r.cutoff),
             accel: self.accel.unwrap_or(r.accel),
+            glass_shadows: self.glass_shadows.unwrap_or(r.glass_shadows),
             adaptive: adaptive.then(|| Adaptive {
                 threshold: self.aa_threshold.unwrap_or(base.threshold),
                 max_samples: self.spp_max.unwrap_or(base.max_samples),
@@ -550,6 +553,9 @@ fn features(u: &Uses, use_bvh: bool, opts: &RenderOptions, pixel_list: bool, set
         textures,
         bounces: used(&|m| m.kind != MaterialKind::Phong || m.reflect > 0.0),
         glass: used(&|m| m.kind == MaterialKind::Glass),
+        glass_shadows: lit
+            && settings.glass_shadows == crate::scene::GlassShadows::Filter
+            && used(&|m| m.kind == MaterialKind::Glass),
         triangles: has(Kind::Triangle),
         bvh: use_bvh,
         aov: opts.aov,

@@ -107,6 +107,32 @@ pub struct RenderSettings {
     pub adaptive: Option<Adaptive>,
     /// Which acceleration structure the GPU traces (`accel`; `--accel` overrides it).
     pub accel: AccelChoice,
+    /// What glass does to shadow rays (`glass_shadows`; `--glass-shadows` overrides it).
+    pub glass_shadows: GlassShadows,
+}
+
+/// What a shadow ray does at glass: stops (`Opaque`, the default, what every earlier picture
+/// shows), or passes on, weighted at each glass surface it crosses by the light the glass
+/// transmits there, its tint where it enters and 1 − Fresnel reflectance, without bending
+/// (`Filter`: POV-Ray's `filter`, a tinted, lighter shadow; docs/shading.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GlassShadows {
+    #[default]
+    Opaque,
+    Filter,
+}
+
+impl GlassShadows {
+    /// The names `glass_shadows` and `--glass-shadows` take.
+    pub const NAMES: [&'static str; 2] = ["opaque", "filter"];
+
+    pub fn parse(name: &str) -> Option<GlassShadows> {
+        match name {
+            "opaque" => Some(GlassShadows::Opaque),
+            "filter" => Some(GlassShadows::Filter),
+            _ => None,
+        }
+    }
 }
 
 /// The acceleration structure a GPU render traces: the driver's through ray queries
@@ -172,6 +198,7 @@ impl Default for RenderSettings {
             cutoff: DEFAULT_CUTOFF,
             adaptive: None,
             accel: AccelChoice::Auto,
+            glass_shadows: GlassShadows::Opaque,
         }
     }
 }

@@ -74,6 +74,7 @@ pub(super) struct RawRender {
     pub ambient: Option<S<f64>>,
     pub cutoff: Option<S<f64>>,
     pub accel: Option<S<String>>,
+    pub glass_shadows: Option<S<String>>,
 }
 
 #[derive(Deserialize)]

@@ -1,7 +1,7 @@
 //! `[camera]`, `[render]` and `[[lights]]` to validated settings: every problem names the field.
 
 use super::super::schema::{RawCamera, RawLight, RawRender, RawSamples, S};
-use super::super::{AccelChoice, Adaptive, Camera, Light, LightKind, RenderSettings, SceneError, MAX_DEPTH};
+use super::super::{AccelChoice, Adaptive, Camera, GlassShadows, Light, LightKind, RenderSettings, SceneError, MAX_DEPTH};
 use super::{hint, positive_int, Ctx};
 use glam::DVec3;
 
@@ -66,6 +66,12 @@ pub(super) fn parse_render(ctx: &Ctx, raw: &Option<S<RawRender>>) -> Result<Rend
             render.accel = AccelChoice::parse(a.get_ref()).ok_or_else(|| {
                 let names = AccelChoice::NAMES.map(|n| format!("\"{n}\"")).join(", ");
                 ctx.err(a.span(), format!("`render.accel` must be one of {names}, got {:?}", a.get_ref()))
+            })?;
+        }
+        if let Some(g) = &r.glass_shadows {
+            render.glass_shadows = GlassShadows::parse(g.get_ref()).ok_or_else(|| {
+                let names = GlassShadows::NAMES.map(|n| format!("\"{n}\"")).join(", ");
+                ctx.err(g.span(), format!("`render.glass_shadows` must be one of {names}, got {:?}", g.get_ref()))
             })?;
         }
     }
