@@ -107,7 +107,12 @@ struct Params {
     n_planes: u32,
     n_boxes: u32,
     n_cylinders: u32,
-    _pad4: u32,
+    // The thin lens (HAS_LENS, Camera::aperture and focus_distance).
+    aperture: f32,
+    focus_distance: f32,
+    _pad5: u32,
+    _pad6: u32,
+    _pad7: u32,
 }
 
 struct Status {

@@ -273,6 +273,41 @@ fn sample_offset(x: u32, y: u32, s: u32) -> vec2<f32> {
     return (cell + jitter) / vec2<f32>(f32(n_strata_x), f32(n_strata_y));
 }
 
+#ifdef HAS_LENS
+// A point of the unit square onto the unit disc, keeping strata apart (Shirley and Chiu's
+// concentric map).
+fn concentric_disc(uv: vec2<f32>) -> vec2<f32> {
+    let a = 2.0 * uv - 1.0;
+    if a.x == 0.0 && a.y == 0.0 {
+        return vec2<f32>(0.0);
+    }
+    if abs(a.x) > abs(a.y) {
+        let phi = (0.25 * PI) * (a.y / a.x);
+        return a.x * vec2<f32>(cos(phi), sin(phi));
+    }
+    let phi = 0.5 * PI - (0.25 * PI) * (a.x / a.y);
+    return a.y * vec2<f32>(cos(phi), sin(phi));
+}
+
+// The thin lens (Cook, Porter and Carpenter 1984): the ray from a point of the lens, a disc of
+// radius `aperture` across the view, through the point that `through` (forward component 1)
+// images on the plane in focus, `focus_distance` along the view. Sample s of the pixel's n takes
+// point s of the n-point Hammersley set, shifted per pixel by a hash (Cranley-Patterson), so
+// the lens is covered evenly and neighbouring pixels do not repeat one pattern; one sample a
+// pixel looks through the lens's centre.
+fn lens_ray(through: vec3<f32>, x: u32, y: u32, s: u32) -> Ray {
+    var uv = vec2<f32>(0.5);
+    if n_samples > 1u {
+        let h = hash_u32(hash_u32(x + 65536u * y) ^ 0x9e3779b9u);
+        let shift = vec2<f32>(unit_float(h), unit_float(hash_u32(h)));
+        uv = fract(vec2<f32>(f32(reverseBits(s)) * 2.3283064e-10, (f32(s) + 0.5) / f32(n_samples)) + shift);
+    }
+    let d = concentric_disc(uv);
+    let origin = params.aperture * (d.x * normalize(params.du) + d.y * normalize(params.dv));
+    return Ray(origin, normalize(params.focus_distance * through - origin), NO_PRIM, false);
+}
+#endif
+
 fn is_finite3(c: vec3<f32>) -> bool {
     let e = bitcast<vec3<u32>>(c) & vec3<u32>(0x7f800000u);
     return all(e != vec3<u32>(0x7f800000u));
@@ -338,7 +373,11 @@ fn main(
 #endif
         let off = sample_offset(x, y, s);
         let through = params.p00 + (f32(x) + off.x) * params.du + (f32(y) + off.y) * params.dv;
+#ifdef HAS_LENS
+        let primary = lens_ray(through, x, y, s);
+#else
         let primary = Ray(vec3<f32>(0.0), normalize(through), NO_PRIM, false);
+#endif
         var color = trace_path(primary, params.cone_spread / length(through)) * params.inv_samples;
         // The pixel's ray count rides in alpha (u32 bits, summed by the host in u64): no shared
         // 32-bit counter to overflow on big renders, and no atomic per invocation.

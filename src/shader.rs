@@ -391,7 +391,7 @@ mod tests {
     fn every_feature_combination_validates() {
         // Every producible combination of the features with the kinds all on or all off, and
         // every subset of the kinds with every combination of the features that steer kind code:
-        // a kind's code meets no other feature (all 2^23 combinations would take an hour here).
+        // a kind's code meets no other feature (all 2^24 combinations would take two hours here).
         let (kinds, steers) = (bits(KIND_FEATURES), bits(STEERS_KINDS));
         assert_eq!(
             kinds.count_ones() as usize,

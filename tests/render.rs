@@ -46,6 +46,7 @@ macro_rules! golden_tests {
 }
 
 golden_tests!(
+    depth_of_field,
     discs,
     empty,
     glass,

@@ -53,6 +53,21 @@ fn unit_float(h: u32) -> f64 {
     (h >> 8) as f64 * (1.0 / 16777216.0)
 }
 
+/// Twin of `concentric_disc` (trace.wgsl).
+fn concentric_disc(uv: DVec2) -> DVec2 {
+    let a = 2.0 * uv - 1.0;
+    if a.x == 0.0 && a.y == 0.0 {
+        return DVec2::ZERO;
+    }
+    let quarter = 0.25 * std::f64::consts::PI;
+    if a.x.abs() > a.y.abs() {
+        let phi = quarter * (a.y / a.x);
+        return a.x * DVec2::new(phi.cos(), phi.sin());
+    }
+    let phi = 2.0 * quarter - quarter * (a.x / a.y);
+    a.y * DVec2::new(phi.cos(), phi.sin())
+}
+
 /// Twin of `is_finite3` (trace.wgsl).
 fn is_finite3(c: [f32; 3]) -> bool {
     c.iter().all(|v| v.is_finite())
@@ -190,6 +205,23 @@ impl Reference<'_> {
         (cell + jitter) / DVec2::new(n_x as f64, n_y as f64)
     }
 
+    /// Twin of `lens_ray` (trace.wgsl).
+    fn lens_ray(&self, through: DVec3, x: u32, y: u32, s: u32) -> Ray {
+        let mut uv = DVec2::splat(0.5);
+        let n = self.prep.settings.samples;
+        if n > 1 {
+            let h = hash_u32(hash_u32(x.wrapping_add(65536u32.wrapping_mul(y))) ^ 0x9e37_79b9);
+            let shift = DVec2::new(unit_float(h), unit_float(hash_u32(h)));
+            let point = DVec2::new(s.reverse_bits() as f64 * (1.0 / 4294967296.0), (s as f64 + 0.5) / n as f64);
+            uv = (point + shift).fract();
+        }
+        let d = concentric_disc(uv);
+        let [_, du, dv] = self.prep.basis;
+        let camera = &self.prep.scene.camera;
+        let origin = camera.aperture * (d.x * du.normalize() + d.y * dv.normalize());
+        Ray { origin, dir: (camera.focus_distance * through - origin).normalize(), origin_prim_ix: NO_PRIM, inward: false }
+    }
+
     /// Twin of `main` (trace.wgsl) for one pixel, over all its per-sample passes: the colour
     /// and the diagnostic values (hit id, shadow share, deepest ray, mean cut weight).
     fn pixel(&self, x: u32, y: u32, counters: &mut Counters) -> (DVec3, [f64; 4]) {
@@ -204,7 +236,11 @@ impl Reference<'_> {
                 (-1.0, 0, 0, 0, 0.0);
             let off = self.sample_offset(x, y, s);
             let through = p00 + (x as f64 + off.x) * du + (y as f64 + off.y) * dv;
-            let primary = Ray { origin: DVec3::ZERO, dir: through.normalize(), origin_prim_ix: NO_PRIM, inward: false };
+            let primary = if self.prep.features.lens {
+                self.lens_ray(through, x, y, s)
+            } else {
+                Ray { origin: DVec3::ZERO, dir: through.normalize(), origin_prim_ix: NO_PRIM, inward: false }
+            };
             color += self.trace_path(primary, self.prep.cone_spread() / through.length(), counters) * inv_samples;
             let shadow = if counters.aov_lit > 0 { counters.aov_visible as f64 / counters.aov_lit as f64 } else { -1.0 };
             if s == begin {

@@ -301,7 +301,11 @@ fn encode_params(prep: &Prepared) -> Params {
         n_planes: count(Kind::Plane),
         n_boxes: count(Kind::Box),
         n_cylinders: count(Kind::Cylinder),
-        _pad4: 0,
+        aperture: prep.scene.camera.aperture as f32,
+        focus_distance: prep.scene.camera.focus_distance as f32,
+        _pad5: 0,
+        _pad6: 0,
+        _pad7: 0,
     }
 }
 

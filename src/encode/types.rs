@@ -71,7 +71,12 @@ pub struct Params {
     pub n_planes: u32,
     pub n_boxes: u32,
     pub n_cylinders: u32,
-    pub _pad4: u32,
+    /// The thin lens (`HAS_LENS`): its radius and the distance of the plane in focus.
+    pub aperture: f32,
+    pub focus_distance: f32,
+    pub _pad5: u32,
+    pub _pad6: u32,
+    pub _pad7: u32,
 }
 
 #[repr(C)]
@@ -328,7 +333,11 @@ mod tests {
                 n_planes,
                 n_boxes,
                 n_cylinders,
-                _pad4
+                aperture,
+                focus_distance,
+                _pad5,
+                _pad6,
+                _pad7
             }
         );
         check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_cutoff, n_bvh_overflow, n_weight_range });

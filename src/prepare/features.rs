@@ -47,6 +47,8 @@ features! {
     aov => "HAS_AOV",
     /// Some polygon is not a rectangle in its frame, so inside tests need its triangles.
     polygon_tris => "HAS_POLYGON_TRIS",
+    /// The camera has a lens (`aperture` > 0): depth of field.
+    lens => "HAS_LENS",
     /// Some light is directional.
     directional => "HAS_DIRECTIONAL",
     /// The kernel traces a list of pixels (adaptive sampling) instead of rows.

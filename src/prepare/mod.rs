@@ -559,6 +559,7 @@ fn features(u: &Uses, use_bvh: bool, opts: &RenderOptions, pixel_list: bool, set
         triangles: has(Kind::Triangle),
         bvh: use_bvh,
         aov: opts.aov,
+        lens: scene.camera.aperture > 0.0,
         polygon_tris: polygons.iter().any(|p| !p.frame.rect),
         pixel_list,
         // The device's driver may decide otherwise (`gpu::tuning`); this is the default.

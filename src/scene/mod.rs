@@ -78,6 +78,11 @@ pub struct Camera {
     pub up: DVec3,
     /// Vertical field of view in degrees.
     pub fov: f64,
+    /// The thin lens's radius (`aperture`, world units): 0 is a pinhole, everything sharp.
+    pub aperture: f64,
+    /// Distance along the view direction of the plane in focus (`focus_distance`; default: to
+    /// `look_at`).
+    pub focus_distance: f64,
 }
 
 impl Camera {

@@ -58,6 +58,8 @@ pub(super) struct RawCamera {
     pub look_at: S<[f64; 3]>,
     pub up: Option<S<[f64; 3]>>,
     pub fov: Option<S<f64>>,
+    pub aperture: Option<S<f64>>,
+    pub focus_distance: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]

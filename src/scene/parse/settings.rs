@@ -35,7 +35,9 @@ pub(super) fn parse_camera(ctx: &Ctx, raw: &S<RawCamera>) -> Result<Camera, Scen
         let what = if cam.up.is_some() { "`camera.up`" } else { "`camera.up` (default [0, 1, 0]; set `up`)" };
         return Err(ctx.err(up_span, format!("{what} must not be parallel to the view direction")));
     }
-    Ok(Camera { position, look_at, up, fov })
+    let aperture = ctx.non_negative(&cam.aperture, "camera.aperture", 0.0)?;
+    let focus_distance = ctx.positive(&cam.focus_distance, "camera.focus_distance")?.unwrap_or(forward.length());
+    Ok(Camera { position, look_at, up, fov, aperture, focus_distance })
 }
 
 /// `[render]`: every key optional, each checked against its limit.
