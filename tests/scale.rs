@@ -11,15 +11,23 @@ use glam::DVec3;
 use gpurt::compare::compare;
 use gpurt::image_io::Image;
 use gpurt::scene::kinds::{Kind, KINDS};
-use gpurt::scene::{LightKind, Scene};
+use gpurt::scene::{Camera, LightKind, Scene};
 use gpurt::Renderer;
 
 /// The scene with every position and length multiplied by `s` (about the world origin). The
 /// shading model has no distance falloff, so the picture is the same in exact arithmetic.
 fn scaled(scene: &Scene, s: f64) -> Scene {
     let mut out = scene.clone();
-    out.camera.position *= s;
-    out.camera.look_at *= s;
+    let Camera { position, look_at, up, fov, aperture, focus_distance } = out.camera;
+    // Every length of the camera, so a new one cannot be missed (the destructuring fails to compile).
+    out.camera = Camera {
+        position: position * s,
+        look_at: look_at * s,
+        up,
+        fov,
+        aperture: aperture * s,
+        focus_distance: focus_distance * s,
+    };
     // Every kind (a kind left out here rendered unscaled, and its scene differed).
     for kind in KINDS {
         match kind {
