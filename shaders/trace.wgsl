@@ -289,18 +289,60 @@ fn concentric_disc(uv: vec2<f32>) -> vec2<f32> {
     return a.y * vec2<f32>(cos(phi), sin(phi));
 }
 
+// Kensler's hashed permutation of 0..n ("Correlated Multi-Jittered Sampling", Pixar 2013): a
+// bijection chosen by `key`, cycle-walking the values >= n (under two rounds on average).
+fn permute(index: u32, n: u32, key: u32) -> u32 {
+    var w = n - 1u;
+    w |= w >> 1u;
+    w |= w >> 2u;
+    w |= w >> 4u;
+    w |= w >> 8u;
+    w |= w >> 16u;
+    var i = index;
+    loop {
+        i ^= key;
+        i *= 0xe170893du;
+        i ^= key >> 16u;
+        i ^= (i & w) >> 4u;
+        i ^= key >> 8u;
+        i *= 0x0929eb3fu;
+        i ^= key >> 23u;
+        i ^= (i & w) >> 1u;
+        i *= 1u | (key >> 27u);
+        i *= 0x6935fa69u;
+        i ^= (i & w) >> 11u;
+        i *= 0x74dcb303u;
+        i ^= (i & w) >> 2u;
+        i *= 0x9e501cc3u;
+        i ^= (i & w) >> 2u;
+        i *= 0xc860a3dfu;
+        i &= w;
+        i ^= i >> 5u;
+        if i < n {
+            break;
+        }
+    }
+    // key % n first: (i + key) would wrap past 2^32 and break the bijection.
+    return (i + key % n) % n;
+}
+
 // The thin lens (Cook, Porter and Carpenter 1984): the ray from a point of the lens, a disc of
 // radius `aperture` across the view, through the point that `through` (forward component 1)
-// images on the plane in focus, `focus_distance` along the view. Sample s of the pixel's n takes
-// point s of the n-point Hammersley set, shifted per pixel by a hash (Cranley-Patterson), so
-// the lens is covered evenly and neighbouring pixels do not repeat one pattern; one sample a
-// pixel looks through the lens's centre.
+// images on the plane in focus, `focus_distance` along the view. The lens has its own strata,
+// the pixel's grid over the unit square, jittered and mapped onto the disc (Shirley and Chiu's
+// concentric map); sample s takes lens stratum permute(s), a permutation hashed per pixel, so
+// where a sample falls in the pixel says nothing of where it crosses the lens (pairing them
+// in the same order, or a Hammersley set in sample order, ties the lens to the pixel: against
+// Mitsuba 3, 38 dB at 1024 spp where its own noise is 52 dB; permuted, 51 dB,
+// tools/mitsuba_thinlens.py). One sample a pixel looks through the lens's centre.
 fn lens_ray(through: vec3<f32>, x: u32, y: u32, s: u32) -> Ray {
     var uv = vec2<f32>(0.5);
     if n_samples > 1u {
-        let h = hash_u32(hash_u32(x + 65536u * y) ^ 0x9e3779b9u);
-        let shift = vec2<f32>(unit_float(h), unit_float(hash_u32(h)));
-        uv = fract(vec2<f32>(f32(reverseBits(s)) * 2.3283064e-10, (f32(s) + 0.5) / f32(n_samples)) + shift);
+        let key = hash_u32(hash_u32(x + 65536u * y) ^ 0x9e3779b9u);
+        let j = permute(s, n_samples, key);
+        let h = hash_u32(key ^ j);
+        let cell = vec2<f32>(f32(j % n_strata_x), f32(j / n_strata_x));
+        uv = (cell + vec2<f32>(unit_float(h), unit_float(hash_u32(h)))) / vec2<f32>(f32(n_strata_x), f32(n_strata_y));
     }
     let d = concentric_disc(uv);
     let origin = params.aperture * (d.x * normalize(params.du) + d.y * normalize(params.dv));

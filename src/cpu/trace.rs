@@ -53,6 +53,41 @@ fn unit_float(h: u32) -> f64 {
     (h >> 8) as f64 * (1.0 / 16777216.0)
 }
 
+/// Twin of `permute` (trace.wgsl).
+fn permute(index: u32, n: u32, key: u32) -> u32 {
+    let mut w = n - 1;
+    w |= w >> 1;
+    w |= w >> 2;
+    w |= w >> 4;
+    w |= w >> 8;
+    w |= w >> 16;
+    let mut i = index;
+    loop {
+        i ^= key;
+        i = i.wrapping_mul(0xe170_893d);
+        i ^= key >> 16;
+        i ^= (i & w) >> 4;
+        i ^= key >> 8;
+        i = i.wrapping_mul(0x0929_eb3f);
+        i ^= key >> 23;
+        i ^= (i & w) >> 1;
+        i = i.wrapping_mul(1 | (key >> 27));
+        i = i.wrapping_mul(0x6935_fa69);
+        i ^= (i & w) >> 11;
+        i = i.wrapping_mul(0x74dc_b303);
+        i ^= (i & w) >> 2;
+        i = i.wrapping_mul(0x9e50_1cc3);
+        i ^= (i & w) >> 2;
+        i = i.wrapping_mul(0xc860_a3df);
+        i &= w;
+        i ^= i >> 5;
+        if i < n {
+            break;
+        }
+    }
+    (i + key % n) % n
+}
+
 /// Twin of `concentric_disc` (trace.wgsl).
 fn concentric_disc(uv: DVec2) -> DVec2 {
     let a = 2.0 * uv - 1.0;
@@ -210,10 +245,12 @@ impl Reference<'_> {
         let mut uv = DVec2::splat(0.5);
         let n = self.prep.settings.samples;
         if n > 1 {
-            let h = hash_u32(hash_u32(x.wrapping_add(65536u32.wrapping_mul(y))) ^ 0x9e37_79b9);
-            let shift = DVec2::new(unit_float(h), unit_float(hash_u32(h)));
-            let point = DVec2::new(s.reverse_bits() as f64 * (1.0 / 4294967296.0), (s as f64 + 0.5) / n as f64);
-            uv = (point + shift).fract();
+            let (n_x, n_y) = self.prep.strata();
+            let key = hash_u32(hash_u32(x.wrapping_add(65536u32.wrapping_mul(y))) ^ 0x9e37_79b9);
+            let j = permute(s, n, key);
+            let h = hash_u32(key ^ j);
+            let cell = DVec2::new((j % n_x) as f64, (j / n_x) as f64);
+            uv = (cell + DVec2::new(unit_float(h), unit_float(hash_u32(h)))) / DVec2::new(n_x as f64, n_y as f64);
         }
         let d = concentric_disc(uv);
         let [_, du, dv] = self.prep.basis;
@@ -404,4 +441,23 @@ pub fn render_list(prep: &Prepared, offsets: Offsets, list: &[u32], progress: &m
         stats += c.stats();
     }
     output(prep, image, aov, stats, start)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::permute;
+
+    #[test]
+    fn permute_is_a_bijection_for_every_count_and_key() {
+        for n in [1, 2, 3, 7, 16, 17, 64, 100, 256, 1000] {
+            for key in [0, 1, 0x9e37_79b9, u32::MAX] {
+                let mut seen = vec![false; n as usize];
+                for s in 0..n {
+                    let j = permute(s, n, key);
+                    assert!(!seen[j as usize], "n {n} key {key:#x}: {j} twice");
+                    seen[j as usize] = true;
+                }
+            }
+        }
+    }
 }
