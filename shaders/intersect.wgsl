@@ -505,24 +505,23 @@ fn query_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
 }
 #endif
 
+// The closest hit from what an acceleration structure found of the bounded primitives, and
+// the planes, which none of them holds.
+fn with_planes(found: Hit, ray: Ray) -> Hit {
+    let best = Hit(select(INF, found.t, found.prim_ix != NO_PRIM), found.prim_ix, found.local);
+#ifdef HAS_PLANES
+    return closest_plane(ray, best);
+#else
+    return best;
+#endif
+}
+
 fn closest_hit(ray: Ray) -> Hit {
 #ifdef HAS_RAY_QUERY
-    let found = query_trace(ray, INF, false);
-    let best = Hit(select(INF, found.t, found.prim_ix != NO_PRIM), found.prim_ix, found.local);
-#ifdef HAS_PLANES
-    return closest_plane(ray, best);
-#else
-    return best;
-#endif
+    return with_planes(query_trace(ray, INF, false), ray);
 #else
 #ifdef HAS_BVH
-    let found = bvh_trace(ray, INF, false);
-    let best = Hit(select(INF, found.t, found.prim_ix != NO_PRIM), found.prim_ix, found.local);
-#ifdef HAS_PLANES
-    return closest_plane(ray, best);
-#else
-    return best;
-#endif
+    return with_planes(bvh_trace(ray, INF, false), ray);
 #else
     var best = Hit(INF, NO_PRIM, vec2<f32>(0.0));
 #ifdef HAS_SPHERES

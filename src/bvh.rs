@@ -149,7 +149,7 @@ pub fn build(bounds: &[Bounds]) -> Bvh {
 }
 
 /// The largest f32 not above `v`.
-fn f32_down(v: f64) -> f32 {
+pub(crate) fn f32_down(v: f64) -> f32 {
     let f = v as f32;
     if f as f64 > v {
         f.next_down()
@@ -159,7 +159,7 @@ fn f32_down(v: f64) -> f32 {
 }
 
 /// The smallest f32 not below `v`.
-fn f32_up(v: f64) -> f32 {
+pub(crate) fn f32_up(v: f64) -> f32 {
     let f = v as f32;
     if (f as f64) < v {
         f.next_up()

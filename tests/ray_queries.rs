@@ -93,6 +93,25 @@ fn adapters_without_ray_queries_refuse_hardware() {
     assert!(e.to_string().contains("needs ray queries"), "{e}");
 }
 
+/// A compute shader whose ray query loop body is `body` (`best.t` is a loaded distance), and
+/// whether naga 30 validates it.
+fn ray_query_module_validates(body: &str) -> Result<(), String> {
+    let wgsl = format!(
+        "enable wgpu_ray_query;\n\
+         @group(0) @binding(0) var acc: acceleration_structure;\n\
+         struct Best {{ t: f32 }}\n\
+         @compute @workgroup_size(1) fn main() {{\n\
+             var best = Best(1.0);\n\
+             var rq: ray_query;\n\
+             rayQueryInitialize(&rq, acc, RayDesc(0u, 0xFFu, 0.0, 10.0, vec3<f32>(0.0), vec3<f32>(0.0, 0.0, 1.0)));\n\
+             while rayQueryProceed(&rq) {{\n{body}\n}}\n\
+         }}\n"
+    );
+    let module = naga::front::wgsl::parse_str(&wgsl).map_err(|e| e.to_string())?;
+    let mut v = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all());
+    v.validate(&module).map(|_| ()).map_err(|e| format!("{e:?}"))
+}
+
 /// naga 30 emits a load that is an argument of `rayQueryGenerateIntersection` after the call, so
 /// the module fails validation ("Used by a statement before it was introduced into the scope");
 /// the kernel passes the distance through a `let` (`query_trace`, shaders/intersect.wgsl). Not
@@ -100,40 +119,13 @@ fn adapters_without_ray_queries_refuse_hardware() {
 #[test]
 #[ignore = "naga 30 bug: a load in rayQueryGenerateIntersection's argument is emitted after the call"]
 fn naga_emits_a_generated_hits_distance_late() {
-    let wgsl = "enable wgpu_ray_query;\n\
-        @group(0) @binding(0) var acc: acceleration_structure;\n\
-        struct Best { t: f32 }\n\
-        @compute @workgroup_size(1) fn main() {\n\
-            var best = Best(1.0);\n\
-            var rq: ray_query;\n\
-            rayQueryInitialize(&rq, acc, RayDesc(0u, 0xFFu, 0.0, 10.0, vec3<f32>(0.0), vec3<f32>(0.0, 0.0, 1.0)));\n\
-            while rayQueryProceed(&rq) {\n\
-                rayQueryGenerateIntersection(&rq, best.t);\n\
-            }\n\
-        }\n";
-    let module = naga::front::wgsl::parse_str(wgsl).unwrap();
-    let mut v = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all());
-    v.validate(&module).unwrap();
+    ray_query_module_validates("rayQueryGenerateIntersection(&rq, best.t);").unwrap();
 }
 
 /// The same module with the distance bound by a `let` first validates: the workaround holds.
 #[test]
 fn a_generated_hits_distance_through_a_let_validates() {
-    let wgsl = "enable wgpu_ray_query;\n\
-        @group(0) @binding(0) var acc: acceleration_structure;\n\
-        struct Best { t: f32 }\n\
-        @compute @workgroup_size(1) fn main() {\n\
-            var best = Best(1.0);\n\
-            var rq: ray_query;\n\
-            rayQueryInitialize(&rq, acc, RayDesc(0u, 0xFFu, 0.0, 10.0, vec3<f32>(0.0), vec3<f32>(0.0, 0.0, 1.0)));\n\
-            while rayQueryProceed(&rq) {\n\
-                let t = best.t;\n\
-                rayQueryGenerateIntersection(&rq, t);\n\
-            }\n\
-        }\n";
-    let module = naga::front::wgsl::parse_str(wgsl).unwrap();
-    let mut v = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all());
-    v.validate(&module).unwrap();
+    ray_query_module_validates("let t = best.t;\nrayQueryGenerateIntersection(&rq, t);").unwrap();
 }
 
 /// `[render] accel` takes the three names; anything else names the key, its line and column.

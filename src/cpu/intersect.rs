@@ -368,10 +368,16 @@ impl Reference<'_> {
         nearest
     }
 
+    /// Twin of `with_planes` (intersect.wgsl): `bvh_trace` starts at t_max = INF and misses
+    /// with t = INF here, so only the planes remain to add.
+    fn with_planes(&self, found: Hit, ray: &Ray) -> Hit {
+        self.closest_plane(ray, found)
+    }
+
     /// Twin of `closest_hit` (intersect.wgsl).
     pub(super) fn closest_hit(&self, ray: &Ray) -> Hit {
         let best = match &self.prep.bvh {
-            Some(bvh) => self.bvh_trace(bvh, ray, INF, false),
+            Some(bvh) => return self.with_planes(self.bvh_trace(bvh, ray, INF, false), ray),
             None => {
                 let sh = ray_shear(ray.dir);
                 let mut best = Hit { t: INF, prim_ix: NO_PRIM, local: DVec2::ZERO };

@@ -414,27 +414,8 @@ fn padded_box(b: &crate::bvh::Bounds) -> [f32; 6] {
     let pad = (b.hi - b.lo).max_element() * (1.0 / (1u64 << 20) as f64)
         + b.lo.abs().max(b.hi.abs()).max_element() * (1.0 / (1u64 << 22) as f64);
     let (lo, hi) = (b.lo - pad, b.hi + pad);
-    [down(lo.x), down(lo.y), down(lo.z), up(hi.x), up(hi.y), up(hi.z)]
-}
-
-/// The largest f32 at most `x`.
-fn down(x: f64) -> f32 {
-    let f = x as f32;
-    if f as f64 > x {
-        f.next_down()
-    } else {
-        f
-    }
-}
-
-/// The smallest f32 at least `x`.
-fn up(x: f64) -> f32 {
-    let f = x as f32;
-    if (f as f64) < x {
-        f.next_up()
-    } else {
-        f
-    }
+    use crate::bvh::{f32_down, f32_up};
+    [f32_down(lo.x), f32_down(lo.y), f32_down(lo.z), f32_up(hi.x), f32_up(hi.y), f32_up(hi.z)]
 }
 
 #[cfg(test)]
