@@ -110,9 +110,11 @@ struct Params {
     // The thin lens (HAS_LENS, Camera::aperture and focus_distance).
     aperture: f32,
     focus_distance: f32,
-    _pad5: u32,
-    _pad6: u32,
-    _pad7: u32,
+    // The environment (HAS_ENVIRONMENT, Scene::environment): its base level's texture info, its
+    // intensity, its turn about +y in radians.
+    env_texture_ix: u32,
+    env_intensity: f32,
+    env_rotate: f32,
 }
 
 struct Status {

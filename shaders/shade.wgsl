@@ -411,6 +411,23 @@ fn sample_texture(texture_ix: u32, tc: TexCoord) -> vec3<f32> {
 }
 #endif
 
+#ifdef HAS_ENVIRONMENT
+// What an escaping ray in direction `dir` (unit) sees: the panorama of Scene::environment,
+// turned by env_rotate about +y (a world direction reads the map turned back), filtered over
+// the cone's spread angle at infinity: v spans spread / π, u spread / (2π cos(latitude)), wider
+// towards the poles as on a sphere's texture (sample_texture bounds what it spans there).
+fn environment(dir: vec3<f32>, spread: f32) -> vec3<f32> {
+    let c = cos(params.env_rotate);
+    let s = sin(params.env_rotate);
+    let d = vec3<f32>(c * dir.x - s * dir.z, dir.y, s * dir.x + c * dir.z);
+    let horiz = length(d.xz);
+    let uv = vec2<f32>(0.5 + atan2(d.x, -d.z) / (2.0 * PI), 0.5 + atan2(d.y, horiz) / PI);
+    let w = abs(spread);
+    let tc = TexCoord(uv, vec2<f32>(w / (2.0 * PI * max(horiz, 1e-6)), 0.0), vec2<f32>(0.0, w / PI), true);
+    return params.env_intensity * sample_texture(params.env_texture_ix, tc);
+}
+#endif
+
 // `width`: the ray's cone width at the hit (world units), for texture filtering; `dir`: the ray.
 fn material_color(mat: Material, surf: Surface, dir: vec3<f32>, width: f32) -> vec3<f32> {
 #ifdef HAS_TEXTURES

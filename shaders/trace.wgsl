@@ -20,6 +20,16 @@ struct PendingRay {
 #endif
 }
 
+// What a ray returns that escapes, or that is not traced (the depth cap, the cut-off): the
+// environment in its direction where the scene has one, else the background.
+fn escaped(p: PendingRay) -> vec3<f32> {
+#ifdef HAS_ENVIRONMENT
+    return environment(p.ray.dir, p.cone.y);
+#else
+    return params.background;
+#endif
+}
+
 // The ray tree is walked depth-first: a hit's first child continues the walk at once, a second
 // child (glass splitting into reflection and refraction) waits on the stack. Pushes happen only
 // at branch points of the current path, each of a child one deeper than the ray it leaves, and
@@ -93,7 +103,7 @@ fn emit(child: PendingRay) {
         return;
     }
     if weight < cutoff {
-        radiance += child.weight * params.background;
+        radiance += child.weight * escaped(child);
         n_cutoff += 1u;
 #ifdef HAS_AOV
         aov_cut += weight;
@@ -101,7 +111,7 @@ fn emit(child: PendingRay) {
         return;
     }
     if child.depth > max_depth {
-        radiance += child.weight * params.background;
+        radiance += child.weight * escaped(child);
         n_depth_cap += 1u;
 #ifdef HAS_AOV
         aov_cut += weight;
@@ -227,12 +237,12 @@ fn trace_path(primary: Ray, spread: f32) -> vec3<f32> {
         }
 #endif
         if hit.prim_ix == NO_PRIM {
-            radiance += cur.weight * params.background;
+            radiance += cur.weight * escaped(cur);
         } else {
             shade_hit(cur, hit);
         }
 #else
-        radiance += cur.weight * params.background;
+        radiance += cur.weight * escaped(cur);
 #endif
 #ifdef HAS_BOUNCES
         if has_next {

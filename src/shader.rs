@@ -374,13 +374,15 @@ mod tests {
                 f.triangles,
                 f.planes,
                 f.lights,
-                f.textures,
                 f.bounces,
                 f.bvh,
                 f.ray_query,
             ]
             .iter()
             .all(|&x| implied(x, f.objects))
+            // The environment is a texture even without objects; it brings the texture bindings.
+            && implied(f.textures, f.objects || f.environment)
+            && implied(f.environment, f.textures)
     }
 
     fn bits(names: &[&str]) -> u32 {
@@ -391,7 +393,7 @@ mod tests {
     fn every_feature_combination_validates() {
         // Every producible combination of the features with the kinds all on or all off, and
         // every subset of the kinds with every combination of the features that steer kind code:
-        // a kind's code meets no other feature (all 2^24 combinations would take two hours here).
+        // a kind's code meets no other feature (all 2^25 combinations would take four hours here).
         let (kinds, steers) = (bits(KIND_FEATURES), bits(STEERS_KINDS));
         assert_eq!(
             kinds.count_ones() as usize,

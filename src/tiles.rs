@@ -143,6 +143,11 @@ pub fn stamp(scene: &Scene, settings: &RenderSettings, engine: &str, bvh: crate:
     text(format!("{:?}", scene.camera));
     text(format!("{:?}", scene.lights));
     text(format!("{:?}", scene.materials));
+    // Only where there is one: the stamps of scenes without stay as they were. (Its texels are
+    // among the textures, below.)
+    if let Some(e) = &scene.environment {
+        text(format!("{e:?}"));
+    }
     // Every kind's primitives: one left out would keep a stale tile under --skip-existing.
     for kind in KINDS {
         match kind {

@@ -49,6 +49,7 @@ golden_tests!(
     depth_of_field,
     discs,
     empty,
+    environment,
     glass,
     glass_shadows,
     meshes,

@@ -383,6 +383,24 @@ impl Reference<'_> {
     }
 
     /// Twin of `material_color` (shade.wgsl).
+    /// Twin of `environment` (shade.wgsl); only called where the scene has one.
+    pub(super) fn environment(&self, dir: DVec3, spread: f64) -> DVec3 {
+        let Some(env) = &self.prep.scene.environment else { return self.prep.settings.background };
+        let (s, c) = env.rotate.to_radians().sin_cos();
+        let d = DVec3::new(c * dir.x - s * dir.z, dir.y, s * dir.x + c * dir.z);
+        let horiz = DVec2::new(d.x, d.z).length();
+        let tau = 2.0 * std::f64::consts::PI;
+        let uv = DVec2::new(0.5 + d.x.atan2(-d.z) / tau, 0.5 + d.y.atan2(horiz) / std::f64::consts::PI);
+        let w = spread.abs();
+        let tc = TexCoord {
+            uv,
+            across: DVec2::new(w / (tau * horiz.max(1e-6)), 0.0),
+            along: DVec2::new(0.0, w / std::f64::consts::PI),
+            clamp_v: true,
+        };
+        env.intensity * self.sample_texture(env.texture_ix, &tc)
+    }
+
     fn material_color(&self, surf: &Surface, dir: DVec3, width: f64) -> DVec3 {
         let mat = &self.prep.scene.materials[surf.material_ix];
         match mat.texture_ix {

@@ -120,13 +120,13 @@ impl Reference<'_> {
             return;
         }
         if weight < r.cutoff {
-            tree.radiance += child.weight * r.background;
+            tree.radiance += child.weight * self.escaped(&child);
             counters.n_cutoff += 1;
             counters.aov_cut += weight;
             return;
         }
         if child.depth > r.max_depth {
-            tree.radiance += child.weight * r.background;
+            tree.radiance += child.weight * self.escaped(&child);
             counters.n_depth_cap += 1;
             counters.aov_cut += weight;
             return;
@@ -140,6 +140,14 @@ impl Reference<'_> {
             return;
         }
         tree.stack_store(child);
+    }
+
+    /// Twin of `escaped` (trace.wgsl).
+    fn escaped(&self, p: &PendingRay) -> DVec3 {
+        match self.prep.scene.environment {
+            Some(_) => self.environment(p.ray.dir, p.cone.y),
+            None => self.prep.settings.background,
+        }
     }
 
     /// Twin of `shade_hit` (trace.wgsl).
@@ -212,7 +220,7 @@ impl Reference<'_> {
                 counters.aov_hit = if hit.prim_ix == NO_PRIM { -1.0 } else { hit.prim_ix as f64 };
             }
             if hit.prim_ix == NO_PRIM {
-                tree.radiance += cur.weight * self.prep.settings.background;
+                tree.radiance += cur.weight * self.escaped(&cur);
             } else {
                 self.shade_hit(&mut tree, &cur, &hit, counters);
             }

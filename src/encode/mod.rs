@@ -107,6 +107,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
     let features = prep.features;
     let r = &prep.settings;
     let (texture_slot, texture_infos, texels) = encode_textures(prep);
+    let env_slot = prep.scene.environment.as_ref().and_then(|e| texture_slot[e.texture_ix]);
     let (polygons, poly_tris) = encode_polygons(prep);
     let (triangles, tri_shades) = encode_triangles(prep);
     let (bvh_nodes, bvh_prims) = match &prep.bvh {
@@ -115,7 +116,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
     };
     Encoded {
         features,
-        params: encode_params(prep),
+        params: encode_params(prep, env_slot),
         materials: if features.objects { encode_materials(prep, &texture_slot) } else { Vec::new() },
         lights: if features.lights { prep.lights.iter().map(encode_light).collect() } else { Vec::new() },
         spheres: prep.spheres.iter().map(encode_sphere).collect(),
@@ -150,7 +151,8 @@ fn encode_textures(prep: &Prepared) -> (Vec<Option<u32>>, Vec<TextureInfo>, Vec<
     let mut texture_infos = Vec::new();
     let mut texels = Vec::new();
     let used = scene.materials.iter().zip(&prep.used_materials).filter(|(m, used)| **used && m.kind == MaterialKind::Phong);
-    for t in used.filter_map(|(m, _)| m.texture_ix) {
+    let environment = scene.environment.as_ref().filter(|_| prep.features.environment).map(|e| e.texture_ix);
+    for t in used.filter_map(|(m, _)| m.texture_ix).chain(environment) {
         if texture_slot[t].is_some() {
             continue;
         }
@@ -269,7 +271,7 @@ fn encode_triangles(prep: &Prepared) -> (Vec<Triangle>, Vec<TriShade>) {
 }
 
 /// The render's parameters for the whole image; the band fields are set per dispatch.
-fn encode_params(prep: &Prepared) -> Params {
+fn encode_params(prep: &Prepared, env_slot: Option<u32>) -> Params {
     let r = &prep.settings;
     let [p00, du, dv] = prep.basis;
     let count = |k: Kind| prep.ranges.count(k);
@@ -303,9 +305,9 @@ fn encode_params(prep: &Prepared) -> Params {
         n_cylinders: count(Kind::Cylinder),
         aperture: prep.scene.camera.aperture as f32,
         focus_distance: prep.scene.camera.focus_distance as f32,
-        _pad5: 0,
-        _pad6: 0,
-        _pad7: 0,
+        env_texture_ix: env_slot.unwrap_or(0),
+        env_intensity: prep.scene.environment.as_ref().map_or(0.0, |e| e.intensity as f32),
+        env_rotate: prep.scene.environment.as_ref().map_or(0.0, |e| e.rotate.to_radians() as f32),
     }
 }
 

@@ -74,9 +74,11 @@ pub struct Params {
     /// The thin lens (`HAS_LENS`): its radius and the distance of the plane in focus.
     pub aperture: f32,
     pub focus_distance: f32,
-    pub _pad5: u32,
-    pub _pad6: u32,
-    pub _pad7: u32,
+    /// The environment (`HAS_ENVIRONMENT`): its base level among the texture infos, its
+    /// intensity, and its turn about +y in radians.
+    pub env_texture_ix: u32,
+    pub env_intensity: f32,
+    pub env_rotate: f32,
 }
 
 #[repr(C)]
@@ -335,9 +337,9 @@ mod tests {
                 n_cylinders,
                 aperture,
                 focus_distance,
-                _pad5,
-                _pad6,
-                _pad7
+                env_texture_ix,
+                env_intensity,
+                env_rotate
             }
         );
         check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_cutoff, n_bvh_overflow, n_weight_range });

@@ -47,6 +47,8 @@ features! {
     aov => "HAS_AOV",
     /// Some polygon is not a rectangle in its frame, so inside tests need its triangles.
     polygon_tris => "HAS_POLYGON_TRIS",
+    /// Escaping rays read a panorama (`[render] environment`); it needs the texture bindings.
+    environment => "HAS_ENVIRONMENT",
     /// The camera has a lens (`aperture` > 0): depth of field.
     lens => "HAS_LENS",
     /// Some light is directional.

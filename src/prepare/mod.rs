@@ -539,7 +539,9 @@ fn features(u: &Uses, use_bvh: bool, opts: &RenderOptions, pixel_list: bool, set
     // Mirrors and glass shade (their highlight) only where they have one.
     let highlights = used(&|m| m.kind != MaterialKind::Phong && m.ks > 0.0);
     let lit = !lights.is_empty() && (phong || highlights);
-    let textures = used(&|m| m.kind == MaterialKind::Phong && m.texture_ix.is_some());
+    let environment = scene.environment.is_some();
+    // The environment is a texture too (its mip levels, the rays' cones).
+    let textures = used(&|m| m.kind == MaterialKind::Phong && m.texture_ix.is_some()) || environment;
     Features {
         objects: n_prims > 0,
         spheres: has(Kind::Sphere),
@@ -560,6 +562,7 @@ fn features(u: &Uses, use_bvh: bool, opts: &RenderOptions, pixel_list: bool, set
         bvh: use_bvh,
         aov: opts.aov,
         lens: scene.camera.aperture > 0.0,
+        environment,
         polygon_tris: polygons.iter().any(|p| !p.frame.rect),
         pixel_list,
         // The device's driver may decide otherwise (`gpu::tuning`); this is the default.

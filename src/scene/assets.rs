@@ -48,6 +48,8 @@ pub enum TextureError {
     Format { name: String, rel: String, format: String },
     #[error("texture `{name}`: cannot decode {rel}: {source}")]
     Decode { name: String, rel: String, source: image::ImageError },
+    #[error("texture `{name}`: {rel}'s texel ({x}, {y}) is {value}; an environment's texels must be finite and not negative")]
+    BadTexel { name: String, rel: String, x: u32, y: u32, value: f32 },
     #[error(
         "texture `{name}`: {rel} is {width}×{height}; the scene's textures may hold at most {max} texels in all ({left} left)"
     )]
@@ -59,6 +61,37 @@ pub const SHOWCASE_ASSETS: &[(&str, &[u8])] = &[
     ("textures/checker.png", include_bytes!("../../scenes/textures/checker.png")),
     ("textures/globe.png", include_bytes!("../../scenes/textures/globe.png")),
 ];
+
+/// The largest value an f16 texel holds (encode::f16_bits): brighter environment texels (a sun
+/// in an HDR sky) are clamped to it.
+const MAX_HALF: f32 = 65504.0;
+
+/// `[render] environment`: a PNG or JPEG (sRGB, as textures) or an OpenEXR image (linear), its
+/// texels finite and not negative, mip-mapped, within `texels_left`.
+pub(super) fn load_environment(rel: &str, assets: &Assets, texels_left: &mut u64) -> Result<Texture, TextureError> {
+    let name = "environment";
+    let bytes = assets.read(name, rel)?;
+    if image::guess_format(&bytes).ok() != Some(image::ImageFormat::OpenExr) {
+        return decode_texture(name, rel, &bytes, texels_left);
+    }
+    let decode = |source| TextureError::Decode { name: name.into(), rel: rel.into(), source };
+    let reader = image::ImageReader::with_format(std::io::Cursor::new(&bytes), image::ImageFormat::OpenExr);
+    let (width, height) = reader.into_dimensions().map_err(decode)?;
+    let texels = width as u64 * height as u64;
+    if texels > *texels_left {
+        let (max, left) = (crate::limits::MAX_TEXELS, *texels_left);
+        return Err(TextureError::TooManyTexels { name: name.into(), rel: rel.into(), width, height, max, left });
+    }
+    *texels_left -= texels;
+    let img = image::load_from_memory_with_format(&bytes, image::ImageFormat::OpenExr).map_err(decode)?.to_rgb32f();
+    if let Some((x, y, p)) = img.enumerate_pixels().find(|(_, _, p)| p.0.iter().any(|c| !c.is_finite() || *c < 0.0)) {
+        let value = p.0.into_iter().find(|c| !c.is_finite() || *c < 0.0).unwrap_or(f32::NAN);
+        return Err(TextureError::BadTexel { name: name.into(), rel: rel.into(), x, y, value });
+    }
+    let texels = img.pixels().map(|p| p.0.map(|c| c.min(MAX_HALF))).collect();
+    let base = TextureLevel { width: img.width(), height: img.height(), texels };
+    Ok(Texture { name: name.to_string(), file: rel.to_string(), levels: super::mip::mip_chain(base) })
+}
 
 pub(super) fn load_texture(name: &str, rel: &str, assets: &Assets, texels_left: &mut u64) -> Result<Texture, TextureError> {
     let bytes = assets.read(name, rel)?;

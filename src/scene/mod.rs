@@ -35,6 +35,25 @@ pub struct Scene {
     pub mesh_files: Vec<std::path::PathBuf>,
     /// Each `[[meshes]]` entry as placed, for the render report.
     pub meshes: Vec<MeshInfo>,
+    /// What escaping rays see instead of `render.background` (`[render] environment`).
+    pub environment: Option<Environment>,
+}
+
+/// An equirectangular panorama around the scene (`environment`, `environment_rotate`,
+/// `environment_intensity`): an escaping ray in direction d, turned by -rotate about +y, reads
+/// u = 0.5 + atan2(d.x, -d.z) / 2π, v = 0.5 + atan2(d.y, |d.xz|) / π (v up, OBJ's convention),
+/// so looking along -z with up +y faces the image's centre column and +x is to its right: the
+/// panorama reads as photographed from inside, unmirrored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Environment {
+    /// The path as the scene gives it (relative to the scene file).
+    pub file: String,
+    /// Its decoded image among `Scene::textures`.
+    pub texture_ix: usize,
+    /// Degrees about +y, counter-clockwise seen from above.
+    pub rotate: f64,
+    /// A factor on its linear radiance.
+    pub intensity: f64,
 }
 
 impl Scene {

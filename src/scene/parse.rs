@@ -340,7 +340,8 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
     let lines = LineStarts::new(text);
     let mut warnings = Vec::new();
     let mut texels_left = crate::limits::MAX_TEXELS;
-    let textures = load_textures(&ctx, &raw, assets, &lines, &mut warnings, &mut texels_left)?;
+    let mut textures = load_textures(&ctx, &raw, assets, &lines, &mut warnings, &mut texels_left)?;
+    let environment = load_environment(&ctx, &raw.render, assets, &mut textures, &mut texels_left)?;
     let declared: Vec<&str> = raw.textures.keys().map(String::as_str).collect();
     let loaded: std::collections::HashMap<&str, usize> = textures.iter().enumerate().map(|(i, t)| (t.name.as_str(), i)).collect();
     let mut materials = Vec::new();
@@ -386,6 +387,7 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         warnings,
         mesh_files: Vec::new(),
         meshes: Vec::new(),
+        environment,
     };
     for (i, m) in raw.meshes.iter().enumerate() {
         let material_ix = match &m.get_ref().material {
@@ -413,6 +415,30 @@ fn parse_toml(ctx: &Ctx) -> Result<RawScene, SceneError> {
         };
         ctx.err(span, message)
     })
+}
+
+/// `[render] environment` (read and decoded within the texel budget, added to `textures`) and
+/// its rotation and intensity, which mean nothing without it.
+fn load_environment(
+    ctx: &Ctx,
+    raw: &Option<S<super::schema::RawRender>>,
+    assets: &Assets,
+    textures: &mut Vec<super::Texture>,
+    texels_left: &mut u64,
+) -> Result<Option<super::Environment>, SceneError> {
+    let Some(r) = raw.as_ref().map(|r| r.get_ref()) else { return Ok(None) };
+    let Some(file) = &r.environment else {
+        if let Some(k) = r.environment_rotate.as_ref().or(r.environment_intensity.as_ref()) {
+            return Err(ctx.err(k.span(), "`render.environment_rotate` and `environment_intensity` need `render.environment`"));
+        }
+        return Ok(None);
+    };
+    let rotate = ctx.number(&r.environment_rotate, "render.environment_rotate", 0.0)?;
+    let intensity = ctx.non_negative(&r.environment_intensity, "render.environment_intensity", 1.0)?;
+    let texture =
+        super::assets::load_environment(file.get_ref(), assets, texels_left).map_err(|e| ctx.err(file.span(), e.to_string()))?;
+    textures.push(texture);
+    Ok(Some(super::Environment { file: file.get_ref().clone(), texture_ix: textures.len() - 1, rotate, intensity }))
 }
 
 /// The textures some material names, read and decoded within one texel budget checked from the

@@ -77,6 +77,9 @@ pub(super) struct RawRender {
     pub cutoff: Option<S<f64>>,
     pub accel: Option<S<String>>,
     pub glass_shadows: Option<S<String>>,
+    pub environment: Option<S<String>>,
+    pub environment_rotate: Option<S<f64>>,
+    pub environment_intensity: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]
