@@ -412,6 +412,7 @@ fn sample_texture(texture_ix: u32, tc: TexCoord) -> vec3<f32> {
 #endif
 
 #ifdef HAS_ENVIRONMENT
+#ifdef HAS_TEXTURES
 // What an escaping ray in direction `dir` (unit) sees: the panorama of Scene::environment,
 // turned by env_rotate about +y (a world direction reads the map turned back), filtered over
 // the cone's spread angle at infinity: v spans spread / π, u spread / (2π cos(latitude)), wider
@@ -426,6 +427,7 @@ fn environment(dir: vec3<f32>, spread: f32) -> vec3<f32> {
     let tc = TexCoord(uv, vec2<f32>(w / (2.0 * PI * max(horiz, 1e-6)), 0.0), vec2<f32>(0.0, w / PI), true);
     return params.env_intensity * sample_texture(params.env_texture_ix, tc);
 }
+#endif
 #endif
 
 // `width`: the ray's cone width at the hit (world units), for texture filtering; `dir`: the ray.

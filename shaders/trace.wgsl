@@ -24,7 +24,12 @@ struct PendingRay {
 // environment in its direction where the scene has one, else the background.
 fn escaped(p: PendingRay) -> vec3<f32> {
 #ifdef HAS_ENVIRONMENT
+#ifdef HAS_TEXTURES
+    // (An environment always brings the texture bindings and the cones: prepare::features.)
     return environment(p.ray.dir, p.cone.y);
+#else
+    return params.background;
+#endif
 #else
     return params.background;
 #endif

@@ -43,9 +43,13 @@ fn pieces_equal_the_whole(engine: &[&str], pieces: &[Vec<String>]) {
 
 /// `pieces_equal_the_whole` with these sampling flags.
 fn pieces_equal_the_whole_with(sampling: &[&str], engine: &[&str], pieces: &[Vec<String>]) {
+    pieces_of_equal_the_whole(&showcase(), sampling, engine, pieces);
+}
+
+/// `pieces_equal_the_whole_with` for `scene` (a path).
+fn pieces_of_equal_the_whole(scene: &str, sampling: &[&str], engine: &[&str], pieces: &[Vec<String>]) {
     let dir = tempfile::tempdir().unwrap();
-    let scene = showcase();
-    let mut base = vec!["render", scene.as_str(), "-q", "--width", "160", "--height", "120"];
+    let mut base = vec!["render", scene, "-q", "--width", "160", "--height", "120"];
     base.extend(sampling);
     let mut whole: Vec<&str> = base.to_vec();
     whole.extend(engine);
@@ -82,6 +86,66 @@ fn adaptive_tiles_and_regions_assemble_to_the_single_adaptive_render() {
     if gpu_expected() {
         pieces_equal_the_whole_with(&adaptive, &[], &regions);
         pieces_equal_the_whole_with(&centres, &[], &tiles);
+    }
+}
+
+/// A scene with every effect a sample's place decides (a thin lens, an environment, filtered
+/// glass shadows): `scenes/environment.toml` through a lens, written into `dir`.
+fn effects_scene(dir: &Path) -> String {
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(repo.join("scenes/environment.toml")).unwrap();
+    let globe = repo.join("scenes/textures/globe.png").display().to_string();
+    let text = text
+        .replace("environment = \"textures/globe.png\"", &format!("environment = {globe:?}\nglass_shadows = \"filter\""))
+        .replace("fov = 60.0", "fov = 60.0\naperture = 0.08\nfocus_distance = 4.0");
+    assert!(text.contains("aperture") && text.contains("glass_shadows"));
+    let path = dir.join("effects.toml");
+    std::fs::write(&path, text).unwrap();
+    path.display().to_string()
+}
+
+/// Depth of field, an environment and filtered glass shadows keep the pieces whole: tiles and
+/// adaptive regions assemble to the single render byte for byte, on both engines.
+#[test]
+fn tiles_of_a_lens_an_environment_and_glass_shadows_assemble_to_the_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = effects_scene(dir.path());
+    let tiles: Vec<Vec<String>> = (0..3).map(|k| vec!["--tile".into(), format!("{k}/3")]).collect();
+    let regions = ["0,0,100,50", "100,0,160,50", "0,50,160,120"];
+    let regions: Vec<Vec<String>> = regions.iter().map(|r| vec!["--region".into(), r.to_string()]).collect();
+    let adaptive = ["--aa", "adaptive", "--aa-threshold", "0.05", "--spp-max", "9", "--spp-min", "4"];
+    pieces_of_equal_the_whole(&scene, &["--spp", "4"], &["--cpu"], &tiles);
+    if gpu_expected() {
+        pieces_of_equal_the_whole(&scene, &["--spp", "4"], &[], &tiles);
+        pieces_of_equal_the_whole(&scene, &adaptive, &[], &regions);
+    }
+}
+
+/// The same scene's sample partials merge to its single render within f32 rounding.
+#[test]
+fn partials_of_a_lens_an_environment_and_glass_shadows_merge_to_the_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = effects_scene(dir.path());
+    let engine: &[&str] = if gpu_expected() { &[] } else { &["--cpu"] };
+    let render = |extra: &[&str], out: &str| {
+        let mut args = vec!["render", scene.as_str(), "-q", "--width", "48", "--height", "36", "--spp", "9"];
+        args.extend(engine);
+        args.extend(extra);
+        args.extend(["-o", out]);
+        ok(gpurt(&args, dir.path()), out);
+    };
+    render(&[], "single.exr");
+    render(&["--sample-range", "0..4"], "a.exr");
+    render(&["--sample-range", "4..9"], "b.exr");
+    ok(gpurt(&["merge", "merged.exr", "b.exr", "a.exr"], dir.path()), "merge");
+    let (single, merged) = (
+        gpurt::image_io::load(&dir.path().join("single.exr")).unwrap(),
+        gpurt::image_io::load(&dir.path().join("merged.exr")).unwrap(),
+    );
+    for (s, m) in single.pixels.iter().zip(&merged.pixels) {
+        for (x, y) in s.iter().zip(m) {
+            assert!((x - y).abs() <= 1e-6 * x.abs().max(1.0), "{s:?} vs {m:?}");
+        }
     }
 }
 
