@@ -1,6 +1,7 @@
 //! Shadows through glass (`glass_shadows = "filter"`): the exact transmittance of a shadow ray
 //! through a ball at normal incidence, the default's opaque shadows, the GPU against the f64
-//! reference on every committed scene and hard case with it on, and the energy bound.
+//! reference on every committed scene and hard case with it on, and shadows that stay between
+//! opaque and unshadowed.
 #![allow(clippy::unwrap_used)] // helpers of a test: a failed unwrap is a failed test
 
 mod common;
@@ -55,7 +56,7 @@ fn with_filter() -> gpurt::RenderOptions {
 
 /// Every committed scene and hard case with filtered glass shadows: the GPU within the hard
 /// cases' tolerance of the f64 reference (at most 0.1% of pixels beyond 2/255, FLIP mean ≤
-/// 0.01), and no pixel above the scene's radiance bound (filtering only lets light through).
+/// 0.01), with no non-finite pixel, stack overflow or weight out of range (`render_with`).
 #[test]
 #[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn every_scene_with_filtered_glass_shadows_against_the_f64_reference() {
