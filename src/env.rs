@@ -10,7 +10,8 @@ pub struct Var {
     pub valid: fn(&str) -> bool,
 }
 
-/// Every GPURT_* variable the binary reads (GPURT_NO_GPU and GPURT_BLESS are the tests' own).
+/// Every GPURT_* variable the binary reads (GPURT_NO_GPU, GPURT_BLESS and
+/// GPURT_REQUIRE_RAY_QUERIES are the tests' own).
 pub const VARS: &[Var] = &[
     Var { name: "GPURT_GPU_TIMEOUT_S", accepts: "seconds, a number in (0, 86400]", valid: |v| gpu_timeout_s(v).is_some() },
     Var { name: "GPURT_SHADER_CHECKS", accepts: "`bounds` or `all`", valid: |v| shader_checks(v).is_some() },
