@@ -114,6 +114,7 @@ impl Renderer {
     /// report and the time compiling took. The CPU path has nothing to compile (None).
     pub fn warm(&self, scene: &Scene, opts: &RenderOptions) -> Result<Option<(crate::output::KernelReport, Duration)>, Error> {
         let Engine::Gpu(gpu) = &self.engine else { return Ok(None) };
+        let opts = &through_lens(scene, opts);
         let settings = opts.overrides.applied(&scene.render);
         crate::prepare::check_settings(&settings, opts)?;
         let prep = first_prepared(scene, opts, &settings)?;
@@ -130,6 +131,7 @@ impl Renderer {
     /// pixels (`adaptive::refine`).
     pub fn render(&self, scene: &Scene, opts: &RenderOptions, progress: Progress) -> Result<RenderOutput, Error> {
         let start = Instant::now();
+        let opts = &through_lens(scene, opts);
         let settings = opts.overrides.applied(&scene.render);
         crate::prepare::check_settings(&settings, opts)?;
         let region = opts.region.filter(|r| *r != crate::tiles::Region::full(settings.width, settings.height));
@@ -249,6 +251,20 @@ impl Renderer {
         out.n_refined = refined.len() as u64;
         out.image = image;
         Ok(out)
+    }
+}
+
+/// `opts` for a scene seen through a lens: adaptive sampling decides what to refine from its
+/// first pass, whose one sample a pixel looks through the lens's centre (a sharp image), so a
+/// blur would reach only the pixels beside a sharp edge; with a lens it renders `spp_max`
+/// samples everywhere instead (docs/shading.md, "Depth of field").
+fn through_lens(scene: &Scene, opts: &RenderOptions) -> RenderOptions {
+    match opts.overrides.applied(&scene.render).adaptive {
+        Some(a) if scene.camera.aperture > 0.0 => {
+            let overrides = crate::Overrides { adaptive: Some(false), samples: Some(a.max_samples), ..opts.overrides };
+            RenderOptions { overrides, ..*opts }
+        }
+        _ => *opts,
     }
 }
 

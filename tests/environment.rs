@@ -127,3 +127,33 @@ fn bad_environments_are_named() {
     let e = scene("environment_rotate = 10.0");
     assert!(e.contains("env.toml:5:22") && e.contains("need `render.environment`"), "{e}");
 }
+
+/// A turn of 90° plus a thousand full turns reads as 90°: the turn is reduced before the
+/// kernel's f32 sine and cosine see it.
+#[test]
+fn a_thousand_turns_more_change_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    write_where_map(dir.path());
+    let many = format!("environment_rotate = {}", 90.0 + 360.0 * 1000.0);
+    assert_reads(&view(dir.path(), [-1.0, 0.0, 0.0], &many, ""), 0.5, 0.5, "turned 1000 times more");
+}
+
+/// The panorama is no texture a material can name: a material's own texture called
+/// `environment` keeps its image, and naming `environment` without declaring it is an error.
+#[test]
+fn materials_never_get_the_panorama() {
+    let repo = common::repo().join("scenes");
+    let text = |textures: &str| {
+        format!(
+            "[camera]\nposition = [0.0, 0.0, -3.0]\nlook_at = [0.0, 0.0, 0.0]\n[render]\n\
+             environment = \"textures/globe.png\"\n{textures}\n[materials.m]\ntype = \"phong\"\ntexture = \"environment\"\n\
+             [[spheres]]\ncenter = [0.0, 0.0, 0.0]\nradius = 1.0\nmaterial = \"m\"\n"
+        )
+    };
+    let scene = parse(&text("[textures]\nenvironment = \"textures/checker.png\""), "a.toml", &Assets::Dir(repo.clone())).unwrap();
+    let t = scene.materials[0].texture_ix.unwrap();
+    assert_eq!(scene.textures[t].file, "textures/checker.png");
+    assert_eq!(scene.textures[scene.environment.as_ref().unwrap().texture_ix].file, "textures/globe.png");
+    let e = parse(&text(""), "a.toml", &Assets::Dir(repo)).unwrap_err().to_string();
+    assert!(e.contains("environment"), "{e}");
+}

@@ -116,3 +116,22 @@ fn lens_keys_are_checked() {
     let e = parse("focus_distance = 0.0").unwrap_err().to_string();
     assert!(e.contains("a.toml:4:18") && e.contains("camera.focus_distance"), "{e}");
 }
+
+/// Adaptive sampling cannot see a lens's blur in its one-sample first pass (a pinhole image):
+/// with a lens it renders `spp_max` samples everywhere, the bytes of the uniform render, and
+/// refines nothing.
+#[test]
+fn adaptive_sampling_through_a_lens_is_the_uniform_render() {
+    let scene = ball(20.0, 0.2, 0.5, 5.0, 1);
+    let adaptive = gpurt::Overrides { adaptive: Some(true), spp_max: Some(16), ..Default::default() };
+    let uniform = gpurt::Overrides { samples: Some(16), ..Default::default() };
+    let opts = |overrides| gpurt::RenderOptions { overrides, ..Default::default() };
+    let a = common::cpu_with(&scene, &opts(adaptive), gpurt::cpu::Offsets::Gpu);
+    let u = common::cpu_with(&scene, &opts(uniform), gpurt::cpu::Offsets::Gpu);
+    assert_eq!(a.image.pixels, u.image.pixels);
+    assert_eq!(a.n_refined, 0);
+    if let Some(ctx) = gpu() {
+        let a = common::render_with(ctx, &scene, &opts(adaptive));
+        assert_eq!(a.image.pixels, common::render_with(ctx, &scene, &opts(uniform)).image.pixels);
+    }
+}

@@ -386,7 +386,7 @@ impl Reference<'_> {
     /// Twin of `environment` (shade.wgsl); only called where the scene has one.
     pub(super) fn environment(&self, dir: DVec3, spread: f64) -> DVec3 {
         let Some(env) = &self.prep.scene.environment else { return self.prep.settings.background };
-        let (s, c) = env.rotate.to_radians().sin_cos();
+        let (s, c) = env.turn_radians().sin_cos();
         let d = DVec3::new(c * dir.x - s * dir.z, dir.y, s * dir.x + c * dir.z);
         let horiz = DVec2::new(d.x, d.z).length();
         let tau = 2.0 * std::f64::consts::PI;

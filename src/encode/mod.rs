@@ -307,7 +307,7 @@ fn encode_params(prep: &Prepared, env_slot: Option<u32>) -> Params {
         focus_distance: prep.scene.camera.focus_distance as f32,
         env_texture_ix: env_slot.unwrap_or(0),
         env_intensity: prep.scene.environment.as_ref().map_or(0.0, |e| e.intensity as f32),
-        env_rotate: prep.scene.environment.as_ref().map_or(0.0, |e| e.rotate.to_radians() as f32),
+        env_rotate: prep.scene.environment.as_ref().map_or(0.0, |e| e.turn_radians() as f32),
     }
 }
 

@@ -56,6 +56,14 @@ pub struct Environment {
     pub intensity: f64,
 }
 
+impl Environment {
+    /// `rotate` in radians, reduced to [-π, π) first in degrees (exactly), so the kernel's f32
+    /// sine and cosine get an argument they are accurate for, whatever turn the scene gives.
+    pub fn turn_radians(&self) -> f64 {
+        ((self.rotate + 180.0).rem_euclid(360.0) - 180.0).to_radians()
+    }
+}
+
 impl Scene {
     /// Every file the scene read (`scene_path`, the file it was loaded from, if any): what an
     /// output must not be (render checks it before rendering, watch after every scene edit).

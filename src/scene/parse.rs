@@ -341,13 +341,14 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
     let mut warnings = Vec::new();
     let mut texels_left = crate::limits::MAX_TEXELS;
     let mut textures = load_textures(&ctx, &raw, assets, &lines, &mut warnings, &mut texels_left)?;
-    let environment = load_environment(&ctx, &raw.render, assets, &mut textures, &mut texels_left)?;
     let declared: Vec<&str> = raw.textures.keys().map(String::as_str).collect();
     let loaded: std::collections::HashMap<&str, usize> = textures.iter().enumerate().map(|(i, t)| (t.name.as_str(), i)).collect();
     let mut materials = Vec::new();
     for (name, m) in &raw.materials {
         materials.push(build_material(&ctx, name, m, &loaded, &declared)?);
     }
+    // After the materials: the panorama is no texture a material may name.
+    let environment = load_environment(&ctx, &raw.render, assets, &mut textures, &mut texels_left)?;
     let material_names: Vec<&str> = raw.materials.keys().map(String::as_str).collect();
     let material_lookup: std::collections::HashMap<&str, usize> =
         material_names.iter().enumerate().map(|(i, n)| (*n, i)).collect();
