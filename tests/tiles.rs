@@ -10,6 +10,17 @@ fn gpurt(args: &[&str], dir: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_gpurt")).args(args).current_dir(dir).output().expect("run gpurt")
 }
 
+/// `single.exr` and `merged.exr` in `dir` agree to f32 rounding (sums grouped differently).
+fn single_equals_merged_within_rounding(dir: &Path) {
+    let (single, merged) =
+        (gpurt::image_io::load(&dir.join("single.exr")).unwrap(), gpurt::image_io::load(&dir.join("merged.exr")).unwrap());
+    for (s, m) in single.pixels.iter().zip(&merged.pixels) {
+        for (x, y) in s.iter().zip(m) {
+            assert!((x - y).abs() <= 1e-6 * x.abs().max(1.0), "{s:?} vs {m:?}");
+        }
+    }
+}
+
 fn ok(o: Output, what: &str) {
     assert!(o.status.success(), "{what}: {}", String::from_utf8_lossy(&o.stderr));
 }
@@ -138,15 +149,7 @@ fn partials_of_a_lens_an_environment_and_glass_shadows_merge_to_the_whole() {
     render(&["--sample-range", "0..4"], "a.exr");
     render(&["--sample-range", "4..9"], "b.exr");
     ok(gpurt(&["merge", "merged.exr", "b.exr", "a.exr"], dir.path()), "merge");
-    let (single, merged) = (
-        gpurt::image_io::load(&dir.path().join("single.exr")).unwrap(),
-        gpurt::image_io::load(&dir.path().join("merged.exr")).unwrap(),
-    );
-    for (s, m) in single.pixels.iter().zip(&merged.pixels) {
-        for (x, y) in s.iter().zip(m) {
-            assert!((x - y).abs() <= 1e-6 * x.abs().max(1.0), "{s:?} vs {m:?}");
-        }
-    }
+    single_equals_merged_within_rounding(dir.path());
 }
 
 #[test]
@@ -285,15 +288,7 @@ fn merged_partials_equal_the_single_render_within_rounding() {
     ok(render(&["--tile", "0/2", "--sample-range", "0..2"], "tile_part.exr"), "a partial of a tile");
     ok(gpurt(&["merge", "merged.exr", "c.exr", "a.exr", "b.exr"], dir.path()), "merge");
     // f32 sums grouped differently from the single render's running sum: equal to rounding.
-    let (single, merged) = (
-        gpurt::image_io::load(&dir.path().join("single.exr")).unwrap(),
-        gpurt::image_io::load(&dir.path().join("merged.exr")).unwrap(),
-    );
-    for (s, m) in single.pixels.iter().zip(&merged.pixels) {
-        for (x, y) in s.iter().zip(m) {
-            assert!((x - y).abs() <= 1e-6 * x.abs().max(1.0), "{s:?} vs {m:?}");
-        }
-    }
+    single_equals_merged_within_rounding(dir.path());
     for (parts, needle) in [
         (&["a.exr", "c.exr"][..], "expected 2"),
         (&["a.exr", "b.exr"][..], "samples 7..9 are missing"),
