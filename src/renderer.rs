@@ -326,7 +326,7 @@ impl Gpu {
         let class = tuning::DriverClass::of(&ctx.info);
         let bounded = prep.ranges.bounded() > 0;
         let adapter = crate::gpu::describe(&ctx.info);
-        if tuning::ray_queries(class, (ctx.ray_queries, &adapter), prep.settings.accel, bounded)? {
+        if tuning::ray_queries((ctx.ray_queries, &adapter), prep.settings.accel, bounded)? {
             enc.features.ray_query = true;
             enc.features.bvh = false;
             enc.bvh_nodes = Vec::new();

@@ -21,6 +21,9 @@ import tempfile
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from mitsuba_common import psnr, read_exr  # noqa: E402
+
 W, H, FOV = 160, 120, 60.0
 CAMERA = dict(position=[0.0, 0.3, -4.0], look_at=[0.0, 0.3, 0.0], up=[0.0, 1.0, 0.0])
 MIRROR = ([-1.1, 0.3, 0.0], 0.9)
@@ -84,17 +87,6 @@ def mitsuba_render(env: str, spp: int, seed: int) -> np.ndarray:
     return np.array(mi.render(mi.load_dict(scene)))[:, :, :3]
 
 
-def psnr(a: np.ndarray, b: np.ndarray) -> float:
-    """PSNR of the 8-bit sRGB encodings, as `gpurt compare` reports it."""
-
-    def srgb(x):
-        x = np.clip(x, 0.0, 1.0)
-        return np.round(255.0 * np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055))
-
-    mse = np.mean((srgb(a) - srgb(b)) ** 2)
-    return float("inf") if mse == 0 else 10 * math.log10(255.0**2 / mse)
-
-
 def regions() -> dict:
     """Pixel masks of the mirror ball, the glass ball and the rest (the sky seen directly), from
     each pixel centre's ray against the spheres (computed apart from both renderers)."""
@@ -138,7 +130,7 @@ def main() -> int:
             f.write(gpurt_scene(env))
         out = os.path.join(tmp, "gpurt.exr")
         subprocess.run([args.gpurt, "render", scene, "--spp", str(args.spp_gpurt), "-o", out, "-q"], check=True)
-        g = np.array(mi.Bitmap(out))[:, :, :3]
+        g = read_exr(out)
         m1 = mitsuba_render(env, args.spp_mitsuba, 1)
         m2 = mitsuba_render(env, args.spp_mitsuba, 2)
     print(f"environment map, {W}x{H}: gpurt {args.spp_gpurt} spp against Mitsuba 3 {args.spp_mitsuba} spp (path, max_depth 12)")

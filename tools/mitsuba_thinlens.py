@@ -21,6 +21,9 @@ import tempfile
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from mitsuba_common import psnr, read_exr  # noqa: E402
+
 W, H, FOV = 160, 120, 40.0
 CAMERA = dict(position=[0.0, 1.0, -5.0], look_at=[0.0, 0.6, 0.0], up=[0.0, 1.0, 0.0])
 LENS = dict(aperture=0.15, focus_distance=5.5)
@@ -111,23 +114,6 @@ def mitsuba_render(spp: int, seed: int) -> np.ndarray:
         }
     image = np.array(mi.render(mi.load_dict(scene)))[:, :, :3]
     return image
-
-
-def read_exr(path: str) -> np.ndarray:
-    import mitsuba as mi
-
-    return np.array(mi.Bitmap(path))[:, :, :3]
-
-
-def psnr(a: np.ndarray, b: np.ndarray) -> float:
-    """PSNR of the 8-bit sRGB encodings, as `gpurt compare` reports it."""
-
-    def srgb(x):
-        x = np.clip(x, 0.0, 1.0)
-        return np.round(255.0 * np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055))
-
-    mse = np.mean((srgb(a) - srgb(b)) ** 2)
-    return float("inf") if mse == 0 else 10 * math.log10(255.0**2 / mse)
 
 
 def main() -> int:

@@ -405,7 +405,7 @@ pub fn accel_inputs(prep: &Prepared) -> (Vec<[f32; 6]>, Vec<u32>, Vec<u32>) {
         None => (0..prep.ranges.bounded()).collect(),
     };
     let (mut prims, triangles): (Vec<u32>, Vec<u32>) = order.into_iter().partition(|&p| p < first_triangle);
-    let bounds = prep.prim_bounds();
+    let bounds = prep.bounds_before_triangles();
     let aabbs = prims.iter().map(|&p| padded_box(&bounds[p as usize])).collect();
     let indices = triangles.iter().flat_map(|&p| (0..3).map(move |k| 3 * (p - first_triangle) + k)).collect();
     prims.extend(triangles);

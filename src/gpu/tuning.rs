@@ -97,12 +97,7 @@ pub fn uniform_scene(class: DriverClass, limits: &wgpu::Limits, fits: bool, choi
 /// software BVH traced every measured scene faster (BENCHMARKS.md, "Ray queries"); no other
 /// adapter is measured yet, so `Auto` keeps the software path everywhere until one is.
 /// Without bounded primitives there is nothing to accelerate.
-pub fn ray_queries(
-    _class: DriverClass,
-    (has_ray_queries, adapter): (bool, &str),
-    choice: AccelChoice,
-    bounded: bool,
-) -> Result<bool, super::GpuError> {
+pub fn ray_queries((has_ray_queries, adapter): (bool, &str), choice: AccelChoice, bounded: bool) -> Result<bool, super::GpuError> {
     match choice {
         AccelChoice::Hardware if !has_ray_queries => Err(super::GpuError::NoRayQueries { adapter: adapter.to_string() }),
         AccelChoice::Hardware => Ok(bounded),
@@ -154,13 +149,12 @@ mod tests {
 
     #[test]
     fn ray_queries_run_where_asked_and_present() {
-        let class = DriverClass::Lavapipe;
-        assert!(ray_queries(class, (true, "a"), AccelChoice::Hardware, true).unwrap());
-        assert!(!ray_queries(class, (true, "a"), AccelChoice::Hardware, false).unwrap(), "nothing bounded");
-        assert!(!ray_queries(class, (true, "a"), AccelChoice::Software, true).unwrap());
-        assert!(!ray_queries(class, (true, "a"), AccelChoice::Auto, true).unwrap());
-        let e = ray_queries(class, (false, "llvmpipe (Vulkan, Cpu)"), AccelChoice::Hardware, true).unwrap_err();
+        assert!(ray_queries((true, "a"), AccelChoice::Hardware, true).unwrap());
+        assert!(!ray_queries((true, "a"), AccelChoice::Hardware, false).unwrap(), "nothing bounded");
+        assert!(!ray_queries((true, "a"), AccelChoice::Software, true).unwrap());
+        assert!(!ray_queries((true, "a"), AccelChoice::Auto, true).unwrap());
+        let e = ray_queries((false, "llvmpipe (Vulkan, Cpu)"), AccelChoice::Hardware, true).unwrap_err();
         assert!(e.to_string().contains("llvmpipe (Vulkan, Cpu) does not have"), "{e}");
-        assert!(!ray_queries(class, (false, "a"), AccelChoice::Auto, true).unwrap());
+        assert!(!ray_queries((false, "a"), AccelChoice::Auto, true).unwrap());
     }
 }

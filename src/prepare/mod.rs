@@ -294,11 +294,12 @@ pub struct Prepared<'a> {
 }
 
 impl Prepared<'_> {
-    /// Bounds of every bounded primitive in prim_ix order (`KINDS`), camera-relative: what the
-    /// BVH and the driver's acceleration structure are built over.
-    pub fn prim_bounds(&self) -> Vec<bvh::Bounds> {
+    /// Bounds of the bounded primitives before the triangles, in prim_ix order (`KINDS`),
+    /// camera-relative: the boxes of the driver's acceleration structure (it bounds the
+    /// triangles itself).
+    pub fn bounds_before_triangles(&self) -> Vec<bvh::Bounds> {
         let p = self;
-        prim_bounds(&p.spheres, &p.discs, (&p.boxes, &p.cylinders), &p.triangles, (p.scene, &p.ranges))
+        prim_bounds(&p.spheres, &p.discs, (&p.boxes, &p.cylinders), &[], (p.scene, &p.ranges))
     }
 
     /// The sample pattern's grid of strata, (columns, rows): exactly `samples` cells, as square as

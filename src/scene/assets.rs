@@ -77,12 +77,7 @@ pub(super) fn load_environment(rel: &str, assets: &Assets, texels_left: &mut u64
     let decode = |source| TextureError::Decode { name: name.into(), rel: rel.into(), source };
     let reader = image::ImageReader::with_format(std::io::Cursor::new(&bytes), image::ImageFormat::OpenExr);
     let (width, height) = reader.into_dimensions().map_err(decode)?;
-    let texels = width as u64 * height as u64;
-    if texels > *texels_left {
-        let (max, left) = (crate::limits::MAX_TEXELS, *texels_left);
-        return Err(TextureError::TooManyTexels { name: name.into(), rel: rel.into(), width, height, max, left });
-    }
-    *texels_left -= texels;
+    take_texels(name, rel, (width, height), texels_left)?;
     let img = image::load_from_memory_with_format(&bytes, image::ImageFormat::OpenExr).map_err(decode)?.to_rgb32f();
     if let Some((x, y, p)) = img.enumerate_pixels().find(|(_, _, p)| p.0.iter().any(|c| !c.is_finite() || *c < 0.0)) {
         let value = p.0.into_iter().find(|c| !c.is_finite() || *c < 0.0).unwrap_or(f32::NAN);
@@ -91,6 +86,18 @@ pub(super) fn load_environment(rel: &str, assets: &Assets, texels_left: &mut u64
     let texels = img.pixels().map(|p| p.0.map(|c| c.min(MAX_HALF))).collect();
     let base = TextureLevel { width: img.width(), height: img.height(), texels };
     Ok(Texture { name: name.to_string(), file: rel.to_string(), levels: super::mip::mip_chain(base) })
+}
+
+/// Takes an image of `size` (read from its header, before any decoding) from the scene's texel
+/// budget, or says it does not fit.
+fn take_texels(name: &str, rel: &str, (width, height): (u32, u32), texels_left: &mut u64) -> Result<(), TextureError> {
+    let texels = width as u64 * height as u64;
+    if texels > *texels_left {
+        let (max, left) = (crate::limits::MAX_TEXELS, *texels_left);
+        return Err(TextureError::TooManyTexels { name: name.into(), rel: rel.into(), width, height, max, left });
+    }
+    *texels_left -= texels;
+    Ok(())
 }
 
 pub(super) fn load_texture(name: &str, rel: &str, assets: &Assets, texels_left: &mut u64) -> Result<Texture, TextureError> {
@@ -109,12 +116,7 @@ pub(super) fn decode_texture(name: &str, rel: &str, bytes: &[u8], texels_left: &
     }
     let (width, height) =
         image::ImageReader::with_format(std::io::Cursor::new(bytes), format).into_dimensions().map_err(decode)?;
-    let texels = width as u64 * height as u64;
-    if texels > *texels_left {
-        let (max, left) = (crate::limits::MAX_TEXELS, *texels_left);
-        return Err(TextureError::TooManyTexels { name: name_(), rel: rel_(), width, height, max, left });
-    }
-    *texels_left -= texels;
+    take_texels(name, rel, (width, height), texels_left)?;
     let img = image::load_from_memory_with_format(bytes, format).map_err(decode)?.to_rgb8();
     let lut = crate::srgb::decode_table();
     let texels = img.pixels().map(|p| [lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize]]).collect();
