@@ -491,12 +491,8 @@ fn shadow_transmittance(ray: Ray, t_max: f32) -> vec3<f32> {
         let ng_f = select(-surf.n, surf.n, front);
         let c = abs(dot(r.dir, surf.ns));
         let eta = select(mat.ior, 1.0 / mat.ior, front);
-        let eta2 = eta * eta;
-        let cos2_t = (1.0 - eta2) + eta2 * (c * c);
-        if cos2_t <= 0.0 {
-            return vec3<f32>(0.0);
-        }
-        let f = fresnel(c, sqrt(cos2_t), eta);
+        // Total internal reflection: F = 1, nothing passes.
+        let f = crossing(c, eta).x;
         seen *= (1.0 - f) * select(vec3<f32>(1.0), mat.color, front);
         r = Ray(offset_ray(surf.p, -ng_f, surf.err), r.dir, hit.prim_ix, front);
         left -= hit.t;
@@ -565,6 +561,20 @@ fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, vi
     }
 #endif
     return c;
+}
+
+// A dielectric surface crossed at |cos(incidence)| = c, eta = n1 / n2: (its Fresnel
+// reflectance, the cosine of the transmission angle), or (1, 0) under total internal
+// reflection. cos²(t) = 1 - eta²·sin²(i), arranged so it is exact for eta = 1 and keeps its
+// precision at grazing incidence (no 1 - sin² cancellation).
+fn crossing(c: f32, eta: f32) -> vec2<f32> {
+    let eta2 = eta * eta;
+    let cos2_t = (1.0 - eta2) + eta2 * (c * c);
+    if cos2_t <= 0.0 {
+        return vec2<f32>(1.0, 0.0);
+    }
+    let cos_t = sqrt(cos2_t);
+    return vec2<f32>(fresnel(c, cos_t, eta), cos_t);
 }
 
 // Exact unpolarised dielectric Fresnel reflectance for cos_i = cos(incidence), eta = n1 / n2,

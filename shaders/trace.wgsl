@@ -175,14 +175,10 @@ fn shade_hit(cur: PendingRay, hit: Hit) {
         let c = abs(cos_i);
         let n_t = select(n_f, -n_f, cos_i < 0.0);
         let eta = select(mat.ior, 1.0 / mat.ior, front);
-        // cos²(t) = 1 - eta²·sin²(i), arranged so it is exact for eta = 1 and keeps its precision
-        // at grazing incidence (no 1 - sin² cancellation).
-        let eta2 = eta * eta;
-        let cos2_t = (1.0 - eta2) + eta2 * (c * c);
-        var f = 1.0;
-        if cos2_t > 0.0 {
-            let cos_t = sqrt(cos2_t);
-            f = fresnel(c, cos_t, eta);
+        let crossed = crossing(c, eta);
+        let f = crossed.x;
+        if crossed.y > 0.0 {
+            let cos_t = crossed.y;
             let t_dir = normalize(eta * cur.ray.dir + (eta * c - cos_t) * n_t);
             let tint = select(vec3<f32>(1.0), mat.color, front);
             let refracted = Ray(offset_ray(surf.p, -ng_f, surf.err), t_dir, hit.prim_ix, front);

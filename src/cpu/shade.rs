@@ -193,8 +193,20 @@ fn texel(level: &TextureLevel, x: i64, y: i64) -> DVec3 {
     DVec3::from_array(level.texels[(y * level.width as i64 + x) as usize].map(f64::from))
 }
 
+/// Twin of `crossing` (shade.wgsl): (Fresnel reflectance, cos of the transmission angle), or
+/// (1, 0) under total internal reflection.
+pub(super) fn crossing(c: f64, eta: f64) -> (f64, f64) {
+    let eta2 = eta * eta;
+    let cos2_t = (1.0 - eta2) + eta2 * (c * c);
+    if cos2_t <= 0.0 {
+        return (1.0, 0.0);
+    }
+    let cos_t = cos2_t.sqrt();
+    (fresnel(c, cos_t, eta), cos_t)
+}
+
 /// Twin of `fresnel` (shade.wgsl).
-pub(super) fn fresnel(cos_i: f64, cos_t: f64, eta: f64) -> f64 {
+fn fresnel(cos_i: f64, cos_t: f64, eta: f64) -> f64 {
     let rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
     let rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
     0.5 * (rs * rs + rp * rp)
@@ -444,12 +456,8 @@ impl Reference<'_> {
             let ng_f = if front { surf.n } else { -surf.n };
             let c = r.dir.dot(surf.ns).abs();
             let eta = if front { 1.0 / mat.ior } else { mat.ior };
-            let eta2 = eta * eta;
-            let cos2_t = (1.0 - eta2) + eta2 * (c * c);
-            if cos2_t <= 0.0 {
-                return DVec3::ZERO;
-            }
-            let f = fresnel(c, cos2_t.sqrt(), eta);
+            // Total internal reflection: F = 1, nothing passes.
+            let (f, _) = crossing(c, eta);
             seen *= (1.0 - f) * if front { mat.color } else { DVec3::ONE };
             r = Ray {
                 origin: offset_ray(surf.p, -ng_f, surf.err, self.offset_err),

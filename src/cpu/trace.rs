@@ -1,7 +1,7 @@
 //! Twins of shaders/trace.wgsl: the ray tree walk, sample positions and the per-pixel entry point, and the row loop that runs them on every CPU thread.
 
 use super::common::{max3, Counters, Hit, Ray, NO_PRIM};
-use super::shade::{fresnel, offset_ray};
+use super::shade::{crossing, offset_ray};
 use super::{Offsets, Reference};
 use crate::encode::STACK_SIZE;
 use crate::image_io::Image;
@@ -175,12 +175,8 @@ impl Reference<'_> {
             let c = cos_i.abs();
             let n_t = if cos_i < 0.0 { -n_f } else { n_f };
             let eta = if front { 1.0 / mat.ior } else { mat.ior };
-            let eta2 = eta * eta;
-            let cos2_t = (1.0 - eta2) + eta2 * (c * c);
-            let mut f = 1.0;
-            if cos2_t > 0.0 {
-                let cos_t = cos2_t.sqrt();
-                f = fresnel(c, cos_t, eta);
+            let (f, cos_t) = crossing(c, eta);
+            if cos_t > 0.0 {
                 let t_dir = (eta * cur.ray.dir + (eta * c - cos_t) * n_t).normalize();
                 let tint = if front { mat.color } else { DVec3::ONE };
                 let refracted = Ray {

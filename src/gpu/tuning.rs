@@ -97,7 +97,11 @@ pub fn uniform_scene(class: DriverClass, limits: &wgpu::Limits, fits: bool, choi
 /// software BVH traced every measured scene faster (BENCHMARKS.md, "Ray queries"); no other
 /// adapter is measured yet, so `Auto` keeps the software path everywhere until one is.
 /// Without bounded primitives there is nothing to accelerate.
-pub fn ray_queries((has_ray_queries, adapter): (bool, &str), choice: AccelChoice, bounded: bool) -> Result<bool, super::GpuError> {
+pub fn ray_queries(
+    (has_ray_queries, adapter): (bool, &str),
+    choice: AccelChoice,
+    bounded: bool,
+) -> Result<bool, super::GpuError> {
     match choice {
         AccelChoice::Hardware if !has_ray_queries => Err(super::GpuError::NoRayQueries { adapter: adapter.to_string() }),
         AccelChoice::Hardware => Ok(bounded),
