@@ -9,6 +9,8 @@ const MATERIAL_MIRROR: u32 = 1u;
 const MATERIAL_GLASS: u32 = 2u;
 const LIGHT_POINT: u32 = 0u;
 const LIGHT_DIRECTIONAL: u32 = 1u;
+const LIGHT_RECTANGLE: u32 = 2u;
+const LIGHT_SPHERE: u32 = 3u;
 const NO_TEXTURE: u32 = 0xffffffffu;
 // Most trilinear taps along a texture footprint's long axis (GPUs' 16× anisotropic filtering);
 // a longer footprint is filtered at a coarser level instead.
@@ -67,6 +69,11 @@ var<private> cutoff: f32;
 var<private> n_samples: u32;
 var<private> n_strata_x: u32;
 var<private> n_strata_y: u32;
+#ifdef HAS_AREA_LIGHTS
+// The pixel's hash and the sample being traced: area light samples follow the pixel's strata.
+var<private> pixel_key: u32;
+var<private> sample_ix: u32;
+#endif
 
 struct Params {
     p00: vec3<f32>,
@@ -141,13 +148,19 @@ struct Material {
     _pad0: u32,
 }
 
-// A point light at `position`, or (kind LIGHT_DIRECTIONAL) sunlight arriving from the unit
-// direction `position` points to.
+// A point light at `position`, (kind LIGHT_DIRECTIONAL) sunlight arriving from the unit
+// direction `position` points to, (LIGHT_RECTANGLE) the parallelogram position + u·edge1 +
+// v·edge2, or (LIGHT_SPHERE) a sphere about `position`. `radiance` is one sample's share:
+// an area light's is split over its n_x × n_y samples per hit (1 × 1 for the others).
 struct Light {
     position: vec3<f32>,
     kind: u32,
     radiance: vec3<f32>,
-    _pad0: u32,
+    n_x: u32,
+    edge1: vec3<f32>,
+    n_y: u32,
+    edge2: vec3<f32>,
+    radius: f32,
 }
 
 struct Sphere {
@@ -337,7 +350,7 @@ const UNIFORM_TABLE_BYTES: u32 = 65536u;
 #endif
 #ifdef HAS_LIGHTS
 #ifdef HAS_UNIFORM_SCENE
-@group(0) @binding(4) var<uniform> lights: array<Light, UNIFORM_TABLE_BYTES / 32u>;
+@group(0) @binding(4) var<uniform> lights: array<Light, UNIFORM_TABLE_BYTES / 64u>;
 #else
 @group(0) @binding(4) var<storage, read> lights: array<Light>;
 #endif

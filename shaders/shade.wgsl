@@ -506,7 +506,9 @@ fn shadow_transmittance(ray: Ray, t_max: f32) -> vec3<f32> {
 
 // Ambient plus, for every light on the lit side of n_f (the shading normal facing the viewer;
 // ng_f is the geometric one) and not blocked, diffuse and specular. A directional light's shadow
-// ray runs to infinity. Mirrors and glass come here only for their highlights (ka = kd = 0).
+// ray runs to infinity; an area light is n_x × n_y point lights per hit, at points that follow
+// the pixel's strata (strata.wgsl). Mirrors and glass come here only for their highlights
+// (ka = kd = 0).
 fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, view: vec3<f32>, prim_ix: u32, cone_width: f32) -> vec3<f32> {
     let base = material_color(mat, surf, -view, cone_width);
     var c = mat.ka * base * params.ambient;
@@ -514,12 +516,23 @@ fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, vi
     let shadow_origin = offset_ray(surf.p, ng_f, surf.err);
     for (var li = 0u; li < n_lights; li++) {
         let light = lights[li];
-        var l = light.position;
+#ifdef HAS_AREA_LIGHTS
+        // An area light: n_x × n_y points of it, each a point light of its share.
+        for (var k = 0u; k < light.n_x * light.n_y; k++) {
+        var light_p = light.position;
+        if light.kind >= LIGHT_RECTANGLE {
+            light_p = area_point(light, li, k, surf.p);
+        }
+#else
+        {
+        let light_p = light.position;
+#endif
+        var l = light_p;
         var dist = INF;
 #ifdef HAS_DIRECTIONAL
-        if light.kind == LIGHT_POINT {
+        if light.kind != LIGHT_DIRECTIONAL {
 #endif
-            let to_light = light.position - surf.p;
+            let to_light = light_p - surf.p;
             let dist2 = dot(to_light, to_light);
             if dist2 <= 0.0 {
                 continue;
@@ -558,6 +571,7 @@ fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, vi
             spec = mat.ks * pow(rv, mat.shininess);
         }
         c += (mat.kd * ndl * base + spec) * (light.radiance * seen);
+        }
     }
 #endif
     return c;

@@ -7,6 +7,13 @@ enable wgpu_ray_query;
 #include "common.wgsl"
 #include "intersect.wgsl"
 #include "shade.wgsl"
+// Included once however many switches ask for it.
+#ifdef HAS_LENS
+#include "strata.wgsl"
+#endif
+#ifdef HAS_AREA_LIGHTS
+#include "strata.wgsl"
+#endif
 
 // A ray still to be traced, with the factor its radiance contributes to the pixel.
 struct PendingRay {
@@ -285,58 +292,6 @@ fn sample_offset(x: u32, y: u32, s: u32) -> vec2<f32> {
 }
 
 #ifdef HAS_LENS
-// A point of the unit square onto the unit disc, keeping strata apart (Shirley and Chiu's
-// concentric map).
-fn concentric_disc(uv: vec2<f32>) -> vec2<f32> {
-    let a = 2.0 * uv - 1.0;
-    if a.x == 0.0 && a.y == 0.0 {
-        return vec2<f32>(0.0);
-    }
-    if abs(a.x) > abs(a.y) {
-        let phi = (0.25 * PI) * (a.y / a.x);
-        return a.x * vec2<f32>(cos(phi), sin(phi));
-    }
-    let phi = 0.5 * PI - (0.25 * PI) * (a.x / a.y);
-    return a.y * vec2<f32>(cos(phi), sin(phi));
-}
-
-// Kensler's hashed permutation of 0..n ("Correlated Multi-Jittered Sampling", Pixar 2013): a
-// bijection chosen by `key`, cycle-walking the values >= n (under two rounds on average).
-fn permute(index: u32, n: u32, key: u32) -> u32 {
-    var w = n - 1u;
-    w |= w >> 1u;
-    w |= w >> 2u;
-    w |= w >> 4u;
-    w |= w >> 8u;
-    w |= w >> 16u;
-    var i = index;
-    loop {
-        i ^= key;
-        i *= 0xe170893du;
-        i ^= key >> 16u;
-        i ^= (i & w) >> 4u;
-        i ^= key >> 8u;
-        i *= 0x0929eb3fu;
-        i ^= key >> 23u;
-        i ^= (i & w) >> 1u;
-        i *= 1u | (key >> 27u);
-        i *= 0x6935fa69u;
-        i ^= (i & w) >> 11u;
-        i *= 0x74dcb303u;
-        i ^= (i & w) >> 2u;
-        i *= 0x9e501cc3u;
-        i ^= (i & w) >> 2u;
-        i *= 0xc860a3dfu;
-        i &= w;
-        i ^= i >> 5u;
-        if i < n {
-            break;
-        }
-    }
-    // key % n first: (i + key) would wrap past 2^32 and break the bijection.
-    return (i + key % n) % n;
-}
-
 // The thin lens (Cook, Porter and Carpenter 1984): the ray from a point of the lens, a disc of
 // radius `aperture` across the view, through the point that `through` (forward component 1)
 // images on the plane in focus, `focus_distance` along the view. The lens has its own strata,
@@ -423,6 +378,10 @@ fn main(
         let first_pass = params.sample_ix == params.sample_begin;
 #ifdef HAS_AOV
         aov_hit = -1.0;
+#endif
+#ifdef HAS_AREA_LIGHTS
+        pixel_key = hash_u32(x + 65536u * y);
+        sample_ix = s;
 #endif
         let off = sample_offset(x, y, s);
         let through = params.p00 + (f32(x) + off.x) * params.du + (f32(y) + off.y) * params.dv;

@@ -11,6 +11,9 @@ pub const MAX_DIMENSION: u32 = 1 << 16;
 /// Samples per pixel: each is one GPU pass, and a band keeps one 80-byte parameter block per
 /// sample (5 MiB at the cap).
 pub const MAX_SAMPLES: u32 = 1 << 16;
+/// Samples over an area light per hit (`light_samples`): with MAX_SAMPLES, its strata stay
+/// exact in f32 (2^24 cells).
+pub const MAX_LIGHT_SAMPLES: u32 = 256;
 /// Largest magnitude of a position or length: camera-relative differences and their squares
 /// (dot products, r²) then stay finite in f32 (2e18² = 4e36 < 3.4e38).
 pub const MAX_COORD: f64 = 1e18;

@@ -14,6 +14,7 @@ pub const EMBEDDED: &[(&str, &str)] = &[
     ("common.wgsl", include_str!("../shaders/common.wgsl")),
     ("intersect.wgsl", include_str!("../shaders/intersect.wgsl")),
     ("shade.wgsl", include_str!("../shaders/shade.wgsl")),
+    ("strata.wgsl", include_str!("../shaders/strata.wgsl")),
     ("trace.wgsl", include_str!("../shaders/trace.wgsl")),
 ];
 
@@ -363,6 +364,7 @@ mod tests {
             && implied(f.ray_query, !f.bvh)
             && implied(f.polygon_tris, f.polygons)
             && implied(f.directional, f.lights)
+            && implied(f.area_lights, f.lights)
             && implied(f.glass, f.bounces)
             && implied(f.glass_shadows, f.glass && f.lights)
             && [

@@ -58,6 +58,7 @@ golden_tests!(
     polygons,
     shadows,
     showcase,
+    soft_shadows,
     solids,
     sphere,
     sunlight,

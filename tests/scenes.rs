@@ -1,7 +1,8 @@
 //! CPU-only scene tests: every committed scene parses, and every kind of bad input gets a clear,
 //! located error.
 
-use gpurt::scene::{load_file, parse, Assets, SceneError};
+use glam::DVec3;
+use gpurt::scene::{load_file, parse, Assets, LightKind, SceneError};
 use std::path::{Path, PathBuf};
 
 fn repo() -> PathBuf {
@@ -176,10 +177,52 @@ fn bad_numbers() {
     check_extra("[materials.p]\ntype = \"phong\"\nreflect = 1.5\n", "reflect", "[0, 1]");
     check_extra("[[lights]]\nposition = [0, 0, 0]\nintensity = -1\n", "intensity", "must not be negative");
     check_extra("[[lights]]\nposition = [0, 1, 0]\ndirection = [0, -1, 0]\n", "direction", "not both");
-    check_extra("[[lights]]\ncolor = [1, 1, 1]\n", "[[lights]]", "needs `position` (a point light) or `direction`");
+    check_extra("[[lights]]\ncolor = [1, 1, 1]\n", "[[lights]]", "needs `position` (a point light), `direction`");
     check_extra("[[lights]]\ndirection = [0, 0, 0]\n", "direction", "must not be zero");
     check_extra("[materials.g]\ntype = \"glass\"\ncolor = [1.2, 1, 1]\n", "color", "at most 1");
     check_extra("[materials.g]\ntype = \"mirror\"\nka = 0.5\n", "ka", "does not apply to a mirror material");
+}
+
+#[test]
+fn bad_area_lights() {
+    let rect = "[[lights]]\ncorner = [0, 4, 0]\nedge1 = [1, 0, 0]\n";
+    check_extra(&format!("{rect}edge2 = [2, 0, 0]\n"), "edge2", "neither zero nor parallel");
+    check_extra(&format!("{rect}edge2 = [0, 0, 0]\n"), "edge2", "neither zero nor parallel");
+    check_extra(rect, "[[lights]]", "no complete area light");
+    check_extra(&format!("{rect}edge2 = [0, 0, 1]\nlight_samples = 0\n"), "light_samples", "at least 1");
+    check_extra(&format!("{rect}edge2 = [0, 0, 1]\nlight_samples = 257\n"), "light_samples", "at most 256");
+    check_extra(&format!("{rect}edge2 = [0, 0, 1]\nradius = 1\n"), "corner", "does not belong to a sphere");
+    check_extra(&format!("{rect}edge2 = [0, 0, 1]\nrotate = [0, 0, 1]\n"), "rotate", "turn the edges instead");
+    check_extra(&format!("{rect}edge2 = [0, 0, 1]\ncenter = [0, 0, 0]\n"), "center = [0, 0, 0]", "given by its `corner`");
+    check_extra(&format!("{rect}edge2 = [0, 0, 2e18]\n"), "edge2", "out of range");
+    check_extra("[[lights]]\nposition = [0, 4, 0]\nlight_samples = 4\n", "light_samples", "area lights");
+    check_extra("[[lights]]\nposition = [0, 4, 0]\nradius = 1\n", "radius", "belongs to an area light");
+    check_extra("[[lights]]\ncenter = [0, 4, 0]\nradius = 0\n", "radius", "must be positive");
+    check_extra("[[lights]]\nradius = 1\n", "[[lights]]", "no complete area light");
+    check_extra("[[lights]]\ncenter = [0, 4, 0]\nsize = [1, 0]\n", "size", "two positive widths");
+    check_extra("[[lights]]\ncenter = [0, 4, 0]\nsize = [1, 1]\nedge1 = [1, 0, 0]\n", "size", "given by `edge1` and `edge2`");
+    check_extra("[[lights]]\ncorner = [0, 4, 0]\nsize = [1, 1]\n", "corner", "given by `center` and `size`");
+    check_extra("[[lights]]\ncenter = [0, 4, 0]\nsize = [1, 1]\nrotate = [nan, 0, 0]\n", "rotate", "must be finite");
+}
+
+#[test]
+fn area_light_forms_agree() {
+    let base = "[camera]\nposition = [0, 0, -4]\nlook_at = [0, 0, 0]\n";
+    let kind = |light: &str| {
+        let text = format!("{base}[[lights]]\n{light}");
+        let scene = parse(&text, "t.toml", &Assets::Dir(repo().join("scenes"))).unwrap_or_else(|e| panic!("{e}"));
+        scene.lights[0].kind
+    };
+    let by_corner = kind("corner = [-1, 4, -0.5]\nedge1 = [2, 0, 0]\nedge2 = [0, 0, 1]");
+    assert_eq!(kind("center = [0, 4, 0]\nedge1 = [2, 0, 0]\nedge2 = [0, 0, 1]"), by_corner);
+    assert_eq!(kind("center = [0, 4, 0]\nsize = [2, 1]"), by_corner);
+    // Turned 90 degrees about y: the width runs along -z, the depth along +x.
+    let LightKind::Rectangle { corner, edge1, edge2 } = kind("center = [0, 4, 0]\nsize = [2, 1]\nrotate = [0, 90, 0]") else {
+        panic!("a rectangle")
+    };
+    assert!((edge1 - DVec3::new(0.0, 0.0, -2.0)).length() < 1e-12 && (edge2 - DVec3::X).length() < 1e-12, "{edge1} {edge2}");
+    assert!((corner + 0.5 * (edge1 + edge2) - DVec3::new(0.0, 4.0, 0.0)).length() < 1e-12);
+    assert_eq!(kind("center = [0, 4, 0]\nradius = 0.5"), LightKind::Sphere { center: DVec3::new(0.0, 4.0, 0.0), radius: 0.5 });
 }
 
 #[test]

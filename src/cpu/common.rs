@@ -36,6 +36,9 @@ pub(super) struct Counters {
     pub aov_depth: u32,
     pub aov_cut: f64,
     pub aov_primary: bool,
+    /// The pixel's hash and the sample traced (common.wgsl's `pixel_key`, `sample_ix`).
+    pub pixel_key: u32,
+    pub sample_ix: u32,
 }
 
 pub(super) fn max3(v: DVec3) -> f64 {

@@ -1,6 +1,6 @@
 //! The f64 CPU reference: the kernel of shaders/*.wgsl in double precision, file by file and function by function (each names its WGSL twin), on the same prepared scene.
 //!
-//! `common.rs`, `intersect.rs`, `shade.rs` and `trace.rs` mirror the WGSL files of the same
+//! `common.rs`, `intersect.rs`, `shade.rs`, `strata.rs` and `trace.rs` mirror the WGSL files of the same
 //! names; a test checks that every WGSL function has its twin and every twin names a WGSL
 //! function. Both renderers read one `prepare::Prepared`: the same settings, frames, lights, BVH
 //! and sample pattern, so only arithmetic precision (and half-float texels) part them.
@@ -9,6 +9,7 @@ mod common;
 mod intersect;
 mod kinds;
 mod shade;
+mod strata;
 mod trace;
 
 pub use trace::{render, render_list};

@@ -484,42 +484,48 @@ impl Reference<'_> {
         let base = self.material_color(surf, -view, cone_width);
         let mut c = mat.ka * base * self.prep.settings.ambient;
         let shadow_origin = offset_ray(surf.p, ng_f, surf.err, self.offset_err);
-        for light in &self.prep.lights {
-            let (l, dist) = match light.kind {
-                LightKind::Directional(towards) => (towards, INF),
-                LightKind::Point(position) => {
-                    let to_light = position - surf.p;
-                    let dist2 = to_light.dot(to_light);
-                    if dist2 <= 0.0 {
-                        continue;
+        for (li, light) in self.prep.lights.iter().enumerate() {
+            // An area light: n_x × n_y points of it, each a point light of its share.
+            let (n_x, n_y) = light.strata;
+            let share = light.radiance / f64::from(n_x * n_y);
+            for k in 0..n_x * n_y {
+                let (l, dist) = match light.kind {
+                    LightKind::Directional(towards) => (towards, INF),
+                    _ => {
+                        let light_p = self.area_point(light, li as u32, k, surf.p, counters);
+                        let to_light = light_p - surf.p;
+                        let dist2 = to_light.dot(to_light);
+                        if dist2 <= 0.0 {
+                            continue;
+                        }
+                        let dist = dist2.sqrt();
+                        (to_light / dist, dist)
                     }
-                    let dist = dist2.sqrt();
-                    (to_light / dist, dist)
+                };
+                let ndl = n_f.dot(l);
+                if ndl <= 0.0 {
+                    continue;
                 }
-            };
-            let ndl = n_f.dot(l);
-            if ndl <= 0.0 {
-                continue;
+                counters.n_rays += 1;
+                let shadow = Ray { origin: shadow_origin, dir: l, origin_prim_ix: surf.prim_ix, inward: l.dot(surf.n) < 0.0 };
+                let (seen, blocked) = if self.prep.features.glass_shadows {
+                    let seen = self.shadow_transmittance(&shadow, dist);
+                    (seen, seen == DVec3::ZERO)
+                } else {
+                    (DVec3::ONE, self.any_hit(&shadow, dist))
+                };
+                if counters.aov_primary {
+                    counters.aov_lit += 1;
+                    counters.aov_visible += u32::from(!blocked);
+                }
+                if blocked {
+                    continue;
+                }
+                let r = 2.0 * ndl * n_f - l;
+                let rv = r.dot(view);
+                let spec = if rv > 0.0 { mat.ks * rv.powf(mat.shininess) } else { 0.0 };
+                c += (mat.kd * ndl * base + DVec3::splat(spec)) * (share * seen);
             }
-            counters.n_rays += 1;
-            let shadow = Ray { origin: shadow_origin, dir: l, origin_prim_ix: surf.prim_ix, inward: l.dot(surf.n) < 0.0 };
-            let (seen, blocked) = if self.prep.features.glass_shadows {
-                let seen = self.shadow_transmittance(&shadow, dist);
-                (seen, seen == DVec3::ZERO)
-            } else {
-                (DVec3::ONE, self.any_hit(&shadow, dist))
-            };
-            if counters.aov_primary {
-                counters.aov_lit += 1;
-                counters.aov_visible += u32::from(!blocked);
-            }
-            if blocked {
-                continue;
-            }
-            let r = 2.0 * ndl * n_f - l;
-            let rv = r.dot(view);
-            let spec = if rv > 0.0 { mat.ks * rv.powf(mat.shininess) } else { 0.0 };
-            c += (mat.kd * ndl * base + DVec3::splat(spec)) * (light.radiance * seen);
         }
         c
     }

@@ -2,6 +2,7 @@
 
 use super::common::{max3, Counters, Hit, Ray, NO_PRIM};
 use super::shade::{crossing, offset_ray};
+use super::strata::{concentric_disc, permute};
 use super::{Offsets, Reference};
 use crate::encode::STACK_SIZE;
 use crate::image_io::Image;
@@ -42,65 +43,15 @@ impl Tree {
 }
 
 /// Twin of `hash_u32` (trace.wgsl).
-fn hash_u32(x: u32) -> u32 {
+pub(super) fn hash_u32(x: u32) -> u32 {
     let h = x.wrapping_mul(747796405).wrapping_add(2891336453);
     let h = ((h >> ((h >> 28) + 4)) ^ h).wrapping_mul(277803737);
     (h >> 22) ^ h
 }
 
 /// Twin of `unit_float` (trace.wgsl).
-fn unit_float(h: u32) -> f64 {
+pub(super) fn unit_float(h: u32) -> f64 {
     (h >> 8) as f64 * (1.0 / 16777216.0)
-}
-
-/// Twin of `permute` (trace.wgsl).
-fn permute(index: u32, n: u32, key: u32) -> u32 {
-    let mut w = n - 1;
-    w |= w >> 1;
-    w |= w >> 2;
-    w |= w >> 4;
-    w |= w >> 8;
-    w |= w >> 16;
-    let mut i = index;
-    loop {
-        i ^= key;
-        i = i.wrapping_mul(0xe170_893d);
-        i ^= key >> 16;
-        i ^= (i & w) >> 4;
-        i ^= key >> 8;
-        i = i.wrapping_mul(0x0929_eb3f);
-        i ^= key >> 23;
-        i ^= (i & w) >> 1;
-        i = i.wrapping_mul(1 | (key >> 27));
-        i = i.wrapping_mul(0x6935_fa69);
-        i ^= (i & w) >> 11;
-        i = i.wrapping_mul(0x74dc_b303);
-        i ^= (i & w) >> 2;
-        i = i.wrapping_mul(0x9e50_1cc3);
-        i ^= (i & w) >> 2;
-        i = i.wrapping_mul(0xc860_a3df);
-        i &= w;
-        i ^= i >> 5;
-        if i < n {
-            break;
-        }
-    }
-    (i + key % n) % n
-}
-
-/// Twin of `concentric_disc` (trace.wgsl).
-fn concentric_disc(uv: DVec2) -> DVec2 {
-    let a = 2.0 * uv - 1.0;
-    if a.x == 0.0 && a.y == 0.0 {
-        return DVec2::ZERO;
-    }
-    let quarter = 0.25 * std::f64::consts::PI;
-    if a.x.abs() > a.y.abs() {
-        let phi = quarter * (a.y / a.x);
-        return a.x * DVec2::new(phi.cos(), phi.sin());
-    }
-    let phi = 2.0 * quarter - quarter * (a.x / a.y);
-    a.y * DVec2::new(phi.cos(), phi.sin())
 }
 
 /// Twin of `is_finite3` (trace.wgsl).
@@ -275,6 +226,7 @@ impl Reference<'_> {
         for s in begin..end {
             (counters.aov_hit, counters.aov_lit, counters.aov_visible, counters.aov_depth, counters.aov_cut) =
                 (-1.0, 0, 0, 0, 0.0);
+            (counters.pixel_key, counters.sample_ix) = (hash_u32(x.wrapping_add(65536u32.wrapping_mul(y))), s);
             let off = self.sample_offset(x, y, s);
             let through = p00 + (x as f64 + off.x) * du + (y as f64 + off.y) * dv;
             let primary = if self.prep.features.lens {
@@ -445,23 +397,4 @@ pub fn render_list(prep: &Prepared, offsets: Offsets, list: &[u32], progress: &m
         stats += c.stats();
     }
     output(prep, image, aov, stats, start)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::permute;
-
-    #[test]
-    fn permute_is_a_bijection_for_every_count_and_key() {
-        for n in [1, 2, 3, 7, 16, 17, 64, 100, 256, 1000] {
-            for key in [0, 1, 0x9e37_79b9, u32::MAX] {
-                let mut seen = vec![false; n as usize];
-                for s in 0..n {
-                    let j = permute(s, n, key);
-                    assert!(!seen[j as usize], "n {n} key {key:#x}: {j} twice");
-                    seen[j as usize] = true;
-                }
-            }
-        }
-    }
 }

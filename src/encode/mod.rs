@@ -195,11 +195,17 @@ fn encode_materials(prep: &Prepared, texture_slot: &[Option<u32>]) -> Vec<Materi
 }
 
 fn encode_light(l: &crate::prepare::Light) -> Light {
-    let (position, kind) = match l.kind {
-        LightKind::Point(p) => (p, LIGHT_POINT),
-        LightKind::Directional(d) => (d, LIGHT_DIRECTIONAL),
-    };
-    Light { position: f3(position), kind, radiance: f3(l.radiance), _pad0: 0 }
+    let (n_x, n_y) = l.strata;
+    let mut out = Light { kind: LIGHT_POINT, radiance: f3(l.radiance / f64::from(n_x * n_y)), n_x, n_y, ..Light::default() };
+    match l.kind {
+        LightKind::Point(p) => out.position = f3(p),
+        LightKind::Directional(d) => (out.position, out.kind) = (f3(d), LIGHT_DIRECTIONAL),
+        LightKind::Rectangle { corner, edge1, edge2 } => {
+            (out.position, out.edge1, out.edge2, out.kind) = (f3(corner), f3(edge1), f3(edge2), LIGHT_RECTANGLE)
+        }
+        LightKind::Sphere { center, radius } => (out.position, out.radius, out.kind) = (f3(center), radius as f32, LIGHT_SPHERE),
+    }
+    out
 }
 
 fn encode_sphere(s: &crate::prepare::Sphere) -> Sphere {

@@ -21,6 +21,8 @@ pub const MATERIAL_MIRROR: u32 = 1;
 pub const MATERIAL_GLASS: u32 = 2;
 pub const LIGHT_POINT: u32 = 0;
 pub const LIGHT_DIRECTIONAL: u32 = 1;
+pub const LIGHT_RECTANGLE: u32 = 2;
+pub const LIGHT_SPHERE: u32 = 3;
 pub const NO_TEXTURE: u32 = u32::MAX;
 pub const NO_PRIM: u32 = u32::MAX;
 pub const BVH_STACK_SIZE: u32 = 64;
@@ -110,11 +112,20 @@ pub struct Material {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct Light {
-    /// A point light's position, or the unit direction towards a directional light.
+    /// A point light's position, the unit direction towards a directional light, a rectangle's
+    /// corner or a sphere's centre.
     pub position: [f32; 3],
     pub kind: u32,
+    /// One sample's share: colour × intensity / (n_x · n_y).
     pub radiance: [f32; 3],
-    pub _pad0: u32,
+    /// Samples per hit over an area light, a grid (1 × 1 for the others).
+    pub n_x: u32,
+    /// A rectangle's edges (zero for the others).
+    pub edge1: [f32; 3],
+    pub n_y: u32,
+    pub edge2: [f32; 3],
+    /// A sphere's radius (zero for the others).
+    pub radius: f32,
 }
 
 #[repr(C)]
@@ -344,7 +355,7 @@ mod tests {
         );
         check!(m, l, Status { n_nan, n_stack_overflow, n_depth_cap, n_cutoff, n_bvh_overflow, n_weight_range });
         check!(m, l, Material { color, kind, ka, kd, ks, shininess, reflect, ior, texture_ix, _pad0 });
-        check!(m, l, Light { position, kind, radiance, _pad0 });
+        check!(m, l, Light { position, kind, radiance, n_x, edge1, n_y, edge2, radius });
         check!(m, l, Sphere { center, radius, material_ix, _pad0, _pad1, _pad2, frame });
         check!(m, l, Polygon { origin, material_ix, normal, first_tri_ix, u_axis, n_tris, v_axis, flags, bbox });
         check!(m, l, PolyTri { l0, l1, l2, uv01, uv2, _pad0 });
@@ -409,6 +420,8 @@ mod tests {
         assert_eq!(value("NO_TEXTURE"), NO_TEXTURE);
         assert_eq!(value("LIGHT_POINT"), LIGHT_POINT);
         assert_eq!(value("LIGHT_DIRECTIONAL"), LIGHT_DIRECTIONAL);
+        assert_eq!(value("LIGHT_RECTANGLE"), LIGHT_RECTANGLE);
+        assert_eq!(value("LIGHT_SPHERE"), LIGHT_SPHERE);
         assert_eq!(value("NO_PRIM"), NO_PRIM);
         assert_eq!(value("BVH_STACK_SIZE"), BVH_STACK_SIZE);
         assert_eq!(value("MAX_SHADOW_INTERFACES"), MAX_SHADOW_INTERFACES);

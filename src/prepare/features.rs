@@ -53,6 +53,8 @@ features! {
     lens => "HAS_LENS",
     /// Some light is directional.
     directional => "HAS_DIRECTIONAL",
+    /// Some light is a rectangle or a sphere: soft shadows, sampled over its shape.
+    area_lights => "HAS_AREA_LIGHTS",
     /// The kernel traces a list of pixels (adaptive sampling) instead of rows.
     pixel_list => "HAS_PIXEL_LIST",
     /// The primitive counts are read from `params` instead of being pipeline constants: always

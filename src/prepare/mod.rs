@@ -250,12 +250,15 @@ pub struct PolygonFrame {
     pub tri_lines: Vec<[[f64; 4]; 3]>,
 }
 
-/// A light, camera-relative: a point light's position or the unit direction towards a
-/// directional light, and its radiance (colour × intensity).
+/// A light, camera-relative: a point light's position, the unit direction towards a
+/// directional light or an area light's shape, its radiance (colour × intensity, the whole
+/// light's) and its samples per hit as a grid (`strata` of `light_samples`; 1 × 1 but for area
+/// lights).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Light {
     pub kind: LightKind,
     pub radiance: DVec3,
+    pub strata: (u32, u32),
 }
 
 /// The scene prepared for one render, in f64 and camera-relative (the camera sits at the origin).
@@ -493,8 +496,8 @@ fn check_prim_counts(ranges: &PrimRanges, opts: &RenderOptions) -> Result<(), Li
     Ok(())
 }
 
-/// The lights, camera-relative: a point light's position or the unit direction towards a
-/// directional light, and its radiance.
+/// The lights, camera-relative: a point light's position, the unit direction towards a
+/// directional light or an area light's shape, and its radiance.
 fn relative_lights(scene: &Scene) -> Vec<Light> {
     let eye = scene.camera.position;
     scene
@@ -504,8 +507,11 @@ fn relative_lights(scene: &Scene) -> Vec<Light> {
             kind: match l.kind {
                 LightKind::Point(p) => LightKind::Point(p - eye),
                 LightKind::Directional(d) => LightKind::Directional(-d),
+                LightKind::Rectangle { corner, edge1, edge2 } => LightKind::Rectangle { corner: corner - eye, edge1, edge2 },
+                LightKind::Sphere { center, radius } => LightKind::Sphere { center: center - eye, radius },
             },
             radiance: l.color * l.intensity,
+            strata: strata(l.samples),
         })
         .collect()
 }
@@ -553,6 +559,7 @@ fn features(u: &Uses, use_bvh: bool, opts: &RenderOptions, pixel_list: bool, set
         planes: has(Kind::Plane),
         lights: lit,
         directional: lit && lights.iter().any(|l| matches!(l.kind, LightKind::Directional(_))),
+        area_lights: lit && lights.iter().any(|l| l.kind.is_area()),
         textures,
         bounces: used(&|m| m.kind != MaterialKind::Phong || m.reflect > 0.0),
         glass: used(&|m| m.kind == MaterialKind::Glass),

@@ -248,6 +248,9 @@ pub struct Light {
     pub kind: LightKind,
     pub color: DVec3,
     pub intensity: f64,
+    /// Shadow and Phong samples over an area light per hit and pixel sample (`light_samples`;
+    /// 1 for point and directional lights).
+    pub samples: u32,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -257,6 +260,29 @@ pub enum LightKind {
     /// Sunlight: parallel rays travelling along this unit direction (as Mitsuba 3's
     /// `directional` emitter takes it), shadow rays to infinity.
     Directional(DVec3),
+    /// An area light over the parallelogram `corner + u·edge1 + v·edge2`, u and v in [0, 1]
+    /// (POV-Ray's `area_light` axes): the intensity spread evenly over it, no fall-off.
+    Rectangle { corner: DVec3, edge1: DVec3, edge2: DVec3 },
+    /// An area light over a sphere's outline as seen from the lit point (the disc of the
+    /// sphere's points that face it), the intensity spread evenly over that disc, no fall-off.
+    Sphere { center: DVec3, radius: f64 },
+}
+
+impl LightKind {
+    /// Whether the light has a shape (soft shadows, `light_samples`).
+    pub fn is_area(&self) -> bool {
+        matches!(self, LightKind::Rectangle { .. } | LightKind::Sphere { .. })
+    }
+
+    /// Where the light sits: a point light's position, an area light's centre (None for sunlight).
+    pub fn center(&self) -> Option<DVec3> {
+        match *self {
+            LightKind::Point(p) => Some(p),
+            LightKind::Directional(_) => None,
+            LightKind::Rectangle { corner, edge1, edge2 } => Some(corner + 0.5 * (edge1 + edge2)),
+            LightKind::Sphere { center, .. } => Some(center),
+        }
+    }
 }
 
 /// A decoded texture: linear RGB, rows from the top of the image.

@@ -155,7 +155,7 @@ fn solids<'a>(spheres: &'a [Sphere], boxes: &'a [Cuboid], cylinders: &'a [Cylind
     out
 }
 
-/// Warnings for a point light inside a closed solid (shadow rays stop at every surface, glass
+/// Warnings for a light (an area light's centre) inside a closed solid (shadow rays stop at every surface, glass
 /// included, so it lights nothing outside: a lamp in a glass globe) and for a camera inside an
 /// opaque one (it sees the inside, one colour). Spheres, boxes and capped cylinders only: a mesh
 /// or polygons have no inside that is cheap to know.
@@ -173,7 +173,7 @@ fn enclosed(
         let seen_from_inside = (s.inside)(camera.position);
         for (k, l) in lights.iter().enumerate() {
             // With the camera inside too, lighting the inside is the point (mirror_inside).
-            if !seen_from_inside && matches!(l.kind, LightKind::Point(p) if (s.inside)(p)) {
+            if !seen_from_inside && l.kind.center().is_some_and(|p| (s.inside)(p)) {
                 out.push(format!(
                     "{file}: lights[{k}] is inside {} (material `{name}`): shadow rays stop at its surface (glass too), so it lights nothing outside it",
                     s.field

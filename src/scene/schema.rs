@@ -87,6 +87,14 @@ pub(super) struct RawRender {
 pub(super) struct RawLight {
     pub position: Option<S<[f64; 3]>>,
     pub direction: Option<S<[f64; 3]>>,
+    pub corner: Option<S<[f64; 3]>>,
+    pub center: Option<S<[f64; 3]>>,
+    pub edge1: Option<S<[f64; 3]>>,
+    pub edge2: Option<S<[f64; 3]>>,
+    pub size: Option<S<[f64; 2]>>,
+    pub rotate: Option<S<[f64; 3]>>,
+    pub radius: Option<S<f64>>,
+    pub light_samples: Option<S<u32>>,
     pub color: Option<S<[f64; 3]>>,
     pub intensity: Option<S<f64>>,
 }
