@@ -517,22 +517,27 @@ fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, vi
     for (var li = 0u; li < n_lights; li++) {
         let light = lights[li];
 #ifdef HAS_AREA_LIGHTS
-        // An area light: n_x × n_y points of it, each a point light of its share.
+        // An area light: n_x × n_y points of it, each a point light of its share. The point is
+        // moved off the light's surface (area_point), so its shadow ray runs between the two
+        // moved ends (pbrt-v4's SpawnRayTo): a surface the light lies on stays beyond its end.
         for (var k = 0u; k < light.n_x * light.n_y; k++) {
         var light_p = light.position;
+        var seen_from = surf.p;
         if light.kind >= LIGHT_RECTANGLE {
             light_p = area_point(light, li, k, surf.p);
+            seen_from = shadow_origin;
         }
 #else
         {
         let light_p = light.position;
+        let seen_from = surf.p;
 #endif
         var l = light_p;
         var dist = INF;
 #ifdef HAS_DIRECTIONAL
         if light.kind != LIGHT_DIRECTIONAL {
 #endif
-            let to_light = light_p - surf.p;
+            let to_light = light_p - seen_from;
             let dist2 = dot(to_light, to_light);
             if dist2 <= 0.0 {
                 continue;

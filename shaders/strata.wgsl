@@ -70,13 +70,18 @@ fn light_uv(light: Light, li: u32, k: u32) -> vec2<f32> {
     return (cell + vec2<f32>(unit_float(h), unit_float(hash_u32(h)))) / n;
 }
 
-// Sample k of area light `li` as seen from p: a point of the rectangle, or of the sphere's
-// outline from p (the disc bounded by the circle where the cone from p touches it, whose
+// Sample k of area light `li` as seen from p: a point of the rectangle (on p's side of it), or
+// of the sphere's outline from p (the disc bounded by the circle where the cone from p touches it, whose
 // points are the sphere's that face p; from inside, its whole surface).
 fn area_point(light: Light, li: u32, k: u32, p: vec3<f32>) -> vec3<f32> {
     let uv = light_uv(light, li, k);
     if light.kind == LIGHT_RECTANGLE {
-        return light.position + uv.x * light.edge1 + uv.y * light.edge2;
+        // Moved off its plane towards p by its own rounding error (as a spawned ray's origin), so
+        // a surface the light lies on (a lamp set into the ceiling) does not block its samples.
+        let q = light.position + uv.x * light.edge1 + uv.y * light.edge2;
+        let err = abs(light.position) + abs(uv.x * light.edge1) + abs(uv.y * light.edge2);
+        let n = normalize(cross(light.edge1, light.edge2));
+        return offset_ray(q, select(-n, n, dot(p - q, n) >= 0.0), err);
     }
     let r = light.radius;
     let to_c = light.position - p;

@@ -79,7 +79,8 @@ fn check_pixels(name: &str, size: (u32, u32), a: Adaptive) -> usize {
 fn adaptive_pixels_are_centre_samples_or_the_full_pattern() {
     let centres = Adaptive { threshold: 0.05, max_samples: 9, min_samples: 1 };
     let four = Adaptive { threshold: 0.05, max_samples: 16, min_samples: 4 };
-    for (name, a) in [("showcase.toml", centres), ("meshes.toml", centres), ("showcase.toml", four)] {
+    let cases = [("showcase.toml", centres), ("meshes.toml", centres), ("showcase.toml", four), ("soft_shadows.toml", centres)];
+    for (name, a) in cases {
         let (n, refined) = (160 * 120, check_pixels(name, (160, 120), a));
         assert!(gpu().is_none() || (refined > n / 100 && refined < 2 * n / 3), "{name}: {refined} of {n} pixels refined");
     }

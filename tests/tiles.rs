@@ -101,24 +101,30 @@ fn adaptive_tiles_and_regions_assemble_to_the_single_adaptive_render() {
 }
 
 /// A scene with every effect a sample's place decides (a thin lens, an environment, filtered
-/// glass shadows): `scenes/environment.toml` through a lens, written into `dir`.
+/// glass shadows, area lights): `scenes/environment.toml` through a lens, its point light a
+/// rectangle and a globe beside it, written into `dir`.
 fn effects_scene(dir: &Path) -> String {
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(repo.join("scenes/environment.toml")).unwrap();
     let globe = repo.join("scenes/textures/globe.png").display().to_string();
     let text = text
         .replace("environment = \"textures/globe.png\"", &format!("environment = {globe:?}\nglass_shadows = \"filter\""))
-        .replace("fov = 60.0", "fov = 60.0\naperture = 0.08\nfocus_distance = 4.0");
-    assert!(text.contains("aperture") && text.contains("glass_shadows"));
+        .replace("fov = 60.0", "fov = 60.0\naperture = 0.08\nfocus_distance = 4.0")
+        .replace(
+            "position = [-3.0, 5.0, -3.0]",
+            "center = [-3.0, 5.0, -3.0]\nsize = [1.5, 1.0]\nlight_samples = 2\n[[lights]]\ncenter = [3.0, 4.0, -2.0]\nradius = 0.5",
+        );
+    assert!(text.contains("aperture") && text.contains("glass_shadows") && text.contains("light_samples"));
     let path = dir.join("effects.toml");
     std::fs::write(&path, text).unwrap();
     path.display().to_string()
 }
 
-/// Depth of field, an environment and filtered glass shadows keep the pieces whole: tiles and
-/// adaptive regions assemble to the single render byte for byte, on both engines.
+/// Depth of field, an environment, filtered glass shadows and area lights keep the pieces
+/// whole: tiles and adaptive regions assemble to the single render byte for byte, on both
+/// engines.
 #[test]
-fn tiles_of_a_lens_an_environment_and_glass_shadows_assemble_to_the_whole() {
+fn tiles_of_the_sampled_effects_assemble_to_the_whole() {
     let dir = tempfile::tempdir().unwrap();
     let scene = effects_scene(dir.path());
     let tiles: Vec<Vec<String>> = (0..3).map(|k| vec!["--tile".into(), format!("{k}/3")]).collect();
@@ -134,7 +140,7 @@ fn tiles_of_a_lens_an_environment_and_glass_shadows_assemble_to_the_whole() {
 
 /// The same scene's sample partials merge to its single render within f32 rounding.
 #[test]
-fn partials_of_a_lens_an_environment_and_glass_shadows_merge_to_the_whole() {
+fn partials_of_the_sampled_effects_merge_to_the_whole() {
     let dir = tempfile::tempdir().unwrap();
     let scene = effects_scene(dir.path());
     let engine: &[&str] = if gpu_expected() { &[] } else { &["--cpu"] };

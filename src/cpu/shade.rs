@@ -492,8 +492,10 @@ impl Reference<'_> {
                 let (l, dist) = match light.kind {
                     LightKind::Directional(towards) => (towards, INF),
                     _ => {
+                        // Moved off the light's surface, from the moved shadow origin.
                         let light_p = self.area_point(light, li as u32, k, surf.p, counters);
-                        let to_light = light_p - surf.p;
+                        let seen_from = if light.kind.is_area() { shadow_origin } else { surf.p };
+                        let to_light = light_p - seen_from;
                         let dist2 = to_light.dot(to_light);
                         if dist2 <= 0.0 {
                             continue;

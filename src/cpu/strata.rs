@@ -1,6 +1,7 @@
 //! Twins of shaders/strata.wgsl: Kensler's permutation, the concentric disc and points on area lights.
 
 use super::common::Counters;
+use super::shade::offset_ray;
 use super::trace::{hash_u32, unit_float};
 use super::Reference;
 use crate::prepare::Light;
@@ -75,7 +76,12 @@ impl Reference<'_> {
     pub(super) fn area_point(&self, light: &Light, li: u32, k: u32, p: DVec3, counters: &Counters) -> DVec3 {
         let uv = self.light_uv(light, li, k, counters);
         let (center, r) = match light.kind {
-            LightKind::Rectangle { corner, edge1, edge2 } => return corner + uv.x * edge1 + uv.y * edge2,
+            LightKind::Rectangle { corner, edge1, edge2 } => {
+                let q = corner + uv.x * edge1 + uv.y * edge2;
+                let err = corner.abs() + (uv.x * edge1).abs() + (uv.y * edge2).abs();
+                let n = edge1.cross(edge2).normalize();
+                return offset_ray(q, if (p - q).dot(n) >= 0.0 { n } else { -n }, err, self.offset_err);
+            }
             LightKind::Sphere { center, radius } => (center, radius),
             LightKind::Point(p) | LightKind::Directional(p) => return p,
         };
