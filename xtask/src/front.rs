@@ -1,4 +1,4 @@
-//! `cargo xtask front`: quality per second — every setting's whole-command wall time against its FLIP error, for gpurt (uniform and adaptive sampling) and POV-Ray (no AA, +AM1, +AM2), with each renderer's converged image as its reference; a table, a CSV and an SVG plot in reports/.
+//! `cargo xtask front`: quality per second — every setting's whole-command wall time against its FLIP error, for gpurt (uniform and adaptive sampling) and POV-Ray (no AA, +AM1, +AM2; area lights and focal blur on the effects scenes), with each renderer's converged image as its reference; a table, a CSV and an SVG plot in reports/.
 
 use crate::util::median;
 use anyhow::{bail, Context};
@@ -23,7 +23,7 @@ pub struct Args {
     #[arg(long, default_value_t = 1024)]
     reference_spp: u32,
     /// Folder holding showcase.pov (default: ../shared/bench beside the repository); POV-Ray is
-    /// skipped when it or `povray` is missing.
+    /// skipped when it or `povray` is missing. The effects scenes' versions are tools/pov/*.pov.
     #[arg(long)]
     pov_dir: Option<PathBuf>,
     /// Where the report goes (default: reports/ in the repository).
@@ -39,7 +39,8 @@ pub struct Args {
     /// machine serves a run on another (`tools/gpu-report`).
     #[arg(long)]
     references: Option<PathBuf>,
-    /// The scenes to sweep, of showcase, glass_grid and hall_of_mirrors (default: all three).
+    /// The scenes to sweep, of showcase, glass_grid, hall_of_mirrors, soft_shadows and
+    /// depth_of_field (default: all five).
     #[arg(long, value_delimiter = ',')]
     scenes: Vec<String>,
     /// A chain of dearer settings stops at the first whose warm-up takes longer than this.
@@ -83,10 +84,56 @@ const POV: [(&str, &str); 7] = [
     ("+AM2 +A0.0 +R3", "+AM2 +A0.0 +R3"),
 ];
 const POV_CONVERGED: &str = "+AM1 +A0.0 +R8";
+/// POV-Ray's settings of tools/pov/soft_shadows.pov: n × n jittered lights per area light (and
+/// its `adaptive` 1), without and with antialiasing.
+const POV_AREA: [(&str, &str); 8] = [
+    ("-A Declare=AREA_N=3", "no AA, area 3×3"),
+    ("-A Declare=AREA_N=5", "no AA, area 5×5"),
+    ("-A Declare=AREA_N=9 Declare=ADAPTIVE=1", "no AA, area 9×9 adaptive 1"),
+    ("-A Declare=AREA_N=9", "no AA, area 9×9"),
+    ("+AM2 +A0.1 +R3 Declare=AREA_N=3", "+AM2 +A0.1 +R3, area 3×3"),
+    ("+AM2 +A0.1 +R3 Declare=AREA_N=5", "+AM2 +A0.1 +R3, area 5×5"),
+    ("+AM2 +A0.0 +R3 Declare=AREA_N=5", "+AM2 +A0.0 +R3, area 5×5"),
+    ("+AM2 +A0.0 +R3 Declare=AREA_N=9 Declare=ADAPTIVE=1", "+AM2 +A0.0 +R3, area 9×9 adaptive 1"),
+];
+const POV_AREA_CONVERGED: &str = "+AM2 +A0.0 +R3 Declare=AREA_N=17";
+/// POV-Ray's settings of tools/pov/depth_of_field.pov: its focal blur's samples a pixel (it
+/// samples the lens itself; antialiasing off), stopping early at its default confidence.
+const POV_BLUR: [(&str, &str); 5] = [
+    ("-A Declare=BLUR=4", "blur_samples 4"),
+    ("-A Declare=BLUR=16", "blur_samples 16"),
+    ("-A Declare=BLUR=64", "blur_samples 64"),
+    ("-A Declare=BLUR=256", "blur_samples 256"),
+    ("-A Declare=BLUR=1024", "blur_samples 1024"),
+];
+const POV_BLUR_CONVERGED: &str = "-A Declare=BLUR=4096 Declare=CONFIDENCE=0.9999 Declare=VARIANCE=0";
+
+/// A scene's POV-Ray version: the folder and file, the swept settings and the converged one.
+struct Peer {
+    dir: PathBuf,
+    file: &'static str,
+    settings: &'static [(&'static str, &'static str)],
+    converged: &'static str,
+}
+
+/// The POV-Ray version of `scene`, where there is one (the showcase's in `pov_dir`, the
+/// effects scenes' in tools/pov) and `povray` is on PATH.
+fn peer(scene: &str, pov_dir: &Path) -> Option<Peer> {
+    let own = crate::util::repo().join("tools/pov");
+    let peer = match scene {
+        "showcase" => Peer { dir: pov_dir.to_path_buf(), file: "showcase.pov", settings: &POV, converged: POV_CONVERGED },
+        "soft_shadows" => Peer { dir: own, file: "soft_shadows.pov", settings: &POV_AREA, converged: POV_AREA_CONVERGED },
+        "depth_of_field" => Peer { dir: own, file: "depth_of_field.pov", settings: &POV_BLUR, converged: POV_BLUR_CONVERGED },
+        _ => return None,
+    };
+    (peer.dir.join(peer.file).is_file() && crate::util::which("povray")).then_some(peer)
+}
 /// The budgets of the report's table; by default a chain of ever dearer settings stops at one
 /// whose warm-up took longer than twice the largest (that one is left out).
 const BUDGETS: [f64; 6] = [0.3, 0.5, 1.0, 2.0, 5.0, 10.0];
-const SCENES: [&str; 3] = ["showcase", "glass_grid", "hall_of_mirrors"];
+const SCENES: [&str; 5] = ["showcase", "glass_grid", "hall_of_mirrors", "soft_shadows", "depth_of_field"];
+/// The scenes of scenes/ (the others but the showcase are hard cases).
+const COMMITTED: [&str; 2] = ["soft_shadows", "depth_of_field"];
 
 fn flip(reference: &gpurt::image_io::Image, path: &Path) -> anyhow::Result<f64> {
     let image = gpurt::image_io::load(path)?;
@@ -102,10 +149,10 @@ fn run_ok(cmd: &mut Command, what: &str) -> anyhow::Result<f64> {
     Ok(start.elapsed().as_secs_f64())
 }
 
-fn povray(pov_dir: &Path, size: (u32, u32), aa: &str, out: &Path) -> Command {
+fn povray(peer: &Peer, size: (u32, u32), aa: &str, out: &Path) -> Command {
     let mut cmd = Command::new("povray");
-    cmd.current_dir(pov_dir)
-        .arg("+Ishowcase.pov")
+    cmd.current_dir(&peer.dir)
+        .arg(format!("+I{}", peer.file))
         .arg(format!("+O{}", out.display()))
         .arg(format!("+W{}", size.0))
         .arg(format!("+H{}", size.1))
@@ -145,9 +192,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let device = gpurt_device(&exe)?;
     let pov_dir = args.pov_dir.clone().unwrap_or_else(|| crate::util::shared().join("bench"));
-    let pov = pov_dir.join("showcase.pov").is_file() && crate::util::which("povray");
+    let pov = peer("showcase", &pov_dir).is_some();
     if !pov {
-        eprintln!("note: POV-Ray skipped (needs `povray` on PATH and {}/showcase.pov)", pov_dir.display());
+        eprintln!("note: POV-Ray skipped on the showcase (needs `povray` on PATH and {}/showcase.pov)", pov_dir.display());
     }
     let tmp = tempfile::tempdir()?;
     let mut notes = Vec::new();
@@ -169,7 +216,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let scenes: Vec<(&str, Option<PathBuf>)> = SCENES
         .into_iter()
         .filter(|s| args.scenes.is_empty() || args.scenes.iter().any(|a| a == s))
-        .map(|s| (s, if s == "showcase" { showcase.clone() } else { Some(hard.join(format!("{s}.toml"))) }))
+        .map(|s| {
+            let path = match s {
+                "showcase" => showcase.clone(),
+                s if COMMITTED.contains(&s) => Some(crate::util::repo().join(format!("scenes/{s}.toml"))),
+                s => Some(hard.join(format!("{s}.toml"))),
+            };
+            (s, path)
+        })
         .collect();
     let gpurt_cmd = |scene: &Option<PathBuf>, extra: &[String], out: &Path| {
         let mut cmd = Command::new(&exe);
@@ -212,16 +266,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 add("gpurt", "gpurt adaptive", label, &format!("{min} {t}"), n, &|out| gpurt_cmd(scene, &extra, out));
             }
         }
-        if *name == "showcase" && pov {
-            let converged = tmp.path().join("pov_converged.png");
+        if let Some(peer) = peer(name, &pov_dir) {
+            let converged = tmp.path().join(format!("{name}-pov-converged.png"));
             let start = Instant::now();
-            let status = povray(&pov_dir, size, POV_CONVERGED, &converged).output()?.status;
-            anyhow::ensure!(status.success(), "POV-Ray's converged render failed");
-            notes.push(format!("showcase: POV-Ray's reference is `{POV_CONVERGED}` ({:.0} s)", start.elapsed().as_secs_f64()));
+            let status = povray(&peer, size, peer.converged, &converged).output()?.status;
+            anyhow::ensure!(status.success(), "{name}: POV-Ray's converged render failed");
+            let took = start.elapsed().as_secs_f64();
+            notes.push(format!("{name}: POV-Ray's reference is `{}` ({took:.0} s)", peer.converged));
             pov_reference = Some(gpurt::image_io::load(&converged)?);
-            for (flags, setting) in POV {
+            for (flags, setting) in peer.settings {
                 let series = if flags.contains("AM2") { "POV-Ray +AM2" } else { "POV-Ray +AM1" };
-                add("POV-Ray", series, setting.into(), flags, 0, &|out| povray(&pov_dir, size, flags, out));
+                let series = if flags.starts_with("-A") && *name != "showcase" { "POV-Ray no AA" } else { series };
+                add("POV-Ray", series, setting.to_string(), flags, 0, &|out| povray(&peer, size, flags, out));
             }
         }
         // A warm-up round (which also makes each setting's image; renders are deterministic),
