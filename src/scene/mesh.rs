@@ -38,8 +38,7 @@ fn open_glass_warning(
     triangles: &[ObjTriangle],
     is_glass: impl Fn(&ObjTriangle) -> bool,
     positions: &[DVec3],
-    path: &std::path::Path,
-    position_lines: &[u32],
+    vertex: &dyn Fn(usize) -> String,
 ) -> Option<String> {
     let glass: Vec<&ObjTriangle> = triangles.iter().filter(|t| is_glass(t)).collect();
     if glass.is_empty() {
@@ -60,10 +59,9 @@ fn open_glass_warning(
     let open: Vec<(usize, usize)> = edges.chunk_by(|a, b| a == b).filter(|run| run.len() == 1).map(|run| run[0]).collect();
     let first = open.first()?;
     Some(format!(
-        "{}:{}: glass on an open surface: {} edges of the mesh's {} glass triangles bound only one of them \
+        "{}: glass on an open surface: {} edges of the mesh's {} glass triangles bound only one of them \
          (this vertex ends one); a ray that leaves through such a gap never meets the glass's second interface",
-        crate::console::shown(path),
-        position_lines[first.0],
+        vertex(first.0),
         open.len(),
         glass.len(),
     ))
@@ -145,20 +143,98 @@ pub(super) fn add_mesh(
         return Err(err(raw.file.span(), format!("`{field}.file`: meshes need a scene file on disk")));
     };
     let obj = load_obj(&path).map_err(|e| err(raw.file.span(), format!("`{field}.file`: {e}")))?;
-    scene.warnings.extend(obj.warnings.iter().cloned());
     scene.mesh_files.push(path.clone());
     scene.mesh_files.extend(obj.mtl_files.iter().cloned());
     scene.mesh_files.extend(obj.materials.iter().filter_map(|m| m.map_kd.clone()));
     let (linear, translate) = transform(raw, &field, err)?;
-    let triangles = wound(&obj, linear);
     let materials = match material_override {
         Some(m) => MeshMaterials { mtl: Vec::new(), default: None, given: Some(m) },
-        None => add_materials(scene, &obj, &triangles, (raw, &field), texels_left, err)?,
+        None => add_materials(scene, &obj, (raw, &field), texels_left, err)?,
     };
-    let positions = place(&obj, linear, translate, &path).map_err(|m| err(raw.file.span(), format!("`{field}`: {m}")))?;
+    let shown = crate::console::shown(&path);
+    let vertex = |i: usize| format!("{shown}:{}", obj.position_lines[i]);
+    place_mesh(scene, &obj, &materials, (linear, translate), (raw, &field), &vertex, err)
+}
+
+/// A `[[gltf]]` entry: the file's meshes in its node tree (`scene::gltf`), placed as a
+/// `[[meshes]]` entry is, with its materials; its lights and cameras placed with it.
+pub(super) fn add_gltf(
+    scene: &mut Scene,
+    raw: &RawMesh,
+    index: usize,
+    material_override: Option<usize>,
+    assets: &Assets,
+    texels_left: &mut u64,
+    err: &dyn Fn(Range<usize>, String) -> SceneError,
+) -> Result<Vec<super::gltf::GltfLight>, SceneError> {
+    let field = format!("gltf[{index}]");
+    let file = raw.file.get_ref();
+    let Some(path) = assets.path(file) else {
+        return Err(err(raw.file.span(), format!("`{field}.file`: glTF files need a scene file on disk")));
+    };
+    let model = super::gltf::load_gltf(&path).map_err(|e| err(raw.file.span(), format!("`{field}.file`: {e}")))?;
+    let (lights, _) = add_gltf_model(scene, &model, &path, (raw, &field), material_override, texels_left, err)?;
+    Ok(lights)
+}
+
+/// A loaded glTF model into the scene as `raw` places it: its triangles, materials (unless
+/// overridden) and the lights and cameras of its nodes, placed too.
+pub(super) fn add_gltf_model(
+    scene: &mut Scene,
+    model: &super::gltf::GltfModel,
+    path: &std::path::Path,
+    (raw, field): (&RawMesh, &str),
+    material_override: Option<usize>,
+    texels_left: &mut u64,
+    err: &dyn Fn(Range<usize>, String) -> SceneError,
+) -> Result<(Vec<super::gltf::GltfLight>, Vec<super::gltf::GltfCamera>), SceneError> {
+    scene.mesh_files.push(path.to_path_buf());
+    scene.mesh_files.extend(model.files.iter().cloned());
+    let (linear, translate) = transform(raw, field, err)?;
+    let materials = match material_override {
+        Some(m) => MeshMaterials { mtl: Vec::new(), default: None, given: Some(m) },
+        None => add_gltf_materials(scene, model, (raw, field), texels_left, err)?,
+    };
+    let shown = crate::console::shown(path);
+    let vertex = |i: usize| model.vertex_name(&shown, i);
+    place_mesh(scene, &model.mesh, &materials, (linear, translate), (raw, field), &vertex, err)?;
+    let placed = |kind: super::LightKind| match kind {
+        super::LightKind::Point(p) => super::LightKind::Point(linear * p + translate),
+        super::LightKind::Directional(d) => super::LightKind::Directional((linear * d).normalize_or_zero()),
+        other => other,
+    };
+    let lights = model.lights.iter().map(|l| super::gltf::GltfLight { kind: placed(l.kind), ..*l }).collect();
+    let cameras = model
+        .cameras
+        .iter()
+        .map(|c| super::gltf::GltfCamera {
+            position: linear * c.position + translate,
+            forward: (linear * c.forward).normalize_or_zero(),
+            up: (linear * c.up).normalize_or_zero(),
+            ..*c
+        })
+        .collect();
+    Ok((lights, cameras))
+}
+
+/// The mesh's triangles placed by (linear, translate) into the scene with their materials, its
+/// report entry and warnings; `vertex(i)` names vertex i for errors.
+fn place_mesh(
+    scene: &mut Scene,
+    obj: &ObjMesh,
+    materials: &MeshMaterials,
+    (linear, translate): (DMat3, DVec3),
+    (raw, field): (&RawMesh, &str),
+    vertex: &dyn Fn(usize) -> String,
+    err: &dyn Fn(Range<usize>, String) -> SceneError,
+) -> Result<(), SceneError> {
+    let file = raw.file.get_ref();
+    scene.warnings.extend(obj.warnings.iter().cloned());
+    let triangles = wound(obj, linear);
+    let positions = place(obj, linear, translate, vertex).map_err(|m| err(raw.file.span(), format!("`{field}`: {m}")))?;
     let normals = Normals::new(&triangles, &positions, linear, raw.smooth.unwrap_or(true));
     let first_triangle = scene.triangles.len();
-    let (degenerate, unmapped) = push_triangles(scene, &obj, &triangles, &positions, &normals, &materials);
+    let (degenerate, unmapped) = push_triangles(scene, obj, &triangles, &positions, &normals, materials);
     let placed = &scene.triangles[first_triangle..];
     let (lo, hi) =
         placed.iter().flat_map(|t| t.v).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
@@ -167,7 +243,7 @@ pub(super) fn add_mesh(
         scene.warnings.push(format!("{file}: skipped {degenerate} degenerate (zero-area) triangles"));
     }
     let is_glass = |t: &ObjTriangle| scene.materials[materials.of(t)].kind == MaterialKind::Glass;
-    if let Some(w) = open_glass_warning(&triangles, is_glass, &positions, &path, &obj.position_lines) {
+    if let Some(w) = open_glass_warning(&triangles, is_glass, &positions, vertex) {
         scene.warnings.push(w);
     }
     if unmapped > 0 {
@@ -213,7 +289,6 @@ impl MeshMaterials {
 fn add_materials(
     scene: &mut Scene,
     obj: &ObjMesh,
-    triangles: &[ObjTriangle],
     (raw, field): (&RawMesh, &str),
     texels_left: &mut u64,
     err: &dyn Fn(Range<usize>, String) -> SceneError,
@@ -236,30 +311,62 @@ fn add_materials(
         scene.materials.push(map_mtl(m, format!("{file}:{}", m.name), texture_ix));
         mtl.push(scene.materials.len() - 1);
     }
-    let default = triangles.iter().any(|t| t.material.is_none()).then(|| {
+    let default = obj.triangles.iter().any(|t| t.material.is_none()).then(|| {
         scene.materials.push(map_mtl(&MtlMaterial::default(), format!("{file}:default"), None));
         scene.materials.len() - 1
     });
     Ok(MeshMaterials { mtl, default, given: None })
 }
 
+/// One scene material per glTF material (its base colour image decoded within the texel
+/// budget), and glTF's default (white, rough, not metal) where some primitive has none.
+fn add_gltf_materials(
+    scene: &mut Scene,
+    model: &super::gltf::GltfModel,
+    (raw, field): (&RawMesh, &str),
+    texels_left: &mut u64,
+    err: &dyn Fn(Range<usize>, String) -> SceneError,
+) -> Result<MeshMaterials, SceneError> {
+    let file = raw.file.get_ref();
+    let mut mtl = Vec::new();
+    for m in &model.materials {
+        let texture_ix = match &m.texture {
+            Some(image) => {
+                let name = format!("{file}:{}", m.material.name);
+                let tex = decode_texture(&name, &format!("{file}: {}", image.name), &image.bytes, texels_left)
+                    .map_err(|e| err(raw.file.span(), format!("`{field}`: {e}")))?;
+                scene.textures.push(tex);
+                Some(scene.textures.len() - 1)
+            }
+            None => None,
+        };
+        let name = format!("{file}:{}", m.material.name);
+        scene.materials.push(Material { name, texture_ix, ..m.material.clone() });
+        mtl.push(scene.materials.len() - 1);
+    }
+    let default = model.mesh.triangles.iter().any(|t| t.material.is_none()).then(|| {
+        let material = Material { name: format!("{file}:default"), ks: 0.0, ..Material::defaults(MaterialKind::Phong) };
+        scene.materials.push(material);
+        scene.materials.len() - 1
+    });
+    Ok(MeshMaterials { mtl, default, given: None })
+}
+
 /// The vertices placed by the transform, each within ±MAX_COORD, so f32 can trace them (and the
-/// BVH encoder's boxes stay finite); an error names the OBJ line of the first that is not.
-fn place(obj: &ObjMesh, linear: DMat3, translate: DVec3, path: &std::path::Path) -> Result<Vec<DVec3>, OutOfReach> {
+/// BVH encoder's boxes stay finite); an error names the first that is not (`vertex`).
+fn place(obj: &ObjMesh, linear: DMat3, translate: DVec3, vertex: &dyn Fn(usize) -> String) -> Result<Vec<DVec3>, OutOfReach> {
     let positions: Vec<DVec3> = obj.positions.iter().map(|p| linear * *p + translate).collect();
     if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite() || p.abs().max_element() > MAX_COORD) {
-        let (file, line, at) = (crate::console::shown(path), obj.position_lines[i], p.to_array());
-        return Err(OutOfReach { file, line, at, max: MAX_COORD });
+        return Err(OutOfReach { vertex: vertex(i), at: p.to_array(), max: MAX_COORD });
     }
     Ok(positions)
 }
 
-/// A placed vertex beyond what f32 can trace, at its OBJ line.
+/// A placed vertex beyond what f32 can trace, named by its file and line (or glTF primitive).
 #[derive(Debug, thiserror::Error)]
-#[error("the vertex at {file}:{line} is {at:?} after the transform, beyond the ±{max:e} gpurt can trace")]
+#[error("the vertex at {vertex} is {at:?} after the transform, beyond the ±{max:e} gpurt can trace")]
 struct OutOfReach {
-    file: String,
-    line: u32,
+    vertex: String,
     at: [f64; 3],
     max: f64,
 }

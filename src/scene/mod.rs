@@ -1,9 +1,11 @@
 //! The validated scene, in f64 world coordinates: what the parser produces and every renderer reads.
 
 mod assets;
+pub mod gltf;
 pub mod kinds;
 mod mesh;
 pub mod mip;
+pub mod model;
 pub mod obj;
 mod parse;
 mod polygon;
@@ -113,6 +115,11 @@ pub struct Camera {
 }
 
 impl Camera {
+    /// A pinhole camera (no lens) focused at `look_at`.
+    pub fn pinhole(position: DVec3, look_at: DVec3, up: DVec3, fov: f64) -> Camera {
+        Camera { position, look_at, up, fov, aperture: 0.0, focus_distance: (look_at - position).length() }
+    }
+
     /// Orthonormal (right, up, forward) with right = forward × up: +x is on the image's left
     /// for a camera looking along +z.
     pub fn basis(&self) -> (DVec3, DVec3, DVec3) {

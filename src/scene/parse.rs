@@ -16,8 +16,12 @@ pub fn showcase() -> Result<Scene, SceneError> {
     parse(SHOWCASE_TOML, "scenes/showcase.toml", &Assets::Embedded(SHOWCASE_ASSETS))
 }
 
-/// Reads and validates a scene file; textures are read relative to its directory.
+/// Reads and validates a scene file (TOML, or a glTF file as a scene of its own:
+/// `model::load_gltf_scene`); textures are read relative to its directory.
 pub fn load_file(path: &Path) -> Result<Scene, SceneError> {
+    if super::model::is_gltf(path) {
+        return super::model::load_gltf_scene(path);
+    }
     let shown = crate::console::shown(path);
     let text = crate::limits::read_text(path, crate::limits::MAX_SCENE_BYTES).map_err(|e| SceneError {
         file: shown.clone(),
@@ -390,16 +394,34 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         meshes: Vec::new(),
         environment,
     };
-    for (i, m) in raw.meshes.iter().enumerate() {
-        let material_ix = match &m.get_ref().material {
-            Some(name) => Some(material_ix(name)?),
-            None => None,
-        };
-        super::mesh::add_mesh(&mut scene, m.get_ref(), i, material_ix, assets, &mut texels_left, &|span, msg| {
-            ctx.err(span, msg)
-        })?;
-    }
+    let overrides = |list: &[S<super::schema::RawMesh>]| -> Result<Vec<Option<usize>>, SceneError> {
+        list.iter().map(|m| m.get_ref().material.as_ref().map(&material_ix).transpose()).collect()
+    };
+    let (mesh_materials, gltf_materials) = (overrides(&raw.meshes)?, overrides(&raw.gltf)?);
+    add_meshes(&mut scene, (&raw, &mesh_materials, &gltf_materials), assets, &mut texels_left, &|span, msg| ctx.err(span, msg))?;
     Ok(scene)
+}
+
+/// `[[meshes]]` and `[[gltf]]` into the scene, each with its material override, and the glTF
+/// files' lights (on gpurt's scale: `gltf::scene_lights`).
+fn add_meshes(
+    scene: &mut Scene,
+    (raw, mesh_materials, gltf_materials): (&RawScene, &[Option<usize>], &[Option<usize>]),
+    assets: &Assets,
+    texels_left: &mut u64,
+    err: &dyn Fn(std::ops::Range<usize>, String) -> SceneError,
+) -> Result<(), SceneError> {
+    for (i, (m, material_ix)) in raw.meshes.iter().zip(mesh_materials).enumerate() {
+        super::mesh::add_mesh(scene, m.get_ref(), i, *material_ix, assets, texels_left, err)?;
+    }
+    let mut file_lights = Vec::new();
+    for (i, (m, material_ix)) in raw.gltf.iter().zip(gltf_materials).enumerate() {
+        file_lights.extend(super::mesh::add_gltf(scene, m.get_ref(), i, *material_ix, assets, texels_left, err)?);
+    }
+    let n = (3 * scene.triangles.len()).max(1) as f64;
+    let centre = scene.triangles.iter().flat_map(|t| t.v).fold(DVec3::ZERO, |s, v| s + v) / n;
+    scene.lights.extend(super::gltf::scene_lights(&file_lights, centre));
+    Ok(())
 }
 
 /// The scene text as TOML in gpurt's schema; an error names the field where serde names a type.

@@ -31,6 +31,9 @@ pub(super) struct RawScene {
     pub cylinders: Vec<S<RawCylinder>>,
     #[serde(default)]
     pub meshes: Vec<S<RawMesh>>,
+    /// `[[gltf]]`: glTF 2.0 files, placed as meshes are.
+    #[serde(default)]
+    pub gltf: Vec<S<RawMesh>>,
 }
 
 #[derive(Deserialize)]

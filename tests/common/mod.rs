@@ -1,6 +1,7 @@
 //! Shared helpers for the GPU tests: one renderer (device and pipeline cache) per test binary, renders, golden-image checks.
 #![allow(dead_code, clippy::unwrap_used)]
 
+pub mod gltf_writer;
 pub mod views;
 
 use gpurt::cpu::Offsets;
