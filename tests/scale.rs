@@ -59,15 +59,18 @@ fn scaled(scene: &Scene, s: f64) -> Scene {
         }
     }
     for l in &mut out.lights {
-        if let LightKind::Point(p) = &mut l.kind {
-            *p *= s;
+        match &mut l.kind {
+            LightKind::Point(p) => *p *= s,
+            LightKind::Rectangle { corner, edge1, edge2 } => (*corner, *edge1, *edge2) = (*corner * s, *edge1 * s, *edge2 * s),
+            LightKind::Sphere { center, radius } => (*center, *radius) = (*center * s, *radius * s),
+            LightKind::Directional(_) => {}
         }
     }
     out
 }
 
 /// The lights moved out along their directions from the scene's centre to 1e5 times its size
-/// (a stand-in for the sun).
+/// (a stand-in for the sun; an area light whole, its shape kept).
 fn far_lights(scene: &Scene) -> Scene {
     let mut lo = DVec3::splat(f64::INFINITY);
     let mut hi = -lo;
@@ -84,10 +87,15 @@ fn far_lights(scene: &Scene) -> Scene {
     let (centre, size) = ((lo + hi) / 2.0, (hi - lo).length());
     let mut out = scene.clone();
     for l in &mut out.lights {
-        if let LightKind::Point(p) = &mut l.kind {
-            if let Some(d) = (*p - centre).try_normalize() {
-                *p = centre + d * (1e5 * size);
-            }
+        // An area light moves whole, its shape kept.
+        let Some(at) = l.kind.center() else { continue };
+        let Some(d) = (at - centre).try_normalize() else { continue };
+        let shift = centre + d * (1e5 * size) - at;
+        match &mut l.kind {
+            LightKind::Point(p) => *p += shift,
+            LightKind::Rectangle { corner, .. } => *corner += shift,
+            LightKind::Sphere { center, .. } => *center += shift,
+            LightKind::Directional(_) => {}
         }
     }
     out
