@@ -284,6 +284,20 @@ impl MeshMaterials {
     }
 }
 
+/// A mesh material's image decoded within the texel budget (named `name`, read from `rel`) into
+/// the scene's textures: its index.
+fn push_texture(
+    scene: &mut Scene,
+    (name, rel): (&str, &str),
+    bytes: &[u8],
+    texels_left: &mut u64,
+    fail: &dyn Fn(String) -> SceneError,
+) -> Result<usize, SceneError> {
+    let tex = decode_texture(name, rel, bytes, texels_left).map_err(|e| fail(e.to_string()))?;
+    scene.textures.push(tex);
+    Ok(scene.textures.len() - 1)
+}
+
 /// One scene material per MTL material (its `map_Kd` decoded within the texel budget), and a
 /// default one where some triangle has none.
 fn add_materials(
@@ -300,11 +314,10 @@ fn add_materials(
             Some(tex_path) => {
                 let bytes = crate::limits::read_file(tex_path, crate::limits::MAX_IMAGE_FILE_BYTES)
                     .map_err(|e| err(raw.file.span(), format!("`{field}`: material `{}`: {e}", m.name)))?;
-                let name = format!("{file}:{}", m.name);
-                let tex = decode_texture(&name, &tex_path.display().to_string(), &bytes, texels_left)
-                    .map_err(|e| err(raw.file.span(), format!("`{field}`: {e}")))?;
-                scene.textures.push(tex);
-                Some(scene.textures.len() - 1)
+                let (name, rel) = (format!("{file}:{}", m.name), tex_path.display().to_string());
+                Some(push_texture(scene, (&name, &rel), &bytes, texels_left, &|e| {
+                    err(raw.file.span(), format!("`{field}`: {e}"))
+                })?)
             }
             None => None,
         };
@@ -332,11 +345,10 @@ fn add_gltf_materials(
     for m in &model.materials {
         let texture_ix = match &m.texture {
             Some(image) => {
-                let name = format!("{file}:{}", m.material.name);
-                let tex = decode_texture(&name, &format!("{file}: {}", image.name), &image.bytes, texels_left)
-                    .map_err(|e| err(raw.file.span(), format!("`{field}`: {e}")))?;
-                scene.textures.push(tex);
-                Some(scene.textures.len() - 1)
+                let (name, rel) = (format!("{file}:{}", m.material.name), format!("{file}: {}", image.name));
+                Some(push_texture(scene, (&name, &rel), &image.bytes, texels_left, &|e| {
+                    err(raw.file.span(), format!("`{field}`: {e}"))
+                })?)
             }
             None => None,
         };
