@@ -182,7 +182,7 @@ fn materials_map_as_the_table_says() {
 
 /// glTF's uv origin is the image's top-left: a quad facing the camera with uv (0, 0) at its
 /// corner on the image's upper left shows the texture's top-left quadrant (red) there, on both
-/// engines.
+/// engines; the image read from a percent-encoded URI and from a GLB's buffer view is the same.
 #[test]
 fn texture_origin_is_the_image_top_left() {
     let dir = tempfile::tempdir().unwrap();
@@ -211,9 +211,25 @@ fn texture_origin_is_the_image_top_left() {
     doc.push("nodes", json!({"mesh": 0}));
     doc.push("scenes", json!({"nodes": [0]}));
     doc.write_gltf(&dir.path().join("tex.gltf"));
-    let text = "[camera]\nposition = [0.0, 3.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\nup = [0.0, 0.0, 1.0]\nfov = 30.0\n\
-                [render]\nwidth = 40\nheight = 40\nambient = 1.0\n[[gltf]]\nfile = \"tex.gltf\"\n";
-    let scene = gpurt::scene::parse(text, "t.toml", &gpurt::scene::Assets::Dir(dir.path().to_path_buf())).unwrap();
+    // The same image inside a GLB's binary chunk (a buffer view), and under a name with a space
+    // (its URI percent-encoded).
+    std::fs::copy(&png, dir.path().join("quad rants.png")).unwrap();
+    doc.arrays["images"][0] = json!({"uri": "quad%20rants.png"});
+    doc.write_gltf(&dir.path().join("spaced.gltf"));
+    let view = doc.view(&std::fs::read(&png).unwrap());
+    doc.arrays["images"][0] = json!({"bufferView": view, "mimeType": "image/png"});
+    doc.write_glb(&dir.path().join("tex.glb"));
+    let scene_of = |file: &str| {
+        let text = format!(
+            "[camera]\nposition = [0.0, 3.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\nup = [0.0, 0.0, 1.0]\nfov = 30.0\n\
+             [render]\nwidth = 40\nheight = 40\nambient = 1.0\n[[gltf]]\nfile = \"{file}\"\n"
+        );
+        gpurt::scene::parse(&text, "t.toml", &gpurt::scene::Assets::Dir(dir.path().to_path_buf())).unwrap()
+    };
+    let scene = scene_of("tex.gltf");
+    for other in ["spaced.gltf", "tex.glb"] {
+        assert_eq!(scene_of(other).textures[0].levels, scene.textures[0].levels, "{other}: another image");
+    }
     let check = |engine: &str, img: &gpurt::image_io::Image| {
         // The quad spans the middle 2/(2·3·tan 15°) = 1.24 of the view: a pixel well inside each quadrant.
         for ((x, y), (name, want)) in [((14, 14), ("red", 0)), ((26, 14), ("green", 1)), ((14, 26), ("blue", 2))] {
