@@ -17,6 +17,17 @@ const TRIANGLES: u32 = 4;
 /// An OBJ corner: position, uv and normal indices.
 type Corner = (usize, Option<usize>, Option<usize>);
 
+/// Opt-in: the Khronos glTF validator on a file a test wrote, where `GPURT_GLTF_VALIDATOR`
+/// names `tools/gltf-validate.mjs` (it needs node and `npm install -g gltf-validator`); without
+/// it, nothing (the rest of the test still runs).
+fn khronos_valid(path: &Path) {
+    let Ok(script) = std::env::var("GPURT_GLTF_VALIDATOR") else { return };
+    let out = std::process::Command::new("node").arg(&script).arg(path).output().unwrap();
+    let report = String::from_utf8_lossy(&out.stdout);
+    eprint!("{report}");
+    assert!(out.status.success(), "the Khronos validator refuses {}:\n{report}", path.display());
+}
+
 /// A scene file placing `model` (a file in `dir`) under a camera looking down at the origin.
 fn scene_with(dir: &Path, model: &str, extra: &str) -> Scene {
     let text = format!(
@@ -48,6 +59,7 @@ fn node_transforms_compose_parent_after_child() {
     );
     doc.push("scenes", json!({"nodes": [parent]}));
     doc.write_gltf(&dir.path().join("t.gltf"));
+    khronos_valid(&dir.path().join("t.gltf"));
     let scene = scene_with(dir.path(), "t.gltf", "");
     // Rotation by 90° about +y takes x to -z and z to x.
     let place = |p: DVec3| {
@@ -86,6 +98,7 @@ fn strips_fans_and_unindexed_give_the_same_triangles() {
     }
     doc.push("scenes", json!({"nodes": [0, 1, 2, 3]}));
     doc.write_gltf(&dir.path().join("q.gltf"));
+    khronos_valid(&dir.path().join("q.gltf"));
     let scene = scene_with(dir.path(), "q.gltf", "");
     assert_eq!(scene.triangles.len(), 8);
     for (k, pair) in scene.triangles.chunks(2).enumerate() {
@@ -109,6 +122,7 @@ fn a_mirroring_node_keeps_faces_wound_outward() {
     doc.push("nodes", json!({"mesh": mesh, "scale": [-1.0, 1.0, 1.0]}));
     doc.push("scenes", json!({"nodes": [0]}));
     doc.write_gltf(&dir.path().join("m.gltf"));
+    khronos_valid(&dir.path().join("m.gltf"));
     let scene = scene_with(dir.path(), "m.gltf", "");
     let centre = DVec3::new(-0.25, 0.25, 0.25);
     for t in &scene.triangles {
@@ -125,12 +139,16 @@ fn glb_data_uris_and_sparse_accessors_load_alike() {
     let dir = tempfile::tempdir().unwrap();
     let mut doc = Doc::default();
     let p = doc.floats(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0], "VEC3");
+    // Its own copy of the corners under the sparse accessor (two accessors on one view need a
+    // byteStride, says the validator).
+    let corners: Vec<u8> = [0.0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0].iter().flat_map(|f| f.to_le_bytes()).collect();
+    let base = doc.view(&corners);
     let sparse_i = doc.view(&2u32.to_le_bytes());
     let sparse_v: Vec<u8> = [0.0f32, 0.5, 2.0].iter().flat_map(|f| f.to_le_bytes()).collect();
     let sparse_v = doc.view(&sparse_v);
     let moved = doc.push(
         "accessors",
-        json!({"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 0.5, 2],
+        json!({"bufferView": base, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 0.5, 2],
                "sparse": {"count": 1, "indices": {"bufferView": sparse_i, "componentType": 5125}, "values": {"bufferView": sparse_v}}}),
     );
     let prims = [primitive(p, None, None, None, TRIANGLES), primitive(moved, None, None, None, TRIANGLES)];
@@ -138,7 +156,9 @@ fn glb_data_uris_and_sparse_accessors_load_alike() {
     doc.push("nodes", json!({"mesh": 0}));
     doc.push("scenes", json!({"nodes": [0]}));
     doc.write_gltf(&dir.path().join("a.gltf"));
+    khronos_valid(&dir.path().join("a.gltf"));
     doc.write_glb(&dir.path().join("a.glb"));
+    khronos_valid(&dir.path().join("a.glb"));
     let (a, b) = (scene_with(dir.path(), "a.gltf", ""), scene_with(dir.path(), "a.glb", ""));
     assert_eq!(a.triangles, b.triangles);
     assert_eq!(a.triangles.len(), 2);
@@ -170,6 +190,7 @@ fn materials_map_as_the_table_says() {
     doc.push("scenes", json!({"nodes": [0]}));
     doc.extra.insert("extensionsUsed".into(), json!(["KHR_materials_transmission", "KHR_materials_ior"]));
     doc.write_gltf(&dir.path().join("mat.gltf"));
+    khronos_valid(&dir.path().join("mat.gltf"));
     let scene = scene_with(dir.path(), "mat.gltf", "");
     let of = |k: usize| &scene.materials[scene.triangles[k].material_ix];
     assert_eq!((of(0).kind, of(0).color, of(0).ks), (MaterialKind::Phong, DVec3::new(0.8, 0.2, 0.1).as_vec3().as_dvec3(), 0.0));
@@ -211,14 +232,17 @@ fn texture_origin_is_the_image_top_left() {
     doc.push("nodes", json!({"mesh": 0}));
     doc.push("scenes", json!({"nodes": [0]}));
     doc.write_gltf(&dir.path().join("tex.gltf"));
+    khronos_valid(&dir.path().join("tex.gltf"));
     // The same image inside a GLB's binary chunk (a buffer view), and under a name with a space
     // (its URI percent-encoded).
     std::fs::copy(&png, dir.path().join("quad rants.png")).unwrap();
     doc.arrays["images"][0] = json!({"uri": "quad%20rants.png"});
     doc.write_gltf(&dir.path().join("spaced.gltf"));
+    khronos_valid(&dir.path().join("spaced.gltf"));
     let view = doc.view(&std::fs::read(&png).unwrap());
     doc.arrays["images"][0] = json!({"bufferView": view, "mimeType": "image/png"});
     doc.write_glb(&dir.path().join("tex.glb"));
+    khronos_valid(&dir.path().join("tex.glb"));
     let scene_of = |file: &str| {
         let text = format!(
             "[camera]\nposition = [0.0, 3.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\nup = [0.0, 0.0, 1.0]\nfov = 30.0\n\
@@ -268,6 +292,7 @@ fn a_file_alone_brings_its_camera_and_lights() {
     );
     doc.push("scenes", json!({"nodes": [0, 1, 2, 3]}));
     doc.write_glb(&dir.path().join("lit.glb"));
+    khronos_valid(&dir.path().join("lit.glb"));
     let scene = gpurt::scene::load_file(&dir.path().join("lit.glb")).unwrap_or_else(|e| panic!("{e}"));
     assert!((scene.camera.position - DVec3::new(0.0, 1.0, 5.0)).length() < 1e-6);
     assert!((scene.camera.fov - 0.6f64.to_degrees()).abs() < 1e-4);
@@ -285,6 +310,7 @@ fn a_file_alone_brings_its_camera_and_lights() {
     let mesh = one_triangle(&mut bare);
     bare.push("nodes", json!({"mesh": mesh}));
     bare.write_glb(&dir.path().join("bare.glb"));
+    khronos_valid(&dir.path().join("bare.glb"));
     let scene = gpurt::scene::load_file(&dir.path().join("bare.glb")).unwrap();
     assert!(scene.warnings.iter().any(|w| w.contains("no camera")) && scene.warnings.iter().any(|w| w.contains("no lights")));
     let (right, up, forward) = scene.camera.basis();
@@ -388,6 +414,7 @@ fn committed_obj_models_round_trip_through_glb() {
         doc.push("meshes", json!({"primitives": [prim]}));
         doc.push("nodes", json!({"mesh": 0}));
         doc.write_glb(&dir.path().join(format!("{name}.glb")));
+        khronos_valid(&dir.path().join(format!("{name}.glb")));
         let obj_path = common::repo().join(format!("scenes/models/{name}.obj"));
         let text = |key: &str, file: &str| {
             format!(
