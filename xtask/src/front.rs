@@ -87,24 +87,28 @@ const POV_CONVERGED: &str = "+AM1 +A0.0 +R8";
 /// POV-Ray's settings of tools/pov/soft_shadows.pov: n × n jittered lights per area light (and
 /// its `adaptive` 1), without and with antialiasing.
 const POV_AREA: [(&str, &str); 8] = [
-    ("-A Declare=AREA_N=3", "no AA, area 3×3"),
-    ("-A Declare=AREA_N=5", "no AA, area 5×5"),
-    ("-A Declare=AREA_N=9 Declare=ADAPTIVE=1", "no AA, area 9×9 adaptive 1"),
-    ("-A Declare=AREA_N=9", "no AA, area 9×9"),
-    ("+AM2 +A0.1 +R3 Declare=AREA_N=3", "+AM2 +A0.1 +R3, area 3×3"),
-    ("+AM2 +A0.1 +R3 Declare=AREA_N=5", "+AM2 +A0.1 +R3, area 5×5"),
-    ("+AM2 +A0.0 +R3 Declare=AREA_N=5", "+AM2 +A0.0 +R3, area 5×5"),
-    ("+AM2 +A0.0 +R3 Declare=AREA_N=9 Declare=ADAPTIVE=1", "+AM2 +A0.0 +R3, area 9×9 adaptive 1"),
+    ("-A Declare=AREA_N=3", "no AA; area 3×3"),
+    ("-A Declare=AREA_N=5", "no AA; area 5×5"),
+    ("-A Declare=AREA_N=9 Declare=ADAPTIVE=1", "no AA; area 9×9 adaptive 1"),
+    ("-A Declare=AREA_N=9", "no AA; area 9×9"),
+    ("+AM2 +A0.1 +R3 Declare=AREA_N=3", "+AM2 +A0.1 +R3; area 3×3"),
+    ("+AM2 +A0.1 +R3 Declare=AREA_N=5", "+AM2 +A0.1 +R3; area 5×5"),
+    ("+AM2 +A0.0 +R3 Declare=AREA_N=5", "+AM2 +A0.0 +R3; area 5×5"),
+    ("+AM2 +A0.0 +R3 Declare=AREA_N=9 Declare=ADAPTIVE=1", "+AM2 +A0.0 +R3; area 9×9 adaptive 1"),
 ];
 const POV_AREA_CONVERGED: &str = "+AM2 +A0.0 +R3 Declare=AREA_N=17";
 /// POV-Ray's settings of tools/pov/depth_of_field.pov: its focal blur's samples a pixel (it
-/// samples the lens itself; antialiasing off), stopping early at its default confidence.
-const POV_BLUR: [(&str, &str); 5] = [
+/// samples the lens itself; antialiasing off), stopping early at its default confidence, or
+/// taking them all (variance 0).
+const POV_BLUR: [(&str, &str); 8] = [
     ("-A Declare=BLUR=4", "blur_samples 4"),
     ("-A Declare=BLUR=16", "blur_samples 16"),
     ("-A Declare=BLUR=64", "blur_samples 64"),
     ("-A Declare=BLUR=256", "blur_samples 256"),
     ("-A Declare=BLUR=1024", "blur_samples 1024"),
+    ("-A Declare=BLUR=16 Declare=CONFIDENCE=0.9999 Declare=VARIANCE=0", "blur_samples 16; all"),
+    ("-A Declare=BLUR=64 Declare=CONFIDENCE=0.9999 Declare=VARIANCE=0", "blur_samples 64; all"),
+    ("-A Declare=BLUR=256 Declare=CONFIDENCE=0.9999 Declare=VARIANCE=0", "blur_samples 256; all"),
 ];
 const POV_BLUR_CONVERGED: &str = "-A Declare=BLUR=4096 Declare=CONFIDENCE=0.9999 Declare=VARIANCE=0";
 
@@ -445,7 +449,15 @@ fn write_report(
         writeln!(
             csv,
             "{},{},{},{},{:.4},{:.4},{:.6},{:.6}",
-            p.scene, p.renderer, p.series, p.setting, p.wall_s, p.cold_s, p.flip_own, p.flip_gpurt
+            // The CSV is not quoted: a comma in a label would shift its fields.
+            p.scene,
+            p.renderer,
+            p.series.replace(',', ";"),
+            p.setting.replace(',', ";"),
+            p.wall_s,
+            p.cold_s,
+            p.flip_own,
+            p.flip_gpurt
         )?;
     }
     let mut md = format!(
