@@ -493,8 +493,10 @@ impl Reference<'_> {
                     LightKind::Directional(towards) => (towards, INF),
                     _ => {
                         // Moved off the light's surface, from the moved shadow origin.
-                        let light_p = self.area_point(light, li as u32, k, surf.p, counters);
-                        let seen_from = if light.kind.is_area() { shadow_origin } else { surf.p };
+                        let (light_p, seen_from) = match light.kind {
+                            LightKind::Point(p) => (p, surf.p),
+                            _ => (self.area_point(light, li as u32, k, surf.p, counters), shadow_origin),
+                        };
                         let to_light = light_p - seen_from;
                         let dist2 = to_light.dot(to_light);
                         if dist2 <= 0.0 {

@@ -418,9 +418,11 @@ fn add_meshes(
     for (i, (m, material_ix)) in raw.gltf.iter().zip(gltf_materials).enumerate() {
         file_lights.extend(super::mesh::add_gltf(scene, m.get_ref(), i, *material_ix, assets, texels_left, err)?);
     }
-    let n = (3 * scene.triangles.len()).max(1) as f64;
-    let centre = scene.triangles.iter().flat_map(|t| t.v).fold(DVec3::ZERO, |s, v| s + v) / n;
-    scene.lights.extend(super::gltf::scene_lights(&file_lights, centre));
+    if !file_lights.is_empty() {
+        let n = (3 * scene.triangles.len()).max(1) as f64;
+        let centre = scene.triangles.iter().flat_map(|t| t.v).fold(DVec3::ZERO, |s, v| s + v) / n;
+        scene.lights.extend(super::gltf::scene_lights(&file_lights, centre));
+    }
     Ok(())
 }
 
