@@ -32,6 +32,15 @@ const BVH_LEFT_LEAF: u32 = 0x01000000u;
 const BVH_RIGHT_LEAF: u32 = 0x02000000u;
 const BVH_COUNT_L_SHIFT: u32 = 26u;
 const BVH_COUNT_R_SHIFT: u32 = 29u;
+// Instancing (HAS_INSTANCES): a top-level entry with PRIM_INSTANCE names an instance; the walk
+// links BVH_ENTER | instance (enter it) and BVH_EXIT (back to the world) are leaf links with
+// count fields no leaf has.
+const PRIM_INSTANCE: u32 = 0x80000000u;
+const BVH_ENTER: u32 = 0xf8000000u;
+const BVH_EXIT: u32 = 0xf0000000u;
+const NO_INSTANCE: u32 = 0xffffffffu;
+const NO_MATERIAL: u32 = 0xffffffffu;
+const INSTANCE_MIRRORED: u32 = 1u;
 const PI: f32 = 3.14159265358979;
 // Spawned rays start this many times a hit's error magnitude (`Surface.err`) off the surface:
 // 2^-18, sixteen times the few f32 roundings (2^-22 relative each) that place a hit point.
@@ -314,6 +323,18 @@ struct BvhNode {
     q: vec4<u32>,
 }
 
+// An instance of a shared mesh: object → camera-relative world and back as 3×4 row-major
+// matrices (rows (m_r0, m_r1, m_r2, t_r)), its mesh's root node in bvh_nodes and first
+// primitive, its material (NO_MATERIAL: the triangles' own) and INSTANCE_MIRRORED.
+struct Instance {
+    to_world: array<vec4<f32>, 3>,
+    to_object: array<vec4<f32>, 3>,
+    root: u32,
+    first_prim: u32,
+    material_ix: u32,
+    flags: u32,
+}
+
 // One mip level of a texture; a texture's levels are consecutive entries from its full size
 // down to 1×1, and each entry holds their count.
 struct TextureInfo {
@@ -420,6 +441,9 @@ const UNIFORM_TABLE_BYTES: u32 = 65536u;
 @group(0) @binding(13) var<storage, read> bvh_nodes: array<BvhNode>;
 @group(0) @binding(14) var<storage, read> bvh_prims: array<u32>;
 #endif
+#ifdef HAS_INSTANCES
+@group(0) @binding(22) var<storage, read> instances: array<Instance>;
+#endif
 #ifdef HAS_RAY_QUERY
 // The driver's acceleration structure (gpu/accel.rs): the bounded primitives before the
 // triangles as boxes, the triangles as triangles, both in spatial order; box k is prim_ix
@@ -444,6 +468,10 @@ struct Ray {
     // cannot re-hit the plane it leaves, nor the near side of the sphere it leaves.
     origin_prim_ix: u32,
     inward: bool,
+#ifdef HAS_INSTANCES
+    // The instance whose triangle it leaves (its triangles' indices are every instance's).
+    origin_instance_ix: u32,
+#endif
 }
 
 struct Hit {
@@ -451,6 +479,50 @@ struct Hit {
     prim_ix: u32,
     // Hit position in a polygon's 2D frame, or a triangle's barycentrics of v1 and v2.
     local: vec2<f32>,
+#ifdef HAS_INSTANCES
+    // The instance the triangle was met in, or NO_INSTANCE.
+    instance_ix: u32,
+#endif
+}
+
+// A hit outside every instance.
+fn hit_at(t: f32, prim_ix: u32, local: vec2<f32>) -> Hit {
+    var h: Hit;
+    h.t = t;
+    h.prim_ix = prim_ix;
+    h.local = local;
+#ifdef HAS_INSTANCES
+    h.instance_ix = NO_INSTANCE;
+#endif
+    return h;
+}
+
+// A ray from `origin` that leaves nothing (camera rays).
+fn fresh_ray(origin: vec3<f32>, dir: vec3<f32>) -> Ray {
+    return ray_leaving(origin, dir, NO_PRIM, NO_INSTANCE, false);
+}
+
+// A ray leaving primitive `prim_ix` (of instance `instance_ix`, NO_INSTANCE outside one),
+// into its interior where `inward`.
+fn ray_leaving(origin: vec3<f32>, dir: vec3<f32>, prim_ix: u32, instance_ix: u32, inward: bool) -> Ray {
+    var r: Ray;
+    r.origin = origin;
+    r.dir = dir;
+    r.origin_prim_ix = prim_ix;
+    r.inward = inward;
+#ifdef HAS_INSTANCES
+    r.origin_instance_ix = instance_ix;
+#endif
+    return r;
+}
+
+// The instance a hit was met in (NO_INSTANCE without instancing).
+fn hit_instance(hit: Hit) -> u32 {
+#ifdef HAS_INSTANCES
+    return hit.instance_ix;
+#else
+    return NO_INSTANCE;
+#endif
 }
 
 // Per-invocation event counts, summed into `status` once per workgroup.

@@ -195,7 +195,7 @@ fn closest_plane(ray: Ray, best: Hit) -> Hit {
     for (var i = 0u; i < n_planes; i++) {
         let hit = hits_plane(planes[i], first_plane_ix() + i, ray, nearest.t);
         if hit.x < nearest.t {
-            nearest = Hit(hit.x, first_plane_ix() + i, hit.yz);
+            nearest = hit_at(hit.x, first_plane_ix() + i, hit.yz);
         }
     }
     return nearest;
@@ -314,7 +314,7 @@ fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
     if prim_ix < end_sphere_ix() {
         let t = intersect_sphere(spheres[prim_ix - first_sphere_ix()], prim_ix, ray);
         if t < (*best).t {
-            *best = Hit(t, prim_ix, vec2<f32>(0.0));
+            *best = hit_at(t, prim_ix, vec2<f32>(0.0));
         }
         return;
     }
@@ -325,7 +325,7 @@ fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
         let plane = intersect_plane(poly, ray);
         // NaN (ray parallel to the plane) fails both comparisons.
         if prim_ix != ray.origin_prim_ix && plane.x > 0.0 && plane.x < (*best).t && inside_polygon(poly, plane.yz) {
-            *best = Hit(plane.x, prim_ix, plane.yz);
+            *best = hit_at(plane.x, prim_ix, plane.yz);
         }
         return;
     }
@@ -334,7 +334,7 @@ fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
     if prim_ix < end_disc_ix() {
         let hit = hits_disc(discs[prim_ix - first_disc_ix()], prim_ix, ray, (*best).t);
         if hit.x < (*best).t {
-            *best = Hit(hit.x, prim_ix, hit.yz);
+            *best = hit_at(hit.x, prim_ix, hit.yz);
         }
         return;
     }
@@ -343,7 +343,7 @@ fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
     if prim_ix < end_box_ix() {
         let hit = hits_box(boxes[prim_ix - first_box_ix()], prim_ix, ray, (*best).t);
         if hit.x < (*best).t {
-            *best = Hit(hit.x, prim_ix, vec2<f32>(hit.y, 0.0));
+            *best = hit_at(hit.x, prim_ix, vec2<f32>(hit.y, 0.0));
         }
         return;
     }
@@ -352,7 +352,7 @@ fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
     if prim_ix < end_cylinder_ix() {
         let hit = hits_cylinder(cylinders[prim_ix - first_cylinder_ix()], prim_ix, ray, (*best).t);
         if hit.x < (*best).t {
-            *best = Hit(hit.x, prim_ix, vec2<f32>(hit.y, 0.0));
+            *best = hit_at(hit.x, prim_ix, vec2<f32>(hit.y, 0.0));
         }
         return;
     }
@@ -360,7 +360,7 @@ fn test_prim(prim_ix: u32, ray: Ray, sh: RayShear, best: ptr<function, Hit>) {
 #ifdef HAS_TRIANGLES
     let hit = intersect_triangle(triangles[prim_ix - first_triangle_ix()], prim_ix, ray, sh, (*best).t);
     if hit.x < (*best).t {
-        *best = Hit(hit.x, prim_ix, hit.yz);
+        *best = hit_at(hit.x, prim_ix, hit.yz);
     }
 #endif
 }
@@ -399,11 +399,30 @@ var<workgroup> bvh_stack: array<u32, WORKGROUP_SIZE * BVH_STACK_SIZE>;
 var<private> bvh_stack_base: u32;
 #endif
 
+#ifdef HAS_INSTANCES
+// `ray` in the frame of instance `inst_ix`: the origin and direction turned by its inverse (the
+// direction not renormalised, so t is the world ray's); it leaves the triangle it left only if
+// it left it in this instance.
+fn instance_ray(inst_ix: u32, ray: Ray) -> Ray {
+    let m = instances[inst_ix].to_object;
+    let o = vec4<f32>(ray.origin, 1.0);
+    let d = vec4<f32>(ray.dir, 0.0);
+    let own = ray.origin_instance_ix == inst_ix;
+    var r = ray_leaving(vec3<f32>(dot(m[0], o), dot(m[1], o), dot(m[2], o)), vec3<f32>(dot(m[0], d), dot(m[1], d), dot(m[2], d)), select(NO_PRIM, ray.origin_prim_ix, own), inst_ix, ray.inward);
+    return r;
+}
+#endif
+
 fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
-    var best = Hit(t_max, NO_PRIM, vec2<f32>(0.0));
-    let inv = safe_inv(ray.dir);
-    let flat = ray.dir == vec3<f32>(0.0);
-    let sh = ray_shear(ray.dir);
+    var best = hit_at(t_max, NO_PRIM, vec2<f32>(0.0));
+    // The ray in the frame being walked: the world's, or an instance's (HAS_INSTANCES).
+    var cur = ray;
+    var inv = safe_inv(ray.dir);
+    var flat = ray.dir == vec3<f32>(0.0);
+    var sh = ray_shear(ray.dir);
+#ifdef HAS_INSTANCES
+    var cur_instance = NO_INSTANCE;
+#endif
 #ifndef HAS_WORKGROUP_BVH_STACK
     var bvh_stack: array<u32, BVH_STACK_SIZE>;
     let bvh_stack_base = 0u;
@@ -418,8 +437,8 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
             let step = bitcast<vec3<f32>>(((vec3<u32>(flags) >> vec3<u32>(0u, 8u, 16u)) & vec3<u32>(255u)) << vec3<u32>(23u));
             let q = node.q.xyz;
             let byte = vec3<u32>(255u);
-            let t_l = slab(o + vec3<f32>(q & byte) * step, o + vec3<f32>((q >> vec3<u32>(8u)) & byte) * step, ray.origin, inv, flat, best.t);
-            let t_r = slab(o + vec3<f32>((q >> vec3<u32>(16u)) & byte) * step, o + vec3<f32>(q >> vec3<u32>(24u)) * step, ray.origin, inv, flat, best.t);
+            let t_l = slab(o + vec3<f32>(q & byte) * step, o + vec3<f32>((q >> vec3<u32>(8u)) & byte) * step, cur.origin, inv, flat, best.t);
+            let t_r = slab(o + vec3<f32>((q >> vec3<u32>(16u)) & byte) * step, o + vec3<f32>(q >> vec3<u32>(24u)) * step, cur.origin, inv, flat, best.t);
             // The children's links (twin: child_links in src/bvh.rs).
             let count_l = (flags >> BVH_COUNT_L_SHIFT) & 7u;
             let count_r = (flags >> BVH_COUNT_R_SHIFT) & 7u;
@@ -451,10 +470,61 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
                 link = bvh_stack[bvh_stack_base + n_stack];
             }
         }
+#ifdef HAS_INSTANCES
+        // Into an instance: the way back (BVH_EXIT) below its nodes on the stack, then its root
+        // in its frame; back: the world's ray again.
+        if link >= BVH_EXIT {
+            if link >= BVH_ENTER {
+                if n_stack < BVH_STACK_SIZE {
+                    bvh_stack[bvh_stack_base + n_stack] = BVH_EXIT;
+                    n_stack += 1u;
+                    cur_instance = link & BVH_LEAF_FIRST_MASK;
+                    cur = instance_ray(cur_instance, ray);
+                    inv = safe_inv(cur.dir);
+                    flat = cur.dir == vec3<f32>(0.0);
+                    sh = ray_shear(cur.dir);
+                    link = instances[cur_instance].root;
+                    continue;
+                }
+                n_bvh_overflow += 1u;
+            } else {
+                cur = ray;
+                cur_instance = NO_INSTANCE;
+                inv = safe_inv(ray.dir);
+                flat = ray.dir == vec3<f32>(0.0);
+                sh = ray_shear(ray.dir);
+            }
+            if n_stack == 0u {
+                break;
+            }
+            n_stack -= 1u;
+            link = bvh_stack[bvh_stack_base + n_stack];
+            continue;
+        }
+#endif
         let first = link & BVH_LEAF_FIRST_MASK;
         let count = (link >> BVH_LEAF_COUNT_SHIFT) & 15u;
         for (var k = 0u; k < count; k++) {
-            test_prim(bvh_prims[first + k], ray, sh, &best);
+            let entry = bvh_prims[first + k];
+#ifdef HAS_INSTANCES
+            // An instance is entered after this leaf (its link pushed, popped next).
+            if entry >= PRIM_INSTANCE {
+                if n_stack < BVH_STACK_SIZE {
+                    bvh_stack[bvh_stack_base + n_stack] = BVH_ENTER | (entry & BVH_LEAF_FIRST_MASK);
+                    n_stack += 1u;
+                } else {
+                    n_bvh_overflow += 1u;
+                }
+                continue;
+            }
+            let before = best.t;
+#endif
+            test_prim(entry, cur, sh, &best);
+#ifdef HAS_INSTANCES
+            if best.t < before {
+                best.instance_ix = cur_instance;
+            }
+#endif
         }
         if any && best.prim_ix != NO_PRIM {
             return best;
@@ -475,7 +545,7 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
 // and error bounds unchanged); triangles are decided by the driver's test, reported as
 // candidates (the geometry is not opaque) so that a ray never meets the triangle it leaves.
 fn query_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
-    var best = Hit(t_max, NO_PRIM, vec2<f32>(0.0));
+    var best = hit_at(t_max, NO_PRIM, vec2<f32>(0.0));
     let sh = ray_shear(ray.dir);
     var rq: ray_query;
     let flags = select(0u, RAY_FLAG_TERMINATE_ON_FIRST_HIT, any);
@@ -493,11 +563,26 @@ fn query_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
             }
         } else {
 #ifdef HAS_TRIANGLES
-            let prim_ix = accel_prims[first_triangle_ix() + c.primitive_index];
-            if prim_ix != ray.origin_prim_ix && c.t > 0.0 && c.t < best.t {
-                best = Hit(c.t, prim_ix, c.barycentrics);
+#ifdef HAS_INSTANCES
+            // The world's triangles are instanced with custom data 0, instance i with i + 1.
+            let inst_ix = c.instance_custom_data - 1u;
+            var prim_ix = accel_prims[first_triangle_ix() + c.primitive_index];
+            if c.instance_custom_data != 0u {
+                prim_ix = instances[inst_ix].first_prim + c.primitive_index;
+            }
+            let own = prim_ix == ray.origin_prim_ix && select(NO_INSTANCE, inst_ix, c.instance_custom_data != 0u) == ray.origin_instance_ix;
+            if !own && c.t > 0.0 && c.t < best.t {
+                best = hit_at(c.t, prim_ix, c.barycentrics);
+                best.instance_ix = select(NO_INSTANCE, inst_ix, c.instance_custom_data != 0u);
                 rayQueryConfirmIntersection(&rq);
             }
+#else
+            let prim_ix = accel_prims[first_triangle_ix() + c.primitive_index];
+            if prim_ix != ray.origin_prim_ix && c.t > 0.0 && c.t < best.t {
+                best = hit_at(c.t, prim_ix, c.barycentrics);
+                rayQueryConfirmIntersection(&rq);
+            }
+#endif
 #endif
         }
     }
@@ -508,7 +593,8 @@ fn query_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
 // The closest hit from what an acceleration structure found of the bounded primitives, and
 // the planes, which none of them holds.
 fn with_planes(found: Hit, ray: Ray) -> Hit {
-    let best = Hit(select(INF, found.t, found.prim_ix != NO_PRIM), found.prim_ix, found.local);
+    var best = found;
+    best.t = select(INF, found.t, found.prim_ix != NO_PRIM);
 #ifdef HAS_PLANES
     return closest_plane(ray, best);
 #else
@@ -523,12 +609,12 @@ fn closest_hit(ray: Ray) -> Hit {
 #ifdef HAS_BVH
     return with_planes(bvh_trace(ray, INF, false), ray);
 #else
-    var best = Hit(INF, NO_PRIM, vec2<f32>(0.0));
+    var best = hit_at(INF, NO_PRIM, vec2<f32>(0.0));
 #ifdef HAS_SPHERES
     for (var i = 0u; i < n_spheres; i++) {
         let t = intersect_sphere(spheres[i], first_sphere_ix() + i, ray);
         if t < best.t {
-            best = Hit(t, i, vec2<f32>(0.0));
+            best = hit_at(t, i, vec2<f32>(0.0));
         }
     }
 #endif
@@ -539,7 +625,7 @@ fn closest_hit(ray: Ray) -> Hit {
         let plane = intersect_plane(poly, ray);
         // NaN (ray parallel to the plane) fails both comparisons.
         if prim_ix != ray.origin_prim_ix && plane.x > 0.0 && plane.x < best.t && inside_polygon(poly, plane.yz) {
-            best = Hit(plane.x, prim_ix, plane.yz);
+            best = hit_at(plane.x, prim_ix, plane.yz);
         }
     }
 #endif
@@ -548,7 +634,7 @@ fn closest_hit(ray: Ray) -> Hit {
         let prim_ix = first_disc_ix() + i;
         let hit = hits_disc(discs[i], prim_ix, ray, best.t);
         if hit.x < best.t {
-            best = Hit(hit.x, prim_ix, hit.yz);
+            best = hit_at(hit.x, prim_ix, hit.yz);
         }
     }
 #endif
@@ -557,7 +643,7 @@ fn closest_hit(ray: Ray) -> Hit {
         let prim_ix = first_box_ix() + i;
         let hit = hits_box(boxes[i], prim_ix, ray, best.t);
         if hit.x < best.t {
-            best = Hit(hit.x, prim_ix, vec2<f32>(hit.y, 0.0));
+            best = hit_at(hit.x, prim_ix, vec2<f32>(hit.y, 0.0));
         }
     }
 #endif
@@ -566,7 +652,7 @@ fn closest_hit(ray: Ray) -> Hit {
         let prim_ix = first_cylinder_ix() + i;
         let hit = hits_cylinder(cylinders[i], prim_ix, ray, best.t);
         if hit.x < best.t {
-            best = Hit(hit.x, prim_ix, vec2<f32>(hit.y, 0.0));
+            best = hit_at(hit.x, prim_ix, vec2<f32>(hit.y, 0.0));
         }
     }
 #endif
@@ -576,7 +662,7 @@ fn closest_hit(ray: Ray) -> Hit {
         let prim_ix = first_triangle_ix() + i;
         let hit = intersect_triangle(triangles[i], prim_ix, ray, sh, best.t);
         if hit.x < best.t {
-            best = Hit(hit.x, prim_ix, hit.yz);
+            best = hit_at(hit.x, prim_ix, hit.yz);
         }
     }
 #endif

@@ -137,8 +137,27 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
 #endif
 #ifdef HAS_TRIANGLES
     let tri_ix = hit.prim_ix - first_triangle_ix();
-    let tri = triangles[tri_ix];
+    var tri = triangles[tri_ix];
     let shade = tri_shades[tri_ix];
+    var n0 = shade.n0;
+    var n1 = shade.n1;
+    var n2 = shade.n2;
+#ifdef HAS_INSTANCES
+    // An instance's triangle, placed: its corners and normals in the world, and the error
+    // the placing adds (instance_err).
+    var placed_err = vec3<f32>(0.0);
+    if hit.instance_ix != NO_INSTANCE {
+        let inst = instances[hit.instance_ix];
+        placed_err = instance_err(inst, tri, hit.local);
+        tri.v0 = place_point(inst, tri.v0);
+        tri.v1 = place_point(inst, tri.v1);
+        tri.v2 = place_point(inst, tri.v2);
+        n0 = place_normal(inst, n0);
+        n1 = place_normal(inst, n1);
+        n2 = place_normal(inst, n2);
+        tri.material_ix = select(inst.material_ix, tri.material_ix, inst.material_ix == NO_MATERIAL);
+    }
+#endif
     let b0 = 1.0 - hit.local.x - hit.local.y;
     // From the barycentrics: on the triangle's plane, whatever error the ray parameter carries.
     surf.p = b0 * tri.v0 + hit.local.x * tri.v1 + hit.local.y * tri.v2;
@@ -146,12 +165,48 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
     surf.edge1 = tri.v1 - tri.v0;
     surf.edge2 = tri.v2 - tri.v0;
     surf.n = normalize(cross(surf.edge1, surf.edge2));
-    let ns = b0 * shade.n0 + hit.local.x * shade.n1 + hit.local.y * shade.n2;
+#ifdef HAS_INSTANCES
+    surf.err += placed_err;
+    if hit.instance_ix != NO_INSTANCE && (instances[hit.instance_ix].flags & INSTANCE_MIRRORED) != 0u {
+        // A mirroring transform turns the winding: the outward normal is the other one.
+        surf.n = -surf.n;
+    }
+#endif
+    let ns = b0 * n0 + hit.local.x * n1 + hit.local.y * n2;
     surf.ns = select(surf.n, normalize(ns), dot(ns, ns) > 0.0);
     surf.material_ix = tri.material_ix;
 #endif
     return surf;
 }
+
+#ifdef HAS_INSTANCES
+// Point p of an instance's mesh in the world (camera-relative).
+fn place_point(inst: Instance, p: vec3<f32>) -> vec3<f32> {
+    let h = vec4<f32>(p, 1.0);
+    return vec3<f32>(dot(inst.to_world[0], h), dot(inst.to_world[1], h), dot(inst.to_world[2], h));
+}
+
+// A normal of an instance's mesh in the world: by the inverse's transpose, renormalised.
+fn place_normal(inst: Instance, n: vec3<f32>) -> vec3<f32> {
+    let m = inst.to_object;
+    let w = m[0].xyz * n.x + m[1].xyz * n.y + m[2].xyz * n.z;
+    return select(w, normalize(w), dot(w, w) > 0.0);
+}
+
+// The error magnitude that placing a triangle's corners adds to its hit point at barycentrics
+// `local` (v1, v2): per corner the placed point's terms |m_r · p| and |t_r| (pbrt-v4's
+// transformed-point error), weighted as the corners are.
+fn instance_err(inst: Instance, tri: Triangle, local: vec2<f32>) -> vec3<f32> {
+    let b = vec3<f32>(1.0 - local.x - local.y, local.x, local.y);
+    var e = vec3<f32>(0.0);
+    for (var r = 0u; r < 3u; r++) {
+        let m = abs(inst.to_world[r]);
+        let per = vec3<f32>(dot(m.xyz, abs(tri.v0)), dot(m.xyz, abs(tri.v1)), dot(m.xyz, abs(tri.v2))) + m.w;
+        e[r] = dot(abs(b), per);
+    }
+    return e;
+}
+#endif
 
 #ifdef HAS_TEXTURES
 // v rotated by the unit quaternion q.
@@ -494,7 +549,7 @@ fn shadow_transmittance(ray: Ray, t_max: f32) -> vec3<f32> {
         // Total internal reflection: F = 1, nothing passes.
         let f = crossing(c, eta).x;
         seen *= (1.0 - f) * select(vec3<f32>(1.0), mat.color, front);
-        r = Ray(offset_ray(surf.p, -ng_f, surf.err), r.dir, hit.prim_ix, front);
+        r = ray_leaving(offset_ray(surf.p, -ng_f, surf.err), r.dir, hit.prim_ix, hit_instance(hit), front);
         left -= hit.t;
     }
     return vec3<f32>(0.0);
@@ -509,7 +564,7 @@ fn shadow_transmittance(ray: Ray, t_max: f32) -> vec3<f32> {
 // ray runs to infinity; an area light is n_x × n_y point lights per hit, at points that follow
 // the pixel's strata (strata.wgsl). Mirrors and glass come here only for their highlights
 // (ka = kd = 0).
-fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, view: vec3<f32>, prim_ix: u32, cone_width: f32) -> vec3<f32> {
+fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, view: vec3<f32>, hit: Hit, cone_width: f32) -> vec3<f32> {
     let base = material_color(mat, surf, -view, cone_width);
     var c = mat.ka * base * params.ambient;
 #ifdef HAS_LIGHTS
@@ -552,7 +607,7 @@ fn shade_phong(mat: Material, surf: Surface, n_f: vec3<f32>, ng_f: vec3<f32>, vi
             continue;
         }
         n_rays += 1u;
-        let shadow = Ray(shadow_origin, l, prim_ix, dot(l, surf.n) < 0.0);
+        let shadow = ray_leaving(shadow_origin, l, hit.prim_ix, hit_instance(hit), dot(l, surf.n) < 0.0);
 #ifdef HAS_GLASS_SHADOWS
         let seen = shadow_transmittance(shadow, dist);
         let blocked = all(seen == vec3<f32>(0.0));

@@ -85,7 +85,8 @@ fn stack_load(i: u32) -> PendingRay {
     let tag = bitcast<u32>(v0.w);
     let prim = tag & ((1u << PRIM_IX_BITS) - 1u);
     var r: PendingRay;
-    r.ray = Ray(v0.xyz, v1.xyz, select(prim, NO_PRIM, prim == (1u << PRIM_IX_BITS) - 1u), tag >= 0x80000000u);
+    // (Never with instances: the tag has no room for the instance; `gpu::workgroup_stacks`.)
+    r.ray = ray_leaving(v0.xyz, v1.xyz, select(prim, NO_PRIM, prim == (1u << PRIM_IX_BITS) - 1u), NO_INSTANCE, tag >= 0x80000000u);
     r.weight = v2.xyz;
     r.depth = (tag >> PRIM_IX_BITS) & 15u;
 #ifdef HAS_TEXTURES
@@ -163,7 +164,7 @@ fn shade_hit(cur: PendingRay, hit: Hit) {
     // One call site for Phong's local term and a mirror's or glass's highlight (their ka, kd and
     // reflect are 0): on lavapipe, a second inlined copy of the light loop costs even unused.
     if mat.kind == MATERIAL_PHONG || mat.ks > 0.0 {
-        let local = shade_phong(mat, surf, n_f, ng_f, -cur.ray.dir, hit.prim_ix, cone_width);
+        let local = shade_phong(mat, surf, n_f, ng_f, -cur.ray.dir, hit, cone_width);
         radiance += cur.weight * ((1.0 - mat.reflect) * local);
     }
     if mat.kind == MATERIAL_PHONG {
@@ -188,7 +189,7 @@ fn shade_hit(cur: PendingRay, hit: Hit) {
             let cos_t = crossed.y;
             let t_dir = normalize(eta * cur.ray.dir + (eta * c - cos_t) * n_t);
             let tint = select(vec3<f32>(1.0), mat.color, front);
-            let refracted = Ray(offset_ray(surf.p, -ng_f, surf.err), t_dir, hit.prim_ix, front);
+            let refracted = ray_leaving(offset_ray(surf.p, -ng_f, surf.err), t_dir, hit.prim_ix, hit_instance(hit), front);
             var child: PendingRay;
             child.ray = refracted;
             child.weight = cur.weight * ((1.0 - f) * tint);
@@ -205,7 +206,7 @@ fn shade_hit(cur: PendingRay, hit: Hit) {
     }
 #endif
     let r_dir = cur.ray.dir + (2.0 * cos_i) * n_f;
-    let reflected = Ray(offset_ray(surf.p, ng_f, surf.err), r_dir, hit.prim_ix, !front);
+    let reflected = ray_leaving(offset_ray(surf.p, ng_f, surf.err), r_dir, hit.prim_ix, hit_instance(hit), !front);
     var child: PendingRay;
     child.ray = reflected;
     child.weight = reflect_weight;
@@ -312,7 +313,7 @@ fn lens_ray(through: vec3<f32>, x: u32, y: u32, s: u32) -> Ray {
     }
     let d = concentric_disc(uv);
     let origin = params.aperture * (d.x * normalize(params.du) + d.y * normalize(params.dv));
-    return Ray(origin, normalize(params.focus_distance * through - origin), NO_PRIM, false);
+    return fresh_ray(origin, normalize(params.focus_distance * through - origin));
 }
 #endif
 
@@ -388,7 +389,7 @@ fn main(
 #ifdef HAS_LENS
         let primary = lens_ray(through, x, y, s);
 #else
-        let primary = Ray(vec3<f32>(0.0), normalize(through), NO_PRIM, false);
+        let primary = fresh_ray(vec3<f32>(0.0), normalize(through));
 #endif
         var color = trace_path(primary, params.cone_spread / length(through)) * params.inv_samples;
         // The pixel's ray count rides in alpha (u32 bits, summed by the host in u64): no shared

@@ -175,11 +175,17 @@ pub(crate) fn f32_up(v: f64) -> f32 {
 /// `first` field to say where the rest is (`child_links` decodes it). A root that is a leaf
 /// becomes one node with that leaf and an empty one.
 pub fn pack(bvh: &Bvh) -> Vec<BvhNode> {
+    pack_at(bvh, 0, 0)
+}
+
+/// `pack` for nodes that will lie from `node_offset` in the node buffer and entries from
+/// `prim_offset` in the entry buffer (a bottom level after the top one): `first` links moved.
+pub fn pack_at(bvh: &Bvh, node_offset: u32, prim_offset: u32) -> Vec<BvhNode> {
     let Some(root) = bvh.nodes.first() else {
         return Vec::new();
     };
     if root.count > 0 {
-        return vec![encode_node((root.bounds, Some(root.count)), (root.bounds, Some(0)), root.first)];
+        return vec![encode_node((root.bounds, Some(root.count)), (root.bounds, Some(0)), prim_offset + root.first)];
     }
     // Preorder with the left child popped first: a node's first inner child follows it.
     let mut gpu_ix = vec![u32::MAX; bvh.nodes.len()];
@@ -201,9 +207,9 @@ pub fn pack(bvh: &Bvh) -> Vec<BvhNode> {
             let left = bvh.nodes[i].first as usize;
             let (l, r) = (bvh.nodes[left], bvh.nodes[left + 1]);
             let first = match (l.count > 0, r.count > 0) {
-                (false, false) => gpu_ix[left + 1],
-                (false, true) => r.first,
-                (true, _) => l.first,
+                (false, false) => node_offset + gpu_ix[left + 1],
+                (false, true) => prim_offset + r.first,
+                (true, _) => prim_offset + l.first,
             };
             let child = |n: Node| (n.bounds, (n.count > 0).then_some(n.count));
             encode_node(child(l), child(r), first)

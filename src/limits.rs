@@ -34,6 +34,9 @@ pub const MAX_INCLUDE_DEPTH: usize = 32;
 pub const MAX_TEXELS: u64 = 1 << 26;
 /// Vertices of one `[[polygons]]` entry (validation and ear clipping are quadratic: 10k
 /// vertices take about 0.4 s).
+/// Instances of shared meshes in one scene: 112 MiB of the kernel's instance records (112
+/// bytes each), within the 128 MiB a storage binding holds on lavapipe.
+pub const MAX_INSTANCES: usize = 1 << 20;
 pub const MAX_POLYGON_VERTICES: usize = 10_000;
 
 /// A setting beyond a limit.

@@ -332,6 +332,7 @@ impl Gpu {
             enc.bvh_nodes = Vec::new();
             enc.bvh_prims = Vec::new();
             (enc.aabbs, enc.accel_indices, enc.accel_prims) = crate::encode::accel_inputs(prep);
+            enc.accel_instances = crate::encode::accel_instances(prep, &enc.instances);
         }
         enc.features.uniform_counts = tuning::uniform_counts(class, prep.counts, prep.work, enc.features.bvh);
         let fits = crate::encode::bindings::small_tables_fit(&enc);

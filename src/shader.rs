@@ -349,6 +349,7 @@ mod tests {
         "HAS_POLYGON_TRIS",
         "HAS_LIGHTS",
         "HAS_BOUNCES",
+        "HAS_INSTANCES",
     ];
 
     /// Whether the host can produce the variant: the workgroup stacks exist only with bounces
@@ -362,6 +363,8 @@ mod tests {
             && implied(f.workgroup_bvh_stack, f.bvh)
             && implied(f.bvh, f.uniform_counts)
             && implied(f.ray_query, !f.bvh)
+            && implied(f.instances, f.triangles && (f.bvh || f.ray_query))
+            && implied(f.workgroup_stack, !f.instances)
             && implied(f.polygon_tris, f.polygons)
             && implied(f.directional, f.lights)
             && implied(f.area_lights, f.lights)

@@ -12,6 +12,29 @@ pub(super) struct Ray {
     pub dir: DVec3,
     pub origin_prim_ix: u32,
     pub inward: bool,
+    pub origin_instance_ix: u32,
+}
+
+pub(super) const NO_INSTANCE: u32 = u32::MAX;
+
+/// Twin of `hit_at` (common.wgsl).
+pub(super) fn hit_at(t: f64, prim_ix: u32, local: DVec2) -> Hit {
+    Hit { t, prim_ix, local, instance_ix: NO_INSTANCE }
+}
+
+/// Twin of `fresh_ray` (common.wgsl).
+pub(super) fn fresh_ray(origin: DVec3, dir: DVec3) -> Ray {
+    ray_leaving(origin, dir, NO_PRIM, NO_INSTANCE, false)
+}
+
+/// Twin of `ray_leaving` (common.wgsl).
+pub(super) fn ray_leaving(origin: DVec3, dir: DVec3, prim_ix: u32, instance_ix: u32, inward: bool) -> Ray {
+    Ray { origin, dir, origin_prim_ix: prim_ix, inward, origin_instance_ix: instance_ix }
+}
+
+/// Twin of `hit_instance` (common.wgsl).
+pub(super) fn hit_instance(hit: &Hit) -> u32 {
+    hit.instance_ix
 }
 
 /// Mirror of the WGSL struct `Hit` (common.wgsl).
@@ -20,6 +43,7 @@ pub(super) struct Hit {
     pub t: f64,
     pub prim_ix: u32,
     pub local: DVec2,
+    pub instance_ix: u32,
 }
 
 /// Per-invocation counters and diagnostic values (common.wgsl's private variables).

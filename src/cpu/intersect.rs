@@ -1,8 +1,9 @@
 //! Twins of shaders/intersect.wgsl: ray against sphere, polygon, disc, box, cylinder, triangle and plane, the BVH walk, closest and any hit.
 
-use super::common::{Hit, Ray, INF, NO_PRIM};
+use super::common::{hit_at, ray_leaving, Hit, Ray, INF, NO_INSTANCE, NO_PRIM};
 use super::Reference;
 use crate::bvh::{Bounds, Bvh};
+use crate::prepare::instances::PRIM_INSTANCE;
 use crate::prepare::{Cuboid, Cylinder, Disc, Plane, Polygon};
 use glam::{DVec2, DVec3};
 
@@ -275,46 +276,55 @@ impl Reference<'_> {
         if prim_ix < self.end_sphere_ix() {
             let t = self.intersect_sphere(prim_ix, ray);
             if t < best.t {
-                *best = Hit { t, prim_ix, local: DVec2::ZERO };
+                *best = hit_at(t, prim_ix, DVec2::ZERO);
             }
         } else if prim_ix < self.end_polygon_ix() {
             let poly = &self.prep.polygons[(prim_ix - self.first_polygon_ix()) as usize];
             let (t, local) = intersect_plane(poly, ray);
             if prim_ix != ray.origin_prim_ix && t > 0.0 && t < best.t && inside_polygon(poly, local) {
-                *best = Hit { t, prim_ix, local };
+                *best = hit_at(t, prim_ix, local);
             }
         } else if prim_ix < self.end_disc_ix() {
             let disc = &self.prep.discs[(prim_ix - self.first_disc_ix()) as usize];
             if let Some((t, local)) = hits_disc(disc, prim_ix, ray, best.t) {
-                *best = Hit { t, prim_ix, local };
+                *best = hit_at(t, prim_ix, local);
             }
         } else if prim_ix < self.end_box_ix() {
             let b = &self.prep.boxes[(prim_ix - self.first_box_ix()) as usize];
             if let Some((t, face)) = hits_box(b, prim_ix, ray, best.t) {
-                *best = Hit { t, prim_ix, local: DVec2::new(face, 0.0) };
+                *best = hit_at(t, prim_ix, DVec2::new(face, 0.0));
             }
         } else if prim_ix < self.end_cylinder_ix() {
             let c = &self.prep.cylinders[(prim_ix - self.first_cylinder_ix()) as usize];
             if let Some((t, face)) = hits_cylinder(c, prim_ix, ray, best.t) {
-                *best = Hit { t, prim_ix, local: DVec2::new(face, 0.0) };
+                *best = hit_at(t, prim_ix, DVec2::new(face, 0.0));
             }
         } else if let Some((t, local)) =
             self.intersect_triangle((prim_ix - self.first_triangle_ix()) as usize, prim_ix, ray, sh, best.t)
         {
-            *best = Hit { t, prim_ix, local };
+            *best = hit_at(t, prim_ix, local);
         }
     }
 
     /// Twin of `bvh_trace` and `query_trace` (intersect.wgsl), in f64 on the tree's exact boxes,
     /// where the GPU decodes its quantized ones (wider by at most a grid step: more boxes
     /// entered, same hits), or searches the driver's structure (its boxes decided by `test_prim`
-    /// as here, its triangles by the driver's own test).
+    /// as here, its triangles by the driver's own test). An instance's entry walks its mesh's
+    /// tree in the instance's frame, as the kernel does between BVH_ENTER and BVH_EXIT.
     fn bvh_trace(&self, bvh: &Bvh, ray: &Ray, t_max: f64, any: bool) -> Hit {
-        let mut best = Hit { t: t_max, prim_ix: NO_PRIM, local: DVec2::ZERO };
+        let mut best = hit_at(t_max, NO_PRIM, DVec2::ZERO);
+        self.walk(bvh, (ray, 0, NO_INSTANCE), &mut best, any);
+        best
+    }
+
+    /// The walk of one level: `bvh`'s entries are primitive indices from `prim_base` (a mesh's
+    /// level), or primitives and instances (the top level, `instance` NO_INSTANCE); false where
+    /// `any` found a hit.
+    fn walk(&self, bvh: &Bvh, (ray, prim_base, instance): (&Ray, u32, u32), best: &mut Hit, any: bool) -> bool {
         let inv = safe_inv(ray.dir);
         let sh = ray_shear(ray.dir);
-        if slab(&bvh.nodes[0].bounds, ray, inv, best.t) == INF {
-            return best;
+        if bvh.nodes.is_empty() || slab(&bvh.nodes[0].bounds, ray, inv, best.t) == INF {
+            return true;
         }
         let mut stack: Vec<u32> = Vec::new();
         let mut node_ix = 0u32;
@@ -332,23 +342,43 @@ impl Reference<'_> {
                 } else {
                     match stack.pop() {
                         Some(n) => node_ix = n,
-                        None => return best,
+                        None => return true,
                     }
                 }
                 node = bvh.nodes[node_ix as usize];
             }
-            for &p in &bvh.prims[node.first as usize..(node.first + node.count) as usize] {
-                self.test_prim(p, ray, &sh, &mut best);
+            for &entry in &bvh.prims[node.first as usize..(node.first + node.count) as usize] {
+                if instance == NO_INSTANCE && entry >= PRIM_INSTANCE {
+                    let inst_ix = entry & !PRIM_INSTANCE;
+                    let level = &self.prep.mesh_levels[self.prep.instances[inst_ix as usize].mesh_ix];
+                    let local = self.instance_ray(inst_ix, ray);
+                    if !self.walk(&level.bvh, (&local, level.first_prim, inst_ix), best, any) {
+                        return false;
+                    }
+                    continue;
+                }
+                let before = best.t;
+                self.test_prim(prim_base + entry, ray, &sh, best);
+                if best.t < before {
+                    best.instance_ix = instance;
+                }
             }
             if any && best.prim_ix != NO_PRIM {
-                return best;
+                return false;
             }
             match stack.pop() {
                 Some(n) => node_ix = n,
-                None => break,
+                None => return true,
             }
         }
-        best
+    }
+
+    /// Twin of `instance_ray` (intersect.wgsl).
+    fn instance_ray(&self, inst_ix: u32, ray: &Ray) -> Ray {
+        let m = &self.prep.instances[inst_ix as usize].to_object;
+        let own = ray.origin_instance_ix == inst_ix;
+        let prim = if own { ray.origin_prim_ix } else { NO_PRIM };
+        ray_leaving(m.transform_point3(ray.origin), m.transform_vector3(ray.dir), prim, inst_ix, ray.inward)
     }
 
     /// The primitives the BVH holds (or brute force tests one by one): all but the planes.
@@ -362,7 +392,7 @@ impl Reference<'_> {
         for (i, plane) in self.prep.planes.iter().enumerate() {
             let prim_ix = self.first_plane_ix() + i as u32;
             if let Some((t, local)) = hits_plane(plane, prim_ix, ray, nearest.t) {
-                nearest = Hit { t, prim_ix, local };
+                nearest = hit_at(t, prim_ix, local);
             }
         }
         nearest
@@ -380,7 +410,7 @@ impl Reference<'_> {
             Some(bvh) => return self.with_planes(self.bvh_trace(bvh, ray, INF, false), ray),
             None => {
                 let sh = ray_shear(ray.dir);
-                let mut best = Hit { t: INF, prim_ix: NO_PRIM, local: DVec2::ZERO };
+                let mut best = hit_at(INF, NO_PRIM, DVec2::ZERO);
                 for prim_ix in 0..self.n_bounded() {
                     self.test_prim(prim_ix, ray, &sh, &mut best);
                 }
@@ -400,7 +430,7 @@ impl Reference<'_> {
             return self.bvh_trace(bvh, ray, t_max, true).prim_ix != NO_PRIM;
         }
         let sh = ray_shear(ray.dir);
-        let mut best = Hit { t: t_max, prim_ix: NO_PRIM, local: DVec2::ZERO };
+        let mut best = hit_at(t_max, NO_PRIM, DVec2::ZERO);
         (0..self.n_bounded()).any(|prim_ix| {
             self.test_prim(prim_ix, ray, &sh, &mut best);
             best.prim_ix != NO_PRIM

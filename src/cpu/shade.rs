@@ -1,9 +1,10 @@
 //! Twins of shaders/shade.wgsl: surface data at a hit, texture lookup, Phong, Fresnel and spawned-ray offsets.
 
-use super::common::{Counters, Hit, Ray, INF, NO_PRIM};
+use super::common::{hit_instance, ray_leaving, Counters, Hit, Ray, INF, NO_INSTANCE, NO_PRIM};
 use super::intersect::{find_tri, to_frame};
 use super::Reference;
 use crate::encode::{MAX_ANISO, MAX_SHADOW_INTERFACES};
+use crate::prepare::instances::PlacedInstance;
 use crate::prepare::{Cuboid, Cylinder};
 use crate::scene::{LightKind, MaterialKind, TextureLevel};
 use glam::{DQuat, DVec2, DVec3};
@@ -14,11 +15,39 @@ pub(super) struct Surface {
     pub n: DVec3,
     pub ns: DVec3,
     pub prim_ix: u32,
+    /// The hit's instance (the WGSL passes the hit itself on to `shade_phong`).
+    pub instance_ix: u32,
     pub material_ix: usize,
     pub local: DVec2,
     pub edge1: DVec3,
     pub edge2: DVec3,
     pub err: DVec3,
+}
+
+/// Twin of `place_point` (shade.wgsl).
+fn place_point(inst: &PlacedInstance, p: DVec3) -> DVec3 {
+    inst.to_world.transform_point3(p)
+}
+
+/// Twin of `place_normal` (shade.wgsl).
+fn place_normal(inst: &PlacedInstance, n: DVec3) -> DVec3 {
+    let w = inst.to_object.matrix3.transpose() * n;
+    if w.dot(w) > 0.0 {
+        w.normalize()
+    } else {
+        w
+    }
+}
+
+/// Twin of `instance_err` (shade.wgsl).
+fn instance_err(inst: &PlacedInstance, v: &[DVec3; 3], local: DVec2) -> DVec3 {
+    let b = DVec3::new(1.0 - local.x - local.y, local.x, local.y).abs();
+    let m = inst.to_world.matrix3.transpose();
+    let t = inst.to_world.translation.abs();
+    DVec3::from_array(std::array::from_fn(|r| {
+        let row = m.col(r).abs();
+        b.dot(DVec3::new(row.dot(v[0].abs()), row.dot(v[1].abs()), row.dot(v[2].abs())) + t[r])
+    }))
 }
 
 /// Mirror of the WGSL struct `Footprint` (shade.wgsl).
@@ -78,6 +107,7 @@ fn flat_surface(hit: &Hit, origin: DVec3, normal: DVec3, axes: [DVec3; 2], mater
         n: normal,
         ns: normal,
         prim_ix: hit.prim_ix,
+        instance_ix: hit.instance_ix,
         material_ix,
         local,
         edge1: DVec3::ZERO,
@@ -101,6 +131,7 @@ fn box_surface(hit: &Hit, b: &Cuboid, ray: &Ray) -> Surface {
         n,
         ns: n,
         prim_ix: hit.prim_ix,
+        instance_ix: hit.instance_ix,
         material_ix: b.material_ix,
         local: hit.local,
         edge1: DVec3::ZERO,
@@ -134,6 +165,7 @@ fn cylinder_surface(hit: &Hit, c: &Cylinder, ray: &Ray) -> Surface {
         n,
         ns: n,
         prim_ix: hit.prim_ix,
+        instance_ix: hit.instance_ix,
         material_ix: c.material_ix,
         local: hit.local,
         edge1: DVec3::ZERO,
@@ -223,6 +255,7 @@ impl Reference<'_> {
                 n,
                 ns: n,
                 prim_ix: hit.prim_ix,
+                instance_ix: hit.instance_ix,
                 material_ix: s.material_ix,
                 local: hit.local,
                 edge1: DVec3::ZERO,
@@ -249,22 +282,34 @@ impl Reference<'_> {
             return flat_surface(hit, plane.origin, plane.normal, [plane.u_axis, plane.v_axis], plane.material_ix);
         }
         let tri_ix = (hit.prim_ix - self.first_triangle_ix()) as usize;
-        let [v0, v1, v2] = self.prep.triangles[tri_ix];
-        let t = &self.prep.scene.triangles[tri_ix];
+        let mut v = self.prep.triangles[tri_ix];
+        let t = self.prep.scene.triangle(tri_ix);
+        let (mut normals, mut material_ix) = (t.n, t.material_ix);
+        let (mut placed_err, mut mirrored) = (DVec3::ZERO, false);
+        if hit.instance_ix != NO_INSTANCE {
+            let inst = &self.prep.instances[hit.instance_ix as usize];
+            placed_err = instance_err(inst, &v, hit.local);
+            v = v.map(|p| place_point(inst, p));
+            normals = normals.map(|n| place_normal(inst, n));
+            material_ix = inst.material_ix.unwrap_or(material_ix);
+            mirrored = inst.mirrored;
+        }
+        let [v0, v1, v2] = v;
         let b0 = 1.0 - hit.local.x - hit.local.y;
         let (edge1, edge2) = (v1 - v0, v2 - v0);
-        let n = edge1.cross(edge2).normalize();
-        let ns = b0 * t.n[0] + hit.local.x * t.n[1] + hit.local.y * t.n[2];
+        let n = edge1.cross(edge2).normalize() * if mirrored { -1.0 } else { 1.0 };
+        let ns = b0 * normals[0] + hit.local.x * normals[1] + hit.local.y * normals[2];
         Surface {
             p: b0 * v0 + hit.local.x * v1 + hit.local.y * v2,
             n,
             ns: if ns.dot(ns) > 0.0 { ns.normalize() } else { n },
             prim_ix: hit.prim_ix,
-            material_ix: t.material_ix,
+            instance_ix: hit.instance_ix,
+            material_ix,
             local: hit.local,
             edge1,
             edge2,
-            err: (b0 * v0).abs() + (hit.local.x * v1).abs() + (hit.local.y * v2).abs(),
+            err: (b0 * v0).abs() + (hit.local.x * v1).abs() + (hit.local.y * v2).abs() + placed_err,
         }
     }
 
@@ -291,7 +336,7 @@ impl Reference<'_> {
             return TexCoord { uv, across: in_frame(fp.across), along: in_frame(fp.along), clamp_v: false };
         }
         if surf.prim_ix >= self.first_triangle_ix() {
-            let t = &self.prep.scene.triangles[(surf.prim_ix - self.first_triangle_ix()) as usize];
+            let t = self.prep.scene.triangle((surf.prim_ix - self.first_triangle_ix()) as usize);
             let uv = (1.0 - surf.local.x - surf.local.y) * t.uv[0] + surf.local.x * t.uv[1] + surf.local.y * t.uv[2];
             let inv_area2 = 1.0 / surf.n.dot(surf.edge1.cross(surf.edge2));
             let dual1 = surf.edge2.cross(surf.n) * inv_area2;
@@ -459,12 +504,7 @@ impl Reference<'_> {
             // Total internal reflection: F = 1, nothing passes.
             let (f, _) = crossing(c, eta);
             seen *= (1.0 - f) * if front { mat.color } else { DVec3::ONE };
-            r = Ray {
-                origin: offset_ray(surf.p, -ng_f, surf.err, self.offset_err),
-                dir: r.dir,
-                origin_prim_ix: hit.prim_ix,
-                inward: front,
-            };
+            r = ray_leaving(offset_ray(surf.p, -ng_f, surf.err, self.offset_err), r.dir, hit.prim_ix, hit_instance(&hit), front);
             left -= hit.t;
         }
         DVec3::ZERO
@@ -511,7 +551,7 @@ impl Reference<'_> {
                     continue;
                 }
                 counters.n_rays += 1;
-                let shadow = Ray { origin: shadow_origin, dir: l, origin_prim_ix: surf.prim_ix, inward: l.dot(surf.n) < 0.0 };
+                let shadow = ray_leaving(shadow_origin, l, surf.prim_ix, surf.instance_ix, l.dot(surf.n) < 0.0);
                 let (seen, blocked) = if self.prep.features.glass_shadows {
                     let seen = self.shadow_transmittance(&shadow, dist);
                     (seen, seen == DVec3::ZERO)

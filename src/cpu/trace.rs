@@ -1,6 +1,6 @@
 //! Twins of shaders/trace.wgsl: the ray tree walk, sample positions and the per-pixel entry point, and the row loop that runs them on every CPU thread.
 
-use super::common::{max3, Counters, Hit, Ray, NO_PRIM};
+use super::common::{fresh_ray, hit_instance, max3, ray_leaving, Counters, Hit, Ray, NO_PRIM};
 use super::shade::{crossing, offset_ray};
 use super::strata::{concentric_disc, permute};
 use super::{Offsets, Reference};
@@ -130,12 +130,13 @@ impl Reference<'_> {
             if cos_t > 0.0 {
                 let t_dir = (eta * cur.ray.dir + (eta * c - cos_t) * n_t).normalize();
                 let tint = if front { mat.color } else { DVec3::ONE };
-                let refracted = Ray {
-                    origin: offset_ray(surf.p, -ng_f, surf.err, self.offset_err),
-                    dir: t_dir,
-                    origin_prim_ix: hit.prim_ix,
-                    inward: front,
-                };
+                let refracted = ray_leaving(
+                    offset_ray(surf.p, -ng_f, surf.err, self.offset_err),
+                    t_dir,
+                    hit.prim_ix,
+                    hit_instance(hit),
+                    front,
+                );
                 let m = eta * c / cos_t;
                 let cone = DVec2::new(width, m * cur.cone.y - (1.0 - m) * curv * width);
                 let child = PendingRay { ray: refracted, weight: cur.weight * ((1.0 - f) * tint), depth: cur.depth + 1, cone };
@@ -144,12 +145,8 @@ impl Reference<'_> {
             reflect_weight = cur.weight * f;
         }
         let r_dir = cur.ray.dir + (2.0 * cos_i) * n_f;
-        let reflected = Ray {
-            origin: offset_ray(surf.p, ng_f, surf.err, self.offset_err),
-            dir: r_dir,
-            origin_prim_ix: hit.prim_ix,
-            inward: !front,
-        };
+        let reflected =
+            ray_leaving(offset_ray(surf.p, ng_f, surf.err, self.offset_err), r_dir, hit.prim_ix, hit_instance(hit), !front);
         let cone = DVec2::new(width, cur.cone.y + 2.0 * curv * width);
         self.emit(tree, PendingRay { ray: reflected, weight: reflect_weight, depth: cur.depth + 1, cone }, counters);
     }
@@ -211,7 +208,7 @@ impl Reference<'_> {
         let [_, du, dv] = self.prep.basis;
         let camera = &self.prep.scene.camera;
         let origin = camera.aperture * (d.x * du.normalize() + d.y * dv.normalize());
-        Ray { origin, dir: (camera.focus_distance * through - origin).normalize(), origin_prim_ix: NO_PRIM, inward: false }
+        fresh_ray(origin, (camera.focus_distance * through - origin).normalize())
     }
 
     /// Twin of `main` (trace.wgsl) for one pixel, over all its per-sample passes: the colour
@@ -232,7 +229,7 @@ impl Reference<'_> {
             let primary = if self.prep.features.lens {
                 self.lens_ray(through, x, y, s)
             } else {
-                Ray { origin: DVec3::ZERO, dir: through.normalize(), origin_prim_ix: NO_PRIM, inward: false }
+                fresh_ray(DVec3::ZERO, through.normalize())
             };
             color += self.trace_path(primary, self.prep.cone_spread() / through.length(), counters) * inv_samples;
             let shadow = if counters.aov_lit > 0 { counters.aov_visible as f64 / counters.aov_lit as f64 } else { -1.0 };

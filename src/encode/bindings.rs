@@ -60,6 +60,7 @@ pub const BINDINGS: &[Binding] = &[
     binding("bvh_nodes", Some("HAS_BVH"), "BvhNode", size_of::<BvhNode>()),
     binding("bvh_prims", Some("HAS_BVH"), "u32", 4),
     binding("accel_prims", Some("HAS_RAY_QUERY"), "u32", 4),
+    binding("instances", Some("HAS_INSTANCES"), "Instance", size_of::<Instance>()),
     binding("texture_infos", Some("HAS_TEXTURES"), "TextureInfo", size_of::<TextureInfo>()).small(),
     binding("texels", Some("HAS_TEXTURES"), "vec2<u32>", 8),
 ];

@@ -30,6 +30,9 @@ pub struct Encoded {
     pub tri_shades: Vec<TriShade>,
     pub bvh_nodes: Vec<BvhNode>,
     pub bvh_prims: Vec<u32>,
+    /// The instances of shared meshes (their bottom levels follow the top level in `bvh_nodes`
+    /// and `bvh_prims`).
+    pub instances: Vec<Instance>,
     /// The driver's acceleration structure's inputs, filled only for `HAS_RAY_QUERY`
     /// (`accel_inputs`): the boxes of the bounded primitives before the triangles (min xyz, max
     /// xyz, rounded outward and padded), the triangles' corner indices, both in spatial order,
@@ -37,6 +40,8 @@ pub struct Encoded {
     pub aabbs: Vec<[f32; 6]>,
     pub accel_indices: Vec<u32>,
     pub accel_prims: Vec<u32>,
+    /// The shared meshes' bottom levels and the instances of them (`accel_instances`).
+    pub accel_instances: AccelInstances,
     pub width: u32,
     pub height: u32,
     pub samples: u32,
@@ -85,6 +90,7 @@ impl Encoded {
             "bvh_nodes" => bytemuck::cast_slice(&self.bvh_nodes),
             "bvh_prims" => bytemuck::cast_slice(&self.bvh_prims),
             "accel_prims" => bytemuck::cast_slice(&self.accel_prims),
+            "instances" => bytemuck::cast_slice(&self.instances),
             "texture_infos" => bytemuck::cast_slice(&self.texture_infos),
             "texels" => bytemuck::cast_slice(&self.texels),
             _ => return None,
@@ -110,10 +116,7 @@ pub fn encode(prep: &Prepared) -> Encoded {
     let env_slot = prep.scene.environment.as_ref().and_then(|e| texture_slot[e.texture_ix]);
     let (polygons, poly_tris) = encode_polygons(prep);
     let (triangles, tri_shades) = encode_triangles(prep);
-    let (bvh_nodes, bvh_prims) = match &prep.bvh {
-        Some(tree) => (crate::bvh::pack(tree), tree.prims.clone()),
-        None => (Vec::new(), Vec::new()),
-    };
+    let (bvh_nodes, bvh_prims, instances) = encode_bvh(prep);
     Encoded {
         features,
         params: encode_params(prep, env_slot),
@@ -132,9 +135,11 @@ pub fn encode(prep: &Prepared) -> Encoded {
         tri_shades,
         bvh_nodes,
         bvh_prims,
+        instances,
         aabbs: Vec::new(),
         accel_indices: Vec::new(),
         accel_prims: Vec::new(),
+        accel_instances: AccelInstances::default(),
         width: r.width,
         height: r.height,
         samples: r.samples,
@@ -242,13 +247,44 @@ fn encode_polygons(prep: &Prepared) -> (Vec<Polygon>, Vec<PolyTri>) {
     (polygons, poly_tris)
 }
 
+/// The BVH's nodes and entries: the top level, then each shared mesh's bottom level (its
+/// links and entries moved to where it lies, its entries primitive indices); and the instances,
+/// each naming its mesh's root.
+fn encode_bvh(prep: &Prepared) -> (Vec<BvhNode>, Vec<u32>, Vec<Instance>) {
+    let Some(tree) = &prep.bvh else { return (Vec::new(), Vec::new(), Vec::new()) };
+    let (mut nodes, mut prims) = (crate::bvh::pack(tree), tree.prims.clone());
+    let mut roots = Vec::with_capacity(prep.mesh_levels.len());
+    for level in &prep.mesh_levels {
+        roots.push(nodes.len() as u32);
+        nodes.extend(crate::bvh::pack_at(&level.bvh, nodes.len() as u32, prims.len() as u32));
+        prims.extend(level.bvh.prims.iter().map(|p| level.first_prim + p));
+    }
+    let rows = |a: &glam::DAffine3| {
+        let m = a.matrix3;
+        std::array::from_fn(|r| [m.col(0)[r] as f32, m.col(1)[r] as f32, m.col(2)[r] as f32, a.translation[r] as f32])
+    };
+    let instances = prep
+        .instances
+        .iter()
+        .map(|inst| Instance {
+            to_world: rows(&inst.to_world),
+            to_object: rows(&inst.to_object),
+            root: roots[inst.mesh_ix],
+            first_prim: prep.mesh_levels[inst.mesh_ix].first_prim,
+            material_ix: inst.material_ix.map_or(NO_MATERIAL, |m| m as u32),
+            flags: if inst.mirrored { INSTANCE_MIRRORED } else { 0 },
+        })
+        .collect();
+    (nodes, prims, instances)
+}
+
 /// Mesh triangles: the corners intersection reads, and the normals and uvs read at hits.
 fn encode_triangles(prep: &Prepared) -> (Vec<Triangle>, Vec<TriShade>) {
     let scene = prep.scene;
     let triangles = prep
         .triangles
         .iter()
-        .zip(&scene.triangles)
+        .zip(scene.all_triangles())
         .map(|(v, t)| Triangle {
             v0: f3(v[0]),
             material_ix: t.material_ix as u32,
@@ -259,8 +295,7 @@ fn encode_triangles(prep: &Prepared) -> (Vec<Triangle>, Vec<TriShade>) {
         })
         .collect();
     let tri_shades = scene
-        .triangles
-        .iter()
+        .all_triangles()
         .map(|t| TriShade {
             n0: f3(t.n[0]),
             _pad0: 0.0,
@@ -410,12 +445,43 @@ pub fn accel_inputs(prep: &Prepared) -> (Vec<[f32; 6]>, Vec<u32>, Vec<u32>) {
         Some(tree) => tree.prims.clone(),
         None => (0..prep.ranges.bounded()).collect(),
     };
-    let (mut prims, triangles): (Vec<u32>, Vec<u32>) = order.into_iter().partition(|&p| p < first_triangle);
+    // Instances are the TLAS's own (`accel_instances`).
+    let order = order.into_iter().filter(|&p| p < crate::prepare::instances::PRIM_INSTANCE);
+    let (mut prims, triangles): (Vec<u32>, Vec<u32>) = order.partition(|&p| p < first_triangle);
     let bounds = prep.bounds_before_triangles();
     let aabbs = prims.iter().map(|&p| padded_box(&bounds[p as usize])).collect();
     let indices = triangles.iter().flat_map(|&p| (0..3).map(move |k| 3 * (p - first_triangle) + k)).collect();
     prims.extend(triangles);
     (aabbs, indices, prims)
+}
+
+/// The instances of the driver's structure: each shared mesh's corner indices into the
+/// triangle buffer (its bottom level, in the mesh's order: the driver's primitive k is the
+/// mesh's triangle k), and each instance's mesh with its object → world 3×4 row-major transform.
+pub fn accel_instances(prep: &Prepared, instances: &[Instance]) -> AccelInstances {
+    let first_triangle = prep.ranges.first(Kind::Triangle);
+    let meshes = prep
+        .mesh_levels
+        .iter()
+        .map(|level| {
+            let first = level.first_prim - first_triangle;
+            (3 * first..3 * (first + level.n_triangles)).collect()
+        })
+        .collect();
+    let placed = prep
+        .instances
+        .iter()
+        .zip(instances)
+        .map(|(inst, gpu)| (inst.mesh_ix, std::array::from_fn(|k| gpu.to_world[k / 4][k % 4])))
+        .collect();
+    AccelInstances { meshes, instances: placed }
+}
+
+/// See `accel_instances`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct AccelInstances {
+    pub meshes: Vec<Vec<u32>>,
+    pub instances: Vec<(usize, [f32; 12])>,
 }
 
 fn padded_box(b: &crate::bvh::Bounds) -> [f32; 6] {

@@ -36,6 +36,16 @@ pub const BVH_LEFT_LEAF: u32 = 1 << 24;
 pub const BVH_RIGHT_LEAF: u32 = 1 << 25;
 pub const BVH_COUNT_L_SHIFT: u32 = 26;
 pub const BVH_COUNT_R_SHIFT: u32 = 29;
+/// A top-level BVH entry naming an instance (`prepare::instances::PRIM_INSTANCE`).
+pub const PRIM_INSTANCE: u32 = crate::prepare::instances::PRIM_INSTANCE;
+/// A traversal link (leaf form, count field 15) that enters instance `link & BVH_LEAF_FIRST_MASK`.
+pub const BVH_ENTER: u32 = BVH_LEAF | 15 << BVH_LEAF_COUNT_SHIFT;
+/// The traversal link (leaf form, count field 14) that returns from an instance to the world.
+pub const BVH_EXIT: u32 = BVH_LEAF | 14 << BVH_LEAF_COUNT_SHIFT;
+const _: () = assert!(BVH_MAX_LEAF < 14);
+pub const NO_INSTANCE: u32 = u32::MAX;
+pub const NO_MATERIAL: u32 = u32::MAX;
+pub const INSTANCE_MIRRORED: u32 = 1;
 pub const POLYGON_RECT: u32 = 1;
 pub const POLYGON_AFFINE_UV: u32 = 2;
 /// Most trilinear taps along a texture footprint's long axis (shade.wgsl's `sample_texture`).
@@ -273,6 +283,23 @@ pub struct BvhNode {
     pub q: [u32; 4],
 }
 
+/// An instance of a shared mesh (`HAS_INSTANCES`): its transforms as 3×4 row-major matrices
+/// (rows (m_r0, m_r1, m_r2, t_r)), object → camera-relative world and back.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Instance {
+    pub to_world: [[f32; 4]; 3],
+    pub to_object: [[f32; 4]; 3],
+    /// The mesh's root node in `bvh_nodes`.
+    pub root: u32,
+    /// The primitive index of the mesh's first triangle.
+    pub first_prim: u32,
+    /// The instance's material, or `NO_MATERIAL`: its triangles' own.
+    pub material_ix: u32,
+    /// `INSTANCE_MIRRORED`.
+    pub flags: u32,
+}
+
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
 pub struct TextureInfo {
@@ -394,6 +421,7 @@ mod tests {
         check!(m, l, Triangle { v0, material_ix, v1, _pad0, v2, _pad1 });
         check!(m, l, TriShade { n0, _pad0, n1, _pad1, n2, _pad2, uv01, uv2, _pad3 });
         check!(m, l, BvhNode { frame, q });
+        check!(m, l, Instance { to_world, to_object, root, first_prim, material_ix, flags });
     }
 
     #[test]
@@ -433,6 +461,12 @@ mod tests {
         assert_eq!(value("BVH_RIGHT_LEAF"), BVH_RIGHT_LEAF);
         assert_eq!(value("BVH_COUNT_L_SHIFT"), BVH_COUNT_L_SHIFT);
         assert_eq!(value("BVH_COUNT_R_SHIFT"), BVH_COUNT_R_SHIFT);
+        assert_eq!(value("PRIM_INSTANCE"), PRIM_INSTANCE);
+        assert_eq!(value("BVH_ENTER"), BVH_ENTER);
+        assert_eq!(value("BVH_EXIT"), BVH_EXIT);
+        assert_eq!(value("NO_INSTANCE"), NO_INSTANCE);
+        assert_eq!(value("NO_MATERIAL"), NO_MATERIAL);
+        assert_eq!(value("INSTANCE_MIRRORED"), INSTANCE_MIRRORED);
         assert_eq!(value("POLYGON_RECT"), POLYGON_RECT);
         assert_eq!(value("POLYGON_AFFINE_UV"), POLYGON_AFFINE_UV);
         assert_eq!(value("MAX_ANISO"), MAX_ANISO);

@@ -1,6 +1,7 @@
-//! The driver's acceleration structure for `HAS_RAY_QUERY`: one box per bounded primitive before the triangles, the triangles as triangles, one TLAS.
+//! The driver's acceleration structure for `HAS_RAY_QUERY`: one box per bounded primitive before the triangles, the world's triangles as triangles, a bottom level per shared mesh, one TLAS over them and the instances.
 
 use super::{GpuContext, GpuError};
+use crate::encode::AccelInstances;
 use std::time::{Duration, Instant};
 use wgpu::util::DeviceExt;
 
@@ -9,6 +10,7 @@ pub struct Accel {
     pub tlas: wgpu::Tlas,
     /// The bottom levels, alive as long as the TLAS that instances them.
     _levels: Vec<Level>,
+    _meshes: Vec<Option<Level>>,
     /// Host time from recording the build to the device finishing it. (wgpu 30 does not
     /// report the driver's structures' sizes.)
     pub build_time: Duration,
@@ -38,10 +40,14 @@ impl Accel {
     /// buffer (created with `BLAS_INPUT`), how many it holds, and their corners' indices in the
     /// order to build in (`Encoded::accel_indices`); waits for it, so its time is apart from the
     /// trace's.
+    ///
+    /// The world's levels are instanced with custom data 0 at the identity; instance i of
+    /// `instanced` with i + 1 (what `query_trace` reads) at its transform, over its mesh's level.
     pub fn build(
         ctx: &GpuContext,
         aabbs: &[[f32; 6]],
         triangles: Option<(&wgpu::Buffer, usize, &[u32])>,
+        instanced: &AccelInstances,
     ) -> Result<Accel, GpuError> {
         let start = Instant::now();
         let n_triangles = triangles.map_or(0, |t| t.1);
@@ -52,29 +58,48 @@ impl Accel {
                 .into_iter()
                 .flatten()
                 .collect();
+        // Every shared mesh's level (an empty mesh's is None: its instances are left out).
+        let meshes: Vec<Option<Level>> =
+            instanced.meshes.iter().map(|indices| Level::triangles(device, n_triangles, indices)).collect();
+        let placed: Vec<(&Level, [f32; 12], u32)> = instanced
+            .instances
+            .iter()
+            .enumerate()
+            .filter_map(|(i, (mesh, xf))| meshes[*mesh].as_ref().map(|level| (level, *xf, i as u32 + 1)))
+            .collect();
+        let n_instances = levels.len() + placed.len();
+        let max = ctx.limits().max_tlas_instance_count as usize;
+        if n_instances > max {
+            let limit = format!("at most {max} in the driver's top-level structure (--accel software has no such limit)");
+            return Err(GpuError::TooLarge { field: "instances", value: n_instances as u64, limit });
+        }
         let vertices = triangles.map(|t| t.0);
         let (tlas, index) = super::render::scoped(ctx, || {
             let mut tlas = device.create_tlas(&wgpu::CreateTlasDescriptor {
                 label: Some("gpurt"),
                 flags: wgpu::AccelerationStructureFlags::PREFER_FAST_TRACE,
                 update_mode: wgpu::AccelerationStructureUpdateMode::Build,
-                max_instances: levels.len().max(1) as u32,
+                max_instances: n_instances.max(1) as u32,
             });
             for (i, level) in levels.iter().enumerate() {
                 tlas[i] = Some(wgpu::TlasInstance::new(&level.blas, IDENTITY, 0, 0xff));
             }
-            let entries: Vec<wgpu::BlasBuildEntry> = levels.iter().filter_map(|l| l.entry(vertices)).collect();
+            for (k, (level, xf, custom)) in placed.iter().enumerate() {
+                tlas[levels.len() + k] = Some(wgpu::TlasInstance::new(&level.blas, *xf, *custom, 0xff));
+            }
+            let entries: Vec<wgpu::BlasBuildEntry> =
+                levels.iter().chain(meshes.iter().flatten()).filter_map(|l| l.entry(vertices)).collect();
             let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("accel") });
             encoder.build_acceleration_structures(entries.iter(), [&tlas]);
             (tlas, ctx.queue.submit([encoder.finish()]))
         })?;
         super::render::wait_for(ctx, index)?;
-        Ok(Accel { tlas, _levels: levels, build_time: start.elapsed() })
+        Ok(Accel { tlas, _levels: levels, _meshes: meshes, build_time: start.elapsed() })
     }
 
     /// A TLAS with no instances, for the warm-up dispatch (no invocation traces a ray).
     pub fn empty(ctx: &GpuContext) -> Result<Accel, GpuError> {
-        Accel::build(ctx, &[], None)
+        Accel::build(ctx, &[], None, &AccelInstances::default())
     }
 }
 

@@ -159,7 +159,8 @@ pub fn workgroup_stacks(ctx: &GpuContext, features: Features) -> Features {
         out.workgroup_bvh_stack = true;
         room -= crate::encode::WORKGROUP_BVH_STACK_BYTES;
     }
-    out.workgroup_stack = features.bounces && room >= crate::encode::WORKGROUP_STACK_BYTES;
+    // Its packed entries have no room for the instance a ray leaves.
+    out.workgroup_stack = features.bounces && !features.instances && room >= crate::encode::WORKGROUP_STACK_BYTES;
     out
 }
 
@@ -479,7 +480,7 @@ impl Kernel {
             Some(_) => {
                 let triangles = self.number("triangles").and_then(|n| scene_bufs.iter().find(|(m, _)| *m == n));
                 let triangles = triangles.map(|(_, buf)| (buf, enc.triangles.len(), enc.accel_indices.as_slice()));
-                Some(Accel::build(ctx, &enc.aabbs, triangles)?)
+                Some(Accel::build(ctx, &enc.aabbs, triangles, &enc.accel_instances)?)
             }
             None => None,
         };

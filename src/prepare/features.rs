@@ -73,6 +73,9 @@ features! {
     /// queries) instead of the BVH: chosen by the GPU path for `accel` and the adapter
     /// (`gpu::tuning::ray_queries`), never by the scene; `bvh` is off with it.
     ray_query => "HAS_RAY_QUERY",
+    /// Some mesh is placed by `[[instances]]`: a top level over the world and the instances, a
+    /// bottom level per shared mesh, rays turned into each instance's frame.
+    instances => "HAS_INSTANCES",
 }
 
 impl Features {

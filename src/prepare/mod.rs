@@ -1,6 +1,7 @@
 //! The one f64 preparation of a scene for a render: settings, camera basis, camera-relative frames, lights, BVH and kernel features, read by both the f32 packing and the CPU reference.
 
 pub mod features;
+pub mod instances;
 mod solids;
 
 pub use features::Features;
@@ -285,6 +286,10 @@ pub struct Prepared<'a> {
     /// Materials some primitive uses (only their textures are uploaded).
     pub used_materials: Vec<bool>,
     pub bvh: Option<Bvh>,
+    /// The shared meshes' bottom levels and the instances of them (the top level `bvh` holds
+    /// the instances as `PRIM_INSTANCE` entries).
+    pub mesh_levels: Vec<instances::MeshLevel>,
+    pub instances: Vec<instances::PlacedInstance>,
     /// Host time spent building the BVH (zero without one).
     pub bvh_build_time: Duration,
     pub features: Features,
@@ -401,7 +406,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
     let settings = opts.overrides.applied(&scene.render);
     check_settings(&settings, opts)?;
     let ranges = PrimRanges::of(scene);
-    check_prim_counts(&ranges, opts)?;
+    check_prim_counts(scene, &ranges, opts)?;
     let eye = scene.camera.position;
     let spheres: Vec<Sphere> = scene
         .spheres
@@ -421,7 +426,10 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         })
         .collect();
     let discs: Vec<Disc> = scene.discs.iter().map(|d| Disc::new(d, eye)).collect();
-    let triangles: Vec<[DVec3; 3]> = scene.triangles.iter().map(|t| t.v.map(|v| v - eye)).collect();
+    // The world's triangles camera-relative, then the shared meshes' in their own frames.
+    let mut triangles: Vec<[DVec3; 3]> = scene.triangles.iter().map(|t| t.v.map(|v| v - eye)).collect();
+    let n_world_triangles = triangles.len();
+    triangles.extend(scene.shared_meshes.iter().flat_map(|m| m.triangles.iter().map(|t| t.v)));
     let planes: Vec<Plane> = scene.planes.iter().map(|p| Plane::new(p, eye)).collect();
     let boxes: Vec<Cuboid> = scene.boxes.iter().map(|b| Cuboid::new(b, eye)).collect();
     let cylinders: Vec<Cylinder> = scene.cylinders.iter().map(|c| Cylinder::new(c, eye)).collect();
@@ -438,7 +446,14 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
             BvhChoice::Never => false,
         };
     let build_start = Instant::now();
-    let bvh = use_bvh.then(|| bvh::build(&prim_bounds(&spheres, &discs, (&boxes, &cylinders), &triangles, (scene, &ranges))));
+    let first_shared = ranges.first(Kind::Triangle) + n_world_triangles as u32;
+    let (mesh_levels, instances) = instances::instanced(scene, eye, first_shared);
+    let bvh = use_bvh.then(|| {
+        let world = (scene, &ranges);
+        let mut bounds = prim_bounds(&spheres, &discs, (&boxes, &cylinders), &triangles[..n_world_triangles], world);
+        bounds.extend(instances.iter().map(|i| i.bounds));
+        instances::mark_instances(bvh::build(&bounds), first_shared)
+    });
     let bvh_build_time = if use_bvh { build_start.elapsed() } else { Duration::ZERO };
 
     let features = features(
@@ -466,6 +481,8 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         lights,
         used_materials,
         bvh,
+        mesh_levels,
+        instances,
         bvh_build_time,
         features,
         counts: opts.counts,
@@ -475,7 +492,7 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
 }
 
 /// Refuses more primitives than brute force may test (`--bvh never`) or the kernel can index.
-fn check_prim_counts(ranges: &PrimRanges, opts: &RenderOptions) -> Result<(), LimitError> {
+fn check_prim_counts(scene: &Scene, ranges: &PrimRanges, opts: &RenderOptions) -> Result<(), LimitError> {
     let n_prims = ranges.total() as usize;
     if opts.bvh == BvhChoice::Never && n_prims > BRUTE_FORCE_MAX_PRIMS {
         return Err(LimitError {
@@ -484,6 +501,12 @@ fn check_prim_counts(ranges: &PrimRanges, opts: &RenderOptions) -> Result<(), Li
                 "at most {BRUTE_FORCE_MAX_PRIMS}: brute force tests every primitive for every ray, and drivers such as \
                  lavapipe stop an invocation after 65535 loop iterations (the picture would be wrong); use --bvh auto"
             ),
+        });
+    }
+    if opts.bvh == BvhChoice::Never && !scene.instances.is_empty() {
+        return Err(LimitError {
+            what: "--bvh never with instances".to_string(),
+            limit: "instances are traced through the BVH only; use --bvh auto".to_string(),
         });
     }
     let max_prims = (1usize << crate::encode::PRIM_IX_BITS) - 1;
@@ -520,6 +543,9 @@ fn relative_lights(scene: &Scene) -> Vec<Light> {
 fn used_materials(scene: &Scene) -> Vec<bool> {
     let mut used = vec![false; scene.materials.len()];
     for m in KINDS.iter().flat_map(|k| k.materials(scene)) {
+        used[m] = true;
+    }
+    for m in scene.instances.iter().filter_map(|i| i.material_ix) {
         used[m] = true;
     }
     used
@@ -586,6 +612,7 @@ fn features(u: &Uses, use_bvh: bool, opts: &RenderOptions, pixel_list: bool, set
         uniform_scene: false,
         // Chosen for the device and `accel` by the GPU path (`gpu::tuning::ray_queries`).
         ray_query: false,
+        instances: !scene.instances.is_empty(),
     }
 }
 

@@ -72,7 +72,7 @@ impl Kind {
             Kind::Disc => scene.discs.len(),
             Kind::Box => scene.boxes.len(),
             Kind::Cylinder => scene.cylinders.len(),
-            Kind::Triangle => scene.triangles.len(),
+            Kind::Triangle => scene.n_triangles(),
             Kind::Plane => scene.planes.len(),
         }
     }
@@ -85,7 +85,7 @@ impl Kind {
             Kind::Disc => Box::new(scene.discs.iter().map(|d| d.material_ix)),
             Kind::Box => Box::new(scene.boxes.iter().map(|b| b.material_ix)),
             Kind::Cylinder => Box::new(scene.cylinders.iter().map(|c| c.material_ix)),
-            Kind::Triangle => Box::new(scene.triangles.iter().map(|t| t.material_ix)),
+            Kind::Triangle => Box::new(scene.all_triangles().map(|t| t.material_ix)),
             Kind::Plane => Box::new(scene.planes.iter().map(|p| p.material_ix)),
         }
     }

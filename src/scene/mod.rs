@@ -2,6 +2,7 @@
 
 mod assets;
 pub mod gltf;
+mod instances;
 pub mod kinds;
 mod mesh;
 pub mod mip;
@@ -39,6 +40,44 @@ pub struct Scene {
     pub meshes: Vec<MeshInfo>,
     /// What escaping rays see instead of `render.background` (`[render] environment`).
     pub environment: Option<Environment>,
+    /// Meshes placed by `[[instances]]`: their triangles once each (after `triangles` in the
+    /// triangle index, `Scene::triangle`), in the frame their own entry placed them.
+    pub shared_meshes: Vec<SharedMesh>,
+    /// Every placement of a shared mesh, its own entry's included (unless `place = false`).
+    pub instances: Vec<Instance>,
+}
+
+/// A mesh that `[[instances]]` place: its triangles stored once, as its `[[meshes]]` or
+/// `[[gltf]]` entry placed them (its scale, rotation and translation are the instances' frame).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SharedMesh {
+    /// The entry's `name`.
+    pub name: String,
+    pub triangles: Vec<Triangle>,
+    /// Bounds of `triangles`.
+    pub lo: DVec3,
+    pub hi: DVec3,
+}
+
+/// One placement of a shared mesh: world = linear · p + translate for each of its points p.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Instance {
+    pub mesh_ix: usize,
+    pub linear: glam::DMat3,
+    pub translate: DVec3,
+    /// The instance's `material`, in place of its triangles' own.
+    pub material_ix: Option<usize>,
+}
+
+impl Instance {
+    /// The world bounds of the instance of `mesh`: its box's eight corners placed.
+    pub fn bounds(&self, mesh: &SharedMesh) -> (DVec3, DVec3) {
+        (0..8).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), k| {
+            let corner = DVec3::select(glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0), mesh.hi, mesh.lo);
+            let p = self.linear * corner + self.translate;
+            (lo.min(p), hi.max(p))
+        })
+    }
 }
 
 /// An equirectangular panorama around the scene (`environment`, `environment_rotate`,
@@ -67,6 +106,52 @@ impl Environment {
 }
 
 impl Scene {
+    /// How many triangles the triangle index holds: the world's, then each shared mesh's.
+    pub fn n_triangles(&self) -> usize {
+        self.triangles.len() + self.shared_meshes.iter().map(|m| m.triangles.len()).sum::<usize>()
+    }
+
+    /// Every triangle of the triangle index, in order: the world's (in world space), then each
+    /// shared mesh's (in its own frame).
+    pub fn all_triangles(&self) -> impl Iterator<Item = &Triangle> + '_ {
+        self.triangles.iter().chain(self.shared_meshes.iter().flat_map(|m| &m.triangles))
+    }
+
+    /// Triangle `ix` of the triangle index (`all_triangles`).
+    pub fn triangle(&self, ix: usize) -> &Triangle {
+        let mut rest = ix;
+        if rest < self.triangles.len() {
+            return &self.triangles[rest];
+        }
+        rest -= self.triangles.len();
+        for m in &self.shared_meshes {
+            if rest < m.triangles.len() {
+                return &m.triangles[rest];
+            }
+            rest -= m.triangles.len();
+        }
+        panic!("triangle {ix} past the {} of the triangle index", self.n_triangles())
+    }
+
+    /// The first triangle index of each shared mesh.
+    pub fn shared_firsts(&self) -> Vec<usize> {
+        let mut first = self.triangles.len();
+        self.shared_meshes
+            .iter()
+            .map(|m| {
+                let f = first;
+                first += m.triangles.len();
+                f
+            })
+            .collect()
+    }
+
+    /// Triangles placed in the world: the world's and every instance's.
+    pub fn placed_triangles(&self) -> u64 {
+        let shared: u64 = self.instances.iter().map(|i| self.shared_meshes[i.mesh_ix].triangles.len() as u64).sum();
+        self.triangles.len() as u64 + shared
+    }
+
     /// Every file the scene read (`scene_path`, the file it was loaded from, if any): what an
     /// output must not be (render checks it before rendering, watch after every scene edit).
     pub fn input_files(&self, scene_path: Option<&std::path::Path>) -> Vec<std::path::PathBuf> {

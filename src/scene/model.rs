@@ -31,6 +31,8 @@ pub fn load_gltf_scene(path: &Path) -> Result<Scene, SceneError> {
         rotate: None,
         scale: None,
         smooth: None,
+        name: None,
+        place: None,
     };
     let mut texels_left = crate::limits::MAX_TEXELS;
     let err = |_: std::ops::Range<usize>, message: String| fail(message);
@@ -85,6 +87,8 @@ fn empty_scene() -> Scene {
         warnings: Vec::new(),
         mesh_files: Vec::new(),
         meshes: Vec::new(),
+        shared_meshes: Vec::new(),
+        instances: Vec::new(),
         environment: None,
     }
 }

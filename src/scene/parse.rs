@@ -392,13 +392,17 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
         warnings,
         mesh_files: Vec::new(),
         meshes: Vec::new(),
+        shared_meshes: Vec::new(),
+        instances: Vec::new(),
         environment,
     };
     let overrides = |list: &[S<super::schema::RawMesh>]| -> Result<Vec<Option<usize>>, SceneError> {
         list.iter().map(|m| m.get_ref().material.as_ref().map(&material_ix).transpose()).collect()
     };
     let (mesh_materials, gltf_materials) = (overrides(&raw.meshes)?, overrides(&raw.gltf)?);
-    add_meshes(&mut scene, (&raw, &mesh_materials, &gltf_materials), assets, &mut texels_left, &|span, msg| ctx.err(span, msg))?;
+    add_meshes(&mut scene, (&raw, &mesh_materials, &gltf_materials), &material_ix, assets, &mut texels_left, &|span, msg| {
+        ctx.err(span, msg)
+    })?;
     Ok(scene)
 }
 
@@ -407,17 +411,24 @@ pub fn parse(text: &str, file: &str, assets: &Assets) -> Result<Scene, SceneErro
 fn add_meshes(
     scene: &mut Scene,
     (raw, mesh_materials, gltf_materials): (&RawScene, &[Option<usize>], &[Option<usize>]),
+    material_ix: &dyn Fn(&S<String>) -> Result<usize, SceneError>,
     assets: &Assets,
     texels_left: &mut u64,
     err: &dyn Fn(std::ops::Range<usize>, String) -> SceneError,
 ) -> Result<(), SceneError> {
+    let shared = super::instances::shared_names((&raw.meshes, &raw.gltf), &raw.instances, err)?;
     for (i, (m, material_ix)) in raw.meshes.iter().zip(mesh_materials).enumerate() {
+        let first = scene.triangles.len();
         super::mesh::add_mesh(scene, m.get_ref(), i, *material_ix, assets, texels_left, err)?;
+        super::instances::share_placed(scene, m.get_ref(), &format!("meshes[{i}]"), first, &shared);
     }
     let mut file_lights = Vec::new();
     for (i, (m, material_ix)) in raw.gltf.iter().zip(gltf_materials).enumerate() {
+        let first = scene.triangles.len();
         file_lights.extend(super::mesh::add_gltf(scene, m.get_ref(), i, *material_ix, assets, texels_left, err)?);
+        super::instances::share_placed(scene, m.get_ref(), &format!("gltf[{i}]"), first, &shared);
     }
+    super::instances::add_instances(scene, &raw.instances, material_ix, err)?;
     if !file_lights.is_empty() {
         let n = (3 * scene.triangles.len()).max(1) as f64;
         let centre = scene.triangles.iter().flat_map(|t| t.v).fold(DVec3::ZERO, |s, v| s + v) / n;

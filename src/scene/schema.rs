@@ -34,6 +34,29 @@ pub(super) struct RawScene {
     /// `[[gltf]]`: glTF 2.0 files, placed as meshes are.
     #[serde(default)]
     pub gltf: Vec<S<RawMesh>>,
+    /// `[[instances]]`: more placements of a named mesh.
+    #[serde(default)]
+    pub instances: Vec<S<RawInstances>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawInstances {
+    pub mesh: S<String>,
+    pub material: Option<S<String>>,
+    pub translate: Option<S<[f64; 3]>>,
+    pub rotate: Option<S<[f64; 3]>>,
+    pub scale: Option<S<RawScale>>,
+    /// One instance per entry, in place of `translate`, `rotate` and `scale`.
+    pub transforms: Option<S<Vec<S<RawTransform>>>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawTransform {
+    pub translate: Option<S<[f64; 3]>>,
+    pub rotate: Option<S<[f64; 3]>>,
+    pub scale: Option<S<RawScale>>,
 }
 
 #[derive(Deserialize)]
@@ -45,6 +68,10 @@ pub(super) struct RawMesh {
     pub rotate: Option<S<[f64; 3]>>,
     pub scale: Option<S<RawScale>>,
     pub smooth: Option<bool>,
+    /// A name `[[instances]]` place it by.
+    pub name: Option<S<String>>,
+    /// `false`: drawn only where `[[instances]]` place it.
+    pub place: Option<S<bool>>,
 }
 
 #[derive(Deserialize)]

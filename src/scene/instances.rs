@@ -1,0 +1,130 @@
+//! `[[instances]]`: more placements of a named `[[meshes]]` or `[[gltf]]` entry, whose triangles are then stored once and each placement is a transform of them.
+
+use super::mesh::{rigid_of, scale_of, Placement};
+use super::schema::{RawInstances, RawMesh, RawTransform, S};
+use super::{Instance, Scene, SceneError, SharedMesh};
+use crate::limits::{MAX_COORD, MAX_INSTANCES};
+use glam::{DMat3, DVec3};
+use std::collections::BTreeMap;
+use std::ops::Range;
+
+type Err<'a> = &'a dyn Fn(Range<usize>, String) -> SceneError;
+
+/// The names `[[instances]]` refer to, each with the index of the entry that defines it
+/// (`meshes` before `gltf`, numbered on): errors for a name defined twice or never.
+pub(super) fn shared_names(
+    (meshes, gltf): (&[S<RawMesh>], &[S<RawMesh>]),
+    instances: &[S<RawInstances>],
+    err: Err,
+) -> Result<BTreeMap<String, usize>, SceneError> {
+    let mut defined: BTreeMap<String, usize> = BTreeMap::new();
+    for (entry_ix, (m, field)) in entries(meshes, gltf).enumerate() {
+        let Some(name) = &m.get_ref().name else { continue };
+        if name.get_ref().is_empty() {
+            return Err(err(name.span(), format!("`{field}.name` must not be empty")));
+        }
+        if defined.insert(name.get_ref().clone(), entry_ix).is_some() {
+            return Err(err(name.span(), format!("`{field}.name`: another mesh is named `{}` already", name.get_ref())));
+        }
+    }
+    let mut used = BTreeMap::new();
+    for (i, inst) in instances.iter().enumerate() {
+        let mesh = &inst.get_ref().mesh;
+        let Some(&entry_ix) = defined.get(mesh.get_ref()) else {
+            let known: Vec<&str> = defined.keys().map(String::as_str).collect();
+            let hint = if known.is_empty() {
+                " (no [[meshes]] or [[gltf]] entry has a `name`)".to_string()
+            } else {
+                format!(" (named meshes: {})", known.join(", "))
+            };
+            return Err(err(mesh.span(), format!("`instances[{i}].mesh`: no mesh is named `{}`{hint}", mesh.get_ref())));
+        };
+        used.insert(mesh.get_ref().clone(), entry_ix);
+    }
+    Ok(used)
+}
+
+/// `[[meshes]]` then `[[gltf]]` entries with their field names.
+fn entries<'a>(meshes: &'a [S<RawMesh>], gltf: &'a [S<RawMesh>]) -> impl Iterator<Item = (&'a S<RawMesh>, String)> {
+    let m = meshes.iter().enumerate().map(|(i, m)| (m, format!("meshes[{i}]")));
+    m.chain(gltf.iter().enumerate().map(|(i, m)| (m, format!("gltf[{i}]"))))
+}
+
+/// Moves the triangles the entry `raw` just placed (from `first` on) into a shared mesh where
+/// an instance names it, and places it there too unless `place = false`; warns about
+/// `place = false` on an entry nothing instances.
+pub(super) fn share_placed(scene: &mut Scene, raw: &RawMesh, field: &str, first: usize, shared: &BTreeMap<String, usize>) {
+    let name = raw.name.as_ref().map(|n| n.get_ref().clone());
+    let placed = raw.place.as_ref().is_none_or(|p| *p.get_ref());
+    let Some(name) = name.filter(|n| shared.contains_key(n)) else {
+        if !placed {
+            scene.triangles.truncate(first);
+            scene.warnings.push(format!("`{field}`: `place = false` and no [[instances]] name it: it is drawn nowhere"));
+        }
+        return;
+    };
+    let triangles = scene.triangles.split_off(first);
+    let (lo, hi) =
+        triangles.iter().flat_map(|t| t.v).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    scene.shared_meshes.push(SharedMesh { name, triangles, lo, hi });
+    if placed {
+        let mesh_ix = scene.shared_meshes.len() - 1;
+        scene.instances.push(Instance { mesh_ix, linear: DMat3::IDENTITY, translate: DVec3::ZERO, material_ix: None });
+    }
+}
+
+/// Every `[[instances]]` entry's placements into `scene.instances`, checked: the named mesh's
+/// bounds placed must stay within ±MAX_COORD, and the scene within MAX_INSTANCES.
+pub(super) fn add_instances(
+    scene: &mut Scene,
+    instances: &[S<RawInstances>],
+    material_ix: &dyn Fn(&S<String>) -> Result<usize, SceneError>,
+    err: Err,
+) -> Result<(), SceneError> {
+    for (i, inst) in instances.iter().enumerate() {
+        let raw = inst.get_ref();
+        let field = format!("instances[{i}]");
+        let mesh_ix = scene.shared_meshes.iter().position(|m| &m.name == raw.mesh.get_ref()).unwrap_or(0);
+        let material_ix = raw.material.as_ref().map(material_ix).transpose()?;
+        let single = Placement { translate: &raw.translate, rotate: &raw.rotate, scale: &raw.scale };
+        let placements: Vec<(Placement, String, Range<usize>)> = match &raw.transforms {
+            Some(list) if raw.translate.is_some() || raw.rotate.is_some() || raw.scale.is_some() => {
+                return Err(err(list.span(), format!("`{field}`: give `transforms` or translate/rotate/scale, not both")));
+            }
+            Some(list) => list
+                .get_ref()
+                .iter()
+                .enumerate()
+                .map(|(k, t)| (placement_of(t.get_ref()), format!("{field}.transforms[{k}]"), t.span()))
+                .collect(),
+            None => vec![(single, field.clone(), inst.span())],
+        };
+        for (placement, field, span) in placements {
+            let scale = scale_of(&placement, &field, err)?;
+            let (rotation, translate) = rigid_of(&placement, &field, err)?;
+            let instance = Instance { mesh_ix, linear: rotation * DMat3::from_diagonal(scale), translate, material_ix };
+            check_placed(&instance, &scene.shared_meshes[mesh_ix], &field, span, err)?;
+            if scene.instances.len() >= MAX_INSTANCES {
+                return Err(err(inst.span(), format!("`{field}`: more than {MAX_INSTANCES} instances in one scene")));
+            }
+            scene.instances.push(instance);
+        }
+    }
+    Ok(())
+}
+
+fn placement_of(t: &RawTransform) -> Placement<'_> {
+    Placement { translate: &t.translate, rotate: &t.rotate, scale: &t.scale }
+}
+
+/// Refuses an instance whose placed mesh leaves ±MAX_COORD.
+fn check_placed(instance: &Instance, mesh: &SharedMesh, field: &str, span: Range<usize>, err: Err) -> Result<(), SceneError> {
+    if mesh.triangles.is_empty() {
+        return Ok(());
+    }
+    let (lo, hi) = instance.bounds(mesh);
+    if lo.is_finite() && hi.is_finite() && lo.abs().max(hi.abs()).max_element() <= MAX_COORD {
+        return Ok(());
+    }
+    Err(err(span, format!("`{field}`: the placed mesh `{}` reaches past ±{MAX_COORD:e}", mesh.name)))
+}
