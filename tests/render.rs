@@ -52,6 +52,7 @@ golden_tests!(
     environment,
     glass,
     glass_shadows,
+    instances,
     meshes,
     mirrors,
     planes,

@@ -51,7 +51,12 @@ fn scaled(scene: &Scene, s: f64) -> Scene {
             Kind::Cylinder => out.cylinders.iter_mut().for_each(|c| {
                 *c = gpurt::scene::Cylinder::new(c.base * s, c.cap * s, c.radius * s, c.open, c.material_ix);
             }),
-            Kind::Triangle => out.triangles.iter_mut().flat_map(|t| &mut t.v).for_each(|v| *v *= s),
+            // An instance's mesh scaled in its frame and its translation: s·(L·v + T) = L·(s·v) + s·T.
+            Kind::Triangle => {
+                let shared = out.shared_meshes.iter_mut().flat_map(|m| &mut m.triangles);
+                out.triangles.iter_mut().chain(shared).flat_map(|t| &mut t.v).for_each(|v| *v *= s);
+                out.instances.iter_mut().for_each(|i| i.translate *= s);
+            }
             Kind::Plane => out.planes.iter_mut().for_each(|p| {
                 p.point *= s;
                 p.uv_scale /= s;

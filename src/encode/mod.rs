@@ -452,6 +452,10 @@ pub fn accel_inputs(prep: &Prepared) -> (Vec<[f32; 6]>, Vec<u32>, Vec<u32>) {
     let aabbs = prims.iter().map(|&p| padded_box(&bounds[p as usize])).collect();
     let indices = triangles.iter().flat_map(|&p| (0..3).map(move |k| 3 * (p - first_triangle) + k)).collect();
     prims.extend(triangles);
+    if prims.is_empty() {
+        // Every triangle an instance's: a binding may not be empty, and nothing reads this one.
+        prims.push(NO_PRIM);
+    }
     (aabbs, indices, prims)
 }
 

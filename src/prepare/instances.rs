@@ -45,13 +45,13 @@ pub fn instanced(scene: &Scene, eye: DVec3, first_shared_prim: u32) -> (Vec<Mesh
             level
         })
         .collect();
+    let mesh_bounds: Vec<(DVec3, DVec3)> = scene.shared_meshes.iter().map(|m| m.bounds()).collect();
     let instances = scene
         .instances
         .iter()
         .map(|inst| {
             let to_world = DAffine3::from_mat3_translation(inst.linear, inst.translate - eye);
-            let mesh = &scene.shared_meshes[inst.mesh_ix];
-            let (lo, hi) = inst.bounds(mesh);
+            let (lo, hi) = inst.bounds(mesh_bounds[inst.mesh_ix]);
             PlacedInstance {
                 mesh_ix: inst.mesh_ix,
                 to_world,

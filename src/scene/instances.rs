@@ -64,9 +64,7 @@ pub(super) fn share_placed(scene: &mut Scene, raw: &RawMesh, field: &str, first:
         return;
     };
     let triangles = scene.triangles.split_off(first);
-    let (lo, hi) =
-        triangles.iter().flat_map(|t| t.v).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
-    scene.shared_meshes.push(SharedMesh { name, triangles, lo, hi });
+    scene.shared_meshes.push(SharedMesh { name, triangles });
     if placed {
         let mesh_ix = scene.shared_meshes.len() - 1;
         scene.instances.push(Instance { mesh_ix, linear: DMat3::IDENTITY, translate: DVec3::ZERO, material_ix: None });
@@ -86,6 +84,8 @@ pub(super) fn add_instances(
         let field = format!("instances[{i}]");
         let mesh_ix = scene.shared_meshes.iter().position(|m| &m.name == raw.mesh.get_ref()).unwrap_or(0);
         let material_ix = raw.material.as_ref().map(material_ix).transpose()?;
+        let mesh = &scene.shared_meshes[mesh_ix];
+        let bounds = (!mesh.triangles.is_empty()).then(|| mesh.bounds());
         let single = Placement { translate: &raw.translate, rotate: &raw.rotate, scale: &raw.scale };
         let placements: Vec<(Placement, String, Range<usize>)> = match &raw.transforms {
             Some(list) if raw.translate.is_some() || raw.rotate.is_some() || raw.scale.is_some() => {
@@ -103,7 +103,9 @@ pub(super) fn add_instances(
             let scale = scale_of(&placement, &field, err)?;
             let (rotation, translate) = rigid_of(&placement, &field, err)?;
             let instance = Instance { mesh_ix, linear: rotation * DMat3::from_diagonal(scale), translate, material_ix };
-            check_placed(&instance, &scene.shared_meshes[mesh_ix], &field, span, err)?;
+            if let Some(bounds) = bounds {
+                check_placed(instance.bounds(bounds), &scene.shared_meshes[mesh_ix].name, &field, span, err)?;
+            }
             if scene.instances.len() >= MAX_INSTANCES {
                 return Err(err(inst.span(), format!("`{field}`: more than {MAX_INSTANCES} instances in one scene")));
             }
@@ -117,14 +119,10 @@ fn placement_of(t: &RawTransform) -> Placement<'_> {
     Placement { translate: &t.translate, rotate: &t.rotate, scale: &t.scale }
 }
 
-/// Refuses an instance whose placed mesh leaves ±MAX_COORD.
-fn check_placed(instance: &Instance, mesh: &SharedMesh, field: &str, span: Range<usize>, err: Err) -> Result<(), SceneError> {
-    if mesh.triangles.is_empty() {
-        return Ok(());
-    }
-    let (lo, hi) = instance.bounds(mesh);
+/// Refuses an instance whose placed mesh (its bounds (lo, hi)) leaves ±MAX_COORD.
+fn check_placed((lo, hi): (DVec3, DVec3), name: &str, field: &str, span: Range<usize>, err: Err) -> Result<(), SceneError> {
     if lo.is_finite() && hi.is_finite() && lo.abs().max(hi.abs()).max_element() <= MAX_COORD {
         return Ok(());
     }
-    Err(err(span, format!("`{field}`: the placed mesh `{}` reaches past ±{MAX_COORD:e}", mesh.name)))
+    Err(err(span, format!("`{field}`: the placed mesh `{name}` reaches past ±{MAX_COORD:e}")))
 }

@@ -54,9 +54,13 @@ pub struct SharedMesh {
     /// The entry's `name`.
     pub name: String,
     pub triangles: Vec<Triangle>,
-    /// Bounds of `triangles`.
-    pub lo: DVec3,
-    pub hi: DVec3,
+}
+
+impl SharedMesh {
+    /// The bounds of its triangles, (lo, hi).
+    pub fn bounds(&self) -> (DVec3, DVec3) {
+        self.triangles.iter().flat_map(|t| t.v).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)))
+    }
 }
 
 /// One placement of a shared mesh: world = linear · p + translate for each of its points p.
@@ -70,10 +74,10 @@ pub struct Instance {
 }
 
 impl Instance {
-    /// The world bounds of the instance of `mesh`: its box's eight corners placed.
-    pub fn bounds(&self, mesh: &SharedMesh) -> (DVec3, DVec3) {
+    /// The world bounds of the instance of a mesh bounded by (`lo`, `hi`): the box's eight corners placed.
+    pub fn bounds(&self, (mesh_lo, mesh_hi): (DVec3, DVec3)) -> (DVec3, DVec3) {
         (0..8).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), k| {
-            let corner = DVec3::select(glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0), mesh.hi, mesh.lo);
+            let corner = DVec3::select(glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0), mesh_hi, mesh_lo);
             let p = self.linear * corner + self.translate;
             (lo.min(p), hi.max(p))
         })
