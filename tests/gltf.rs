@@ -132,6 +132,41 @@ fn a_mirroring_node_keeps_faces_wound_outward() {
     }
 }
 
+/// Three nodes that place one closed mesh (one under a rotated parent, one mirroring) are
+/// three instances of one stored mesh, and render as the loader's own placement of every node
+/// (a named entry is read whole into one mesh) within 1/255, on every back end and the reference.
+#[test]
+fn nodes_that_share_a_mesh_are_instances_of_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut doc = Doc::default();
+    let p = doc.floats(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0], "VEC3");
+    let i = doc.indices(&[0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3]);
+    let mesh = doc.push("meshes", json!({"primitives": [primitive(p, Some(i), None, None, TRIANGLES)]}));
+    let a = doc.push("nodes", json!({"mesh": mesh, "translation": [-1.5, 0.0, 0.0]}));
+    let b = doc.push("nodes", json!({"mesh": mesh, "translation": [1.5, 0.0, 0.0], "scale": [-1.0, 1.0, 1.0]}));
+    let c = doc.push("nodes", json!({"mesh": mesh, "rotation": [0.0, 0.38268343, 0.0, 0.9238795]}));
+    let parent = doc.push("nodes", json!({"children": [c], "translation": [0.0, 0.0, 1.2], "scale": [0.8, 0.8, 0.8]}));
+    doc.push("scenes", json!({"nodes": [a, b, parent]}));
+    doc.write_gltf(&dir.path().join("s.gltf"));
+    khronos_valid(&dir.path().join("s.gltf"));
+    let shared = scene_with(dir.path(), "s.gltf", "");
+    assert_eq!((shared.shared_meshes.len(), shared.instances.len(), shared.triangles.len()), (1, 3, 0));
+    assert_eq!(shared.placed_triangles(), 12);
+    let whole = scene_with(dir.path(), "s.gltf", "name = \"whole\"\n");
+    assert_eq!((whole.shared_meshes.len(), whole.instances.len(), whole.triangles.len()), (0, 0, 12));
+    let want = common::cpu(&whole).image;
+    let mut got = vec![("f64 reference".to_string(), common::cpu(&shared).image)];
+    if let Some(ctx) = gpu() {
+        for accel in common::accels(ctx) {
+            got.push((format!("{accel:?}"), common::render_with(ctx, &shared, &common::with_accel(accel)).image));
+        }
+    }
+    for (what, image) in got {
+        let c = gpurt::compare::compare(&want, &image).unwrap();
+        assert!(c.p999 <= 1, "{what}: instances against the whole file placed: {}", c.to_json());
+    }
+}
+
 /// The same document as `.gltf` with a data URI and as `.glb`, and a sparse accessor that
 /// moves one corner: the same triangles, the moved corner where the sparse values put it.
 #[test]

@@ -413,30 +413,15 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         .iter()
         .map(|s| Sphere { center: s.center - eye, radius: s.radius, material_ix: s.material_ix, frame: s.rotation.inverse() })
         .collect();
-    let polygons: Vec<Polygon> = scene
-        .polygons
-        .iter()
-        .map(|p| Polygon {
-            frame: polygon_frame(p, eye),
-            normal: p.normal,
-            u_axis: p.u_axis,
-            v_axis: p.v_axis,
-            material_ix: p.material_ix,
-            uvs: p.triangles.iter().map(|t| t.map(|i| p.uvs[i])).collect(),
-        })
-        .collect();
+    let polygons = kernel_polygons(scene, eye);
     let discs: Vec<Disc> = scene.discs.iter().map(|d| Disc::new(d, eye)).collect();
-    // The world's triangles camera-relative, then the shared meshes' in their own frames.
-    let mut triangles: Vec<[DVec3; 3]> = scene.triangles.iter().map(|t| t.v.map(|v| v - eye)).collect();
-    let n_world_triangles = triangles.len();
-    triangles.extend(scene.shared_meshes.iter().flat_map(|m| m.triangles.iter().map(|t| t.v)));
+    let (triangles, n_world_triangles) = kernel_triangles(scene, eye);
     let planes: Vec<Plane> = scene.planes.iter().map(|p| Plane::new(p, eye)).collect();
     let boxes: Vec<Cuboid> = scene.boxes.iter().map(|b| Cuboid::new(b, eye)).collect();
     let cylinders: Vec<Cylinder> = scene.cylinders.iter().map(|c| Cylinder::new(c, eye)).collect();
     let lights = relative_lights(scene);
 
     let used_materials = used_materials(scene);
-
     // Over the bounded primitives only: unbounded ones are tested apart from it.
     let n_bounded = ranges.bounded() as usize;
     let use_bvh = n_bounded > 0
@@ -449,10 +434,8 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
     let first_shared = ranges.first(Kind::Triangle) + n_world_triangles as u32;
     let (mesh_levels, instances) = instances::instanced(scene, eye, first_shared);
     let bvh = use_bvh.then(|| {
-        let world = (scene, &ranges);
-        let mut bounds = prim_bounds(&spheres, &discs, (&boxes, &cylinders), &triangles[..n_world_triangles], world);
-        bounds.extend(instances.iter().map(|i| i.bounds));
-        instances::mark_instances(bvh::build(&bounds), first_shared)
+        let world = prim_bounds(&spheres, &discs, (&boxes, &cylinders), &triangles[..n_world_triangles], (scene, &ranges));
+        top_level(world, &instances, first_shared)
     });
     let bvh_build_time = if use_bvh { build_start.elapsed() } else { Duration::ZERO };
 
@@ -489,6 +472,38 @@ pub fn prepare_pass<'a>(scene: &'a Scene, opts: &RenderOptions, pixel_list: bool
         tables: opts.tables,
         work,
     })
+}
+
+/// The polygons in their frames seen from `eye`, with each triangle's corner uvs.
+fn kernel_polygons(scene: &Scene, eye: DVec3) -> Vec<Polygon> {
+    scene
+        .polygons
+        .iter()
+        .map(|p| Polygon {
+            frame: polygon_frame(p, eye),
+            normal: p.normal,
+            u_axis: p.u_axis,
+            v_axis: p.v_axis,
+            material_ix: p.material_ix,
+            uvs: p.triangles.iter().map(|t| t.map(|i| p.uvs[i])).collect(),
+        })
+        .collect()
+}
+
+/// The world's triangles camera-relative, then the shared meshes' in their own frames; and how
+/// many are the world's.
+fn kernel_triangles(scene: &Scene, eye: DVec3) -> (Vec<[DVec3; 3]>, usize) {
+    let mut triangles: Vec<[DVec3; 3]> = scene.triangles.iter().map(|t| t.v.map(|v| v - eye)).collect();
+    let n_world = triangles.len();
+    triangles.extend(scene.shared_meshes.iter().flat_map(|m| m.triangles.iter().map(|t| t.v)));
+    (triangles, n_world)
+}
+
+/// The top level over the world's bounded primitives (`bounds`, the primitive indices before
+/// `first_shared`) and the instances, their entries marked `PRIM_INSTANCE`.
+fn top_level(mut bounds: Vec<bvh::Bounds>, instances: &[instances::PlacedInstance], first_shared: u32) -> Bvh {
+    bounds.extend(instances.iter().map(|i| i.bounds));
+    instances::mark_instances(bvh::build(&bounds), first_shared)
 }
 
 /// Refuses more primitives than brute force may test (`--bvh never`) or the kernel can index.

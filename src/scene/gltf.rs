@@ -85,16 +85,33 @@ pub struct GltfModel {
     pub lights: Vec<GltfLight>,
     /// The buffer and image files it read (for watchers).
     pub files: Vec<PathBuf>,
+    /// Meshes that several nodes place (`load_gltf` with `share`): each once, in its own frame.
+    pub shared: Vec<GltfPart>,
+    /// Each placement of a shared mesh: (its index in `shared`, the node's world transform).
+    pub instances: Vec<(usize, DMat4)>,
+}
+
+/// A mesh of the file that nodes share, read once: its primitives untransformed.
+pub struct GltfPart {
+    /// `meshes[m]`.
+    pub at: String,
+    pub mesh: ObjMesh,
+    pub vertex_origins: Vec<(usize, String)>,
 }
 
 impl GltfModel {
     /// Where vertex `i` came from: `file: meshes[m].primitives[p], vertex k`.
     pub fn vertex_name(&self, file: &str, i: usize) -> String {
-        let at = self.vertex_origins.partition_point(|(first, _)| *first <= i).saturating_sub(1);
-        match self.vertex_origins.get(at) {
-            Some((first, path)) => format!("{file}: {path}, vertex {}", i - first),
-            None => format!("{file}: vertex {i}"),
-        }
+        vertex_name(&self.vertex_origins, file, i)
+    }
+}
+
+/// Where vertex `i` of a mesh with `origins` came from.
+pub fn vertex_name(origins: &[(usize, String)], file: &str, i: usize) -> String {
+    let at = origins.partition_point(|(first, _)| *first <= i).saturating_sub(1);
+    match origins.get(at) {
+        Some((first, path)) => format!("{file}: {path}, vertex {}", i - first),
+        None => format!("{file}: vertex {i}"),
     }
 }
 
@@ -120,8 +137,15 @@ pub fn scene_lights(lights: &[GltfLight], centre: DVec3) -> Vec<super::Light> {
         .collect()
 }
 
-/// Reads and converts `path`.
+/// Reads and converts `path`, every node's meshes placed into one (`load_gltf_shared` keeps
+/// meshes that nodes share apart).
 pub fn load_gltf(path: &Path) -> Result<GltfModel, GltfError> {
+    load_gltf_shared(path, false)
+}
+
+/// Reads and converts `path`; with `share`, a mesh that two or more nodes place is read once
+/// into `GltfModel::shared` and each node's placement listed in `instances`.
+pub fn load_gltf_shared(path: &Path, share: bool) -> Result<GltfModel, GltfError> {
     let file = crate::console::shown(path);
     let fail = |message: String| GltfError { file: file.clone(), message };
     let bytes = crate::limits::read_file(path, MAX_MESH_BYTES).map_err(|e| fail(e.to_string()))?;
@@ -145,19 +169,31 @@ pub fn load_gltf(path: &Path) -> Result<GltfModel, GltfError> {
         .map(|m| map_material(&m, &buffers, &dir, &mut files, &mut warnings))
         .collect::<Result<Vec<_>, Problem>>()
         .map_err(|p| fail(p.0))?;
-    let mut walk =
-        Walk { buffers: &buffers, model: empty_model(materials, files), warnings, uv_transforms: uv_transforms(&gltf) };
     let roots: Vec<gltf::Node> = match gltf.default_scene().or_else(|| gltf.scenes().next()) {
         Some(scene) => scene.nodes().collect(),
         None => gltf.nodes().filter(|n| !gltf.nodes().any(|p| p.children().any(|c| c.index() == n.index()))).collect(),
     };
-    let mut placed = 0u64;
+    let mut uses = vec![0u64; gltf.meshes().len()];
     for node in &roots {
-        count_triangles(node, 0, &mut placed).map_err(|p| fail(p.0))?;
+        count_uses(node, 0, &mut uses).map_err(|p| fail(p.0))?;
     }
+    let shared_of = shared_slots(&uses, share);
+    // A shared mesh's corners count once; every other placement is a copy.
+    let placed = gltf
+        .meshes()
+        .map(|m| corners(&m).saturating_mul(if shared_of[m.index()].is_some() { 1 } else { uses[m.index()] }))
+        .fold(0u64, u64::saturating_add);
     if placed > 3 * MAX_GLTF_TRIANGLES {
         return Err(fail(format!("places {placed} triangle corners, more than gpurt's {}", 3 * MAX_GLTF_TRIANGLES)));
     }
+    let mut model = empty_model(materials, files);
+    model.shared = gltf
+        .meshes()
+        .filter(|m| shared_of[m.index()].is_some())
+        .map(|m| GltfPart { at: format!("meshes[{}]", m.index()), mesh: empty_mesh(), vertex_origins: Vec::new() })
+        .collect();
+    let read = vec![false; model.shared.len()];
+    let mut walk = Walk { buffers: &buffers, model, warnings, uv_transforms: uv_transforms(&gltf), shared_of, into: None, read };
     for node in roots {
         walk.node(&node, DMat4::IDENTITY).map_err(|p| fail(p.0))?;
     }
@@ -177,8 +213,8 @@ fn explain(e: &gltf::Error) -> String {
     }
 }
 
-fn empty_model(materials: Vec<GltfMaterial>, files: Vec<PathBuf>) -> GltfModel {
-    let mesh = ObjMesh {
+fn empty_mesh() -> ObjMesh {
+    ObjMesh {
         positions: Vec::new(),
         position_lines: Vec::new(),
         uvs: Vec::new(),
@@ -187,8 +223,20 @@ fn empty_model(materials: Vec<GltfMaterial>, files: Vec<PathBuf>) -> GltfModel {
         materials: Vec::new(),
         mtl_files: Vec::new(),
         warnings: Vec::new(),
-    };
-    GltfModel { mesh, vertex_origins: Vec::new(), materials, cameras: Vec::new(), lights: Vec::new(), files }
+    }
+}
+
+fn empty_model(materials: Vec<GltfMaterial>, files: Vec<PathBuf>) -> GltfModel {
+    GltfModel {
+        mesh: empty_mesh(),
+        vertex_origins: Vec::new(),
+        materials,
+        cameras: Vec::new(),
+        lights: Vec::new(),
+        files,
+        shared: Vec::new(),
+        instances: Vec::new(),
+    }
 }
 
 /// Every buffer's bytes: the GLB's binary chunk, a data URI or a file beside the glTF, each at
@@ -393,23 +441,40 @@ fn uv_transforms(gltf: &gltf::Gltf) -> Vec<Option<UvTransform>> {
         .collect()
 }
 
-/// The triangles the tree under `node` places, checked for a node nested past 64 levels (a
-/// cycle the crate's validation does not catch).
-fn count_triangles(node: &gltf::Node, depth: usize, placed: &mut u64) -> Result<(), Problem> {
+/// How many nodes of the tree under `node` place each mesh, checked for a node nested past 64
+/// levels (a cycle the crate's validation does not catch).
+fn count_uses(node: &gltf::Node, depth: usize, uses: &mut [u64]) -> Result<(), Problem> {
     if depth > 64 {
         return Err(format!("`nodes[{}]` nests more than 64 levels deep (a cycle?)", node.index()).into());
     }
     if let Some(mesh) = node.mesh() {
-        for p in mesh.primitives() {
-            // Corners bound the triangles of every mode.
-            let n = p.indices().map_or_else(|| p.get(&gltf::Semantic::Positions).map_or(0, |a| a.count()), |a| a.count());
-            *placed = placed.saturating_add(n as u64);
-        }
+        uses[mesh.index()] += 1;
     }
     for child in node.children() {
-        count_triangles(&child, depth + 1, placed)?;
+        count_uses(&child, depth + 1, uses)?;
     }
     Ok(())
+}
+
+/// The corners of a mesh's primitives (they bound the triangles of every mode).
+fn corners(mesh: &gltf::Mesh) -> u64 {
+    let of = |p: gltf::Primitive| {
+        p.indices().map_or_else(|| p.get(&gltf::Semantic::Positions).map_or(0, |a| a.count()), |a| a.count())
+    };
+    mesh.primitives().map(|p| of(p) as u64).fold(0, u64::saturating_add)
+}
+
+/// Each mesh's slot among the shared ones (with `share`, those two or more nodes place).
+fn shared_slots(uses: &[u64], share: bool) -> Vec<Option<usize>> {
+    let mut next = 0;
+    uses.iter()
+        .map(|&n| {
+            (share && n >= 2).then(|| {
+                next += 1;
+                next - 1
+            })
+        })
+        .collect()
 }
 
 /// The walk of the node tree: each node's world transform onto its meshes, camera and light.
@@ -418,6 +483,11 @@ struct Walk<'b> {
     model: GltfModel,
     warnings: BTreeSet<String>,
     uv_transforms: Vec<Option<UvTransform>>,
+    /// Each mesh's slot in `model.shared`, if nodes share it.
+    shared_of: Vec<Option<usize>>,
+    /// The shared mesh being read (None: the placed one), and which have been.
+    into: Option<usize>,
+    read: Vec<bool>,
 }
 
 impl Walk<'_> {
@@ -425,8 +495,24 @@ impl Walk<'_> {
         let local = DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
         let world = parent * local;
         if let Some(mesh) = node.mesh() {
-            for p in mesh.primitives() {
-                self.primitive(&mesh, &p, world)?;
+            match self.shared_of[mesh.index()] {
+                Some(slot) => {
+                    // Read once, untransformed, at its first placement; placed by each node.
+                    if !self.read[slot] {
+                        self.read[slot] = true;
+                        self.into = Some(slot);
+                        for p in mesh.primitives() {
+                            self.primitive(&mesh, &p, DMat4::IDENTITY)?;
+                        }
+                        self.into = None;
+                    }
+                    self.model.instances.push((slot, world));
+                }
+                None => {
+                    for p in mesh.primitives() {
+                        self.primitive(&mesh, &p, world)?;
+                    }
+                }
             }
         }
         if let Some(camera) = node.camera() {
@@ -522,9 +608,15 @@ impl Walk<'_> {
         (material, uv_map): (Option<usize>, Option<UvTransform>),
     ) {
         let Attributes { points, normals, uvs } = *attributes;
-        let mesh = &mut self.model.mesh;
+        let (mesh, origins) = match self.into {
+            Some(slot) => {
+                let part = &mut self.model.shared[slot];
+                (&mut part.mesh, &mut part.vertex_origins)
+            }
+            None => (&mut self.model.mesh, &mut self.model.vertex_origins),
+        };
         let first = mesh.positions.len();
-        self.model.vertex_origins.push((first, at.to_string()));
+        origins.push((first, at.to_string()));
         let linear = DMat3::from_mat4(world);
         let normal_matrix = linear.inverse().transpose();
         mesh.positions.extend(points.iter().map(|p| world.transform_point3(DVec3::from_array(p.map(f64::from)))));

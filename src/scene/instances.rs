@@ -104,15 +104,36 @@ pub(super) fn add_instances(
             let (rotation, translate) = rigid_of(&placement, &field, err)?;
             let instance = Instance { mesh_ix, linear: rotation * DMat3::from_diagonal(scale), translate, material_ix };
             if let Some(bounds) = bounds {
-                check_placed(instance.bounds(bounds), &scene.shared_meshes[mesh_ix].name, &field, span, err)?;
+                check_placed(instance.bounds(bounds), &scene.shared_meshes[mesh_ix].name, &field, span.clone(), err)?;
             }
-            if scene.instances.len() >= MAX_INSTANCES {
-                return Err(err(inst.span(), format!("`{field}`: more than {MAX_INSTANCES} instances in one scene")));
-            }
+            check_count(scene, &field, span, err)?;
             scene.instances.push(instance);
         }
     }
     Ok(())
+}
+
+/// Refuses one instance more than MAX_INSTANCES.
+fn check_count(scene: &Scene, field: &str, span: Range<usize>, err: Err) -> Result<(), SceneError> {
+    if scene.instances.len() >= MAX_INSTANCES {
+        return Err(err(span, format!("`{field}`: more than {MAX_INSTANCES} instances in one scene")));
+    }
+    Ok(())
+}
+
+/// Checks one more instance (a glTF node's) of a mesh already in `scene` bounded by `bounds`
+/// (None: empty): its reach and the count.
+pub(super) fn check_instance(
+    scene: &Scene,
+    (instance, bounds): (&Instance, Option<(DVec3, DVec3)>),
+    field: &str,
+    span: Range<usize>,
+    err: Err,
+) -> Result<(), SceneError> {
+    if let Some(bounds) = bounds {
+        check_placed(instance.bounds(bounds), &scene.shared_meshes[instance.mesh_ix].name, field, span.clone(), err)?;
+    }
+    check_count(scene, field, span, err)
 }
 
 fn placement_of(t: &RawTransform) -> Placement<'_> {

@@ -172,7 +172,10 @@ pub(super) fn add_gltf(
     let Some(path) = assets.path(file) else {
         return Err(err(raw.file.span(), format!("`{field}.file`: glTF files need a scene file on disk")));
     };
-    let model = super::gltf::load_gltf(&path).map_err(|e| err(raw.file.span(), format!("`{field}.file`: {e}")))?;
+    // Nodes that share a mesh are instances of it, unless the file itself is to be one (named)
+    // or not drawn (`place = false`): then it is placed whole into one mesh.
+    let share = raw.name.is_none() && raw.place.as_ref().is_none_or(|p| *p.get_ref());
+    let model = super::gltf::load_gltf_shared(&path, share).map_err(|e| err(raw.file.span(), format!("`{field}.file`: {e}")))?;
     let (lights, _) = add_gltf_model(scene, &model, &path, (raw, &field), material_override, texels_left, err)?;
     Ok(lights)
 }
@@ -198,6 +201,7 @@ pub(super) fn add_gltf_model(
     let shown = crate::console::shown(path);
     let vertex = |i: usize| model.vertex_name(&shown, i);
     place_mesh(scene, &model.mesh, &materials, (linear, translate), (raw, field), &vertex, err)?;
+    add_gltf_instances(scene, model, (&materials, &shown), (linear, translate), (raw, field), err)?;
     let placed = |kind: super::LightKind| match kind {
         super::LightKind::Point(p) => super::LightKind::Point(linear * p + translate),
         super::LightKind::Directional(d) => super::LightKind::Directional((linear * d).normalize_or_zero()),
@@ -215,6 +219,43 @@ pub(super) fn add_gltf_model(
         })
         .collect();
     Ok((lights, cameras))
+}
+
+/// The file's shared meshes into the scene, each once (in its own frame), and every node that
+/// places one as an instance of it, after the entry's transform (linear, translate).
+fn add_gltf_instances(
+    scene: &mut Scene,
+    model: &super::gltf::GltfModel,
+    (materials, shown): (&MeshMaterials, &str),
+    (linear, translate): (DMat3, DVec3),
+    (raw, field): (&RawMesh, &str),
+    err: &dyn Fn(Range<usize>, String) -> SceneError,
+) -> Result<(), SceneError> {
+    let first_mesh = scene.shared_meshes.len();
+    for part in &model.shared {
+        let vertex = |i: usize| super::gltf::vertex_name(&part.vertex_origins, shown, i);
+        let first = scene.triangles.len();
+        place_mesh(scene, &part.mesh, materials, (DMat3::IDENTITY, DVec3::ZERO), (raw, field), &vertex, err)?;
+        // Its report is the instances' (its own bounds are in its frame).
+        scene.meshes.pop();
+        let triangles = scene.triangles.split_off(first);
+        scene.shared_meshes.push(super::SharedMesh { name: format!("{} {}", raw.file.get_ref(), part.at), triangles });
+    }
+    let bounds: Vec<Option<(DVec3, DVec3)>> =
+        scene.shared_meshes[first_mesh..].iter().map(|m| (!m.triangles.is_empty()).then(|| m.bounds())).collect();
+    for (slot, world) in &model.instances {
+        let (node_linear, node_translate) = (DMat3::from_mat4(*world), world.w_axis.truncate());
+        let mesh_ix = first_mesh + slot;
+        let instance = super::Instance {
+            mesh_ix,
+            linear: linear * node_linear,
+            translate: linear * node_translate + translate,
+            material_ix: None,
+        };
+        super::instances::check_instance(scene, (&instance, bounds[*slot]), field, raw.file.span(), err)?;
+        scene.instances.push(instance);
+    }
+    Ok(())
 }
 
 /// The mesh's triangles placed by (linear, translate) into the scene with their materials, its
@@ -356,7 +397,8 @@ fn add_gltf_materials(
         scene.materials.push(Material { name, texture_ix, ..m.material.clone() });
         mtl.push(scene.materials.len() - 1);
     }
-    let default = model.mesh.triangles.iter().any(|t| t.material.is_none()).then(|| {
+    let parts = std::iter::once(&model.mesh).chain(model.shared.iter().map(|p| &p.mesh));
+    let default = parts.flat_map(|m| &m.triangles).any(|t| t.material.is_none()).then(|| {
         let material = Material { name: format!("{file}:default"), ks: 0.0, ..Material::defaults(MaterialKind::Phong) };
         scene.materials.push(material);
         scene.materials.len() - 1

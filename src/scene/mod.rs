@@ -156,6 +156,38 @@ impl Scene {
         self.triangles.len() as u64 + shared
     }
 
+    /// The bounds of everything placed: the world's triangles and every instance's box.
+    pub fn placed_bounds(&self) -> (DVec3, DVec3) {
+        let grow = |(lo, hi): (DVec3, DVec3), p: DVec3| (lo.min(p), hi.max(p));
+        let world = self.triangles.iter().flat_map(|t| t.v).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), grow);
+        let meshes: Vec<Option<(DVec3, DVec3)>> =
+            self.shared_meshes.iter().map(|m| (!m.triangles.is_empty()).then(|| m.bounds())).collect();
+        self.instances
+            .iter()
+            .filter_map(|i| meshes[i.mesh_ix].map(|b| i.bounds(b)))
+            .fold(world, |b, (lo, hi)| grow(grow(b, lo), hi))
+    }
+
+    /// The mean of every placed triangle corner (the world's and every instance's), the origin
+    /// where there is none.
+    pub fn placed_centre(&self) -> DVec3 {
+        let sums: Vec<(DVec3, f64)> = self
+            .shared_meshes
+            .iter()
+            .map(|m| (m.triangles.iter().flat_map(|t| t.v).sum(), 3.0 * m.triangles.len() as f64))
+            .collect();
+        let (mut sum, mut n) = (self.triangles.iter().flat_map(|t| t.v).sum::<DVec3>(), 3.0 * self.triangles.len() as f64);
+        for i in &self.instances {
+            let (s, k) = sums[i.mesh_ix];
+            (sum, n) = (sum + i.linear * s + k * i.translate, n + k);
+        }
+        if n > 0.0 {
+            sum / n
+        } else {
+            DVec3::ZERO
+        }
+    }
+
     /// Every file the scene read (`scene_path`, the file it was loaded from, if any): what an
     /// output must not be (render checks it before rendering, watch after every scene edit).
     pub fn input_files(&self, scene_path: Option<&std::path::Path>) -> Vec<std::path::PathBuf> {

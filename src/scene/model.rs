@@ -1,6 +1,6 @@
 //! A glTF file rendered as a scene of its own (`gpurt render model.glb`): its first camera and its lights, or a camera framing its bounds and a default light, each said in the warnings.
 
-use super::gltf::{load_gltf, scene_lights, GltfCamera};
+use super::gltf::{load_gltf_shared, scene_lights, GltfCamera};
 use super::schema::RawMesh;
 use super::{Camera, Light, LightKind, RenderSettings, Scene, SceneError};
 use glam::DVec3;
@@ -21,7 +21,7 @@ const FRAMING_FOV: f64 = 40.0;
 pub fn load_gltf_scene(path: &Path) -> Result<Scene, SceneError> {
     let shown = crate::console::shown(path);
     let fail = |message: String| SceneError { file: shown.clone(), line: 0, column: 0, message };
-    let model = load_gltf(path).map_err(|e| fail(e.message))?;
+    let model = load_gltf_shared(path, true).map_err(|e| fail(e.message))?;
     let mut scene = empty_scene();
     let name = path.file_name().map_or_else(|| shown.clone(), |n| n.to_string_lossy().into_owned());
     let raw = RawMesh {
@@ -38,10 +38,10 @@ pub fn load_gltf_scene(path: &Path) -> Result<Scene, SceneError> {
     let err = |_: std::ops::Range<usize>, message: String| fail(message);
     let (lights, cameras) =
         super::mesh::add_gltf_model(&mut scene, &model, path, (&raw, "the file"), None, &mut texels_left, &err)?;
-    if scene.triangles.is_empty() {
+    if scene.placed_triangles() == 0 {
         scene.warnings.push(format!("{shown}: no triangles to render"));
     }
-    let (lo, hi) = bounds(&scene);
+    let (lo, hi) = scene.placed_bounds();
     let centre = if lo.x <= hi.x { 0.5 * (lo + hi) } else { DVec3::ZERO };
     let radius = if lo.x <= hi.x { (0.5 * (hi - lo).length()).max(1e-9) } else { 1.0 };
     match cameras.iter().find(|c| usable(c)) {
@@ -91,10 +91,6 @@ fn empty_scene() -> Scene {
         instances: Vec::new(),
         environment: None,
     }
-}
-
-fn bounds(scene: &Scene) -> (DVec3, DVec3) {
-    scene.triangles.iter().flat_map(|t| t.v).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)))
 }
 
 fn usable(c: &GltfCamera) -> bool {

@@ -430,8 +430,7 @@ fn add_meshes(
     }
     super::instances::add_instances(scene, &raw.instances, material_ix, err)?;
     if !file_lights.is_empty() {
-        let n = (3 * scene.triangles.len()).max(1) as f64;
-        let centre = scene.triangles.iter().flat_map(|t| t.v).fold(DVec3::ZERO, |s, v| s + v) / n;
+        let centre = scene.placed_centre();
         scene.lights.extend(super::gltf::scene_lights(&file_lights, centre));
     }
     Ok(())
