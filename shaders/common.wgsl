@@ -324,13 +324,14 @@ struct BvhNode {
 }
 
 // An instance of a shared mesh: object → camera-relative world and back as 3×4 row-major
-// matrices (rows (m_r0, m_r1, m_r2, t_r)), its mesh's root node in bvh_nodes and first
-// primitive, its material (NO_MATERIAL: the triangles' own) and INSTANCE_MIRRORED.
+// matrices (rows (m_r0, m_r1, m_r2, t_r)), its mesh's root node in bvh_nodes, where its mesh's
+// triangles start in accel_prims (ray queries), its material (NO_MATERIAL: the triangles' own)
+// and INSTANCE_MIRRORED.
 struct Instance {
     to_world: array<vec4<f32>, 3>,
     to_object: array<vec4<f32>, 3>,
     root: u32,
-    first_prim: u32,
+    accel_first: u32,
     material_ix: u32,
     flags: u32,
 }

@@ -568,7 +568,7 @@ fn query_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
             let inst_ix = c.instance_custom_data - 1u;
             var prim_ix = accel_prims[first_triangle_ix() + c.primitive_index];
             if c.instance_custom_data != 0u {
-                prim_ix = instances[inst_ix].first_prim + c.primitive_index;
+                prim_ix = accel_prims[instances[inst_ix].accel_first + c.primitive_index];
             }
             let own = prim_ix == ray.origin_prim_ix && select(NO_INSTANCE, inst_ix, c.instance_custom_data != 0u) == ray.origin_instance_ix;
             if !own && c.t > 0.0 && c.t < best.t {

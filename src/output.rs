@@ -54,6 +54,10 @@ pub struct BvhSummary {
     /// CPU reference's exact tree).
     pub bytes: usize,
     pub build_time: Duration,
+    /// Instances in the top level, and the shared meshes' levels under it (`bytes` and
+    /// `n_nodes` include theirs).
+    pub n_instances: usize,
+    pub n_meshes: usize,
 }
 
 /// How the GPU path ran a render: the choices made for its driver and what the caches did.
@@ -95,6 +99,9 @@ pub struct RenderOutput {
     pub accel_build_time: Duration,
     pub n_bands: u32,
     pub bvh: Option<BvhSummary>,
+    /// Bytes of the scene's buffers the GPU render uploaded (its variant's bindings; 0 on the
+    /// CPU reference).
+    pub scene_bytes: u64,
     /// Pixels adaptive sampling refined (0 for uniform sampling).
     pub n_refined: u64,
     /// The GPU path's choices and caches (None on the CPU).

@@ -173,11 +173,19 @@ impl Renderer {
                     Pixels::Rows(_) => crate::cpu::render(prep, *offsets, progress),
                 };
                 out.prepare_time = start.elapsed() - out.total_time;
-                out.bvh = prep.bvh.as_ref().map(|b| BvhSummary {
-                    n_nodes: b.nodes.len(),
-                    n_prims: b.prims.len(),
-                    bytes: std::mem::size_of_val(b.nodes.as_slice()) + std::mem::size_of_val(b.prims.as_slice()),
-                    build_time: prep.bvh_build_time,
+                out.bvh = prep.bvh.as_ref().map(|b| {
+                    let levels = std::iter::once(b).chain(prep.mesh_levels.iter().map(|l| &l.bvh));
+                    let bytes = |t: &crate::bvh::Bvh| {
+                        std::mem::size_of_val(t.nodes.as_slice()) + std::mem::size_of_val(t.prims.as_slice())
+                    };
+                    BvhSummary {
+                        n_nodes: levels.clone().map(|t| t.nodes.len()).sum(),
+                        n_prims: levels.clone().map(|t| t.prims.len()).sum(),
+                        bytes: levels.map(bytes).sum(),
+                        build_time: prep.bvh_build_time,
+                        n_instances: prep.instances.len(),
+                        n_meshes: prep.mesh_levels.len(),
+                    }
                 });
                 Ok(out)
             }
@@ -332,7 +340,7 @@ impl Gpu {
             enc.bvh_nodes = Vec::new();
             enc.bvh_prims = Vec::new();
             (enc.aabbs, enc.accel_indices, enc.accel_prims) = crate::encode::accel_inputs(prep);
-            enc.accel_instances = crate::encode::accel_instances(prep, &enc.instances);
+            enc.accel_instances = crate::encode::accel_instances(prep, &mut enc);
         }
         enc.features.uniform_counts = tuning::uniform_counts(class, prep.counts, prep.work, enc.features.bvh);
         let fits = crate::encode::bindings::small_tables_fit(&enc);
@@ -410,7 +418,15 @@ impl Gpu {
             n_prims: enc.bvh_prims.len(),
             bytes: std::mem::size_of_val(enc.bvh_nodes.as_slice()) + std::mem::size_of_val(enc.bvh_prims.as_slice()),
             build_time: prep.bvh_build_time,
+            n_instances: enc.instances.len(),
+            n_meshes: prep.mesh_levels.len(),
         });
+        out.scene_bytes = crate::encode::bindings::BINDINGS
+            .iter()
+            .filter(|b| b.scene && enc.features.defines().contains(b.feature.unwrap_or("HAS_OBJECTS")))
+            .filter_map(|b| enc.scene_bytes(b.name))
+            .map(|bytes| bytes.len() as u64)
+            .sum();
         Ok(out)
     }
 }

@@ -101,6 +101,15 @@ fn load(args: &RenderArgs) -> anyhow::Result<gpurt::scene::Scene> {
             let f = |v: glam::DVec3| format!("[{:.4}, {:.4}, {:.4}]", v.x, v.y, v.z);
             errln!("mesh {}: {} triangles, bounds {} to {}", m.file, m.n_triangles, f(m.lo), f(m.hi));
         }
+        if !scene.instances.is_empty() {
+            let unique: usize = scene.shared_meshes.iter().map(|m| m.triangles.len()).sum();
+            errln!(
+                "instances: {} placements of {} meshes stored once ({unique} triangles); {} triangles placed in all",
+                scene.instances.len(),
+                scene.shared_meshes.len(),
+                scene.placed_triangles()
+            );
+        }
     }
     Ok(scene)
 }

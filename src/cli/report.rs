@@ -25,10 +25,13 @@ pub(crate) fn sampling(r: &gpurt::scene::RenderSettings, n_refined: u64, n_pixel
 /// The BVH's size and build time, where the render built one.
 pub(crate) fn bvh(out: &RenderOutput) {
     if let Some(b) = &out.bvh {
+        let over = match b.n_instances {
+            0 => format!("{} primitives", b.n_prims),
+            n => format!("{} primitives and instances ({n} instances of {} meshes)", b.n_prims, b.n_meshes),
+        };
         errln!(
-            "BVH: {} nodes over {} primitives ({:.1} MiB), built in {:.0} ms",
+            "BVH: {} nodes over {over} ({:.1} MiB), built in {:.0} ms",
             b.n_nodes,
-            b.n_prims,
             b.bytes as f64 / (1 << 20) as f64,
             b.build_time.as_secs_f64() * 1e3
         );
@@ -106,6 +109,9 @@ pub(crate) fn stats_json(out: &RenderOutput, total: Duration, renderer: &Rendere
         "cutoff": s.n_cutoff,
         "bvh_build_s": out.bvh.map_or(0.0, |b| b.build_time.as_secs_f64()),
         "bvh_nodes": out.bvh.map_or(0, |b| b.n_nodes),
+        "bvh_bytes": out.bvh.map_or(0, |b| b.bytes),
+        "instances": out.bvh.map_or(0, |b| b.n_instances),
+        "scene_bytes": out.scene_bytes,
         "bvh_overflow": s.n_bvh_overflow,
         "weight_range": s.n_weight_range,
         "refined": out.n_refined,

@@ -274,6 +274,7 @@ fn output(prep: &Prepared, image: Image, aov: Vec<[f32; 4]>, mut stats: RenderSt
         accel_build_time: Duration::ZERO,
         n_bands: 1,
         bvh: None,
+        scene_bytes: 0,
         n_refined: 0,
         kernel: None,
     }

@@ -270,7 +270,7 @@ fn encode_bvh(prep: &Prepared) -> (Vec<BvhNode>, Vec<u32>, Vec<Instance>) {
             to_world: rows(&inst.to_world),
             to_object: rows(&inst.to_object),
             root: roots[inst.mesh_ix],
-            first_prim: prep.mesh_levels[inst.mesh_ix].first_prim,
+            accel_first: 0,
             material_ix: inst.material_ix.map_or(NO_MATERIAL, |m| m as u32),
             flags: if inst.mirrored { INSTANCE_MIRRORED } else { 0 },
         })
@@ -460,22 +460,29 @@ pub fn accel_inputs(prep: &Prepared) -> (Vec<[f32; 6]>, Vec<u32>, Vec<u32>) {
 }
 
 /// The instances of the driver's structure: each shared mesh's corner indices into the
-/// triangle buffer (its bottom level, in the mesh's order: the driver's primitive k is the
-/// mesh's triangle k), and each instance's mesh with its object → world 3×4 row-major transform.
-pub fn accel_instances(prep: &Prepared, instances: &[Instance]) -> AccelInstances {
+/// triangle buffer in its BVH's leaf order (lavapipe's builder splits its input in the order
+/// given, so a file's order made a useless tree: `accel_inputs`), each mesh's triangles' prim_ix
+/// in that order appended to `accel_prims` (each instance's `accel_first` set to where its
+/// mesh's start), and each instance's mesh with its object → world 3×4 row-major transform.
+pub fn accel_instances(prep: &Prepared, enc: &mut Encoded) -> AccelInstances {
     let first_triangle = prep.ranges.first(Kind::Triangle);
+    let mut firsts = Vec::with_capacity(prep.mesh_levels.len());
     let meshes = prep
         .mesh_levels
         .iter()
         .map(|level| {
-            let first = level.first_prim - first_triangle;
-            (3 * first..3 * (first + level.n_triangles)).collect()
+            firsts.push(enc.accel_prims.len() as u32);
+            enc.accel_prims.extend(level.bvh.prims.iter().map(|p| level.first_prim + p));
+            level.bvh.prims.iter().flat_map(|p| (0..3).map(move |k| 3 * (level.first_prim + p - first_triangle) + k)).collect()
         })
         .collect();
+    for (gpu, inst) in enc.instances.iter_mut().zip(&prep.instances) {
+        gpu.accel_first = firsts[inst.mesh_ix];
+    }
     let placed = prep
         .instances
         .iter()
-        .zip(instances)
+        .zip(&enc.instances)
         .map(|(inst, gpu)| (inst.mesh_ix, std::array::from_fn(|k| gpu.to_world[k / 4][k % 4])))
         .collect();
     AccelInstances { meshes, instances: placed }

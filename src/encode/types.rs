@@ -292,8 +292,9 @@ pub struct Instance {
     pub to_object: [[f32; 4]; 3],
     /// The mesh's root node in `bvh_nodes`.
     pub root: u32,
-    /// The primitive index of the mesh's first triangle.
-    pub first_prim: u32,
+    /// Ray queries: where the mesh's triangles start in `accel_prims` (its bottom level's
+    /// primitive k is `accel_prims[accel_first + k]`); unused by the BVH walk.
+    pub accel_first: u32,
     /// The instance's material, or `NO_MATERIAL`: its triangles' own.
     pub material_ix: u32,
     /// `INSTANCE_MIRRORED`.
@@ -421,7 +422,7 @@ mod tests {
         check!(m, l, Triangle { v0, material_ix, v1, _pad0, v2, _pad1 });
         check!(m, l, TriShade { n0, _pad0, n1, _pad1, n2, _pad2, uv01, uv2, _pad3 });
         check!(m, l, BvhNode { frame, q });
-        check!(m, l, Instance { to_world, to_object, root, first_prim, material_ix, flags });
+        check!(m, l, Instance { to_world, to_object, root, accel_first, material_ix, flags });
     }
 
     #[test]

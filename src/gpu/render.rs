@@ -916,6 +916,7 @@ impl Readout {
             n_bands: plan.n_bands,
             aov: self.aov,
             bvh: None,
+            scene_bytes: 0,
             n_refined: 0,
             kernel: None,
         }

@@ -2,6 +2,7 @@
 
 mod accel;
 mod front;
+mod instances;
 mod loads;
 mod meshes;
 mod scaling;
@@ -46,6 +47,9 @@ enum Task {
     /// The driver's acceleration structure (`--accel hardware`, ray queries) against gpurt's
     /// BVH: trace times, rays per second, build and cold compile times, interleaved.
     Accel(accel::Args),
+    /// One mesh placed 1 to 10,000 times (over 100 M triangles) as instances, and as separate
+    /// meshes at small counts: load, build, memory and trace against the placed count.
+    Instances(instances::Args),
 }
 
 /// Options every task that runs the gpurt binary shares.
@@ -67,6 +71,7 @@ fn main() -> ExitCode {
         Task::Scaling(a) => scaling::run(a),
         Task::Loads(a) => loads::run(a),
         Task::Accel(a) => accel::run(a),
+        Task::Instances(a) => instances::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
