@@ -40,7 +40,6 @@ const BVH_ENTER: u32 = 0xf8000000u;
 const BVH_EXIT: u32 = 0xf0000000u;
 const NO_INSTANCE: u32 = 0xffffffffu;
 const NO_MATERIAL: u32 = 0xffffffffu;
-const INSTANCE_MIRRORED: u32 = 1u;
 const PI: f32 = 3.14159265358979;
 // Spawned rays start this many times a hit's error magnitude (`Surface.err`) off the surface:
 // 2^-18, sixteen times the few f32 roundings (2^-22 relative each) that place a hit point.
@@ -325,15 +324,15 @@ struct BvhNode {
 
 // An instance of a shared mesh: object → camera-relative world and back as 3×4 row-major
 // matrices (rows (m_r0, m_r1, m_r2, t_r)), its mesh's root node in bvh_nodes, where its mesh's
-// triangles start in accel_prims (ray queries), its material (NO_MATERIAL: the triangles' own)
-// and INSTANCE_MIRRORED.
+// triangles start in accel_prims (ray queries) and its material (NO_MATERIAL: the triangles'
+// own).
 struct Instance {
     to_world: array<vec4<f32>, 3>,
     to_object: array<vec4<f32>, 3>,
     root: u32,
     accel_first: u32,
     material_ix: u32,
-    flags: u32,
+    _pad0: u32,
 }
 
 // One mip level of a texture; a texture's levels are consecutive entries from its full size

@@ -142,13 +142,17 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
     var n0 = shade.n0;
     var n1 = shade.n1;
     var n2 = shade.n2;
+    var winding = cross(tri.v1 - tri.v0, tri.v2 - tri.v0);
 #ifdef HAS_INSTANCES
     // An instance's triangle, placed: its corners and normals in the world, and the error
-    // the placing adds (instance_err).
+    // the placing adds (instance_err). Its winding normal is taken in the mesh's frame and
+    // turned like a normal: no underflow for a tiny instance's triangle, and outward under a
+    // mirroring transform too (M^-T (e1 × e2) = (M e1 × M e2) / det M).
     var placed_err = vec3<f32>(0.0);
     if hit.instance_ix != NO_INSTANCE {
         let inst = instances[hit.instance_ix];
         placed_err = instance_err(inst, tri, hit.local);
+        winding = place_normal(inst, winding);
         tri.v0 = place_point(inst, tri.v0);
         tri.v1 = place_point(inst, tri.v1);
         tri.v2 = place_point(inst, tri.v2);
@@ -164,13 +168,9 @@ fn surface_at(ray: Ray, hit: Hit) -> Surface {
     surf.err = abs(b0 * tri.v0) + abs(hit.local.x * tri.v1) + abs(hit.local.y * tri.v2);
     surf.edge1 = tri.v1 - tri.v0;
     surf.edge2 = tri.v2 - tri.v0;
-    surf.n = normalize(cross(surf.edge1, surf.edge2));
+    surf.n = normalize(winding);
 #ifdef HAS_INSTANCES
     surf.err += placed_err;
-    if hit.instance_ix != NO_INSTANCE && (instances[hit.instance_ix].flags & INSTANCE_MIRRORED) != 0u {
-        // A mirroring transform turns the winding: the outward normal is the other one.
-        surf.n = -surf.n;
-    }
 #endif
     let ns = b0 * n0 + hit.local.x * n1 + hit.local.y * n2;
     surf.ns = select(surf.n, normalize(ns), dot(ns, ns) > 0.0);

@@ -121,6 +121,11 @@ fn bvh_and_brute_force_agree_on_every_hard_case() {
     let Some(ctx) = gpu() else { return };
     for name in scene_names("scenes/hard") {
         let scene = scene_file(&format!("hard/{name}.toml"));
+        if !scene.instances.is_empty() {
+            // Instances need the BVH (brute force refuses them); tests/instances.rs checks them
+            // against their triangles placed one by one.
+            continue;
+        }
         let run = |bvh| common::render_with(ctx, &scene, &gpurt::RenderOptions { bvh, ..Default::default() });
         let (a, b) = (run(gpurt::BvhChoice::Always), run(gpurt::BvhChoice::Never));
         assert_eq!(a.stats.n_bvh_overflow, 0, "{name}");

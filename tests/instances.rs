@@ -98,6 +98,25 @@ fn instances_render_as_their_triangles_placed_one_by_one() {
     }
 }
 
+/// scenes/hard/instances_mixed_scale.toml (a 1e4 floor and 1e-4 balls and torus, all
+/// instances, 2e3 from the origin) against its triangles placed one by one and rendered in f64
+/// with f64-sized offsets: offsets sized for f32, through the instances' frames, move nothing.
+#[test]
+fn mixed_scale_instances_match_their_triangles_placed_in_f64() {
+    let scene = common::scene_file("hard/instances_mixed_scale.toml");
+    let exact = common::cpu_with(&flattened(&scene), &RenderOptions::default(), gpurt::cpu::Offsets::F64).image;
+    let mut images = vec![("f64 reference".to_string(), common::cpu(&scene).image)];
+    if let Some(ctx) = gpu() {
+        for accel in common::accels(ctx) {
+            images.push((format!("{accel:?}"), common::render_with(ctx, &scene, &common::with_accel(accel)).image));
+        }
+    }
+    for (what, image) in images {
+        let c = compare(&exact, &image).unwrap();
+        assert!(c.p999 <= 1 && c.over_2 <= 0.001, "{what}: {}", c.to_json());
+    }
+}
+
 /// Two identical plates, one above the other, as two instances of one mesh, under a light
 /// straight above: the upper plate shades the whole lower one. A shadow ray that leaves the lower
 /// plate's triangle k must still meet triangle k of the upper plate (the same index in the

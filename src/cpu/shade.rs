@@ -285,19 +285,20 @@ impl Reference<'_> {
         let mut v = self.prep.triangles[tri_ix];
         let t = self.prep.scene.triangle(tri_ix);
         let (mut normals, mut material_ix) = (t.n, t.material_ix);
-        let (mut placed_err, mut mirrored) = (DVec3::ZERO, false);
+        let mut winding = (v[1] - v[0]).cross(v[2] - v[0]);
+        let mut placed_err = DVec3::ZERO;
         if hit.instance_ix != NO_INSTANCE {
             let inst = &self.prep.instances[hit.instance_ix as usize];
             placed_err = instance_err(inst, &v, hit.local);
+            winding = place_normal(inst, winding);
             v = v.map(|p| place_point(inst, p));
             normals = normals.map(|n| place_normal(inst, n));
             material_ix = inst.material_ix.unwrap_or(material_ix);
-            mirrored = inst.mirrored;
         }
         let [v0, v1, v2] = v;
         let b0 = 1.0 - hit.local.x - hit.local.y;
         let (edge1, edge2) = (v1 - v0, v2 - v0);
-        let n = edge1.cross(edge2).normalize() * if mirrored { -1.0 } else { 1.0 };
+        let n = winding.normalize();
         let ns = b0 * normals[0] + hit.local.x * normals[1] + hit.local.y * normals[2];
         Surface {
             p: b0 * v0 + hit.local.x * v1 + hit.local.y * v2,

@@ -272,7 +272,7 @@ fn encode_bvh(prep: &Prepared) -> (Vec<BvhNode>, Vec<u32>, Vec<Instance>) {
             root: roots[inst.mesh_ix],
             accel_first: 0,
             material_ix: inst.material_ix.map_or(NO_MATERIAL, |m| m as u32),
-            flags: if inst.mirrored { INSTANCE_MIRRORED } else { 0 },
+            _pad0: 0,
         })
         .collect();
     (nodes, prims, instances)

@@ -45,7 +45,6 @@ pub const BVH_EXIT: u32 = BVH_LEAF | 14 << BVH_LEAF_COUNT_SHIFT;
 const _: () = assert!(BVH_MAX_LEAF < 14);
 pub const NO_INSTANCE: u32 = u32::MAX;
 pub const NO_MATERIAL: u32 = u32::MAX;
-pub const INSTANCE_MIRRORED: u32 = 1;
 pub const POLYGON_RECT: u32 = 1;
 pub const POLYGON_AFFINE_UV: u32 = 2;
 /// Most trilinear taps along a texture footprint's long axis (shade.wgsl's `sample_texture`).
@@ -297,8 +296,7 @@ pub struct Instance {
     pub accel_first: u32,
     /// The instance's material, or `NO_MATERIAL`: its triangles' own.
     pub material_ix: u32,
-    /// `INSTANCE_MIRRORED`.
-    pub flags: u32,
+    pub _pad0: u32,
 }
 
 #[repr(C)]
@@ -422,7 +420,7 @@ mod tests {
         check!(m, l, Triangle { v0, material_ix, v1, _pad0, v2, _pad1 });
         check!(m, l, TriShade { n0, _pad0, n1, _pad1, n2, _pad2, uv01, uv2, _pad3 });
         check!(m, l, BvhNode { frame, q });
-        check!(m, l, Instance { to_world, to_object, root, accel_first, material_ix, flags });
+        check!(m, l, Instance { to_world, to_object, root, accel_first, material_ix, _pad0 });
     }
 
     #[test]
@@ -467,7 +465,6 @@ mod tests {
         assert_eq!(value("BVH_EXIT"), BVH_EXIT);
         assert_eq!(value("NO_INSTANCE"), NO_INSTANCE);
         assert_eq!(value("NO_MATERIAL"), NO_MATERIAL);
-        assert_eq!(value("INSTANCE_MIRRORED"), INSTANCE_MIRRORED);
         assert_eq!(value("POLYGON_RECT"), POLYGON_RECT);
         assert_eq!(value("POLYGON_AFFINE_UV"), POLYGON_AFFINE_UV);
         assert_eq!(value("MAX_ANISO"), MAX_ANISO);

@@ -23,9 +23,6 @@ pub struct PlacedInstance {
     pub to_world: DAffine3,
     pub to_object: DAffine3,
     pub material_ix: Option<usize>,
-    /// The transform mirrors (negative determinant): the winding normal turns inward, so the
-    /// geometric normal is negated to keep inside and outside.
-    pub mirrored: bool,
     /// Camera-relative bounds of the placed mesh.
     pub bounds: bvh::Bounds,
 }
@@ -57,7 +54,6 @@ pub fn instanced(scene: &Scene, eye: DVec3, first_shared_prim: u32) -> (Vec<Mesh
                 to_world,
                 to_object: to_world.inverse(),
                 material_ix: inst.material_ix,
-                mirrored: inst.linear.determinant() < 0.0,
                 bounds: bvh::Bounds { lo: lo - eye, hi: hi - eye },
             }
         })

@@ -27,6 +27,9 @@ pub struct Args {
     /// Folder of real OBJ models (default: ../shared/models; the bunny there, else an icosphere).
     #[arg(long)]
     models: Option<PathBuf>,
+    /// Keep the scenes and each case's image in this folder (to look at), not a scratch one.
+    #[arg(long)]
+    keep: Option<PathBuf>,
 }
 
 /// The grid of `n` placements: (x, z, turn about y in degrees, scale), deterministic.
@@ -104,7 +107,7 @@ struct Run {
     peak_mib: Option<f64>,
 }
 
-fn render(exe: &Path, args: &Args, scene: &Path, accel: &str, dir: &Path) -> anyhow::Result<Run> {
+fn render(exe: &Path, args: &Args, (scene, out): (&Path, &Path), accel: &str, dir: &Path) -> anyhow::Result<Run> {
     let rss = dir.join("rss.txt");
     let gnu_time = Path::new("/usr/bin/time").is_file();
     let mut cmd = if gnu_time {
@@ -115,7 +118,7 @@ fn render(exe: &Path, args: &Args, scene: &Path, accel: &str, dir: &Path) -> any
         Command::new(exe)
     };
     cmd.arg("render").arg(scene).args(["--quiet", "--stats-json", "--accel", accel, "--width"]);
-    cmd.args([&args.width.to_string(), "--height", &args.height.to_string(), "-o"]).arg(dir.join("out.png"));
+    cmd.args([&args.width.to_string(), "--height", &args.height.to_string(), "-o"]).arg(out);
     let json = stats_json(&mut cmd, &format!("{} ({accel})", scene.display()))?;
     let num = |k: &str| json[k].as_f64().unwrap_or(f64::NAN);
     let peak_mib = gnu_time
@@ -152,9 +155,17 @@ fn mesh(args: &Args, dir: &Path) -> anyhow::Result<(PathBuf, f64, String, usize)
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let dir = tempfile::tempdir().context("creating a scratch folder")?;
+    let scratch = tempfile::tempdir().context("creating a scratch folder")?;
+    let dir = match &args.keep {
+        Some(keep) => {
+            std::fs::create_dir_all(keep).with_context(|| format!("creating {}", keep.display()))?;
+            keep.canonicalize()?
+        }
+        None => scratch.path().to_path_buf(),
+    };
+    let dir = dir.as_path();
     let exe = crate::util::gpurt(&args.common)?;
-    let (mesh_path, base, name, tris) = mesh(&args, dir.path())?;
+    let (mesh_path, base, name, tris) = mesh(&args, dir)?;
     println!(
         "{name} ({tris} triangles) placed n times on a ground plane, {}x{}, 1 spp, two lights; medians of {} renders; \
          whole command (load, BVH, upload, compile from the pipeline cache, trace, write)",
@@ -168,13 +179,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             if flat && n > args.flat_max {
                 continue;
             }
-            let scene = dir.path().join(format!("n{n}{}.toml", if flat { "-flat" } else { "" }));
+            let scene = dir.join(format!("n{n}{}.toml", if flat { "-flat" } else { "" }));
             std::fs::write(&scene, scene_text(&mesh_path, base, n, flat))?;
             for accel in ["software", "hardware"] {
                 // Once untimed: the pipeline cache then holds the variant for every timed run.
-                let _ = render(&exe, &args, &scene, accel, dir.path());
+                let out = dir.join(format!("n{n}{}-{accel}.png", if flat { "-flat" } else { "" }));
+                let _ = render(&exe, &args, (&scene, &out), accel, dir);
                 let runs =
-                    (0..args.runs).map(|_| render(&exe, &args, &scene, accel, dir.path())).collect::<anyhow::Result<Vec<_>>>();
+                    (0..args.runs).map(|_| render(&exe, &args, (&scene, &out), accel, dir)).collect::<anyhow::Result<Vec<_>>>();
                 // The adapter may have no ray queries (Mesa before 25): said once per case, not fatal.
                 let runs = match (runs, accel) {
                     (Ok(runs), _) => runs,
