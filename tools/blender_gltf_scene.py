@@ -1,4 +1,4 @@
-# blender_gltf_scene.py — a small scene made and exported as glTF by Blender (a real client of gpurt's import): floor, a gold Suzanne, a glass ball, a red cube, camera, sun and point light.
+# blender_gltf_scene.py — a small scene made and exported as glTF by Blender (a real client of gpurt's import): floor, a gold Suzanne, a glass ball, four red cubes sharing one mesh (glTF nodes of one mesh: instances), camera, sun and point light.
 # Run: blender -b --python tools/blender_gltf_scene.py -- OUT.glb   (Debian: apt-get install blender python3-numpy), then gpurt render OUT.glb
 import sys
 import bpy, math
@@ -22,6 +22,14 @@ bpy.ops.object.shade_smooth()
 bpy.context.object.data.materials.append(mat("glass", (1, 1, 1), rough=0.0, transmission=1.0))
 bpy.ops.mesh.primitive_cube_add(size=1, location=(-2, 0.5, 0.5))
 bpy.context.object.data.materials.append(mat("red", (0.8, 0.1, 0.1), rough=0.4))
+cube = bpy.context.object
+for k in range(1, 4):
+    # Linked duplicates (Alt+D): objects sharing the cube's mesh export as nodes of one mesh.
+    o = bpy.data.objects.new(f"cube{k}", cube.data)
+    o.location = (-2.0 - 0.4 * k, 0.5 - 1.3 * k, 0.5 + 0.15 * k)
+    o.rotation_euler = (0, 0, math.radians(20 * k))
+    o.scale = (1.0, 1.0, 1.0 + 0.3 * k)
+    bpy.context.collection.objects.link(o)
 bpy.ops.object.camera_add(location=(6, -6, 4))
 cam = bpy.context.object
 cam.rotation_euler = (math.radians(65), 0, math.radians(45))
