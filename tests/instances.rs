@@ -211,3 +211,35 @@ fn instance_keys_are_checked_with_the_field_named() {
     assert!(scene.triangles.is_empty() && scene.instances.is_empty());
     assert!(scene.warnings.iter().any(|w| w.contains("drawn nowhere")), "{:?}", scene.warnings);
 }
+
+/// Two `[[meshes]]` entries that place the same file alike (same material and smoothing, each
+/// scaled uniformly) store it once, each entry an instance with its report line; one scaled
+/// unevenly keeps its own triangles. The picture is their triangles placed one by one.
+#[test]
+fn a_file_placed_twice_alike_is_stored_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let toml = "[camera]\nposition = [0.0, 2.0, -6.0]\nlook_at = [0.0, 0.5, 0.0]\n[render]\nwidth = 96\nheight = 72\n\
+        [[lights]]\nposition = [-3.0, 5.0, -4.0]\n[materials.glass]\ntype = \"glass\"\n\
+        [[meshes]]\nfile = \"models/icosphere.obj\"\nmaterial = \"glass\"\ntranslate = [-1.2, 0.6, 0.0]\nscale = 0.6\n\
+        [[meshes]]\nfile = \"models/icosphere.obj\"\nmaterial = \"glass\"\ntranslate = [1.2, 0.6, 0.0]\nscale = [-0.5, 0.5, 0.5]\n\
+        [[meshes]]\nfile = \"models/icosphere.obj\"\nmaterial = \"glass\"\ntranslate = [0.0, 0.3, 1.0]\nscale = [0.8, 0.3, 0.8]\n\
+        [[meshes]]\nfile = \"models/cube.obj\"\ntranslate = [0.0, 0.3, -1.0]\nscale = 0.5\n";
+    let scene = scene_in(dir.path(), toml).unwrap();
+    assert_eq!((scene.shared_meshes.len(), scene.instances.len()), (1, 2));
+    assert_eq!(scene.triangles.len(), 1280 + 12, "the unevenly scaled ball and the cube are the world's");
+    assert_eq!(scene.meshes.len(), 4, "a report line per entry");
+    let info = scene.meshes.iter().find(|m| m.lo.x > 0.5).unwrap();
+    assert!((info.hi.x - 1.7).abs() < 1e-9 && (info.lo.x - 0.7).abs() < 1e-9, "{:?}", (info.lo, info.hi));
+    let flat = flattened(&scene);
+    let want = common::cpu(&flat).image;
+    let mut got = vec![("f64 reference".to_string(), common::cpu(&scene).image)];
+    if let Some(ctx) = gpu() {
+        for accel in common::accels(ctx) {
+            got.push((format!("{accel:?}"), common::render_with(ctx, &scene, &common::with_accel(accel)).image));
+        }
+    }
+    for (what, image) in got {
+        let c = compare(&want, &image).unwrap();
+        assert!(c.p999 <= 1, "{what}: {}", c.to_json());
+    }
+}

@@ -1,7 +1,7 @@
 //! `[[instances]]`: more placements of a named `[[meshes]]` or `[[gltf]]` entry, whose triangles are then stored once and each placement is a transform of them.
 
 use super::mesh::{rigid_of, scale_of, Placement};
-use super::schema::{RawInstances, RawMesh, RawTransform, S};
+use super::schema::{RawInstances, RawMesh, RawScale, RawTransform, S};
 use super::{Instance, Scene, SceneError, SharedMesh};
 use crate::limits::{MAX_COORD, MAX_INSTANCES};
 use glam::{DMat3, DVec3};
@@ -64,7 +64,7 @@ pub(super) fn share_placed(scene: &mut Scene, raw: &RawMesh, field: &str, first:
         return;
     };
     let triangles = scene.triangles.split_off(first);
-    scene.shared_meshes.push(SharedMesh { name, triangles });
+    scene.shared_meshes.push(SharedMesh { name, by_name: true, triangles });
     if placed {
         let mesh_ix = scene.shared_meshes.len() - 1;
         scene.instances.push(Instance { mesh_ix, linear: DMat3::IDENTITY, translate: DVec3::ZERO, material_ix: None });
@@ -82,7 +82,7 @@ pub(super) fn add_instances(
     for (i, inst) in instances.iter().enumerate() {
         let raw = inst.get_ref();
         let field = format!("instances[{i}]");
-        let mesh_ix = scene.shared_meshes.iter().position(|m| &m.name == raw.mesh.get_ref()).unwrap_or(0);
+        let mesh_ix = scene.shared_meshes.iter().position(|m| m.by_name && &m.name == raw.mesh.get_ref()).unwrap_or(0);
         let material_ix = raw.material.as_ref().map(material_ix).transpose()?;
         let mesh = &scene.shared_meshes[mesh_ix];
         let bounds = (!mesh.triangles.is_empty()).then(|| mesh.bounds());
@@ -146,4 +146,43 @@ fn check_placed((lo, hi): (DVec3, DVec3), name: &str, field: &str, span: Range<u
         return Ok(());
     }
     Err(err(span, format!("`{field}`: the placed mesh `{name}` reaches past ±{MAX_COORD:e}")))
+}
+
+/// Repeats among `[[meshes]]`: for each entry, the first entry of its group where two or more
+/// place the same file with the same material and smoothing, unnamed, drawn, and each scaled
+/// uniformly (so smoothed normals are the same computed before or after the placing). Such a
+/// file is read and stored once and each entry is an instance of it.
+pub(super) fn repeats(meshes: &[S<RawMesh>]) -> Vec<Option<usize>> {
+    let key = |m: &RawMesh| {
+        let uniform = match m.scale.as_ref().map(|s| s.get_ref()) {
+            None | Some(RawScale::Uniform(_)) => true,
+            Some(RawScale::PerAxis([x, y, z])) => x.abs() == y.abs() && y.abs() == z.abs(),
+        };
+        let placed = m.place.as_ref().is_none_or(|p| *p.get_ref());
+        (m.name.is_none() && placed && uniform)
+            .then(|| (m.file.get_ref().clone(), m.material.as_ref().map(|s| s.get_ref().clone()), m.smooth))
+    };
+    let keys: Vec<_> = meshes.iter().map(|m| key(m.get_ref())).collect();
+    keys.iter()
+        .map(|k| {
+            let k = k.as_ref()?;
+            let first = keys.iter().position(|o| o.as_ref() == Some(k))?;
+            (keys.iter().filter(|o| o.as_ref() == Some(k)).count() >= 2).then_some(first)
+        })
+        .collect()
+}
+
+/// Entry `raw` (`field`) of a repeated file as an instance of its stored mesh `mesh_ix`: its
+/// transform, checked, and its report line with the placed bounds.
+pub(super) fn place_repeat(scene: &mut Scene, raw: &RawMesh, field: &str, mesh_ix: usize, err: Err) -> Result<(), SceneError> {
+    let (linear, translate) = super::mesh::transform(raw, field, err)?;
+    let instance = Instance { mesh_ix, linear, translate, material_ix: None };
+    let mesh = &scene.shared_meshes[mesh_ix];
+    let bounds = (!mesh.triangles.is_empty()).then(|| mesh.bounds());
+    check_instance(scene, (&instance, bounds), field, raw.file.span(), err)?;
+    let (lo, hi) = bounds.map_or((DVec3::ZERO, DVec3::ZERO), |b| instance.bounds(b));
+    let n_triangles = scene.shared_meshes[mesh_ix].triangles.len();
+    scene.meshes.push(super::MeshInfo { file: raw.file.get_ref().clone(), n_triangles, lo, hi });
+    scene.instances.push(instance);
+    Ok(())
 }

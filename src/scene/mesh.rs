@@ -121,17 +121,24 @@ pub(super) fn rigid_of(
     Ok((super::rotation_xyz(rotate), translate))
 }
 
-fn transform(raw: &RawMesh, field: &str, err: &dyn Fn(Range<usize>, String) -> SceneError) -> Result<(DMat3, DVec3), SceneError> {
+pub(super) fn transform(
+    raw: &RawMesh,
+    field: &str,
+    err: &dyn Fn(Range<usize>, String) -> SceneError,
+) -> Result<(DMat3, DVec3), SceneError> {
     let placement = Placement::of_mesh(raw);
     let scale = scale_of(&placement, field, err)?;
     let (rotation, translate) = rigid_of(&placement, field, err)?;
     Ok((rotation * DMat3::from_diagonal(scale), translate))
 }
 
+/// A `[[meshes]]` entry into the scene, placed by its transform, or (`in_file_frame`) as its
+/// file gives it (a mesh that instances place, `instances::share_repeats`).
+#[allow(clippy::too_many_arguments)] // the entry, its index and material, and the loading budget
 pub(super) fn add_mesh(
     scene: &mut Scene,
     raw: &RawMesh,
-    index: usize,
+    (index, in_file_frame): (usize, bool),
     material_override: Option<usize>,
     assets: &Assets,
     texels_left: &mut u64,
@@ -146,7 +153,7 @@ pub(super) fn add_mesh(
     scene.mesh_files.push(path.clone());
     scene.mesh_files.extend(obj.mtl_files.iter().cloned());
     scene.mesh_files.extend(obj.materials.iter().filter_map(|m| m.map_kd.clone()));
-    let (linear, translate) = transform(raw, &field, err)?;
+    let (linear, translate) = if in_file_frame { (DMat3::IDENTITY, DVec3::ZERO) } else { transform(raw, &field, err)? };
     let materials = match material_override {
         Some(m) => MeshMaterials { mtl: Vec::new(), default: None, given: Some(m) },
         None => add_materials(scene, &obj, (raw, &field), texels_left, err)?,
@@ -239,7 +246,11 @@ fn add_gltf_instances(
         // Its report is the instances' (its own bounds are in its frame).
         scene.meshes.pop();
         let triangles = scene.triangles.split_off(first);
-        scene.shared_meshes.push(super::SharedMesh { name: format!("{} {}", raw.file.get_ref(), part.at), triangles });
+        scene.shared_meshes.push(super::SharedMesh {
+            name: format!("{} {}", raw.file.get_ref(), part.at),
+            by_name: false,
+            triangles,
+        });
     }
     let bounds: Vec<Option<(DVec3, DVec3)>> =
         scene.shared_meshes[first_mesh..].iter().map(|m| (!m.triangles.is_empty()).then(|| m.bounds())).collect();

@@ -51,8 +51,10 @@ pub struct Scene {
 /// `[[gltf]]` entry placed them (its scale, rotation and translation are the instances' frame).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SharedMesh {
-    /// The entry's `name`.
+    /// The entry's `name` (`by_name`), else its file (a repeated file, a glTF file's mesh).
     pub name: String,
+    /// Whether `[[instances]]` place it by `name`.
+    pub by_name: bool,
     pub triangles: Vec<Triangle>,
 }
 

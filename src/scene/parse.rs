@@ -417,10 +417,26 @@ fn add_meshes(
     err: &dyn Fn(std::ops::Range<usize>, String) -> SceneError,
 ) -> Result<(), SceneError> {
     let shared = super::instances::shared_names((&raw.meshes, &raw.gltf), &raw.instances, err)?;
+    // A file that several entries place alike is read and stored once (`instances::repeats`).
+    let repeats = super::instances::repeats(&raw.meshes);
+    let mut stored = vec![None; raw.meshes.len()];
     for (i, (m, material_ix)) in raw.meshes.iter().zip(mesh_materials).enumerate() {
-        let first = scene.triangles.len();
-        super::mesh::add_mesh(scene, m.get_ref(), i, *material_ix, assets, texels_left, err)?;
-        super::instances::share_placed(scene, m.get_ref(), &format!("meshes[{i}]"), first, &shared);
+        let (field, first) = (format!("meshes[{i}]"), scene.triangles.len());
+        let Some(g) = repeats[i] else {
+            super::mesh::add_mesh(scene, m.get_ref(), (i, false), *material_ix, assets, texels_left, err)?;
+            super::instances::share_placed(scene, m.get_ref(), &field, first, &shared);
+            continue;
+        };
+        if g == i {
+            super::mesh::add_mesh(scene, m.get_ref(), (i, true), *material_ix, assets, texels_left, err)?;
+            // Its report lines are its placements'.
+            scene.meshes.pop();
+            let triangles = scene.triangles.split_off(first);
+            scene.shared_meshes.push(super::SharedMesh { name: m.get_ref().file.get_ref().clone(), by_name: false, triangles });
+            stored[g] = Some(scene.shared_meshes.len() - 1);
+        }
+        let mesh_ix = stored[g].unwrap_or_default();
+        super::instances::place_repeat(scene, m.get_ref(), &field, mesh_ix, err)?;
     }
     let mut file_lights = Vec::new();
     for (i, (m, material_ix)) in raw.gltf.iter().zip(gltf_materials).enumerate() {
