@@ -155,12 +155,7 @@ fn nodes_that_share_a_mesh_are_instances_of_it() {
     let whole = scene_with(dir.path(), "s.gltf", "name = \"whole\"\n");
     assert_eq!((whole.shared_meshes.len(), whole.instances.len(), whole.triangles.len()), (0, 0, 12));
     let want = common::cpu(&whole).image;
-    let mut got = vec![("f64 reference".to_string(), common::cpu(&shared).image)];
-    if let Some(ctx) = gpu() {
-        for accel in common::accels(ctx) {
-            got.push((format!("{accel:?}"), common::render_with(ctx, &shared, &common::with_accel(accel)).image));
-        }
-    }
+    let got = common::every_engine(&shared);
     for (what, image) in got {
         let c = gpurt::compare::compare(&want, &image).unwrap();
         assert!(c.p999 <= 1, "{what}: instances against the whole file placed: {}", c.to_json());

@@ -105,12 +105,7 @@ fn instances_render_as_their_triangles_placed_one_by_one() {
 fn mixed_scale_instances_match_their_triangles_placed_in_f64() {
     let scene = common::scene_file("hard/instances_mixed_scale.toml");
     let exact = common::cpu_with(&flattened(&scene), &RenderOptions::default(), gpurt::cpu::Offsets::F64).image;
-    let mut images = vec![("f64 reference".to_string(), common::cpu(&scene).image)];
-    if let Some(ctx) = gpu() {
-        for accel in common::accels(ctx) {
-            images.push((format!("{accel:?}"), common::render_with(ctx, &scene, &common::with_accel(accel)).image));
-        }
-    }
+    let images = common::every_engine(&scene);
     for (what, image) in images {
         let c = compare(&exact, &image).unwrap();
         assert!(c.p999 <= 1 && c.over_2 <= 0.001, "{what}: {}", c.to_json());
@@ -135,12 +130,7 @@ fn a_ray_leaving_one_instance_meets_the_same_triangle_of_another() {
     let scene = scene_in(dir.path(), toml).unwrap();
     assert_eq!(scene.instances.len(), 2);
     let brightest = |image: &gpurt::image_io::Image| image.pixels.iter().flatten().fold(0.0f32, |m, c| m.max(*c));
-    let mut images = vec![("f64 reference".to_string(), common::cpu(&scene).image)];
-    if let Some(ctx) = gpu() {
-        for accel in common::accels(ctx) {
-            images.push((format!("{accel:?}"), common::render_with(ctx, &scene, &common::with_accel(accel)).image));
-        }
-    }
+    let images = common::every_engine(&scene);
     for (what, image) in images {
         // Ambient alone: 0.1 (lit, the lower plate would reach 1.1).
         assert!(brightest(&image) <= 0.1 + 1e-4, "{what}: the lower plate is lit through the upper one ({})", brightest(&image));
@@ -232,12 +222,7 @@ fn a_file_placed_twice_alike_is_stored_once() {
     assert!((info.hi.x - 1.7).abs() < 1e-9 && (info.lo.x - 0.7).abs() < 1e-9, "{:?}", (info.lo, info.hi));
     let flat = flattened(&scene);
     let want = common::cpu(&flat).image;
-    let mut got = vec![("f64 reference".to_string(), common::cpu(&scene).image)];
-    if let Some(ctx) = gpu() {
-        for accel in common::accels(ctx) {
-            got.push((format!("{accel:?}"), common::render_with(ctx, &scene, &common::with_accel(accel)).image));
-        }
-    }
+    let got = common::every_engine(&scene);
     for (what, image) in got {
         let c = compare(&want, &image).unwrap();
         assert!(c.p999 <= 1, "{what}: {}", c.to_json());

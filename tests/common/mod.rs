@@ -96,6 +96,18 @@ pub fn accels(renderer: &Renderer) -> Vec<gpurt::scene::AccelChoice> {
     list
 }
 
+/// The scene rendered by the f64 reference and on every back end of the GPU (where there is
+/// one), each named.
+pub fn every_engine(scene: &Scene) -> Vec<(String, gpurt::image_io::Image)> {
+    let mut images = vec![("f64 reference".to_string(), cpu(scene).image)];
+    if let Some(ctx) = gpu() {
+        for accel in accels(ctx) {
+            images.push((format!("{accel:?}"), render_with(ctx, scene, &with_accel(accel)).image));
+        }
+    }
+    images
+}
+
 /// Options that trace with `accel`.
 pub fn with_accel(accel: gpurt::scene::AccelChoice) -> RenderOptions {
     RenderOptions { overrides: gpurt::Overrides { accel: Some(accel), ..Default::default() }, ..Default::default() }
