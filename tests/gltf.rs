@@ -162,6 +162,39 @@ fn nodes_that_share_a_mesh_are_instances_of_it() {
     }
 }
 
+/// Nodes that share a mesh of points only place nothing (no stored mesh, no instance), and a
+/// node that scales its shared mesh flat is skipped with a warning (it has no inverse), as its
+/// degenerate triangles were when flattened.
+#[test]
+fn shared_meshes_that_place_nothing_are_dropped() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut doc = Doc::default();
+    let tri = one_triangle(&mut doc);
+    let p = doc.floats(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0], "VEC3");
+    let points = doc.push("meshes", json!({"primitives": [primitive(p, None, None, None, 0)]}));
+    let nodes: Vec<usize> = [
+        json!({"mesh": points}),
+        json!({"mesh": points, "translation": [1.0, 0.0, 0.0]}),
+        json!({"mesh": tri}),
+        json!({"mesh": tri, "scale": [1.0, 0.0, 1.0]}),
+    ]
+    .into_iter()
+    .map(|n| doc.push("nodes", n))
+    .collect();
+    doc.push("scenes", json!({"nodes": nodes}));
+    doc.write_gltf(&dir.path().join("p.gltf"));
+    khronos_valid(&dir.path().join("p.gltf"));
+    let scene = scene_with(dir.path(), "p.gltf", "");
+    assert_eq!((scene.shared_meshes.len(), scene.instances.len()), (1, 1), "{:?}", scene.warnings);
+    assert!(scene.warnings.iter().any(|w| w.contains("skipped 1 nodes whose transform flattens")), "{:?}", scene.warnings);
+    assert!(scene.warnings.iter().any(|w| w.contains("points and lines")), "{:?}", scene.warnings);
+    assert_eq!(scene.meshes.len(), 1);
+    assert_eq!(scene.meshes[0].n_triangles, 1);
+    for (what, image) in common::every_engine(&scene) {
+        assert!(image.pixels.iter().all(|p| p.iter().all(|c| c.is_finite())), "{what}");
+    }
+}
+
 /// The same document as `.gltf` with a data URI and as `.glb`, and a sparse accessor that
 /// moves one corner: the same triangles, the moved corner where the sparse values put it.
 #[test]

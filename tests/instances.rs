@@ -228,3 +228,20 @@ fn a_file_placed_twice_alike_is_stored_once() {
         assert!(c.p999 <= 1, "{what}: {}", c.to_json());
     }
 }
+
+/// A named mesh that `transforms = []` places nowhere is not stored, and draws nothing on any
+/// engine (its triangles, in their own frame, must not be walked as the world's).
+#[test]
+fn a_mesh_placed_nowhere_draws_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let toml = "[camera]\nposition = [0.0, 0.0, -4.0]\nlook_at = [0.0, 0.0, 0.0]\n[render]\nwidth = 32\nheight = 24\n\
+        background = [0.1, 0.2, 0.3]\n[[lights]]\nposition = [0.0, 5.0, -5.0]\n\
+        [[meshes]]\nname = \"ball\"\nfile = \"models/icosphere.obj\"\nplace = false\n\
+        [[instances]]\nmesh = \"ball\"\ntransforms = []\n";
+    let scene = scene_in(dir.path(), toml).unwrap();
+    assert!(scene.shared_meshes.is_empty() && scene.instances.is_empty());
+    let bg = scene.render.background.as_vec3().to_array();
+    for (what, image) in common::every_engine(&scene) {
+        assert!(image.pixels.iter().all(|p| *p == bg), "{what}: something drawn");
+    }
+}

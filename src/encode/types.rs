@@ -14,7 +14,8 @@ pub const WORKGROUP_STACK_BYTES: u32 = WORKGROUP_SIZE * STACK_SIZE * 48;
 pub const WORKGROUP_BVH_STACK_BYTES: u32 = WORKGROUP_SIZE * BVH_STACK_SIZE * 4;
 /// Primitive indices fit 27 bits: BVH leaves and the workgroup ray stack pack them.
 pub const PRIM_IX_BITS: u32 = 27;
-// `prepare` bounds the primitive count by PRIM_IX_BITS, which so bounds the BVH leaf links too.
+// `prepare` bounds the primitives and instances together by PRIM_IX_BITS (the BVH's entries,
+// which leaf links index), which so bounds the BVH leaf links too.
 const _: () = assert!(PRIM_IX_BITS <= BVH_LEAF_COUNT_SHIFT);
 pub const MATERIAL_PHONG: u32 = 0;
 pub const MATERIAL_MIRROR: u32 = 1;

@@ -525,9 +525,11 @@ fn check_prim_counts(scene: &Scene, ranges: &PrimRanges, opts: &RenderOptions) -
         });
     }
     let max_prims = (1usize << crate::encode::PRIM_IX_BITS) - 1;
+    // The BVH's entries (every primitive and instance) are indexed in as many bits.
+    let n_prims = n_prims + scene.instances.len();
     if n_prims > max_prims {
         return Err(LimitError {
-            what: format!("{n_prims} primitives"),
+            what: format!("{n_prims} primitives and instances"),
             limit: format!("at most {max_prims}: the kernel packs a primitive index in {} bits", crate::encode::PRIM_IX_BITS),
         });
     }

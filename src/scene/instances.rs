@@ -186,3 +186,26 @@ pub(super) fn place_repeat(scene: &mut Scene, raw: &RawMesh, field: &str, mesh_i
     scene.instances.push(instance);
     Ok(())
 }
+
+/// Drops what places nothing: instances of a mesh without triangles (a glTF mesh of points and
+/// lines, a mesh of degenerate faces), then every shared mesh no instance places
+/// (`transforms = []`), renumbering the rest, so each stored mesh is walked through an instance.
+pub(super) fn prune(scene: &mut Scene) {
+    let meshes = &scene.shared_meshes;
+    scene.instances.retain(|i| !meshes[i.mesh_ix].triangles.is_empty());
+    let mut used = vec![false; scene.shared_meshes.len()];
+    for i in &scene.instances {
+        used[i.mesh_ix] = true;
+    }
+    let mut renumber = vec![0; used.len()];
+    let mut next = 0;
+    for (ix, u) in used.iter().enumerate() {
+        renumber[ix] = next;
+        next += usize::from(*u);
+    }
+    let mut keep = used.iter();
+    scene.shared_meshes.retain(|_| *keep.next().unwrap_or(&false));
+    for i in &mut scene.instances {
+        i.mesh_ix = renumber[i.mesh_ix];
+    }
+}

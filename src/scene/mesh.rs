@@ -254,6 +254,9 @@ fn add_gltf_instances(
     }
     let bounds: Vec<Option<(DVec3, DVec3)>> =
         scene.shared_meshes[first_mesh..].iter().map(|m| (!m.triangles.is_empty()).then(|| m.bounds())).collect();
+    let mut singular = 0usize;
+    // The file's report line covers its instances too: their triangles and placed bounds.
+    let mut info = scene.meshes.pop();
     for (slot, world) in &model.instances {
         let (node_linear, node_translate) = (DMat3::from_mat4(*world), world.w_axis.truncate());
         let mesh_ix = first_mesh + slot;
@@ -263,8 +266,24 @@ fn add_gltf_instances(
             translate: linear * node_translate + translate,
             material_ix: None,
         };
+        // A node that scales an axis to 0 places nothing with area (flattened, its triangles
+        // were skipped as degenerate): it has no inverse to turn rays into its frame.
+        let det = instance.linear.determinant();
+        if det == 0.0 || !det.is_finite() {
+            singular += 1;
+            continue;
+        }
         super::instances::check_instance(scene, (&instance, bounds[*slot]), field, raw.file.span(), err)?;
+        if let (Some(info), Some(b)) = (info.as_mut(), bounds[*slot]) {
+            let (lo, hi) = instance.bounds(b);
+            (info.lo, info.hi) = (info.lo.min(lo), info.hi.max(hi));
+            info.n_triangles += scene.shared_meshes[mesh_ix].triangles.len();
+        }
         scene.instances.push(instance);
+    }
+    scene.meshes.extend(info);
+    if singular > 0 {
+        scene.warnings.push(format!("{shown}: skipped {singular} nodes whose transform flattens their mesh to no area"));
     }
     Ok(())
 }

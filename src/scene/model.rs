@@ -38,6 +38,7 @@ pub fn load_gltf_scene(path: &Path) -> Result<Scene, SceneError> {
     let err = |_: std::ops::Range<usize>, message: String| fail(message);
     let (lights, cameras) =
         super::mesh::add_gltf_model(&mut scene, &model, path, (&raw, "the file"), None, &mut texels_left, &err)?;
+    super::instances::prune(&mut scene);
     if scene.placed_triangles() == 0 {
         scene.warnings.push(format!("{shown}: no triangles to render"));
     }

@@ -445,6 +445,7 @@ fn add_meshes(
         super::instances::share_placed(scene, m.get_ref(), &format!("gltf[{i}]"), first, &shared);
     }
     super::instances::add_instances(scene, &raw.instances, material_ix, err)?;
+    super::instances::prune(scene);
     if !file_lights.is_empty() {
         let centre = scene.placed_centre();
         scene.lights.extend(super::gltf::scene_lights(&file_lights, centre));
