@@ -27,6 +27,7 @@ pub mod scene;
 pub mod shader;
 pub mod srgb;
 pub mod tiles;
+pub mod view;
 pub mod watch;
 
 pub use output::{RenderOutput, RenderStats, AOVS};
@@ -56,6 +57,15 @@ pub enum Error {
     /// Watching files failed (not the GPU).
     #[error("watching files: {0}")]
     Watch(String),
+    /// `gpurt view` on a machine without a display.
+    #[error(
+        "no display to open a window on (neither DISPLAY nor WAYLAND_DISPLAY is set): render to a file with \
+         `gpurt render SCENE`, or re-render on every edit with `gpurt watch SCENE`"
+    )]
+    NoDisplay,
+    /// The window system failed (`gpurt view`).
+    #[error("the window: {0}")]
+    Window(String),
 }
 
 impl Error {
@@ -76,8 +86,8 @@ impl Error {
                     | image_io::OutputError::Refused { .. }
                     | image_io::OutputError::Tile { .. }
             ),
-            Error::Compare(_) | Error::Limit(_) | Error::Assemble(_) | Error::Env(_) => true,
-            Error::Watch(_) => false,
+            Error::Compare(_) | Error::Limit(_) | Error::Assemble(_) | Error::Env(_) | Error::NoDisplay => true,
+            Error::Watch(_) | Error::Window(_) => false,
         }
     }
 }

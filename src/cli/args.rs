@@ -22,6 +22,9 @@ pub(crate) enum Command {
     Bench(BenchArgs),
     /// Render, then re-render whenever the shaders, the scene or a texture it uses changes.
     Watch(WatchArgs),
+    /// A window showing the render as it converges: drag to orbit (left) or pan (right), wheel
+    /// to dolly; S saves, P prints the camera as scene TOML, R resets it, Escape or Q quits.
+    View(ViewArgs),
     /// Compile the kernels that renders of these scenes (or the built-in showcase) would use,
     /// filling the driver's shader cache and gpurt's pipeline cache, and say where both live
     /// (for a CI job that keeps them between runs).
@@ -215,6 +218,20 @@ pub(crate) struct WatchArgs {
     /// Scale the scene's image size by this factor for a faster preview.
     #[arg(long, default_value_t = 1.0, value_parser = parse_scale)]
     pub(crate) scale: f64,
+    #[command(flatten)]
+    pub(crate) settings: Settings,
+}
+
+#[derive(clap::Args)]
+pub(crate) struct ViewArgs {
+    /// Scene file (TOML, or a glTF file); none: the built-in showcase.
+    pub(crate) scene: Option<PathBuf>,
+    /// Where the save key writes (PNG or EXR by extension). Default: <scene name>.png.
+    #[arg(short, long)]
+    pub(crate) output: Option<PathBuf>,
+    /// Read shaders from this directory instead of the embedded copies.
+    #[arg(long)]
+    pub(crate) shaders: Option<PathBuf>,
     #[command(flatten)]
     pub(crate) settings: Settings,
 }

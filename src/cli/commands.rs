@@ -222,3 +222,33 @@ pub(crate) fn info() -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+/// `gpurt view`: the scene in a window, converging; the save key writes `--output`.
+pub(crate) fn view(args: ViewArgs) -> anyhow::Result<()> {
+    // Before the scene and the device: a headless machine is told at once.
+    if !gpurt::view::has_display() {
+        return Err(gpurt::Error::NoDisplay.into());
+    }
+    let scene = gpurt::load_scene(args.scene.as_deref())?;
+    for w in &scene.warnings {
+        errln!("warning: {w}");
+    }
+    let output = args.output.clone().unwrap_or_else(|| default_output(args.scene.as_deref()));
+    let inputs = scene.input_files(args.scene.as_deref());
+    gpurt::image_io::check_output(&output, &inputs).map_err(gpurt::Error::from)?;
+    let shaders = args.shaders.clone().map_or(ShaderSource::Embedded, ShaderSource::Dir);
+    let renderer = Renderer::gpu(shaders);
+    let mut overrides = args.settings.overrides();
+    overrides.adaptive = Some(false);
+    let render = gpurt::RenderOptions { overrides, ..Default::default() };
+    let opts = gpurt::prepare::check_settings(&overrides.applied(&scene.render), &render)
+        .map_err(gpurt::Error::from)
+        .map(|()| gpurt::view::ViewOptions { name: scene_name(args.scene.as_deref()), output, render })?;
+    gpurt::view::run(&renderer, scene, opts)?;
+    Ok(())
+}
+
+/// The scene's file name for the window's title (the showcase without one).
+fn scene_name(path: Option<&std::path::Path>) -> String {
+    path.and_then(|p| p.file_name()).map_or_else(|| "showcase".to_string(), |n| n.to_string_lossy().into_owned())
+}

@@ -67,6 +67,7 @@ fn run(command: Command, events: Events) -> anyhow::Result<()> {
         Command::Compare(args) => compare::compare(args, events),
         Command::Bench(args) => commands::bench(args),
         Command::Watch(args) => commands::watch(args, events),
+        Command::View(args) => commands::view(args),
         Command::Warm(args) => commands::warm(args),
         Command::Assemble(args) => pieces::assemble(args),
         Command::Merge(args) => pieces::merge(args),

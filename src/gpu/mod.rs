@@ -2,6 +2,7 @@
 
 mod accel;
 pub mod pipeline_cache;
+pub mod present;
 mod render;
 pub mod tuning;
 
@@ -25,6 +26,9 @@ pub enum GpuError {
     Shader(#[from] crate::shader::ShaderError),
     #[error("the GPU rejected the pipeline: {0}")]
     Pipeline(String),
+    /// A window's surface could not be made or shown (`gpurt view`).
+    #[error("the window: {0}")]
+    Surface(String),
     #[error("the GPU did not finish within {0:?} (hung shader or device lost); set GPURT_GPU_TIMEOUT_S to wait longer")]
     Timeout(Duration),
     #[error("GPU failure: {0}")]
@@ -40,6 +44,8 @@ pub enum GpuError {
 
 /// An opened adapter, device and queue.
 pub struct GpuContext {
+    /// The instance the adapter came from (a window's surface must come from it too).
+    pub instance: wgpu::Instance,
     pub adapter: wgpu::Adapter,
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
@@ -182,7 +188,7 @@ impl GpuContext {
                 list.push(e.to_string());
             }
         }));
-        Ok(GpuContext { adapter, device, queue, info, timestamps, pipeline_cache, ray_queries, errors })
+        Ok(GpuContext { instance, adapter, device, queue, info, timestamps, pipeline_cache, ray_queries, errors })
     }
 
     /// Fails with the first error the device reported since the last call.

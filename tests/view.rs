@@ -1,0 +1,197 @@
+//! `gpurt view` for real, under Xvfb (Debian `xvfb`, `xdotool`, `x11-apps` for `xwd`): the window converges to
+//! the render `gpurt render` makes at the same samples (its pixels read back with xwd, and the
+//! save key's file), a drag moves the camera and R puts it back, P prints the camera as scene
+//! TOML, Escape exits 0; and without a display it exits 2, pointing to render and watch.
+#![allow(clippy::unwrap_used)] // helpers of a test: a failed unwrap is a failed test
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn gpurt() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_gpurt"))
+}
+
+#[test]
+fn without_a_display_view_exits_2_and_points_to_render_and_watch() {
+    let out = gpurt().arg("view").env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY").output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("gpurt render") && stderr.contains("gpurt watch"), "{stderr}");
+}
+
+/// A private X server on a free display number, stopped when dropped.
+struct Xvfb {
+    child: Child,
+    display: String,
+}
+
+impl Xvfb {
+    fn start() -> Xvfb {
+        for n in 90 + std::process::id() % 50..200 {
+            if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() || Path::new(&format!("/tmp/.X{n}-lock")).exists() {
+                continue;
+            }
+            let child = Command::new("Xvfb")
+                .args([format!(":{n}").as_str(), "-screen", "0", "640x480x24", "-nolisten", "tcp"])
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap_or_else(|e| panic!("cannot start Xvfb ({e}): apt-get install xvfb xdotool x11-apps, or GPURT_NO_GPU=1"));
+            let mut x = Xvfb { child, display: format!(":{n}") };
+            let start = Instant::now();
+            while !Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() {
+                assert!(start.elapsed() < Duration::from_secs(10), "Xvfb {} did not come up", x.display);
+                if x.child.try_wait().unwrap().is_some() {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            if x.child.try_wait().unwrap().is_none() {
+                return x;
+            }
+        }
+        panic!("no free X display number");
+    }
+
+    fn run(&self, program: &str, args: &[&str]) -> String {
+        let out = Command::new(program).args(args).env("DISPLAY", &self.display).output();
+        let out = out.unwrap_or_else(|e| panic!("cannot run {program} ({e}): apt-get install xdotool x11-apps"));
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    }
+
+    /// The id of the window whose title matches `pattern`, waiting up to `limit`.
+    fn window(&self, pattern: &str, limit: Duration, view: &mut Child) -> String {
+        let start = Instant::now();
+        loop {
+            let found = self.run("xdotool", &["search", "--name", pattern]);
+            if let Some(id) = found.lines().next() {
+                return id.trim().to_string();
+            }
+            assert!(view.try_wait().unwrap().is_none(), "gpurt view exited while waiting for {pattern:?}");
+            assert!(start.elapsed() < limit, "no window titled {pattern:?} within {limit:?}");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// How many pixels of `a` and `b` (width, height, RGB) differ; the sizes must match.
+fn differing(a: &(u32, u32, Vec<[u8; 3]>), b: &(u32, u32, Vec<[u8; 3]>)) -> usize {
+    assert_eq!((a.0, a.1), (b.0, b.1), "sizes");
+    a.2.iter().zip(&b.2).filter(|(p, q)| p != q).count()
+}
+
+/// The RGB bytes of window `id` from `xwd` (ZPixmap, 24-bit depth in 32-bit pixels, byte order
+/// from its header).
+fn window_pixels(x: &Xvfb, id: &str) -> (u32, u32, Vec<[u8; 3]>) {
+    let out = Command::new("xwd").args(["-id", id, "-silent"]).env("DISPLAY", &x.display).output().unwrap();
+    let b = out.stdout;
+    let word = |i: usize| u32::from_be_bytes([b[4 * i], b[4 * i + 1], b[4 * i + 2], b[4 * i + 3]]);
+    let (header, width, height, byte_order, bpp, bytes_per_line, ncolors) =
+        (word(0) as usize, word(4), word(5), word(7), word(11), word(12) as usize, word(19) as usize);
+    assert_eq!(bpp, 32, "xwd bits per pixel");
+    let data = &b[header + 12 * ncolors..];
+    let red_mask = word(14);
+    let mut pixels = Vec::new();
+    for y in 0..height as usize {
+        for xx in 0..width as usize {
+            let p = &data[y * bytes_per_line + 4 * xx..][..4];
+            let v = if byte_order == 0 {
+                u32::from_le_bytes([p[0], p[1], p[2], p[3]])
+            } else {
+                u32::from_be_bytes([p[0], p[1], p[2], p[3]])
+            };
+            let (r, g, bl) = if red_mask == 0xff0000 {
+                ((v >> 16) as u8, (v >> 8) as u8, v as u8)
+            } else {
+                (v as u8, (v >> 8) as u8, (v >> 16) as u8)
+            };
+            pixels.push([r, g, bl]);
+        }
+    }
+    (width, height, pixels)
+}
+
+fn png_pixels(path: &Path) -> (u32, u32, Vec<[u8; 3]>) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    (info.width, info.height, buf[..info.buffer_size()].chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
+}
+
+fn wait_for_file(path: &Path, limit: Duration) {
+    let start = Instant::now();
+    while !path.is_file() {
+        assert!(start.elapsed() < limit, "{} not written within {limit:?}", path.display());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
+fn the_window_converges_to_the_render_and_the_keys_do_what_they_say() {
+    let dir = tempfile::tempdir().unwrap();
+    let size = ["--width", "96", "--height", "72", "--spp", "4"];
+    let reference = dir.path().join("render.png");
+    let status = gpurt().arg("render").args(size).arg("-q").arg("-o").arg(&reference).status().unwrap();
+    assert!(status.success());
+    let x = Xvfb::start();
+    let saved: PathBuf = dir.path().join("saved.png");
+    let mut view = gpurt()
+        .arg("view")
+        .args(size)
+        .arg("-o")
+        .arg(&saved)
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let limit = Duration::from_secs(120);
+    let id = x.window("4/4 samples", limit, &mut view);
+    // What the window shows is the render's bytes.
+    let want = png_pixels(&reference);
+    assert_eq!(differing(&window_pixels(&x, &id), &want), 0, "the window's pixels differ from gpurt render's");
+    x.run("xdotool", &["windowfocus", "--sync", &id]);
+    // A drag orbits: the accumulation restarts (fewer samples), and converges again.
+    x.run(
+        "xdotool",
+        &["mousemove", "--window", &id, "30", "36", "mousedown", "1", "mousemove", "--window", &id, "60", "36", "mouseup", "1"],
+    );
+    // (The events are handled within a pass or two; the title then counts the new samples.)
+    std::thread::sleep(Duration::from_secs(1));
+    let moved = x.window("4/4 samples", limit, &mut view);
+    assert!(differing(&window_pixels(&x, &moved), &want) > 100, "the drag did not move the camera");
+    // R resets the camera; S saves the converged image: gpurt render's bytes again.
+    x.run("xdotool", &["key", "r"]);
+    std::thread::sleep(Duration::from_secs(1));
+    x.window("4/4 samples", limit, &mut view);
+    x.run("xdotool", &["key", "s"]);
+    wait_for_file(&saved, Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(differing(&png_pixels(&saved), &want), 0, "the saved image differs from gpurt render's");
+    x.run("xdotool", &["key", "p", "Escape"]);
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = view.try_wait().unwrap() {
+            break s;
+        }
+        assert!(start.elapsed() < Duration::from_secs(20), "Escape did not close the window");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let (mut stdout, mut stderr) = (String::new(), String::new());
+    view.stdout.take().unwrap().read_to_string(&mut stdout).unwrap();
+    view.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
+    assert!(status.success(), "exit {status}: {stderr}");
+    assert!(stdout.contains("[camera]\nposition = ") && stdout.contains("look_at = "), "P printed: {stdout}");
+}
