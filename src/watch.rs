@@ -45,14 +45,84 @@ fn absolute(path: &Path) -> PathBuf {
     }
 }
 
+/// The files a watched render depends on: the scene file, every file the last good scene read,
+/// and the shader folder (`gpurt watch`, and `gpurt view` live).
+pub struct Files {
+    pub scene_path: PathBuf,
+    pub shader_dir: Option<PathBuf>,
+    pub scene_files: BTreeSet<PathBuf>,
+}
+
+impl Files {
+    /// The scene file (any path) and the shaders `renderer` reads, before any scene loaded.
+    pub fn new(scene: &Path, renderer: &Renderer) -> Result<Files, Error> {
+        let shader_dir = match renderer.shaders() {
+            Some(ShaderSource::Dir(d)) => Some(d.canonicalize().map_err(|e| Error::Watch(format!("{}: {e}", d.display())))?),
+            _ => None,
+        };
+        let scene_path = absolute(scene);
+        Ok(Files { scene_files: BTreeSet::from([scene_path.clone()]), scene_path, shader_dir })
+    }
+
+    /// The files `scene` (just loaded from `scene_path`) read.
+    pub fn record(&mut self, scene: &Scene) {
+        let dir = self.scene_path.parent().map(Path::to_path_buf).unwrap_or_default();
+        self.scene_files = scene.textures.iter().map(|t| absolute(&dir.join(&t.file))).collect();
+        self.scene_files.extend(scene.mesh_files.iter().map(|f| absolute(f)));
+        self.scene_files.insert(self.scene_path.clone());
+    }
+
+    /// Whether `changed` holds a scene file, and whether it holds a shader.
+    pub fn touched(&self, changed: &BTreeSet<PathBuf>) -> (bool, bool) {
+        let scene = changed.iter().any(|p| self.scene_files.contains(p));
+        let shader = changed.iter().any(|p| self.shader_dir.as_ref().is_some_and(|d| p.starts_with(d)));
+        (scene, shader)
+    }
+
+    /// The folders to watch: the shader folder (recursively), the folder of every scene file and
+    /// that folder's parent, so a folder deleted and made again is seen (and watched again).
+    fn watch_dirs(&self) -> Vec<(PathBuf, RecursiveMode)> {
+        let mut dirs: Vec<(PathBuf, RecursiveMode)> = Vec::new();
+        if let Some(d) = &self.shader_dir {
+            dirs.push((d.clone(), RecursiveMode::Recursive));
+        }
+        let parents: BTreeSet<PathBuf> = self.scene_files.iter().filter_map(|f| f.parent().map(Path::to_path_buf)).collect();
+        let grandparents: BTreeSet<PathBuf> = parents.iter().filter_map(|p| p.parent().map(Path::to_path_buf)).collect();
+        dirs.extend(parents.into_iter().chain(grandparents).map(|p| (p, RecursiveMode::NonRecursive)));
+        dirs.retain(|(d, _)| d.is_dir());
+        dirs
+    }
+
+    /// Whether `p` is a folder on the way to a scene file (its removal or return means watching
+    /// again and re-reading the scene).
+    fn holds_scene_files(&self, p: &Path) -> bool {
+        self.scene_files.iter().any(|f| f != p && f.starts_with(p))
+    }
+
+    /// Adds the relevant ones of the event `paths` to `batch` (a scene file, a WGSL file of the
+    /// shader folder; the scene itself where a folder on its way changed, and then `rewatch`).
+    pub fn sort(&self, paths: &[PathBuf], batch: &mut BTreeSet<PathBuf>, rewatch: &mut bool) {
+        let relevant = |p: &PathBuf| {
+            self.scene_files.contains(p)
+                || self.shader_dir.as_ref().is_some_and(|d| p.starts_with(d) && p.extension().is_some_and(|e| e == "wgsl"))
+        };
+        for p in paths.iter().map(|p| absolute(p)) {
+            if self.holds_scene_files(&p) {
+                *rewatch = true;
+                batch.insert(self.scene_path.clone());
+            } else if relevant(&p) {
+                batch.insert(p);
+            }
+        }
+    }
+}
+
 struct Session<'a> {
     renderer: &'a Renderer,
     opts: WatchOptions,
-    scene_path: PathBuf,
-    shader_dir: Option<PathBuf>,
-    /// The last scene that loaded, and the files it read.
+    files: Files,
+    /// The last scene that loaded.
     scene: Option<Scene>,
-    scene_files: BTreeSet<PathBuf>,
 }
 
 impl Session<'_> {
@@ -62,10 +132,7 @@ impl Session<'_> {
         let scale = |v: u32| ((v as f64 * self.opts.scale).round() as u32).max(1);
         scene.render.width = scale(scene.render.width);
         scene.render.height = scale(scene.render.height);
-        let dir = self.scene_path.parent().map(Path::to_path_buf).unwrap_or_default();
-        self.scene_files = scene.textures.iter().map(|t| absolute(&dir.join(&t.file))).collect();
-        self.scene_files.extend(scene.mesh_files.iter().map(|f| absolute(f)));
-        self.scene_files.insert(self.scene_path.clone());
+        self.files.record(&scene);
         self.scene = Some(scene);
         Ok(())
     }
@@ -73,8 +140,7 @@ impl Session<'_> {
     /// Re-renders after `changed` (None: the first render). Errors leave the last good image.
     fn update(&mut self, changed: Option<&BTreeSet<PathBuf>>) -> Result<String, Error> {
         let start = Instant::now();
-        let scene_changed = changed.is_none_or(|c| c.iter().any(|p| self.scene_files.contains(p)));
-        let shader_changed = changed.is_none_or(|c| c.iter().any(|p| self.shader_dir.as_ref().is_some_and(|d| p.starts_with(d))));
+        let (scene_changed, shader_changed) = changed.map_or((true, true), |c| self.files.touched(c));
         if scene_changed || self.scene.is_none() {
             self.load_scene()?;
         }
@@ -112,26 +178,6 @@ impl Session<'_> {
             ms(start.elapsed())
         ))
     }
-
-    /// The folders to watch: the shader folder (recursively), the folder of every scene file and
-    /// that folder's parent, so a folder deleted and made again is seen (and watched again).
-    fn watch_dirs(&self) -> Vec<(PathBuf, RecursiveMode)> {
-        let mut dirs: Vec<(PathBuf, RecursiveMode)> = Vec::new();
-        if let Some(d) = &self.shader_dir {
-            dirs.push((d.clone(), RecursiveMode::Recursive));
-        }
-        let parents: BTreeSet<PathBuf> = self.scene_files.iter().filter_map(|f| f.parent().map(Path::to_path_buf)).collect();
-        let grandparents: BTreeSet<PathBuf> = parents.iter().filter_map(|p| p.parent().map(Path::to_path_buf)).collect();
-        dirs.extend(parents.into_iter().chain(grandparents).map(|p| (p, RecursiveMode::NonRecursive)));
-        dirs.retain(|(d, _)| d.is_dir());
-        dirs
-    }
-
-    /// Whether `p` is a folder on the way to a scene file (its removal or return means watching
-    /// again and re-reading the scene).
-    fn holds_scene_files(&self, p: &Path) -> bool {
-        self.scene_files.iter().any(|f| f != p && f.starts_with(p))
-    }
 }
 
 /// Where the last good image is, for a message: it may have been deleted since.
@@ -148,23 +194,20 @@ pub fn last_image(output: &Path, written: bool) -> String {
 /// stderr (errors). Only a failure to watch at all, or of the device, ends it with an error.
 /// Returns whether an image was written.
 pub fn run(renderer: &Renderer, opts: WatchOptions, tx: Sender<Message>, rx: Receiver<Message>) -> Result<bool, Error> {
-    let shader_dir = match renderer.shaders() {
-        Some(ShaderSource::Dir(d)) => Some(d.canonicalize().map_err(|e| Error::Watch(format!("{}: {e}", d.display())))?),
-        _ => None,
-    };
-    let scene_path = absolute(&opts.scene);
-    let mut session =
-        Session { renderer, scene_files: BTreeSet::from([scene_path.clone()]), scene_path, shader_dir, opts, scene: None };
-    let mut watched = Watched::new(tx)?;
+    let files = Files::new(&opts.scene, renderer)?;
+    let mut session = Session { renderer, files, opts, scene: None };
+    let mut watched = Watched::new(move |msg| {
+        let _ = tx.send(msg);
+    })?;
     let mut changed: Option<BTreeSet<PathBuf>> = None;
     let mut written = false;
     let mut rewatch = false;
     loop {
         // Watch before rendering, and again for files the new scene uses, before reporting: an
         // edit made right after a report is always seen.
-        watched.sync(&session, std::mem::take(&mut rewatch));
+        watched.sync(&session.files, std::mem::take(&mut rewatch));
         let result = session.update(changed.as_ref());
-        watched.sync(&session, false);
+        watched.sync(&session.files, false);
         report(result, changed.is_none(), &mut written, &session)?;
         match next_batch(&rx, &session, &mut rewatch)? {
             Some(batch) => changed = Some(batch),
@@ -173,34 +216,34 @@ pub fn run(renderer: &Renderer, opts: WatchOptions, tx: Sender<Message>, rx: Rec
     }
 }
 
-/// The file watcher (its events sent as `Message`s) and the folders it watches.
-struct Watched {
+/// The file watcher (its events handed to a callback as `Message`s) and the folders it watches.
+pub struct Watched {
     debouncer: notify_debouncer_full::Debouncer<notify::RecommendedWatcher, notify_debouncer_full::RecommendedCache>,
     dirs: Vec<PathBuf>,
 }
 
 impl Watched {
-    fn new(tx: Sender<Message>) -> Result<Watched, Error> {
+    /// A watcher whose debounced events go to `send` (from the watcher's thread).
+    pub fn new(send: impl Fn(Message) + Send + 'static) -> Result<Watched, Error> {
         let debouncer = new_debouncer(DEBOUNCE, Some(Duration::from_millis(10)), move |result: DebounceEventResult| {
-            let msg = match result {
+            send(match result {
                 Ok(events) => Message::Changed(events.into_iter().flat_map(|e| e.event.paths).collect()),
                 Err(errors) => Message::WatchFailed(errors.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; ")),
-            };
-            let _ = tx.send(msg);
+            });
         })
         .map_err(|e| Error::Watch(format!("cannot watch files: {e}")))?;
         Ok(Watched { debouncer, dirs: Vec::new() })
     }
 
-    /// Watches every folder the session needs; `afresh` where a folder went away or came back:
+    /// Watches every folder `files` needs; `afresh` where a folder went away or came back:
     /// its old watch is dead, so every folder is watched again.
-    fn sync(&mut self, session: &Session, afresh: bool) {
+    pub fn sync(&mut self, files: &Files, afresh: bool) {
         if afresh {
             for dir in self.dirs.drain(..) {
                 let _ = self.debouncer.unwatch(&dir);
             }
         }
-        for (dir, mode) in session.watch_dirs() {
+        for (dir, mode) in files.watch_dirs() {
             if !self.dirs.contains(&dir) {
                 match self.debouncer.watch(&dir, mode) {
                     Ok(()) => self.dirs.push(dir),
@@ -238,10 +281,6 @@ fn report(result: Result<String, Error>, first: bool, written: &mut bool, sessio
 /// Waits for a relevant change: a burst (or changes during the render) is one update. None:
 /// stop. `rewatch` is set where a folder holding the scene's files changed.
 fn next_batch(rx: &Receiver<Message>, session: &Session, rewatch: &mut bool) -> Result<Option<BTreeSet<PathBuf>>, Error> {
-    let relevant = |p: &PathBuf| {
-        session.scene_files.contains(p)
-            || session.shader_dir.as_ref().is_some_and(|d| p.starts_with(d) && p.extension().is_some_and(|e| e == "wgsl"))
-    };
     let mut batch = BTreeSet::new();
     while batch.is_empty() {
         let mut msgs = vec![rx.recv().map_err(|_| Error::Watch("the event channel closed".into()))?];
@@ -250,16 +289,7 @@ fn next_batch(rx: &Receiver<Message>, session: &Session, rewatch: &mut bool) -> 
             match msg {
                 Message::Quit => return Ok(None),
                 Message::WatchFailed(e) => errln!("warning: file watching: {e}"),
-                Message::Changed(paths) => {
-                    for p in paths.iter().map(|p| absolute(p)) {
-                        if session.holds_scene_files(&p) {
-                            *rewatch = true;
-                            batch.insert(session.scene_path.clone());
-                        } else if relevant(&p) {
-                            batch.insert(p);
-                        }
-                    }
-                }
+                Message::Changed(paths) => session.files.sort(&paths, &mut batch, rewatch),
             }
         }
     }
