@@ -1,13 +1,22 @@
 //! `gpurt view` for real, under Xvfb (Debian `xvfb`, `xdotool`, `x11-apps` for `xwd`): the window converges to
 //! the render `gpurt render` makes at the same samples (its pixels read back with xwd, and the
 //! save key's file), a drag moves the camera and R puts it back, P prints the camera as scene
-//! TOML, Escape exits 0; and without a display it exits 2, pointing to render and watch.
+//! TOML, Escape exits 0; an edit of the scene shows within seconds, a broken one keeps the last
+//! image and shows its error in the title until fixed; without a display it exits 2, pointing
+//! to render and watch.
 #![allow(clippy::unwrap_used)] // helpers of a test: a failed unwrap is a failed test
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
+
+/// One window test at a time: two X servers and two views starting together once left a view
+/// unable to connect (about one run in six here).
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
 
 fn gpurt() -> Command {
     Command::new(env!("CARGO_BIN_EXE_gpurt"))
@@ -25,34 +34,41 @@ fn without_a_display_view_exits_2_and_points_to_render_and_watch() {
 struct Xvfb {
     child: Child,
     display: String,
+    /// Its `-displayfd` pipe, kept open: a write to a closed one would end the server.
+    _numbered: std::process::ChildStdout,
 }
 
 impl Xvfb {
+    /// A server on a display number it picks itself (`-displayfd`: it writes the number once it
+    /// accepts connections), so tests running at once never share one.
     fn start() -> Xvfb {
-        for n in 90 + std::process::id() % 50..200 {
-            if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() || Path::new(&format!("/tmp/.X{n}-lock")).exists() {
-                continue;
-            }
-            let child = Command::new("Xvfb")
-                .args([format!(":{n}").as_str(), "-screen", "0", "640x480x24", "-nolisten", "tcp"])
-                .stdout(Stdio::null())
-                .stderr(Stdio::null())
-                .spawn()
-                .unwrap_or_else(|e| panic!("cannot start Xvfb ({e}): apt-get install xvfb xdotool x11-apps, or GPURT_NO_GPU=1"));
-            let mut x = Xvfb { child, display: format!(":{n}") };
-            let start = Instant::now();
-            while !Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() {
-                assert!(start.elapsed() < Duration::from_secs(10), "Xvfb {} did not come up", x.display);
-                if x.child.try_wait().unwrap().is_some() {
-                    break;
-                }
-                std::thread::sleep(Duration::from_millis(50));
-            }
-            if x.child.try_wait().unwrap().is_none() {
-                return x;
-            }
+        let mut child = Command::new("Xvfb")
+            .args(["-displayfd", "1", "-screen", "0", "640x480x24", "-nolisten", "tcp"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start Xvfb ({e}): apt-get install xvfb xdotool x11-apps, or GPURT_NO_GPU=1"));
+        let mut number = String::new();
+        let mut stdout = child.stdout.take().unwrap();
+        let mut byte = [0u8; 1];
+        while stdout.read(&mut byte).unwrap_or(0) == 1 && byte[0] != b'\n' {
+            number.push(byte[0] as char);
         }
-        panic!("no free X display number");
+        assert!(!number.trim().is_empty(), "Xvfb did not say its display number");
+        let x = Xvfb { child, display: format!(":{}", number.trim()), _numbered: stdout };
+        // Said ready, but a connection made at once was once refused (two servers starting
+        // together): wait until a client gets in.
+        let start = Instant::now();
+        while !Command::new("xdotool")
+            .arg("getdisplaygeometry")
+            .env("DISPLAY", &x.display)
+            .output()
+            .is_ok_and(|o| o.status.success())
+        {
+            assert!(start.elapsed() < Duration::from_secs(10), "Xvfb {} accepts no client", x.display);
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        x
     }
 
     fn run(&self, program: &str, args: &[&str]) -> String {
@@ -69,8 +85,17 @@ impl Xvfb {
             if let Some(id) = found.lines().next() {
                 return id.trim().to_string();
             }
-            assert!(view.try_wait().unwrap().is_none(), "gpurt view exited while waiting for {pattern:?}");
-            assert!(start.elapsed() < limit, "no window titled {pattern:?} within {limit:?}");
+            if let Some(status) = view.try_wait().unwrap() {
+                let mut stderr = String::new();
+                if let Some(mut e) = view.stderr.take() {
+                    let _ = e.read_to_string(&mut stderr);
+                }
+                panic!("gpurt view exited ({status}) while waiting for {pattern:?} on {}: {stderr}", self.display);
+            }
+            if start.elapsed() > limit {
+                let titles = self.run("xdotool", &["search", "--name", "gpurt", "getwindowname", "%@"]);
+                panic!("no window titled {pattern:?} within {limit:?}; titles: {titles}");
+            }
             std::thread::sleep(Duration::from_millis(100));
         }
     }
@@ -139,6 +164,7 @@ fn wait_for_file(path: &Path, limit: Duration) {
 #[test]
 #[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
 fn the_window_converges_to_the_render_and_the_keys_do_what_they_say() {
+    let _one = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let size = ["--width", "96", "--height", "72", "--spp", "4"];
     let reference = dir.path().join("render.png");
@@ -194,4 +220,91 @@ fn the_window_converges_to_the_render_and_the_keys_do_what_they_say() {
     view.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
     assert!(status.success(), "exit {status}: {stderr}");
     assert!(stdout.contains("[camera]\nposition = ") && stdout.contains("look_at = "), "P printed: {stdout}");
+}
+
+/// `gpurt render` of `scene` with `size`, as pixels.
+fn render_pixels(scene: &Path, size: &[&str], out: &Path) -> (u32, u32, Vec<[u8; 3]>) {
+    let status = gpurt().arg("render").arg(scene).args(size).arg("-q").arg("-o").arg(out).status().unwrap();
+    assert!(status.success());
+    png_pixels(out)
+}
+
+/// Waits until window `id` shows `want`; how long that took.
+fn until_shown(x: &Xvfb, id: &str, want: &(u32, u32, Vec<[u8; 3]>), limit: Duration) -> Duration {
+    let start = Instant::now();
+    loop {
+        let got = window_pixels(x, id);
+        if (got.0, got.1) == (want.0, want.1) && differing(&got, want) == 0 {
+            return start.elapsed();
+        }
+        assert!(start.elapsed() < limit, "the window did not show the edited scene within {limit:?}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
+fn edits_show_live_and_a_broken_scene_keeps_the_last_image() {
+    let _one = one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("scene.toml");
+    let original = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/sphere.toml")).unwrap();
+    std::fs::write(&scene, &original).unwrap();
+    let size = ["--width", "96", "--height", "72", "--spp", "2"];
+    let x = Xvfb::start();
+    let mut view = gpurt()
+        .arg("view")
+        .arg(&scene)
+        .args(size)
+        .arg("-o")
+        .arg(dir.path().join("saved.png"))
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let limit = Duration::from_secs(120);
+    let id = x.window("2/2 samples", limit, &mut view);
+    let reference = dir.path().join("reference.png");
+    until_shown(&x, &id, &render_pixels(&scene, &size, &reference), Duration::from_secs(10));
+    // An edit (written whole, then renamed over the scene, as editors save).
+    let edit = |text: &str| {
+        let tmp = dir.path().join("scene.toml.tmp");
+        std::fs::write(&tmp, text).unwrap();
+        std::fs::rename(&tmp, &scene).unwrap();
+    };
+    let red = original.replace("background = [0.02, 0.02, 0.03]", "background = [0.3, 0.1, 0.1]");
+    assert_ne!(red, original);
+    // What the edited scene renders, made beside it first, so the time below is the window's.
+    let copy = dir.path().join("copy.toml");
+    std::fs::write(&copy, &red).unwrap();
+    let want = render_pixels(&copy, &size, &reference);
+    let saved_at = Instant::now();
+    edit(&red);
+    until_shown(&x, &id, &want, Duration::from_secs(10));
+    // Stated: an edit shows within 10 s (on lavapipe here, well under a second).
+    eprintln!("the edit showed {:?} after the save", saved_at.elapsed());
+    // Broken: the error in the title, with its line and column; the last image stays.
+    edit(&red.replace("radius = 1.5", "radius = oops"));
+    let broken = x.window("error: .*scene.toml:23:10", Duration::from_secs(10), &mut view);
+    assert_eq!(broken, id);
+    assert_eq!(differing(&window_pixels(&x, &id), &want), 0, "a broken edit changed the image");
+    // Fixed: it renders again.
+    edit(&red.replace("radius = 1.5", "radius = 1.0"));
+    until_shown(&x, &id, &render_pixels(&scene, &size, &reference), Duration::from_secs(10));
+    x.run("xdotool", &["windowfocus", "--sync", &id]);
+    x.run("xdotool", &["key", "Escape"]);
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = view.try_wait().unwrap() {
+            break s;
+        }
+        assert!(start.elapsed() < Duration::from_secs(20), "Escape did not close the window");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let mut stderr = String::new();
+    view.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
+    assert!(status.success(), "exit {status}: {stderr}");
+    assert!(stderr.contains("scene.toml:23:10") && stderr.contains("the last good image stays"), "{stderr}");
 }

@@ -236,14 +236,20 @@ pub(crate) fn view(args: ViewArgs) -> anyhow::Result<()> {
     let output = args.output.clone().unwrap_or_else(|| default_output(args.scene.as_deref()));
     let inputs = scene.input_files(args.scene.as_deref());
     gpurt::image_io::check_output(&output, &inputs).map_err(gpurt::Error::from)?;
-    let shaders = args.shaders.clone().map_or(ShaderSource::Embedded, ShaderSource::Dir);
+    // As watch: the repository's shaders when run from a source checkout, so edits show live.
+    let shaders = match (&args.shaders, gpurt::shader::repo_shader_dir()) {
+        (Some(dir), _) => ShaderSource::Dir(dir.clone()),
+        (None, Some(dir)) => ShaderSource::Dir(dir),
+        (None, None) => ShaderSource::Embedded,
+    };
     let renderer = Renderer::gpu(shaders);
     let mut overrides = args.settings.overrides();
     overrides.adaptive = Some(false);
     let render = gpurt::RenderOptions { overrides, ..Default::default() };
-    let opts = gpurt::prepare::check_settings(&overrides.applied(&scene.render), &render)
-        .map_err(gpurt::Error::from)
-        .map(|()| gpurt::view::ViewOptions { name: scene_name(args.scene.as_deref()), output, render })?;
+    let opts =
+        gpurt::prepare::check_settings(&overrides.applied(&scene.render), &render).map_err(gpurt::Error::from).map(|()| {
+            gpurt::view::ViewOptions { name: scene_name(args.scene.as_deref()), scene_path: args.scene.clone(), output, render }
+        })?;
     gpurt::view::run(&renderer, scene, opts)?;
     Ok(())
 }

@@ -1,12 +1,14 @@
-//! `gpurt view`: a window that shows the render converging pass after pass (a sample over a band of rows, ~40 ms each) on the tracer's own device; the mouse moves the camera, keys save, print the camera, reset and quit.
+//! `gpurt view`: a window that shows the render converging pass after pass (a sample over a band of rows, ~40 ms each) on the tracer's own device; the mouse moves the camera, keys save, print the camera, reset and quit; edits of the scene, its files and the shaders re-render live.
 
 pub mod accumulate;
 pub mod orbit;
 
 use crate::gpu::present::Presenter;
 use crate::scene::{Camera, Scene};
+use crate::watch::{Files, Message, Watched};
 use crate::{image_io, Error, RenderOptions, Renderer};
 use accumulate::Accumulation;
+use std::collections::BTreeSet;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -20,6 +22,9 @@ use winit::window::{Window, WindowId};
 pub struct ViewOptions {
     /// The window's title names it.
     pub name: String,
+    /// The scene file, watched with its files and the renderer's shader folder (None: the
+    /// built-in showcase; its shaders are watched still).
+    pub scene_path: Option<PathBuf>,
     /// Where the save key writes (PNG or EXR by its extension).
     pub output: PathBuf,
     /// The render's options (the view traces uniform samples: adaptive sampling is off).
@@ -36,10 +41,32 @@ pub fn run(renderer: &Renderer, scene: Scene, opts: ViewOptions) -> Result<(), E
     if !has_display() {
         return Err(Error::NoDisplay);
     }
-    let event_loop = EventLoop::new().map_err(|e| Error::Window(e.to_string()))?;
+    let event_loop = EventLoop::<Message>::with_user_event().build().map_err(|e| Error::Window(e.to_string()))?;
+    let proxy = event_loop.create_proxy();
+    let mut watched = Watched::new(move |msg| {
+        let _ = proxy.send_event(msg);
+    })?;
+    let files = match &opts.scene_path {
+        Some(p) => {
+            let mut files = Files::new(p, renderer)?;
+            files.record(&scene);
+            Some(files)
+        }
+        None => None,
+    };
+    if let Some(f) = &files {
+        watched.sync(f, false);
+    }
     let mut app = App::new(renderer, scene, opts);
+    app.live = Some(Live { files, watched });
     event_loop.run_app(&mut app).map_err(|e| Error::Window(e.to_string()))?;
     app.failed.map_or(Ok(()), Err)
+}
+
+/// What the view watches: the scene's files (None for the built-in showcase) and the watcher.
+struct Live {
+    files: Option<Files>,
+    watched: Watched,
 }
 
 /// The mouse's drag in progress: which button is held.
@@ -61,6 +88,11 @@ struct App<'a> {
     /// The last pass's time and rays, for the title.
     last_pass: (Duration, u64),
     failed: Option<Error>,
+    live: Option<Live>,
+    /// The camera the scene file gives (an edit that keeps it keeps the view's camera).
+    file_camera: Camera,
+    /// The last edit's error, shown in the title until an edit fixes it (passes wait meanwhile).
+    error: Option<String>,
 }
 
 impl<'a> App<'a> {
@@ -79,7 +111,16 @@ impl<'a> App<'a> {
             drag: None,
             last_pass: (Duration::ZERO, 0),
             failed: None,
+            live: None,
+            file_camera: Camera::pinhole(glam::DVec3::ZERO, glam::DVec3::Z, glam::DVec3::Y, 40.0),
+            error: None,
         }
+        .with_file_camera()
+    }
+
+    fn with_file_camera(mut self) -> Self {
+        self.file_camera = self.scene.camera.clone();
+        self
     }
 
     fn fail(&mut self, event_loop: &ActiveEventLoop, e: Error) {
@@ -108,9 +149,9 @@ impl<'a> App<'a> {
         }
     }
 
-    /// Traces the next pass, if any, and shows the estimate.
+    /// Traces the next pass, if any (none while an edit's error stands), and shows the estimate.
     fn frame(&mut self) -> Result<(), Error> {
-        if let Some(pass) = self.acc.next() {
+        if let Some(pass) = self.acc.next().filter(|_| self.error.is_none()) {
             let opts = RenderOptions {
                 sample_range: Some((pass.sample, pass.sample + 1)),
                 region: Some(pass.region),
@@ -143,8 +184,12 @@ impl<'a> App<'a> {
         Ok(())
     }
 
-    /// The window's title: the scene, samples reached, the last pass's time and ray rate.
+    /// The window's title: the scene, samples reached, the last pass's time and ray rate; or
+    /// the last edit's error.
     fn title(&self) -> String {
+        if let Some(e) = &self.error {
+            return format!("gpurt view: {} | error: {e}", self.opts.name);
+        }
         let (took, rays) = self.last_pass;
         let rate = rays as f64 / took.as_secs_f64().max(1e-9) / 1e6;
         format!(
@@ -203,7 +248,82 @@ impl<'a> App<'a> {
     }
 }
 
-impl ApplicationHandler for App<'_> {
+impl App<'_> {
+    /// Re-reads what `changed` touched (the scene and its files, the shaders) and starts over;
+    /// an error keeps the last good scene, pipeline and image and is shown until fixed.
+    fn reload(&mut self, changed: &BTreeSet<PathBuf>, rewatch: bool) -> Result<(), Error> {
+        let (scene_changed, shader_changed) = match self.live.as_ref().and_then(|l| l.files.as_ref()) {
+            Some(files) => files.touched(changed),
+            None => (false, true),
+        };
+        if scene_changed {
+            let path = self.opts.scene_path.clone().unwrap_or_default();
+            let mut scene = crate::scene::load_file(&path)?;
+            if let Some(live) = &mut self.live {
+                if let Some(files) = &mut live.files {
+                    files.record(&scene);
+                    live.watched.sync(files, rewatch);
+                }
+            }
+            // The file's camera, unless the edit left it as it was: then the view's stays.
+            let file_camera = scene.camera.clone();
+            if file_camera == self.file_camera {
+                scene.camera = self.scene.camera.clone();
+            } else {
+                self.home = file_camera.clone();
+            }
+            self.file_camera = file_camera;
+            self.scene = scene;
+        }
+        if shader_changed {
+            self.renderer.reload_shaders(&self.scene, &self.opts.render)?;
+        }
+        Ok(())
+    }
+
+    /// A batch of file events: reload if one is relevant, say how it went.
+    fn changed(&mut self, paths: &[PathBuf]) {
+        let mut batch = BTreeSet::new();
+        let mut rewatch = false;
+        match self.live.as_ref().map(|l| l.files.as_ref()) {
+            Some(Some(files)) => files.sort(paths, &mut batch, &mut rewatch),
+            // The showcase: only the shader folder.
+            _ => batch.extend(paths.iter().filter(|p| p.extension().is_some_and(|e| e == "wgsl")).cloned()),
+        }
+        if batch.is_empty() {
+            return;
+        }
+        let names: Vec<String> = batch.iter().filter_map(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned()).collect();
+        match self.reload(&batch, rewatch) {
+            Ok(()) => {
+                crate::errln!("reloaded ({} changed)", names.join(", "));
+                self.error = None;
+                self.restart(self.scene.camera.clone());
+            }
+            Err(e) => {
+                crate::errln!("error: {e}\n(viewing; the last good image stays)");
+                self.error = Some(e.to_string().lines().next().unwrap_or_default().to_string());
+            }
+        }
+        if let Some(w) = &self.window {
+            w.set_title(&self.title());
+            let (width, height) = (self.acc_width(), self.acc_height());
+            if w.inner_size() != winit::dpi::PhysicalSize::new(width, height) {
+                let _ = w.request_inner_size(winit::dpi::PhysicalSize::new(width, height));
+            }
+        }
+    }
+}
+
+impl ApplicationHandler<Message> for App<'_> {
+    fn user_event(&mut self, _: &ActiveEventLoop, msg: Message) {
+        match msg {
+            Message::Changed(paths) => self.changed(&paths),
+            Message::WatchFailed(e) => crate::errln!("warning: file watching: {e}"),
+            Message::Quit => {}
+        }
+    }
+
     fn resumed(&mut self, event_loop: &ActiveEventLoop) {
         if self.window.is_some() {
             return;
@@ -264,7 +384,7 @@ impl ApplicationHandler for App<'_> {
 
     fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
         // Passes follow one another while samples are missing; then the loop waits for input.
-        if self.acc.next().is_some() {
+        if self.acc.next().is_some() && self.error.is_none() {
             event_loop.set_control_flow(ControlFlow::Poll);
             self.request_redraw();
         } else {
