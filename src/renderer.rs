@@ -28,6 +28,18 @@ struct Gpu {
     opening: Mutex<()>,
     shaders: ShaderSource,
     cache: Mutex<Cache>,
+    /// `Renderer::keep_prepared`: the last band render's scene, options and encoding, reused
+    /// while they stay the same (None: off; Some(None): nothing kept yet).
+    kept: Mutex<Option<Option<Box<Kept>>>>,
+}
+
+/// A band render's inputs and what they prepared to: the tuned encoding (its sample range set
+/// per pass) and the BVH's summary.
+struct Kept {
+    scene: Scene,
+    opts: RenderOptions,
+    enc: Encoded,
+    bvh: Option<BvhSummary>,
 }
 
 /// Compiled variants, most recently used last, and how many shader reloads replaced them (a
@@ -61,7 +73,18 @@ impl Renderer {
                 opening: Mutex::default(),
                 shaders,
                 cache: Mutex::default(),
+                kept: Mutex::new(None),
             })),
+        }
+    }
+
+    /// Keeps the last band render's preparation (its BVH built, encoded for the device) and
+    /// reuses it while the scene and the options but for the sample range and rows stay the same:
+    /// `gpurt view`'s passes prepare once per camera or edit, not once per pass. Off by default
+    /// (a kept copy of a large scene costs its memory).
+    pub fn keep_prepared(&self) {
+        if let Engine::Gpu(gpu) = &self.engine {
+            *gpu.kept.lock().unwrap_or_else(|e| e.into_inner()) = Some(None);
         }
     }
 
@@ -139,6 +162,9 @@ impl Renderer {
             return self.render_adaptive(scene, opts, a, r, progress);
         }
         if let Some(r) = region {
+            if let Some(out) = self.kept_band(scene, opts, r, start, progress)? {
+                return Ok(out);
+            }
             // Full-width rows by the row kernel, other shapes as a list of pixels: both trace each
             // pixel exactly as a full render does, so the tile equals the same crop of it.
             let prep = first_prepared(scene, opts, &settings)?;
@@ -154,6 +180,52 @@ impl Renderer {
             Some(a) => self.render_adaptive(scene, opts, a, Region::full(settings.width, settings.height), progress),
             None => self.render_pass(&first_prepared(scene, opts, &settings)?, Pixels::Rows(0..settings.height), start, progress),
         }
+    }
+
+    /// A band of full-width rows through the kept preparation (`keep_prepared`), prepared anew
+    /// where the scene or the options changed; None where nothing is kept (off, the CPU path, a
+    /// region that is not whole rows).
+    fn kept_band(
+        &self,
+        scene: &Scene,
+        opts: &RenderOptions,
+        r: Region,
+        start: Instant,
+        progress: Progress,
+    ) -> Result<Option<RenderOutput>, Error> {
+        let Engine::Gpu(gpu) = &self.engine else { return Ok(None) };
+        let mut kept = gpu.kept.lock().unwrap_or_else(|e| e.into_inner());
+        let Some(slot) = kept.as_mut() else { return Ok(None) };
+        let settings = opts.overrides.applied(&scene.render);
+        if (r.x0, r.x1) != (0, settings.width) {
+            return Ok(None);
+        }
+        let (begin, end) = opts.sample_range.unwrap_or((0, settings.samples));
+        let key = RenderOptions { region: None, sample_range: None, ..*opts };
+        if !slot.as_ref().is_some_and(|k| k.opts == key && k.scene == *scene) {
+            let prep = first_prepared(scene, &key, &settings)?;
+            let enc = gpu.tuned(encode(&prep), &prep)?;
+            let bvh = prep.bvh.as_ref().map(|_| BvhSummary {
+                n_nodes: enc.bvh_nodes.len(),
+                n_prims: enc.bvh_prims.len(),
+                bytes: std::mem::size_of_val(enc.bvh_nodes.as_slice()) + std::mem::size_of_val(enc.bvh_prims.as_slice()),
+                build_time: prep.bvh_build_time,
+                n_instances: enc.instances.len(),
+                n_meshes: prep.mesh_levels.len(),
+            });
+            *slot = Some(Box::new(Kept { scene: scene.clone(), opts: key, enc, bvh }));
+        }
+        let Some(k) = slot.as_mut() else { return Ok(None) };
+        (k.enc.params.sample_begin, k.enc.params.sample_end) = (begin, end);
+        let prepare_time = start.elapsed();
+        let (kernel, compile_time) = gpu.kernel(&k.enc)?;
+        let ctx = gpu.context()?;
+        let mut out = kernel.render(ctx, &k.enc, &Pixels::Rows(r.y0..r.y1), progress)?;
+        (out.prepare_time, out.compile_time) = (prepare_time, compile_time);
+        out.kernel = Some(gpu.report(&k.enc, &kernel, compile_time > Duration::ZERO)?);
+        out.bvh = k.bvh;
+        (out.image.width, out.image.height) = (r.width(), r.height());
+        Ok(Some(out))
     }
 
     /// One pass of a prepared scene (prepared since `start`): rows of the image, or a list of

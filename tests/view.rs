@@ -308,3 +308,32 @@ fn edits_show_live_and_a_broken_scene_keeps_the_last_image() {
     assert!(status.success(), "exit {status}: {stderr}");
     assert!(stderr.contains("scene.toml:23:10") && stderr.contains("the last good image stays"), "{stderr}");
 }
+
+/// The view's passes through a kept preparation (`Renderer::keep_prepared`) give the bytes a
+/// fresh preparation gives, band by band and sample by sample, and a moved camera is prepared
+/// anew (never the kept, stale one).
+#[test]
+#[cfg_attr(gpurt_no_gpu, ignore = "needs a GPU (GPURT_NO_GPU=1)")]
+fn kept_preparations_render_what_fresh_ones_do() {
+    use gpurt::tiles::Region;
+    let fresh = gpurt::Renderer::gpu(gpurt::shader::ShaderSource::Embedded);
+    let kept = gpurt::Renderer::gpu(gpurt::shader::ShaderSource::Embedded);
+    kept.keep_prepared();
+    let mut scene = gpurt::load_scene(Some(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes.toml"))).unwrap();
+    (scene.render.width, scene.render.height, scene.render.samples) = (64, 48, 3);
+    for turn in [0.0, 0.3] {
+        scene.camera.position.x += turn;
+        for sample in 0..3 {
+            for (y0, y1) in [(0, 17), (17, 48)] {
+                let opts = gpurt::RenderOptions {
+                    sample_range: Some((sample, sample + 1)),
+                    region: Some(Region { x0: 0, y0, x1: 64, y1 }),
+                    ..Default::default()
+                };
+                let a = fresh.render(&scene, &opts, &mut |_, _| {}).unwrap().image;
+                let b = kept.render(&scene, &opts, &mut |_, _| {}).unwrap().image;
+                assert_eq!(a, b, "camera +{turn}, sample {sample}, rows {y0}..{y1}");
+            }
+        }
+    }
+}

@@ -23,10 +23,14 @@ pub struct Accumulation {
     sum: Vec<[f32; 3]>,
     /// Samples summed in each row.
     row_samples: Vec<u32>,
-    /// The next pass: its sample and first row, and how many rows a pass takes.
+    /// The next pass: its sample and first row, and how many rows it takes.
     next_sample: u32,
     next_row: u32,
     rows: u32,
+    /// Each row's trace time in its last pass (seconds; NaN before its first), and the last
+    /// pass's per row: the next band takes the rows whose times add up to the budget.
+    row_cost: Vec<f64>,
+    last_cost: f64,
 }
 
 impl Accumulation {
@@ -42,6 +46,8 @@ impl Accumulation {
             next_sample: 0,
             next_row: 0,
             rows: 8.min(height).max(1),
+            row_cost: vec![f64::NAN; height as usize],
+            last_cost: f64::NAN,
         }
     }
 
@@ -54,7 +60,7 @@ impl Accumulation {
     }
 
     /// Adds the partial render `image` of `pass` (its region's pixels), whose trace took `took`;
-    /// the next pass's band grows or shrinks towards a trace of PASS_BUDGET.
+    /// the next pass's band is sized to a trace of PASS_BUDGET by the rows' measured times.
     pub fn add(&mut self, pass: Pass, image: &Image, took: Duration) {
         let r = pass.region;
         for (k, y) in (r.y0..r.y1).enumerate() {
@@ -67,12 +73,30 @@ impl Accumulation {
             }
             self.row_samples[y as usize] += 1;
         }
-        let scale = PASS_BUDGET.as_secs_f64() / took.as_secs_f64().max(1e-4);
-        self.rows = ((self.rows as f64 * scale.clamp(0.25, 4.0)).round() as u32).clamp(1, self.height);
+        self.last_cost = took.as_secs_f64() / (r.y1 - r.y0).max(1) as f64;
+        self.row_cost[r.y0 as usize..r.y1 as usize].fill(self.last_cost);
         self.next_row = r.y1;
         if self.next_row >= self.height {
             (self.next_row, self.next_sample) = (0, self.next_sample + 1);
         }
+        self.rows = self.band_from(self.next_row);
+    }
+
+    /// How many rows from `y0` fit the budget: each row's last time where it has one (the sky
+    /// is cheap, a mesh is not), else the last pass's per row; at least one.
+    fn band_from(&self, y0: u32) -> u32 {
+        let budget = PASS_BUDGET.as_secs_f64();
+        let mut spent = 0.0;
+        let mut rows = 0;
+        for y in y0..self.height {
+            let cost = self.row_cost[y as usize];
+            spent += if cost.is_nan() { self.last_cost } else { cost };
+            if spent > budget * (1.0 + 1e-9) && rows > 0 {
+                break;
+            }
+            rows += 1;
+        }
+        rows.max(1)
     }
 
     /// Samples every pixel has (the last pass's sample may reach only some rows).

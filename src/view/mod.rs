@@ -41,6 +41,8 @@ pub fn run(renderer: &Renderer, scene: Scene, opts: ViewOptions) -> Result<(), E
     if !has_display() {
         return Err(Error::NoDisplay);
     }
+    // Passes reuse the scene's preparation until the camera moves or an edit lands.
+    renderer.keep_prepared();
     let event_loop = EventLoop::<Message>::with_user_event().build().map_err(|e| Error::Window(e.to_string()))?;
     let proxy = event_loop.create_proxy();
     let mut watched = Watched::new(move |msg| {
@@ -160,8 +162,8 @@ impl<'a> App<'a> {
             let start = Instant::now();
             let out = self.renderer.render(&self.scene, &opts, &mut |_, _| {})?;
             let took = start.elapsed();
-            // Bands are sized by the trace alone: each pass also prepares and uploads the scene
-            // (the BVH built again: 40 ms for the bunny), which more rows do not cost.
+            // Bands are sized by the trace alone: each pass also uploads the scene (prepared once
+            // per camera: `Renderer::keep_prepared`), which more rows do not cost.
             let traced = if out.trace_time > Duration::ZERO { out.trace_time } else { took };
             self.acc.add(pass, &out.image, traced);
             self.last_pass = (took, out.stats.n_rays);
