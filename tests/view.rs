@@ -1,7 +1,7 @@
 //! `gpurt view` for real, under Xvfb (Debian `xvfb`, `xdotool`, `x11-apps` for `xwd`): the window converges to
 //! the render `gpurt render` makes at the same samples (its pixels read back with xwd, and the
-//! save key's file), a drag moves the camera and R puts it back, P prints the camera as scene
-//! TOML, Escape exits 0; an edit of the scene shows within seconds, a broken one keeps the last
+//! save key's file), a drag moves the camera and R puts it back, 4 shows the depth image and 1
+//! the render again, P prints the camera as scene TOML, Escape exits 0; an edit of the scene shows within seconds, a broken one keeps the last
 //! image and shows its error in the title until fixed; without a display it exits 2, pointing
 //! to render and watch.
 #![allow(clippy::unwrap_used)] // helpers of a test: a failed unwrap is a failed test
@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// One window test at a time: two X servers and two views starting together once left a view
-/// unable to connect (about one run in six here).
+/// One window test at a time (two windows and two device openings at once on 2 cores slowed
+/// both past their waits; each has its own server anyway).
 fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
     LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
@@ -43,7 +43,10 @@ impl Xvfb {
     /// accepts connections), so tests running at once never share one.
     fn start() -> Xvfb {
         let mut child = Command::new("Xvfb")
-            .args(["-displayfd", "1", "-screen", "0", "640x480x24", "-nolisten", "tcp"])
+            // -noreset: by default the server regenerates when its last client leaves, and a
+            // client connecting meanwhile is refused (the readiness check below left exactly that
+            // window before the view's connection: one run in six failed).
+            .args(["-displayfd", "1", "-screen", "0", "640x480x24", "-nolisten", "tcp", "-noreset"])
             .stdout(Stdio::piped())
             .stderr(Stdio::null())
             .spawn()
@@ -56,8 +59,7 @@ impl Xvfb {
         }
         assert!(!number.trim().is_empty(), "Xvfb did not say its display number");
         let x = Xvfb { child, display: format!(":{}", number.trim()), _numbered: stdout };
-        // Said ready, but a connection made at once was once refused (two servers starting
-        // together): wait until a client gets in.
+        // Said ready; a client's connection confirms it.
         let start = Instant::now();
         while !Command::new("xdotool")
             .arg("getdisplaygeometry")
@@ -102,7 +104,14 @@ impl Xvfb {
 }
 
 impl Drop for Xvfb {
+    /// SIGTERM, so the server removes its socket and lock (a killed one left them, and the next
+    /// server on that number was at times unreachable); SIGKILL only where it lingers.
     fn drop(&mut self) {
+        let _ = Command::new("kill").arg(self.child.id().to_string()).status();
+        let start = Instant::now();
+        while self.child.try_wait().ok().flatten().is_none() && start.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
@@ -206,6 +215,15 @@ fn the_window_converges_to_the_render_and_the_keys_do_what_they_say() {
     wait_for_file(&saved, Duration::from_secs(20));
     std::thread::sleep(Duration::from_millis(200));
     assert_eq!(differing(&png_pixels(&saved), &want), 0, "the saved image differs from gpurt render's");
+    // 4 shows the depth of every pixel's ray tree (traced anew, with the diagnostics); 1 the
+    // render again, the same bytes.
+    x.run("xdotool", &["key", "4"]);
+    let depth = x.window("showing depth .* 4/4 samples", limit, &mut view);
+    assert!(differing(&window_pixels(&x, &depth), &want) > 100, "the depth image looks like the render");
+    x.run("xdotool", &["key", "1"]);
+    std::thread::sleep(Duration::from_secs(1));
+    let back = x.window("^gpurt view: showcase . 4/4 samples", limit, &mut view);
+    assert_eq!(differing(&window_pixels(&x, &back), &want), 0, "back from the depth image, the render differs");
     x.run("xdotool", &["key", "p", "Escape"]);
     let start = Instant::now();
     let status = loop {

@@ -154,6 +154,12 @@ fn check_pieces(opts: &RenderOptions, output: &Path) -> anyhow::Result<()> {
             message: "a partial (--sample-range) holds linear sums: write it as .exr".into(),
         }));
     }
+    if opts.sample_range.is_some() && opts.aov {
+        anyhow::bail!(gpurt::Error::from(gpurt::limits::LimitError {
+            what: "--sample-range with --aov".into(),
+            limit: "partials are uniform sample sums; diagnostic images are written for whole renders only".into(),
+        }));
+    }
     if opts.region.is_some() && opts.aov {
         anyhow::bail!(gpurt::Error::from(gpurt::limits::LimitError {
             what: "--aov with --region/--tile".into(),

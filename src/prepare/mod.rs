@@ -369,10 +369,12 @@ pub fn check_settings(settings: &RenderSettings, opts: &RenderOptions) -> Result
                 limit: format!("must be a non-empty part of 0..{} (the samples of the pattern)", settings.samples),
             });
         }
-        if settings.adaptive.is_some() || opts.aov {
+        // (A partial's diagnostics are its own samples': `gpurt view` combines its passes'; the
+        // command line refuses them in a partial file, `cli::render::check_pieces`.)
+        if settings.adaptive.is_some() {
             return Err(LimitError {
-                what: "--sample-range with adaptive sampling or --aov".into(),
-                limit: "partials are uniform sample sums; render them with --aa uniform and without --aov".into(),
+                what: "--sample-range with adaptive sampling".into(),
+                limit: "partials are uniform sample sums; render them with --aa uniform".into(),
             });
         }
     }

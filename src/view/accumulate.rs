@@ -31,6 +31,10 @@ pub struct Accumulation {
     /// pass's per row: the next band takes the rows whose times add up to the budget.
     row_cost: Vec<f64>,
     last_cost: f64,
+    /// The diagnostic values (`output::AOVS`) where the passes trace them, combined as the
+    /// kernel combines a pixel's passes: hit and shadow of the first sample, the deepest depth,
+    /// the cut weights summed.
+    aov: Vec<[f32; 4]>,
 }
 
 impl Accumulation {
@@ -48,7 +52,39 @@ impl Accumulation {
             rows: 8.min(height).max(1),
             row_cost: vec![f64::NAN; height as usize],
             last_cost: f64::NAN,
+            aov: vec![[-1.0, -1.0, 0.0, 0.0]; width as usize * height as usize],
         }
+    }
+
+    /// Adds a pass's diagnostic values (its region's pixels), as `add` adds its image.
+    pub fn add_aov(&mut self, pass: Pass, values: &[[f32; 4]]) {
+        let r = pass.region;
+        let first = (r.y0 * self.width) as usize;
+        for (a, v) in self.aov[first..first + values.len()].iter_mut().zip(values) {
+            *a = if pass.sample == 0 { *v } else { [a[0], a[1], a[2].max(v[2]), a[3] + v[3]] };
+        }
+    }
+
+    /// Diagnostic image `k` of `output::AOVS` for the window: hit ids as hashed colours (misses
+    /// black), the lit share of the lights as grey (blue-black where no light faces the hit),
+    /// depth as grey up to `max_depth`, the cut weight as grey.
+    pub fn aov_image(&self, k: usize, max_depth: u32) -> Image {
+        let mut image = Image::new(self.width, self.height);
+        let srgb = |b: u32| crate::srgb::decode((b & 255) as u8);
+        for (out, a) in image.pixels.iter_mut().zip(&self.aov) {
+            let v = a[k];
+            *out = match k {
+                0 if v < 0.0 => [0.0; 3],
+                0 => {
+                    let h = (v as u32).wrapping_add(1).wrapping_mul(2_654_435_761);
+                    [srgb(h >> 16), srgb(h >> 8), srgb(h)]
+                }
+                1 if v < 0.0 => [0.0, 0.0, 0.02],
+                2 => [v / max_depth.max(1) as f32; 3],
+                _ => [v.clamp(0.0, 1.0); 3],
+            };
+        }
+        image
     }
 
     /// The next pass, or None once every sample of every row is in.
@@ -155,6 +191,20 @@ mod tests {
                 assert_eq!(whole.pixels[(y * w + x) as usize][0], (6 * (x + y)) as f32 / 3.0);
             }
         }
+    }
+
+    #[test]
+    fn diagnostics_combine_as_the_kernel_does_and_show_each_kind() {
+        let mut acc = Accumulation::new(2, 1, 2);
+        let pass = |sample| Pass { sample, region: Region { x0: 0, y0: 0, x1: 2, y1: 1 } };
+        acc.add_aov(pass(0), &[[3.0, 0.5, 1.0, 0.25], [-1.0, -1.0, 0.0, 0.0]]);
+        acc.add_aov(pass(1), &[[4.0, 1.0, 3.0, 0.25], [-1.0, -1.0, 0.0, 0.0]]);
+        assert_eq!(acc.aov[0], [3.0, 0.5, 3.0, 0.5]);
+        assert_eq!(acc.aov_image(0, 10).pixels[1], [0.0; 3], "a miss is black");
+        assert_ne!(acc.aov_image(0, 10).pixels[0], [0.0; 3]);
+        assert_eq!(acc.aov_image(1, 10).pixels[0], [0.5; 3]);
+        assert_eq!(acc.aov_image(2, 10).pixels[0], [0.3; 3]);
+        assert_eq!(acc.aov_image(3, 10).pixels[0], [0.5; 3]);
     }
 
     #[test]

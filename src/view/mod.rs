@@ -1,4 +1,4 @@
-//! `gpurt view`: a window that shows the render converging pass after pass (a sample over a band of rows, ~40 ms each) on the tracer's own device; the mouse moves the camera, keys save, print the camera, reset and quit; edits of the scene, its files and the shaders re-render live.
+//! `gpurt view`: a window that shows the render converging pass after pass (a sample over a band of rows, ~40 ms each) on the tracer's own device; the mouse moves the camera, keys save, print the camera, reset, show the diagnostic images and quit; edits of the scene, its files and the shaders re-render live.
 
 pub mod accumulate;
 pub mod orbit;
@@ -95,6 +95,8 @@ struct App<'a> {
     file_camera: Camera,
     /// The last edit's error, shown in the title until an edit fixes it (passes wait meanwhile).
     error: Option<String>,
+    /// The diagnostic image shown (`output::AOVS`), or None: the render.
+    shown: Option<usize>,
 }
 
 impl<'a> App<'a> {
@@ -116,6 +118,7 @@ impl<'a> App<'a> {
             live: None,
             file_camera: Camera::pinhole(glam::DVec3::ZERO, glam::DVec3::Z, glam::DVec3::Y, 40.0),
             error: None,
+            shown: None,
         }
         .with_file_camera()
     }
@@ -166,13 +169,20 @@ impl<'a> App<'a> {
             // per camera: `Renderer::keep_prepared`), which more rows do not cost.
             let traced = if out.trace_time > Duration::ZERO { out.trace_time } else { took };
             self.acc.add(pass, &out.image, traced);
+            if let Some(aov) = &out.aov {
+                self.acc.add_aov(pass, aov);
+            }
             self.last_pass = (took, out.stats.n_rays);
         }
         self.show()
     }
 
     fn show(&mut self) -> Result<(), Error> {
-        let image = self.acc.estimate();
+        let max_depth = self.opts.render.overrides.applied(&self.scene.render).max_depth;
+        let image = match self.shown {
+            Some(k) => self.acc.aov_image(k, max_depth),
+            None => self.acc.estimate(),
+        };
         let encoder = crate::srgb::Encoder::new();
         let rgba: Vec<u8> =
             image.pixels.iter().flat_map(|p| [encoder.encode(p[0]), encoder.encode(p[1]), encoder.encode(p[2]), 255]).collect();
@@ -194,8 +204,9 @@ impl<'a> App<'a> {
         }
         let (took, rays) = self.last_pass;
         let rate = rays as f64 / took.as_secs_f64().max(1e-9) / 1e6;
+        let shown = self.shown.map_or(String::new(), |k| format!(" | showing {}", crate::output::AOVS[k].0));
         format!(
-            "gpurt view: {} | {}/{} samples | {:.0} ms/pass | {rate:.1} Mrays/s",
+            "gpurt view: {}{shown} | {}/{} samples | {:.0} ms/pass | {rate:.1} Mrays/s",
             self.opts.name,
             self.acc.samples_done(),
             self.acc.samples(),
@@ -229,6 +240,16 @@ impl<'a> App<'a> {
             Key::Character("r") => {
                 self.restart(self.home.clone());
                 Ok(())
+            }
+            // 1: the render; 2-5: hit_id, shadow, depth, cut (traced from then on: a restart).
+            Key::Character(c @ ("1" | "2" | "3" | "4" | "5")) => {
+                let k = c.parse::<usize>().unwrap_or(1);
+                self.shown = (k > 1).then(|| k - 2);
+                if self.opts.render.aov != self.shown.is_some() {
+                    self.opts.render.aov = self.shown.is_some();
+                    self.restart(self.scene.camera.clone());
+                }
+                self.show()
             }
             _ => Ok(()),
         };
