@@ -205,14 +205,7 @@ impl Renderer {
         if !slot.as_ref().is_some_and(|k| k.opts == key && k.scene == *scene) {
             let prep = first_prepared(scene, &key, &settings)?;
             let enc = gpu.tuned(encode(&prep), &prep)?;
-            let bvh = prep.bvh.as_ref().map(|_| BvhSummary {
-                n_nodes: enc.bvh_nodes.len(),
-                n_prims: enc.bvh_prims.len(),
-                bytes: std::mem::size_of_val(enc.bvh_nodes.as_slice()) + std::mem::size_of_val(enc.bvh_prims.as_slice()),
-                build_time: prep.bvh_build_time,
-                n_instances: enc.instances.len(),
-                n_meshes: prep.mesh_levels.len(),
-            });
+            let bvh = bvh_summary(&prep, &enc);
             *slot = Some(Box::new(Kept { scene: scene.clone(), opts: key, enc, bvh }));
         }
         let Some(k) = slot.as_mut() else { return Ok(None) };
@@ -351,6 +344,19 @@ fn through_lens(scene: &Scene, opts: &RenderOptions) -> RenderOptions {
 /// The preparation of a render's first pass, which decides the kernel it compiles (`warm`
 /// compiles the same): an adaptive render's first pass (every pixel at `min_samples`) and a
 /// region narrower than the image trace a list of pixels, everything else rows.
+/// The BVH the GPU walks, as `enc` packs it (with ray queries it is not traced, but its leaf
+/// order is the driver's build order).
+fn bvh_summary(prep: &Prepared, enc: &Encoded) -> Option<BvhSummary> {
+    prep.bvh.as_ref().map(|_| BvhSummary {
+        n_nodes: enc.bvh_nodes.len(),
+        n_prims: enc.bvh_prims.len(),
+        bytes: std::mem::size_of_val(enc.bvh_nodes.as_slice()) + std::mem::size_of_val(enc.bvh_prims.as_slice()),
+        build_time: prep.bvh_build_time,
+        n_instances: enc.instances.len(),
+        n_meshes: prep.mesh_levels.len(),
+    })
+}
+
 fn first_prepared<'a>(
     scene: &'a Scene,
     opts: &RenderOptions,
@@ -484,15 +490,7 @@ impl Gpu {
         let mut out = kernel.render(ctx, &enc, &pixels, progress)?;
         (out.prepare_time, out.device_time, out.compile_time) = (prepare_time, device_time, compile_time);
         out.kernel = Some(self.report(&enc, &kernel, compile_time > Duration::ZERO)?);
-        // With ray queries the BVH is not traced, but its leaf order is the driver's build order.
-        out.bvh = prep.bvh.as_ref().map(|_| BvhSummary {
-            n_nodes: enc.bvh_nodes.len(),
-            n_prims: enc.bvh_prims.len(),
-            bytes: std::mem::size_of_val(enc.bvh_nodes.as_slice()) + std::mem::size_of_val(enc.bvh_prims.as_slice()),
-            build_time: prep.bvh_build_time,
-            n_instances: enc.instances.len(),
-            n_meshes: prep.mesh_levels.len(),
-        });
+        out.bvh = bvh_summary(prep, &enc);
         out.scene_bytes = crate::encode::bindings::BINDINGS
             .iter()
             .filter(|b| b.scene && enc.features.defines().contains(b.feature.unwrap_or("HAS_OBJECTS")))

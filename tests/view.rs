@@ -162,6 +162,37 @@ fn png_pixels(path: &Path) -> (u32, u32, Vec<[u8; 3]>) {
     (info.width, info.height, buf[..info.buffer_size()].chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
 }
 
+/// `gpurt view ARGS` on the server `x`, its stdout and stderr piped.
+fn spawn_view(x: &Xvfb, args: &[&std::ffi::OsStr]) -> Child {
+    gpurt()
+        .arg("view")
+        .args(args)
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Presses Escape in window `id` and waits for the view to exit: its status, stdout and stderr.
+fn quit(x: &Xvfb, id: &str, mut view: Child) -> (std::process::ExitStatus, String, String) {
+    x.run("xdotool", &["windowfocus", "--sync", id]);
+    x.run("xdotool", &["key", "Escape"]);
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = view.try_wait().unwrap() {
+            break s;
+        }
+        assert!(start.elapsed() < Duration::from_secs(20), "Escape did not close the window");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let (mut stdout, mut stderr) = (String::new(), String::new());
+    view.stdout.take().unwrap().read_to_string(&mut stdout).unwrap();
+    view.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
+    (status, stdout, stderr)
+}
+
 fn wait_for_file(path: &Path, limit: Duration) {
     let start = Instant::now();
     while !path.is_file() {
@@ -181,17 +212,9 @@ fn the_window_converges_to_the_render_and_the_keys_do_what_they_say() {
     assert!(status.success());
     let x = Xvfb::start();
     let saved: PathBuf = dir.path().join("saved.png");
-    let mut view = gpurt()
-        .arg("view")
-        .args(size)
-        .arg("-o")
-        .arg(&saved)
-        .env("DISPLAY", &x.display)
-        .env_remove("WAYLAND_DISPLAY")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut args: Vec<&std::ffi::OsStr> = size.iter().map(std::ffi::OsStr::new).collect();
+    args.extend([std::ffi::OsStr::new("-o"), saved.as_os_str()]);
+    let mut view = spawn_view(&x, &args);
     let limit = Duration::from_secs(120);
     let id = x.window("4/4 samples", limit, &mut view);
     // What the window shows is the render's bytes.
@@ -224,18 +247,8 @@ fn the_window_converges_to_the_render_and_the_keys_do_what_they_say() {
     std::thread::sleep(Duration::from_secs(1));
     let back = x.window("^gpurt view: showcase . 4/4 samples", limit, &mut view);
     assert_eq!(differing(&window_pixels(&x, &back), &want), 0, "back from the depth image, the render differs");
-    x.run("xdotool", &["key", "p", "Escape"]);
-    let start = Instant::now();
-    let status = loop {
-        if let Some(s) = view.try_wait().unwrap() {
-            break s;
-        }
-        assert!(start.elapsed() < Duration::from_secs(20), "Escape did not close the window");
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    let (mut stdout, mut stderr) = (String::new(), String::new());
-    view.stdout.take().unwrap().read_to_string(&mut stdout).unwrap();
-    view.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
+    x.run("xdotool", &["key", "p"]);
+    let (status, stdout, stderr) = quit(&x, &id, view);
     assert!(status.success(), "exit {status}: {stderr}");
     assert!(stdout.contains("[camera]\nposition = ") && stdout.contains("look_at = "), "P printed: {stdout}");
 }
@@ -270,18 +283,11 @@ fn edits_show_live_and_a_broken_scene_keeps_the_last_image() {
     std::fs::write(&scene, &original).unwrap();
     let size = ["--width", "96", "--height", "72", "--spp", "2"];
     let x = Xvfb::start();
-    let mut view = gpurt()
-        .arg("view")
-        .arg(&scene)
-        .args(size)
-        .arg("-o")
-        .arg(dir.path().join("saved.png"))
-        .env("DISPLAY", &x.display)
-        .env_remove("WAYLAND_DISPLAY")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let saved = dir.path().join("saved.png");
+    let mut args: Vec<&std::ffi::OsStr> = vec![scene.as_os_str()];
+    args.extend(size.iter().map(std::ffi::OsStr::new));
+    args.extend([std::ffi::OsStr::new("-o"), saved.as_os_str()]);
+    let mut view = spawn_view(&x, &args);
     let limit = Duration::from_secs(120);
     let id = x.window("2/2 samples", limit, &mut view);
     let reference = dir.path().join("reference.png");
@@ -311,18 +317,7 @@ fn edits_show_live_and_a_broken_scene_keeps_the_last_image() {
     // Fixed: it renders again.
     edit(&red.replace("radius = 1.5", "radius = 1.0"));
     until_shown(&x, &id, &render_pixels(&scene, &size, &reference), Duration::from_secs(10));
-    x.run("xdotool", &["windowfocus", "--sync", &id]);
-    x.run("xdotool", &["key", "Escape"]);
-    let start = Instant::now();
-    let status = loop {
-        if let Some(s) = view.try_wait().unwrap() {
-            break s;
-        }
-        assert!(start.elapsed() < Duration::from_secs(20), "Escape did not close the window");
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    let mut stderr = String::new();
-    view.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
+    let (status, _, stderr) = quit(&x, &id, view);
     assert!(status.success(), "exit {status}: {stderr}");
     assert!(stderr.contains("scene.toml:23:10") && stderr.contains("the last good image stays"), "{stderr}");
 }
