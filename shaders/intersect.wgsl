@@ -408,8 +408,7 @@ fn instance_ray(inst_ix: u32, ray: Ray) -> Ray {
     let o = vec4<f32>(ray.origin, 1.0);
     let d = vec4<f32>(ray.dir, 0.0);
     let own = ray.origin_instance_ix == inst_ix;
-    var r = ray_leaving(vec3<f32>(dot(m[0], o), dot(m[1], o), dot(m[2], o)), vec3<f32>(dot(m[0], d), dot(m[1], d), dot(m[2], d)), select(NO_PRIM, ray.origin_prim_ix, own), inst_ix, ray.inward);
-    return r;
+    return ray_leaving(vec3<f32>(dot(m[0], o), dot(m[1], o), dot(m[2], o)), vec3<f32>(dot(m[0], d), dot(m[1], d), dot(m[2], d)), select(NO_PRIM, ray.origin_prim_ix, own), inst_ix, ray.inward);
 }
 #endif
 
@@ -417,9 +416,12 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
     var best = hit_at(t_max, NO_PRIM, vec2<f32>(0.0));
     // The ray in the frame being walked: the world's, or an instance's (HAS_INSTANCES).
     var cur = ray;
-    var inv = safe_inv(ray.dir);
-    var flat = ray.dir == vec3<f32>(0.0);
-    var sh = ray_shear(ray.dir);
+    let world_inv = safe_inv(ray.dir);
+    let world_flat = ray.dir == vec3<f32>(0.0);
+    let world_sh = ray_shear(ray.dir);
+    var inv = world_inv;
+    var flat = world_flat;
+    var sh = world_sh;
 #ifdef HAS_INSTANCES
     var cur_instance = NO_INSTANCE;
 #endif
@@ -490,9 +492,9 @@ fn bvh_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
             } else {
                 cur = ray;
                 cur_instance = NO_INSTANCE;
-                inv = safe_inv(ray.dir);
-                flat = ray.dir == vec3<f32>(0.0);
-                sh = ray_shear(ray.dir);
+                inv = world_inv;
+                flat = world_flat;
+                sh = world_sh;
             }
             if n_stack == 0u {
                 break;
@@ -564,16 +566,17 @@ fn query_trace(ray: Ray, t_max: f32, any: bool) -> Hit {
         } else {
 #ifdef HAS_TRIANGLES
 #ifdef HAS_INSTANCES
-            // The world's triangles are instanced with custom data 0, instance i with i + 1.
+            // The world's triangles are instanced with custom data 0, instance i with i + 1: the
+            // instance is custom data - 1, and the world's 0 - 1 wraps to NO_INSTANCE.
             let inst_ix = c.instance_custom_data - 1u;
             var prim_ix = accel_prims[first_triangle_ix() + c.primitive_index];
-            if c.instance_custom_data != 0u {
+            if inst_ix != NO_INSTANCE {
                 prim_ix = accel_prims[instances[inst_ix].accel_first + c.primitive_index];
             }
-            let own = prim_ix == ray.origin_prim_ix && select(NO_INSTANCE, inst_ix, c.instance_custom_data != 0u) == ray.origin_instance_ix;
+            let own = prim_ix == ray.origin_prim_ix && inst_ix == ray.origin_instance_ix;
             if !own && c.t > 0.0 && c.t < best.t {
                 best = hit_at(c.t, prim_ix, c.barycentrics);
-                best.instance_ix = select(NO_INSTANCE, inst_ix, c.instance_custom_data != 0u);
+                best.instance_ix = inst_ix;
                 rayQueryConfirmIntersection(&rq);
             }
 #else

@@ -491,12 +491,6 @@ impl Gpu {
         (out.prepare_time, out.device_time, out.compile_time) = (prepare_time, device_time, compile_time);
         out.kernel = Some(self.report(&enc, &kernel, compile_time > Duration::ZERO)?);
         out.bvh = bvh_summary(prep, &enc);
-        out.scene_bytes = crate::encode::bindings::BINDINGS
-            .iter()
-            .filter(|b| b.scene && enc.features.defines().contains(b.feature.unwrap_or("HAS_OBJECTS")))
-            .filter_map(|b| enc.scene_bytes(b.name))
-            .map(|bytes| bytes.len() as u64)
-            .sum();
         Ok(out)
     }
 }

@@ -68,7 +68,7 @@ fn the_scene_keys_place_and_share_as_documented() {
     // The instance's transform applies after its entry's: the squashed ball's top is at
     // 0.35 · 1.4 (its entry's top) - 0.45.
     let squashed = &scene.instances[scene.instances.iter().position(|i| i.linear.y_axis.y == 0.35).unwrap()];
-    let (lo, hi) = squashed.bounds(scene.shared_meshes[1].bounds());
+    let (lo, hi) = squashed.bounds(scene.shared_meshes[1].bounds().unwrap());
     assert!((hi.y - (0.35 * 1.4 - 0.45)).abs() < 1e-12 && (lo.y - -0.45).abs() < 1e-12, "{lo} {hi}");
     // The red crate's material is the instance's.
     let red = scene.instances.iter().find(|i| i.material_ix.is_some()).unwrap();

@@ -436,6 +436,7 @@ impl Kernel {
         }
         let mut out = out.finish(&plan, start, ctx.timestamps);
         out.accel_build_time = accel.map_or(Duration::ZERO, |a| a.build_time);
+        out.scene_bytes = self.scene_data(enc).iter().map(|(_, _, bytes)| bytes.len() as u64).sum();
         Ok(out)
     }
 

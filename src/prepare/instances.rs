@@ -13,7 +13,6 @@ pub const PRIM_INSTANCE: u32 = 1 << 31;
 pub struct MeshLevel {
     pub bvh: Bvh,
     pub first_prim: u32,
-    pub n_triangles: u32,
 }
 
 /// An instance in the kernel's frame: object → camera-relative world, and back.
@@ -37,12 +36,14 @@ pub fn instanced(scene: &Scene, eye: DVec3, first_shared_prim: u32) -> (Vec<Mesh
         .map(|m| {
             let bounds: Vec<bvh::Bounds> =
                 m.triangles.iter().map(|t| t.v.iter().fold(bvh::Bounds::EMPTY, |b, p| b.grow(*p))).collect();
-            let level = MeshLevel { bvh: bvh::build(&bounds), first_prim, n_triangles: m.triangles.len() as u32 };
+            let level = MeshLevel { bvh: bvh::build(&bounds), first_prim };
             first_prim += m.triangles.len() as u32;
             level
         })
         .collect();
-    let mesh_bounds: Vec<(DVec3, DVec3)> = scene.shared_meshes.iter().map(|m| m.bounds()).collect();
+    // (`scene::instances::prune` left no mesh without triangles.)
+    let mesh_bounds: Vec<(DVec3, DVec3)> =
+        scene.shared_meshes.iter().map(|m| m.bounds().unwrap_or((DVec3::ZERO, DVec3::ZERO))).collect();
     let instances = scene
         .instances
         .iter()

@@ -5,41 +5,40 @@ use super::schema::{RawInstances, RawMesh, RawScale, RawTransform, S};
 use super::{Instance, Scene, SceneError, SharedMesh};
 use crate::limits::{MAX_COORD, MAX_INSTANCES};
 use glam::{DMat3, DVec3};
-use std::collections::BTreeMap;
+use std::collections::BTreeSet;
 use std::ops::Range;
 
 type Err<'a> = &'a dyn Fn(Range<usize>, String) -> SceneError;
 
-/// The names `[[instances]]` refer to, each with the index of the entry that defines it
-/// (`meshes` before `gltf`, numbered on): errors for a name defined twice or never.
+/// The names `[[instances]]` refer to: errors for a name defined twice or never.
 pub(super) fn shared_names(
     (meshes, gltf): (&[S<RawMesh>], &[S<RawMesh>]),
     instances: &[S<RawInstances>],
     err: Err,
-) -> Result<BTreeMap<String, usize>, SceneError> {
-    let mut defined: BTreeMap<String, usize> = BTreeMap::new();
-    for (entry_ix, (m, field)) in entries(meshes, gltf).enumerate() {
+) -> Result<BTreeSet<String>, SceneError> {
+    let mut defined: BTreeSet<String> = BTreeSet::new();
+    for (m, field) in entries(meshes, gltf) {
         let Some(name) = &m.get_ref().name else { continue };
         if name.get_ref().is_empty() {
             return Err(err(name.span(), format!("`{field}.name` must not be empty")));
         }
-        if defined.insert(name.get_ref().clone(), entry_ix).is_some() {
+        if !defined.insert(name.get_ref().clone()) {
             return Err(err(name.span(), format!("`{field}.name`: another mesh is named `{}` already", name.get_ref())));
         }
     }
-    let mut used = BTreeMap::new();
+    let mut used = BTreeSet::new();
     for (i, inst) in instances.iter().enumerate() {
         let mesh = &inst.get_ref().mesh;
-        let Some(&entry_ix) = defined.get(mesh.get_ref()) else {
-            let known: Vec<&str> = defined.keys().map(String::as_str).collect();
+        if !defined.contains(mesh.get_ref()) {
+            let known: Vec<&str> = defined.iter().map(String::as_str).collect();
             let hint = if known.is_empty() {
                 " (no [[meshes]] or [[gltf]] entry has a `name`)".to_string()
             } else {
                 format!(" (named meshes: {})", known.join(", "))
             };
             return Err(err(mesh.span(), format!("`instances[{i}].mesh`: no mesh is named `{}`{hint}", mesh.get_ref())));
-        };
-        used.insert(mesh.get_ref().clone(), entry_ix);
+        }
+        used.insert(mesh.get_ref().clone());
     }
     Ok(used)
 }
@@ -53,22 +52,28 @@ fn entries<'a>(meshes: &'a [S<RawMesh>], gltf: &'a [S<RawMesh>]) -> impl Iterato
 /// Moves the triangles the entry `raw` just placed (from `first` on) into a shared mesh where
 /// an instance names it, and places it there too unless `place = false`; warns about
 /// `place = false` on an entry nothing instances.
-pub(super) fn share_placed(scene: &mut Scene, raw: &RawMesh, field: &str, first: usize, shared: &BTreeMap<String, usize>) {
+pub(super) fn share_placed(scene: &mut Scene, raw: &RawMesh, field: &str, first: usize, shared: &BTreeSet<String>) {
     let name = raw.name.as_ref().map(|n| n.get_ref().clone());
     let placed = raw.place.as_ref().is_none_or(|p| *p.get_ref());
-    let Some(name) = name.filter(|n| shared.contains_key(n)) else {
+    let Some(name) = name.filter(|n| shared.contains(n)) else {
         if !placed {
             scene.triangles.truncate(first);
             scene.warnings.push(format!("`{field}`: `place = false` and no [[instances]] name it: it is drawn nowhere"));
         }
         return;
     };
-    let triangles = scene.triangles.split_off(first);
-    scene.shared_meshes.push(SharedMesh { name, by_name: true, triangles });
+    let mesh_ix = store(scene, first, name, true);
     if placed {
-        let mesh_ix = scene.shared_meshes.len() - 1;
         scene.instances.push(Instance { mesh_ix, linear: DMat3::IDENTITY, translate: DVec3::ZERO, material_ix: None });
     }
+}
+
+/// Moves the world's triangles from `first` on into a new shared mesh `name` (placed by that
+/// name where `by_name`); its index.
+pub(super) fn store(scene: &mut Scene, first: usize, name: String, by_name: bool) -> usize {
+    let triangles = scene.triangles.split_off(first);
+    scene.shared_meshes.push(SharedMesh { name, by_name, triangles });
+    scene.shared_meshes.len() - 1
 }
 
 /// Every `[[instances]]` entry's placements into `scene.instances`, checked: the named mesh's
@@ -84,8 +89,7 @@ pub(super) fn add_instances(
         let field = format!("instances[{i}]");
         let mesh_ix = scene.shared_meshes.iter().position(|m| m.by_name && &m.name == raw.mesh.get_ref()).unwrap_or(0);
         let material_ix = raw.material.as_ref().map(material_ix).transpose()?;
-        let mesh = &scene.shared_meshes[mesh_ix];
-        let bounds = (!mesh.triangles.is_empty()).then(|| mesh.bounds());
+        let bounds = scene.shared_meshes[mesh_ix].bounds();
         let single = Placement { translate: &raw.translate, rotate: &raw.rotate, scale: &raw.scale };
         let placements: Vec<(Placement, String, Range<usize>)> = match &raw.transforms {
             Some(list) if raw.translate.is_some() || raw.rotate.is_some() || raw.scale.is_some() => {
@@ -103,26 +107,15 @@ pub(super) fn add_instances(
             let scale = scale_of(&placement, &field, err)?;
             let (rotation, translate) = rigid_of(&placement, &field, err)?;
             let instance = Instance { mesh_ix, linear: rotation * DMat3::from_diagonal(scale), translate, material_ix };
-            if let Some(bounds) = bounds {
-                check_placed(instance.bounds(bounds), &scene.shared_meshes[mesh_ix].name, &field, span.clone(), err)?;
-            }
-            check_count(scene, &field, span, err)?;
+            check_instance(scene, (&instance, bounds), &field, span, err)?;
             scene.instances.push(instance);
         }
     }
     Ok(())
 }
 
-/// Refuses one instance more than MAX_INSTANCES.
-fn check_count(scene: &Scene, field: &str, span: Range<usize>, err: Err) -> Result<(), SceneError> {
-    if scene.instances.len() >= MAX_INSTANCES {
-        return Err(err(span, format!("`{field}`: more than {MAX_INSTANCES} instances in one scene")));
-    }
-    Ok(())
-}
-
-/// Checks one more instance (a glTF node's) of a mesh already in `scene` bounded by `bounds`
-/// (None: empty): its reach and the count.
+/// Checks one more instance of a mesh already in `scene` bounded by `bounds` (None: empty): its
+/// reach and the count.
 pub(super) fn check_instance(
     scene: &Scene,
     (instance, bounds): (&Instance, Option<(DVec3, DVec3)>),
@@ -133,7 +126,10 @@ pub(super) fn check_instance(
     if let Some(bounds) = bounds {
         check_placed(instance.bounds(bounds), &scene.shared_meshes[instance.mesh_ix].name, field, span.clone(), err)?;
     }
-    check_count(scene, field, span, err)
+    if scene.instances.len() >= MAX_INSTANCES {
+        return Err(err(span, format!("`{field}`: more than {MAX_INSTANCES} instances in one scene")));
+    }
+    Ok(())
 }
 
 fn placement_of(t: &RawTransform) -> Placement<'_> {
@@ -177,8 +173,7 @@ pub(super) fn repeats(meshes: &[S<RawMesh>]) -> Vec<Option<usize>> {
 pub(super) fn place_repeat(scene: &mut Scene, raw: &RawMesh, field: &str, mesh_ix: usize, err: Err) -> Result<(), SceneError> {
     let (linear, translate) = super::mesh::transform(raw, field, err)?;
     let instance = Instance { mesh_ix, linear, translate, material_ix: None };
-    let mesh = &scene.shared_meshes[mesh_ix];
-    let bounds = (!mesh.triangles.is_empty()).then(|| mesh.bounds());
+    let bounds = scene.shared_meshes[mesh_ix].bounds();
     check_instance(scene, (&instance, bounds), field, raw.file.span(), err)?;
     let (lo, hi) = bounds.map_or((DVec3::ZERO, DVec3::ZERO), |b| instance.bounds(b));
     let n_triangles = scene.shared_meshes[mesh_ix].triangles.len();

@@ -133,7 +133,7 @@ pub(super) fn transform(
 }
 
 /// A `[[meshes]]` entry into the scene, placed by its transform, or (`in_file_frame`) as its
-/// file gives it (a mesh that instances place, `instances::share_repeats`).
+/// file gives it (a repeated file, stored once: `instances::repeats`).
 #[allow(clippy::too_many_arguments)] // the entry, its index and material, and the loading budget
 pub(super) fn add_mesh(
     scene: &mut Scene,
@@ -245,15 +245,9 @@ fn add_gltf_instances(
         place_mesh(scene, &part.mesh, materials, (DMat3::IDENTITY, DVec3::ZERO), (raw, field), &vertex, err)?;
         // Its report is the instances' (its own bounds are in its frame).
         scene.meshes.pop();
-        let triangles = scene.triangles.split_off(first);
-        scene.shared_meshes.push(super::SharedMesh {
-            name: format!("{} {}", raw.file.get_ref(), part.at),
-            by_name: false,
-            triangles,
-        });
+        super::instances::store(scene, first, format!("{} {}", raw.file.get_ref(), part.at), false);
     }
-    let bounds: Vec<Option<(DVec3, DVec3)>> =
-        scene.shared_meshes[first_mesh..].iter().map(|m| (!m.triangles.is_empty()).then(|| m.bounds())).collect();
+    let bounds: Vec<Option<(DVec3, DVec3)>> = scene.shared_meshes[first_mesh..].iter().map(super::SharedMesh::bounds).collect();
     let mut singular = 0usize;
     // The file's report line covers its instances too: their triangles and placed bounds.
     let mut info = scene.meshes.pop();

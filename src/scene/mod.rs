@@ -59,9 +59,11 @@ pub struct SharedMesh {
 }
 
 impl SharedMesh {
-    /// The bounds of its triangles, (lo, hi).
-    pub fn bounds(&self) -> (DVec3, DVec3) {
-        self.triangles.iter().flat_map(|t| t.v).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)))
+    /// The bounds of its triangles, (lo, hi); None without any.
+    pub fn bounds(&self) -> Option<(DVec3, DVec3)> {
+        let grow = |(lo, hi): (DVec3, DVec3), v: DVec3| (lo.min(v), hi.max(v));
+        (!self.triangles.is_empty())
+            .then(|| self.triangles.iter().flat_map(|t| t.v).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), grow))
     }
 }
 
@@ -139,19 +141,6 @@ impl Scene {
         panic!("triangle {ix} past the {} of the triangle index", self.n_triangles())
     }
 
-    /// The first triangle index of each shared mesh.
-    pub fn shared_firsts(&self) -> Vec<usize> {
-        let mut first = self.triangles.len();
-        self.shared_meshes
-            .iter()
-            .map(|m| {
-                let f = first;
-                first += m.triangles.len();
-                f
-            })
-            .collect()
-    }
-
     /// Triangles placed in the world: the world's and every instance's.
     pub fn placed_triangles(&self) -> u64 {
         let shared: u64 = self.instances.iter().map(|i| self.shared_meshes[i.mesh_ix].triangles.len() as u64).sum();
@@ -162,8 +151,7 @@ impl Scene {
     pub fn placed_bounds(&self) -> (DVec3, DVec3) {
         let grow = |(lo, hi): (DVec3, DVec3), p: DVec3| (lo.min(p), hi.max(p));
         let world = self.triangles.iter().flat_map(|t| t.v).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), grow);
-        let meshes: Vec<Option<(DVec3, DVec3)>> =
-            self.shared_meshes.iter().map(|m| (!m.triangles.is_empty()).then(|| m.bounds())).collect();
+        let meshes: Vec<Option<(DVec3, DVec3)>> = self.shared_meshes.iter().map(SharedMesh::bounds).collect();
         self.instances
             .iter()
             .filter_map(|i| meshes[i.mesh_ix].map(|b| i.bounds(b)))

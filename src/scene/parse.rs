@@ -431,9 +431,7 @@ fn add_meshes(
             super::mesh::add_mesh(scene, m.get_ref(), (i, true), *material_ix, assets, texels_left, err)?;
             // Its report lines are its placements'.
             scene.meshes.pop();
-            let triangles = scene.triangles.split_off(first);
-            scene.shared_meshes.push(super::SharedMesh { name: m.get_ref().file.get_ref().clone(), by_name: false, triangles });
-            stored[g] = Some(scene.shared_meshes.len() - 1);
+            stored[g] = Some(super::instances::store(scene, first, m.get_ref().file.get_ref().clone(), false));
         }
         let mesh_ix = stored[g].unwrap_or_default();
         super::instances::place_repeat(scene, m.get_ref(), &field, mesh_ix, err)?;

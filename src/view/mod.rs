@@ -106,6 +106,7 @@ impl<'a> App<'a> {
         App {
             renderer,
             home: scene.camera.clone(),
+            file_camera: scene.camera.clone(),
             scene,
             opts,
             window: None,
@@ -116,16 +117,9 @@ impl<'a> App<'a> {
             last_pass: (Duration::ZERO, 0),
             failed: None,
             live: None,
-            file_camera: Camera::pinhole(glam::DVec3::ZERO, glam::DVec3::Z, glam::DVec3::Y, 40.0),
             error: None,
             shown: None,
         }
-        .with_file_camera()
-    }
-
-    fn with_file_camera(mut self) -> Self {
-        self.file_camera = self.scene.camera.clone();
-        self
     }
 
     fn fail(&mut self, event_loop: &ActiveEventLoop, e: Error) {
